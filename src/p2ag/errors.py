@@ -1,0 +1,18 @@
+"""Errors that reach the user as one line and exit status 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class InputError(Exception):
+    """Bad input from the user: a file that is missing, corrupt or inconsistent.
+
+    The message is one line that names the file (when there is one) and the fault. The CLI
+    prints it to stderr and exits with status 2.
+    """
+
+    def __init__(self, message: str, path: str | Path | None = None):
+        self.path = None if path is None else Path(path)
+        self.fault = message
+        super().__init__(f"{path}: {message}" if path is not None else message)

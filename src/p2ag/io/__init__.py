@@ -1,0 +1,1 @@
+"""Input and output: frame folders, result JSON, overlay images, COCO files."""

@@ -1,0 +1,299 @@
+"""The data passed between pipeline stages: plain dataclasses of numpy arrays.
+
+Conventions (see docs/DESIGN.md):
+
+- metres, radians, seconds;
+- pixel (u, v): u right, v down, origin at the centre of the top-left pixel (OpenCV);
+- camera frame: OpenCV optical frame (x right, y down, z forward); robot base frame: z up;
+- ``T_a_b`` is a 4x4 matrix mapping points in frame b to frame a;
+- depth in memory: float32 metres, 0 or NaN means no reading;
+- images: RGB uint8 (H, W, 3); masks bool (N, H, W); boxes float32 (N, 4) xyxy, where
+  x2/y2 are exclusive pixel edges (last column + 1), as COCO and ``cv2.boundingRect``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from p2ag.errors import InputError
+
+
+# --------------------------------------------------------------------------- camera
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics of an undistorted image (pixels)."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy", "width", "height"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0):
+                raise InputError(f"camera intrinsic '{name}' must be a positive number, got {value!r}")
+        for name in ("cx", "cy"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value)):
+                raise InputError(f"camera intrinsic '{name}' must be a finite number, got {value!r}")
+        if int(self.width) != self.width or int(self.height) != self.height:
+            raise InputError(f"camera width/height must be whole numbers, got {self.width}x{self.height}")
+
+    @property
+    def K(self) -> np.ndarray:
+        """The 3x3 camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return int(self.width), int(self.height)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "camera") -> "CameraIntrinsics":
+        """Read ``{"fx","fy","cx","cy","width","height"}``; raises InputError naming ``source``."""
+        if not isinstance(data, Mapping):
+            raise InputError("camera must be a JSON object with fx, fy, cx, cy, width, height", source)
+        missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in data]
+        if missing:
+            raise InputError(f"missing camera intrinsic(s): {', '.join(missing)}", source)
+        values = {}
+        for k in ("fx", "fy", "cx", "cy", "width", "height"):
+            v = data[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise InputError(f"camera intrinsic '{k}' must be a number, got {v!r}", source)
+            values[k] = v
+        try:
+            return cls(
+                fx=float(values["fx"]),
+                fy=float(values["fy"]),
+                cx=float(values["cx"]),
+                cy=float(values["cy"]),
+                width=int(values["width"]) if float(values["width"]).is_integer() else values["width"],
+                height=int(values["height"]) if float(values["height"]).is_integer() else values["height"],
+            )
+        except InputError as exc:
+            raise InputError(exc.fault, source) from None
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_y_rad: float) -> "CameraIntrinsics":
+        """Square pixels, principal point at the image centre, vertical field of view ``fov_y_rad``."""
+        f = 0.5 * height / math.tan(0.5 * fov_y_rad)
+        return cls(fx=f, fy=f, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0, width=int(width), height=int(height))
+
+    def to_dict(self) -> dict[str, float | int]:
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": int(self.width), "height": int(self.height)}
+
+
+def validate_rigid_transform(T: Any, source: str = "T") -> np.ndarray:
+    """Return ``T`` as a float64 4x4 rigid transform, or raise InputError."""
+    try:
+        arr = np.asarray(T, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("transform must be a 4x4 list of numbers", source) from None
+    if arr.shape != (4, 4):
+        raise InputError(f"transform must be 4x4, got shape {arr.shape}", source)
+    if not np.all(np.isfinite(arr)):
+        raise InputError("transform holds non-finite values", source)
+    if not np.allclose(arr[3], [0, 0, 0, 1], atol=1e-6):
+        raise InputError("transform's last row must be [0, 0, 0, 1]", source)
+    R = arr[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise InputError("transform's rotation part is not a rotation matrix", source)
+    return arr
+
+
+# --------------------------------------------------------------------------- frames
+@dataclass
+class Frame:
+    """One RGB-D capture: image, optional metric depth, intrinsics and optional camera pose."""
+
+    rgb: np.ndarray
+    camera: CameraIntrinsics
+    depth_m: np.ndarray | None = None
+    T_base_cam: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.rgb.ndim != 3 or self.rgb.shape[2] != 3 or self.rgb.dtype != np.uint8:
+            raise InputError(f"rgb must be uint8 (H, W, 3), got {self.rgb.dtype} {self.rgb.shape}", self.name or None)
+        h, w = self.rgb.shape[:2]
+        if (w, h) != self.camera.size:
+            raise InputError(f"image is {w}x{h} but the camera is {self.camera.width}x{self.camera.height}", self.name or None)
+        if self.depth_m is not None:
+            if self.depth_m.shape != (h, w):
+                dh, dw = self.depth_m.shape[:2]
+                raise InputError(f"depth is {dw}x{dh} but rgb is {w}x{h}", self.name or None)
+            self.depth_m = np.asarray(self.depth_m, dtype=np.float32)
+        if self.T_base_cam is not None:
+            self.T_base_cam = validate_rigid_transform(self.T_base_cam, self.name or "T_base_cam")
+
+    @property
+    def height(self) -> int:
+        return int(self.rgb.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.rgb.shape[1])
+
+
+# --------------------------------------------------------------------------- instances
+@dataclass
+class Instances:
+    """Instance segmentation of one image: N masks with boxes and scores.
+
+    ``class_ids`` holds the segmenter's own class index per instance (0 = tomato for the
+    class-agnostic models); ripeness comes from the classifier, not from here.
+    """
+
+    masks: np.ndarray  # bool (N, H, W)
+    boxes: np.ndarray  # float32 (N, 4) xyxy
+    scores: np.ndarray  # float32 (N,)
+    class_ids: np.ndarray | None = None  # int64 (N,)
+
+    def __post_init__(self) -> None:
+        self.masks = np.asarray(self.masks)
+        if self.masks.ndim != 3:
+            raise ValueError(f"masks must be (N, H, W), got shape {self.masks.shape}")
+        if self.masks.dtype != bool:
+            self.masks = self.masks.astype(bool)
+        n = self.masks.shape[0]
+        self.boxes = np.asarray(self.boxes, dtype=np.float32).reshape(-1, 4)
+        self.scores = np.asarray(self.scores, dtype=np.float32).reshape(-1)
+        if self.class_ids is None:
+            self.class_ids = np.zeros(n, dtype=np.int64)
+        self.class_ids = np.asarray(self.class_ids, dtype=np.int64).reshape(-1)
+        if self.boxes.shape != (n, 4):
+            raise ValueError(f"boxes must be ({n}, 4), got {self.boxes.shape}")
+        if self.scores.shape != (n,) or self.class_ids.shape != (n,):
+            raise ValueError(f"scores and class_ids must have length {n}")
+
+    def __len__(self) -> int:
+        return int(self.masks.shape[0])
+
+    def __getitem__(self, index: Any) -> "Instances":
+        if isinstance(index, (int, np.integer)):
+            index = [int(index)]
+        return Instances(self.masks[index], self.boxes[index], self.scores[index], self.class_ids[index])
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """(height, width) of the masks."""
+        return int(self.masks.shape[1]), int(self.masks.shape[2])
+
+    @classmethod
+    def empty(cls, height: int, width: int) -> "Instances":
+        return cls(np.zeros((0, height, width), bool), np.zeros((0, 4), np.float32), np.zeros(0, np.float32))
+
+    @classmethod
+    def from_masks(cls, masks: np.ndarray, scores: np.ndarray | None = None, class_ids: np.ndarray | None = None) -> "Instances":
+        """Build instances from masks, computing each box from its mask; empty masks are dropped."""
+        masks = np.asarray(masks, dtype=bool)
+        keep = masks.reshape(masks.shape[0], -1).any(axis=1)
+        masks = masks[keep]
+        boxes = np.zeros((masks.shape[0], 4), np.float32)
+        for i, m in enumerate(masks):
+            rows = np.flatnonzero(m.any(axis=1))
+            cols = np.flatnonzero(m.any(axis=0))
+            boxes[i] = (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
+        sc = np.ones(masks.shape[0], np.float32) if scores is None else np.asarray(scores, np.float32)[keep]
+        ci = None if class_ids is None else np.asarray(class_ids, np.int64)[keep]
+        return cls(masks, boxes, sc, ci)
+
+
+# --------------------------------------------------------------------------- measurements
+DEPTH_SOURCES = ("centroid", "mask_median")
+
+
+@dataclass
+class FruitObservation:
+    """Everything measured for one fruit in one view.
+
+    Fields that cannot be known (no depth, no camera pose) are None.
+    """
+
+    id: int
+    view: str
+    bbox_xyxy: np.ndarray  # (4,) float
+    score: float
+    area_px: float  # m00
+    centroid_px: np.ndarray  # (2,) (u, v) = (m10/m00, m01/m00)
+    depth_m: float | None = None
+    depth_source: str | None = None  # "centroid" | "mask_median" | None
+    valid_depth_px: int = 0
+    xyz_camera_m: np.ndarray | None = None  # (3,) surface point on the centroid ray
+    xyz_base_m: np.ndarray | None = None  # (3,)
+    width_m: float | None = None  # distance between the back-projected ends of the centroid row
+    width_ends_camera_m: np.ndarray | None = None  # (2, 3) left and right ends
+    width_ends_base_m: np.ndarray | None = None  # (2, 3)
+    points_base_m: np.ndarray | None = None  # (M, 3) sample of masked surface points (base frame, or camera when no pose)
+    label: str | None = None
+    label_probs: dict[str, float] | None = None
+    mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool
+
+    def to_json(self) -> dict[str, Any]:
+        """The per-fruit record of ``p2ag run``'s JSON (keys are a public format)."""
+
+        def vec(a: np.ndarray | None, nd: int = 4) -> list[float] | None:
+            return None if a is None else [round(float(x), nd) for x in np.asarray(a).reshape(-1)]
+
+        out: dict[str, Any] = {
+            "id": int(self.id),
+            "bbox_xyxy": vec(self.bbox_xyxy, 2),
+            "score": round(float(self.score), 4),
+            "area_px": float(self.area_px),
+            "centroid_px": vec(self.centroid_px, 2),
+            "depth_m": None if self.depth_m is None else round(float(self.depth_m), 5),
+            "depth_source": self.depth_source,
+            "xyz_camera_m": vec(self.xyz_camera_m, 5),
+            "xyz_base_m": vec(self.xyz_base_m, 5),
+            "width_m": None if self.width_m is None else round(float(self.width_m), 5),
+        }
+        if self.label is not None:
+            out["label"] = self.label
+            out["label_probs"] = {k: round(float(v), 4) for k, v in (self.label_probs or {}).items()}
+        return out
+
+
+@dataclass
+class Fruit:
+    """One fruit of the semantic map, fused over views (base frame)."""
+
+    id: int
+    center_base_m: np.ndarray  # (3,)
+    radius_m: float
+    label: str
+    label_probs: dict[str, float]
+    observations: list[FruitObservation] = field(default_factory=list)
+    pick_probability: float | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def views(self) -> list[str]:
+        return sorted({o.view for o in self.observations})
+
+
+@dataclass
+class HarvestPlan:
+    """The decision: which fruit to pick and how, or "no pick" (``fruit_id`` None)."""
+
+    fruit_id: int | None
+    probability: float
+    reason: str = ""
+    viewpoint: str | None = None
+    grasp_center_base_m: np.ndarray | None = None
+    approach_dir_base: np.ndarray | None = None
+    T_base_pregrasp: np.ndarray | None = None
+    T_base_grasp: np.ndarray | None = None
+    reachable: bool | None = None
+
+    @property
+    def pick(self) -> bool:
+        return self.fruit_id is not None
