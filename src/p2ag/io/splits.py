@@ -18,3 +18,18 @@ def laboro_split(file_name: str, val_mod: int = 5) -> str:
     name = PurePath(file_name).name
     h = int(hashlib.sha1(name.encode("utf-8")).hexdigest(), 16)
     return "val" if h % val_mod == 0 else "train"
+
+
+def okng_split(file_name: str, val_mod: int = 5) -> str:
+    """``"val"`` or ``"train"`` for a photo of tomato-ok-ng/train, by its file name.
+
+    The same SHA-1 rule as :func:`laboro_split`, applied to the photo's *group*: the file stem
+    without a trailing ``_<digits>``.  tomato-ok-ng holds 231 byte-identical copies named
+    ``IMG_8664.jpg`` / ``IMG_8664_1.jpg``; grouping keeps each copy on the same side.
+    """
+    import re
+
+    stem = PurePath(file_name).stem
+    group = re.sub(r"_\d+$", "", stem)
+    h = int(hashlib.sha1(group.encode("utf-8")).hexdigest(), 16)
+    return "val" if h % val_mod == 0 else "train"
