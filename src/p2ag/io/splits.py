@@ -30,6 +30,6 @@ def okng_split(file_name: str, val_mod: int = 5) -> str:
     import re
 
     stem = PurePath(file_name).stem
-    group = re.sub(r"_\d+$", "", stem)
+    group = re.sub(r"(\d)_\d+$", r"\1", stem)  # IMG_8664_1 -> IMG_8664; IMG_8664 stays
     h = int(hashlib.sha1(group.encode("utf-8")).hexdigest(), 16)
     return "val" if h % val_mod == 0 else "train"
