@@ -233,7 +233,8 @@ class FruitObservation:
     width_m: float | None = None  # distance between the back-projected ends of the centroid row
     width_ends_camera_m: np.ndarray | None = None  # (2, 3) left and right ends
     width_ends_base_m: np.ndarray | None = None  # (2, 3)
-    points_base_m: np.ndarray | None = None  # (M, 3) sample of masked surface points (base frame, or camera when no pose)
+    points_camera_m: np.ndarray | None = None  # (M, 3) sample of the masked surface points, camera frame
+    points_base_m: np.ndarray | None = None  # (M, 3) the same points in the base frame (None without a pose)
     label: str | None = None
     label_probs: dict[str, float] | None = None
     mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool

@@ -1,0 +1,134 @@
+"""Measure every segmented fruit in one view: the paper's section 3.4, step by step.
+
+For each mask: area and centroid from moments, bounding box, depth at the centroid (with the
+mask-median fallback), the 3D point by equation (1), the fruit width w_f from the two ends of
+the mask on the centroid row, and all of it in the robot-base frame when ``T_base_cam`` is known.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from p2ag.geometry.camera import backproject
+from p2ag.geometry.depth import erode_mask, sample_depth, valid_depth
+from p2ag.geometry.moments import mask_bbox, mask_moments
+from p2ag.geometry.transforms import apply_transform
+from p2ag.types import CameraIntrinsics, FruitObservation, Instances
+
+MAX_SURFACE_POINTS = 400  # sample of masked surface points kept per observation (for the map's sphere fit)
+END_SEARCH_PX = 6  # how far inward from a row end to look for a valid depth reading
+
+
+def row_extent(mask: np.ndarray, u: float, v: float) -> tuple[int, int, int] | None:
+    """``(row, first_col, last_col)`` of the mask's run on the centroid row.
+
+    Takes the run that contains the centroid column (or the longest run of the row); when the
+    centroid row is empty, the nearest non-empty row.
+    """
+    h = mask.shape[0]
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    r = int(round(v)) if math.isfinite(v) else int(rows[rows.size // 2])
+    r = min(max(r, 0), h - 1)
+    if not mask[r].any():
+        r = int(rows[np.argmin(np.abs(rows - r))])
+    cols = np.flatnonzero(mask[r])
+    breaks = np.flatnonzero(np.diff(cols) > 1)
+    starts = np.concatenate([[cols[0]], cols[breaks + 1]])
+    ends = np.concatenate([cols[breaks], [cols[-1]]])
+    uc = int(round(u)) if math.isfinite(u) else -1
+    inside = np.flatnonzero((starts <= uc) & (uc <= ends))
+    k = int(inside[0]) if inside.size else int(np.argmax(ends - starts))
+    return r, int(starts[k]), int(ends[k])
+
+
+def _end_depth(depth_m: np.ndarray, valid: np.ndarray, row: int, col: int, step: int, limit: int, z_ref: float, tol: float) -> float:
+    """Depth of a row end: the first valid reading within ``limit`` px inward that agrees with z_ref."""
+    w = depth_m.shape[1]
+    for k in range(limit):
+        c = col + step * k
+        if not (0 <= c < w):
+            break
+        if valid[row, c] and abs(float(depth_m[row, c]) - z_ref) <= tol:
+            return float(depth_m[row, c])
+    return z_ref
+
+
+def fruit_width(depth_m: np.ndarray, mask: np.ndarray, centroid_uv: tuple[float, float], z_ref: float, camera: CameraIntrinsics) -> tuple[float, np.ndarray] | None:
+    """Width w_f in metres and the two back-projected ends (2, 3) in the camera frame.
+
+    The ends are the outer pixel edges of the centroid row's run (first column - 0.5, last
+    column + 0.5), each back-projected with its own depth reading when one close to the fruit's
+    depth lies within a few pixels inward, else with the fruit's depth ``z_ref``.
+    """
+    ext = row_extent(mask, *centroid_uv)
+    if ext is None:
+        return None
+    row, c0, c1 = ext
+    approx = z_ref * (c1 - c0 + 1) / camera.fx
+    tol = 0.75 * approx + 0.005
+    valid = valid_depth(depth_m)
+    limit = max(1, min(END_SEARCH_PX, (c1 - c0) // 2 + 1))
+    z_left = _end_depth(depth_m, valid, row, c0, +1, limit, z_ref, tol)
+    z_right = _end_depth(depth_m, valid, row, c1, -1, limit, z_ref, tol)
+    ends = np.stack([backproject(c0 - 0.5, row, z_left, camera), backproject(c1 + 0.5, row, z_right, camera)])
+    return float(np.linalg.norm(ends[1] - ends[0])), ends
+
+
+def surface_points(depth_m: np.ndarray, region: np.ndarray, camera: CameraIntrinsics, max_points: int = MAX_SURFACE_POINTS) -> np.ndarray:
+    """An evenly spaced (deterministic) sample of the valid depth points in ``region``, camera frame."""
+    v, u = np.nonzero(region & valid_depth(depth_m))
+    if v.size > max_points:
+        idx = np.linspace(0, v.size - 1, max_points).round().astype(int)
+        v, u = v[idx], u[idx]
+    return backproject(u, v, depth_m[v, u], camera).reshape(-1, 3)
+
+
+def measure(
+    instances: Instances,
+    depth_m: np.ndarray | None,
+    camera: CameraIntrinsics,
+    T_base_cam: np.ndarray | None = None,
+    view: str = "",
+    keep_masks: bool = False,
+) -> list[FruitObservation]:
+    """One :class:`FruitObservation` per instance (ids 0..N-1 in the instances' order).
+
+    Without depth, the 3D fields stay None; without ``T_base_cam``, the base-frame fields do.
+    """
+    observations: list[FruitObservation] = []
+    for i in range(len(instances)):
+        mask = instances.masks[i]
+        area, cu, cv = mask_moments(mask)
+        obs = FruitObservation(
+            id=i,
+            view=view,
+            bbox_xyxy=mask_bbox(mask) if area > 0 else instances.boxes[i].copy(),
+            score=float(instances.scores[i]),
+            area_px=area,
+            centroid_px=np.array([cu, cv]),
+            mask=mask if keep_masks else None,
+        )
+        if depth_m is not None and area > 0:
+            eroded = erode_mask(mask)
+            sample = sample_depth(depth_m, mask, (cu, cv), eroded=eroded)
+            obs.valid_depth_px = sample.valid_px
+            if sample.depth_m is not None:
+                z = sample.depth_m
+                obs.depth_m = z
+                obs.depth_source = sample.source
+                obs.xyz_camera_m = backproject(cu, cv, z, camera)
+                width = fruit_width(depth_m, mask, (cu, cv), z, camera)
+                if width is not None:
+                    obs.width_m, obs.width_ends_camera_m = width
+                obs.points_camera_m = surface_points(depth_m, eroded, camera)
+                if T_base_cam is not None:
+                    obs.xyz_base_m = apply_transform(T_base_cam, obs.xyz_camera_m)
+                    if obs.width_ends_camera_m is not None:
+                        obs.width_ends_base_m = apply_transform(T_base_cam, obs.width_ends_camera_m)
+                    obs.points_base_m = apply_transform(T_base_cam, obs.points_camera_m)
+        observations.append(obs)
+    return observations
