@@ -1,0 +1,193 @@
+"""Grasp planning: the paper's horizontal approach, as poses in the base frame.
+
+The paper moves the gripper toward the fruit by ``(y or x) * factor + w_f / 2`` with
+``factor_x = sin(angle)``, ``factor_y = cos(angle)`` (``angle`` the difference in orientation
+between the robot and the fruit), z normal to the ground: the grasp centre is the measured
+surface point moved by half the fruit's width along the horizontal approach direction
+``(sin angle, cos angle, 0)``. :func:`paper_grasp_center` is exactly that. When the map has
+fitted a sphere, the grasp centre is the fitted centre (the same point, better estimated), and
+the approach is chosen among the viewpoints' horizontal directions for the most clearance.
+
+Tool frame of the poses: z = approach direction (horizontal), y = -world z (down), x = y cross z
+(the fingers close along x, horizontally).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from p2ag.geometry.transforms import make_transform
+from p2ag.types import Fruit, HarvestPlan
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def approach_angle(direction: np.ndarray) -> float:
+    """``angle`` of the paper for a horizontal approach direction: atan2(d_x, d_y) (0 = along +y)."""
+    d = np.asarray(direction, float)
+    return float(math.atan2(d[0], d[1]))
+
+
+def paper_grasp_center(surface_point: np.ndarray, width_m: float, angle_rad: float) -> np.ndarray:
+    """The paper's grasp centre: x + sin(angle) w/2, y + cos(angle) w/2, z unchanged."""
+    p = np.asarray(surface_point, dtype=float).copy()
+    p[0] += math.sin(angle_rad) * width_m / 2.0
+    p[1] += math.cos(angle_rad) * width_m / 2.0
+    return p
+
+
+def tool_pose(center: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    """T_base_tool at ``center`` with tool z along the (horizontal) approach, tool y down."""
+    z = np.asarray(approach, float).copy()
+    z[2] = 0.0
+    n = np.linalg.norm(z)
+    if n < 1e-9:
+        raise ValueError("approach direction must have a horizontal component")
+    z /= n
+    y = -UP
+    x = np.cross(y, z)
+    return make_transform(np.column_stack([x, y, z]), np.asarray(center, float))
+
+
+def segment_point_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * ab - p))
+
+
+@dataclass
+class GraspConfig:
+    shoulder_base_m: tuple[float, float, float] = (0.0, 0.0, 0.16)  # arm's shoulder in the base frame
+    reach_min_m: float = 0.25
+    reach_max_m: float = 0.80
+    standoff_m: float = 0.12  # pre-grasp distance before the fruit centre
+    finger_margin_m: float = 0.012  # open fingers reach this far beyond the fruit's radius
+    min_height_m: float = 0.05
+
+
+@dataclass
+class GraspCandidate:
+    viewpoint: str | None
+    approach: np.ndarray  # unit, horizontal
+    center: np.ndarray
+    clearance_m: float  # free space around the approach corridor (negative: something in the way)
+    reachable: bool
+    T_base_grasp: np.ndarray
+    T_base_pregrasp: np.ndarray
+
+
+class GraspPlanner:
+    """Grasp candidates for a fruit of the map: one horizontal approach per viewpoint (and radial).
+
+    ``reach_fn(T_base_tool) -> bool`` (for instance the simulator's IK) replaces the geometric
+    reach check when given.
+    """
+
+    def __init__(self, config: GraspConfig | None = None, reach_fn: Callable[[np.ndarray], bool] | None = None):
+        self.config = config or GraspConfig()
+        self.reach_fn = reach_fn
+
+    def geometric_reach(self, point: np.ndarray) -> bool:
+        c = self.config
+        d = float(np.linalg.norm(np.asarray(point, float) - np.asarray(c.shoulder_base_m)))
+        return c.reach_min_m <= d <= c.reach_max_m and float(point[2]) >= c.min_height_m
+
+    def reachable(self, T_base_tool: np.ndarray) -> bool:
+        if not self.geometric_reach(T_base_tool[:3, 3]):
+            return False
+        return True if self.reach_fn is None else bool(self.reach_fn(T_base_tool))
+
+    def clearance(self, center: np.ndarray, approach: np.ndarray, radius: float,
+                  others: Sequence[tuple[np.ndarray, float]]) -> float:
+        """Smallest gap between the gripper's swept corridor and any other fruit (negative: collision).
+
+        The corridor is a solid cylinder along the approach, of radius ``radius + finger_margin_m``
+        (open fingers around the fruit), from the pre-grasp pose to the fruit's centre plane: a
+        neighbour behind the target, beyond that plane, only counts by its distance to the rim.
+        """
+        c = self.config
+        R = radius + c.finger_margin_m
+        length = c.standoff_m + radius
+        a = np.asarray(approach, float)
+        gap = math.inf
+        for oc, orad in others:
+            d = np.asarray(oc, float) - center
+            t = float(d @ a)
+            rho = float(np.linalg.norm(d - t * a))
+            if t > 0:
+                dist = math.hypot(max(rho - R, 0.0), t)
+            elif t < -length:
+                dist = math.hypot(max(rho - R, 0.0), -length - t)
+            else:
+                dist = max(rho - R, 0.0)
+            gap = min(gap, dist - orad)
+        return float(gap if math.isfinite(gap) else 1.0)
+
+    def candidates(self, fruit: Fruit, others: Sequence[Fruit],
+                   view_positions: Mapping[str, np.ndarray] | None = None) -> list[GraspCandidate]:
+        center = np.asarray(fruit.center_base_m, float)
+        dirs: list[tuple[str | None, np.ndarray]] = []
+        shoulder = np.asarray(self.config.shoulder_base_m)
+        radial = center - shoulder
+        radial[2] = 0
+        if np.linalg.norm(radial) > 1e-6:
+            dirs.append((None, radial / np.linalg.norm(radial)))
+        for name, pos in (view_positions or {}).items():
+            d = center - np.asarray(pos, float)
+            d[2] = 0
+            if np.linalg.norm(d) > 1e-3:
+                dirs.append((name, d / np.linalg.norm(d)))
+        obstacles = [(o.center_base_m, o.radius_m) for o in others if o.id != fruit.id]
+        out = []
+        for name, a in dirs:
+            T_g = tool_pose(center, a)
+            T_p = tool_pose(center - a * (self.config.standoff_m + fruit.radius_m), a)
+            ok = self.reachable(T_g) and self.reachable(T_p)
+            out.append(GraspCandidate(name, a, center, self.clearance(center, a, fruit.radius_m, obstacles), ok, T_g, T_p))
+        return out
+
+    def best(self, fruit: Fruit, others: Sequence[Fruit],
+             view_positions: Mapping[str, np.ndarray] | None = None) -> GraspCandidate | None:
+        cands = self.candidates(fruit, others, view_positions)
+        if not cands:
+            return None
+        # reachable first, then clearance; among near-equal clearances prefer the radial approach
+        return max(cands, key=lambda g: (g.reachable, round(min(g.clearance_m, 0.05), 3), g.viewpoint is None))
+
+    def plan(self, fruit: Fruit, probability: float, others: Sequence[Fruit],
+             view_positions: Mapping[str, np.ndarray] | None = None, reason: str = "") -> HarvestPlan:
+        g = self.best(fruit, others, view_positions)
+        if g is None:
+            return HarvestPlan(fruit_id=None, probability=probability, reason="no approach direction")
+        return HarvestPlan(fruit_id=fruit.id, probability=float(probability), reason=reason, viewpoint=g.viewpoint,
+                           grasp_center_base_m=g.center, approach_dir_base=g.approach,
+                           T_base_pregrasp=g.T_base_pregrasp, T_base_grasp=g.T_base_grasp, reachable=g.reachable)
+
+
+def plan_to_json(plan: HarvestPlan, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    def vec(a: Any, nd: int = 5) -> Any:
+        if a is None:
+            return None
+        a = np.asarray(a)
+        return [round(float(x), nd) for x in a.reshape(-1)] if a.ndim == 1 else [[round(float(x), nd) for x in r] for r in a]
+
+    out = {
+        "pick": plan.pick,
+        "fruit_id": plan.fruit_id,
+        "probability": round(float(plan.probability), 4),
+        "reason": plan.reason,
+        "viewpoint": plan.viewpoint,
+        "grasp_center_base_m": vec(plan.grasp_center_base_m),
+        "approach_dir_base": vec(plan.approach_dir_base),
+        "approach_angle_rad": None if plan.approach_dir_base is None else round(approach_angle(plan.approach_dir_base), 4),
+        "T_base_pregrasp": vec(plan.T_base_pregrasp),
+        "T_base_grasp": vec(plan.T_base_grasp),
+        "reachable": plan.reachable,
+    }
+    if extra:
+        out.update(extra)
+    return out

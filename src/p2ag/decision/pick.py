@@ -1,0 +1,256 @@
+"""The pick model: logistic regression over per-fruit features, saved as a small JSON file.
+
+Two feature sets:
+
+- ``paper``: exactly the paper's parameters: depth (m, from the camera of the fruit's reference
+  view), width in the base frame (m) and segmentation area (pixels). The reference view is
+  ``centre`` when the fruit was seen there, else the view where its mask was largest.
+- ``extended``: the paper's three plus what the map knows: ripeness probability, fitted
+  radius, visibility (seen area over a full disc's), approach clearance of the best grasp and
+  the margin to the arm's reach limit.
+
+As in the paper's pipeline the classifier comes first: only fruits whose fused label is
+``ripe`` are candidates (``ripe_gate``); the others get probability 0. The best fruit is the one
+with the highest pick probability; below ``threshold`` the answer is "no pick".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from p2ag.decision.grasp import GraspCandidate, GraspPlanner
+from p2ag.errors import InputError
+from p2ag.types import Fruit, HarvestPlan
+
+PAPER_FEATURES: tuple[str, ...] = ("depth_m", "width_m", "area_px")
+EXTENDED_FEATURES: tuple[str, ...] = PAPER_FEATURES + ("p_ripe", "radius_m", "visibility", "clearance_m", "reach_margin_m")
+ALL_FEATURES = EXTENDED_FEATURES
+MODEL_FORMAT = "p2ag-pick-model/1"
+MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+DEFAULT_MODEL_NAMES = {"paper": "pick_paper.json", "extended": "pick_extended.json"}
+
+
+def reference_observation(fruit: Fruit):
+    obs = fruit.observations
+    if not obs:
+        return None
+    centre = [o for o in obs if o.view == "centre"]
+    if centre:
+        return max(centre, key=lambda o: o.area_px)
+    return max(obs, key=lambda o: o.area_px)
+
+
+def fruit_features(fruit: Fruit, grasp: GraspCandidate | None, planner: GraspPlanner) -> dict[str, float]:
+    """Every feature of :data:`ALL_FEATURES` for one fruit (NaN-free: missing values get neutral fill)."""
+    ref = reference_observation(fruit)
+    depth = float(ref.depth_m) if ref is not None and ref.depth_m is not None else 1.0
+    width = fruit.extras.get("width_m")
+    if width is None and ref is not None and ref.width_m is not None:
+        width = ref.width_m
+    width = float(width) if width is not None else 2 * fruit.radius_m
+    area = float(ref.area_px) if ref is not None else 0.0
+    vis = fruit.extras.get("visibility")
+    shoulder = np.asarray(planner.config.shoulder_base_m)
+    dist = float(np.linalg.norm(np.asarray(fruit.center_base_m) - shoulder))
+    margin = min(planner.config.reach_max_m - dist, dist - planner.config.reach_min_m)
+    clearance = float(grasp.clearance_m) if grasp is not None else -0.05
+    return {
+        "depth_m": depth,
+        "width_m": width,
+        "area_px": area,
+        "p_ripe": float(fruit.label_probs.get("ripe", 0.0)),
+        "radius_m": float(fruit.radius_m),
+        "visibility": float(vis) if vis is not None else 0.5,
+        "clearance_m": float(np.clip(clearance, -0.1, 0.1)),
+        "reach_margin_m": float(np.clip(margin, -0.3, 0.3)),
+    }
+
+
+@dataclass
+class PickModel:
+    """Standardised logistic regression: p = sigmoid(w . (x - mean) / scale + b)."""
+
+    name: str
+    features: tuple[str, ...]
+    coef: np.ndarray
+    intercept: float
+    mean: np.ndarray
+    scale: np.ndarray
+    threshold: float = 0.5
+    ripe_gate: bool = True
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.features)
+        self.coef = np.asarray(self.coef, float).reshape(-1)
+        self.mean = np.asarray(self.mean, float).reshape(-1)
+        self.scale = np.asarray(self.scale, float).reshape(-1)
+        for arr, nm in ((self.coef, "coef"), (self.mean, "mean"), (self.scale, "scale")):
+            if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{nm} must hold {n} finite numbers")
+        if np.any(self.scale <= 0):
+            raise ValueError("scale must be positive")
+        unknown = [f for f in self.features if f not in ALL_FEATURES]
+        if unknown:
+            raise ValueError(f"unknown feature(s): {', '.join(unknown)}")
+
+    # -------------------------------------------------------------- inference
+    def matrix(self, rows: Sequence[Mapping[str, float]]) -> np.ndarray:
+        return np.array([[float(r[f]) for f in self.features] for r in rows], float).reshape(len(rows), len(self.features))
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, float).reshape(-1, len(self.features))
+        z = ((X - self.mean) / self.scale) @ self.coef + self.intercept
+        return 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+
+    def score_rows(self, rows: Sequence[Mapping[str, float]], labels: Sequence[str]) -> np.ndarray:
+        if not rows:
+            return np.zeros(0)
+        p = self.predict_proba(self.matrix(rows))
+        if self.ripe_gate:
+            p = p * np.array([lab == "ripe" for lab in labels], float)
+        return p
+
+    # -------------------------------------------------------------- training
+    @classmethod
+    def fit(cls, name: str, features: Sequence[str], rows: Sequence[Mapping[str, float]], y: Sequence[int],
+            C: float = 1.0, threshold: float = 0.5, ripe_gate: bool = True, metadata: dict | None = None) -> "PickModel":
+        from sklearn.linear_model import LogisticRegression
+
+        features = tuple(features)
+        X = np.array([[float(r[f]) for f in features] for r in rows], float)
+        y = np.asarray(y, int)
+        if len(X) == 0 or len(set(y.tolist())) < 2:
+            raise InputError(f"pick model '{name}' needs training examples of both classes, got {len(X)} rows, classes {sorted(set(y.tolist()))}")
+        mean = X.mean(axis=0)
+        scale = X.std(axis=0)
+        scale[scale < 1e-9] = 1.0
+        lr = LogisticRegression(C=C, max_iter=2000, class_weight="balanced")
+        lr.fit((X - mean) / scale, y)
+        return cls(name=name, features=features, coef=lr.coef_[0], intercept=float(lr.intercept_[0]), mean=mean,
+                   scale=scale, threshold=threshold, ripe_gate=ripe_gate, metadata=dict(metadata or {}))
+
+    # -------------------------------------------------------------- files
+    def to_json(self) -> dict[str, Any]:
+        return {"format": MODEL_FORMAT, "name": self.name, "features": list(self.features),
+                "coef": [float(x) for x in self.coef], "intercept": float(self.intercept),
+                "mean": [float(x) for x in self.mean], "scale": [float(x) for x in self.scale],
+                "threshold": float(self.threshold), "ripe_gate": bool(self.ripe_gate), "metadata": self.metadata}
+
+    def save(self, path: str | Path) -> None:
+        from p2ag.io.atomic import write_json
+
+        write_json(path, self.to_json())
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = "pick model") -> "PickModel":
+        if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
+            raise InputError(f"not a pick model (expected format {MODEL_FORMAT!r})", source)
+        try:
+            feats = data["features"]
+            if not isinstance(feats, list) or not all(isinstance(f, str) for f in feats):
+                raise ValueError("features must be a list of names")
+            thr = float(data.get("threshold", 0.5))
+            if not 0.0 <= thr <= 1.0:
+                raise ValueError("threshold must lie in [0, 1]")
+            return cls(name=str(data["name"]), features=tuple(feats), coef=data["coef"], intercept=float(data["intercept"]),
+                       mean=data["mean"], scale=data["scale"], threshold=thr, ripe_gate=bool(data.get("ripe_gate", True)),
+                       metadata=dict(data.get("metadata") or {}))
+        except KeyError as exc:
+            raise InputError(f"pick model lacks field {exc.args[0]!r}", source) from None
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"invalid pick model: {exc}", source) from None
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, kind: str = "extended") -> "PickModel":
+        """Load ``path``, or the shipped model of ``kind`` ('extended' default, 'paper')."""
+        if path is None:
+            if kind not in DEFAULT_MODEL_NAMES:
+                raise InputError(f"unknown pick model kind {kind!r} (choose paper or extended)")
+            path = MODELS_DIR / DEFAULT_MODEL_NAMES[kind]
+        path = Path(path)
+        if not path.is_file():
+            raise InputError("pick model file not found", path)
+        try:
+            data = json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"not valid JSON ({exc.__class__.__name__})", path) from None
+        return cls.from_json(data, str(path))
+
+
+def default_pick_model(kind: str | None = None) -> PickModel:
+    """The shipped default ('extended' unless the model card says otherwise), or a fallback prior."""
+    kind = kind or "extended"
+    path = MODELS_DIR / DEFAULT_MODEL_NAMES.get(kind, "")
+    if path.is_file():
+        return PickModel.load(path)
+    return fallback_model(kind)
+
+
+def fallback_model(kind: str = "extended") -> PickModel:
+    """A hand-set prior (used only when the shipped JSON is missing): near, wide, clear fruit."""
+    feats = PAPER_FEATURES if kind == "paper" else EXTENDED_FEATURES
+    coef = {"depth_m": -1.0, "width_m": 0.5, "area_px": 0.5, "p_ripe": 1.0, "radius_m": 0.3, "visibility": 0.5,
+            "clearance_m": 2.0, "reach_margin_m": 2.0}
+    mean = {"depth_m": 0.45, "width_m": 0.055, "area_px": 3000, "p_ripe": 0.6, "radius_m": 0.028, "visibility": 0.6,
+            "clearance_m": 0.0, "reach_margin_m": 0.0}
+    scale = {"depth_m": 0.1, "width_m": 0.01, "area_px": 1500, "p_ripe": 0.2, "radius_m": 0.005, "visibility": 0.2,
+             "clearance_m": 0.01, "reach_margin_m": 0.03}
+    return PickModel(f"{kind}-fallback", feats, [coef[f] for f in feats], 1.0, [mean[f] for f in feats],
+                     [scale[f] for f in feats], metadata={"note": "hand-set fallback; train with `p2ag train pick`"})
+
+
+@dataclass
+class Decision:
+    plan: HarvestPlan
+    probabilities: dict[int, float]
+    features: dict[int, dict[str, float]]
+    grasps: dict[int, GraspCandidate | None]
+
+
+def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
+           view_positions: Mapping[str, np.ndarray] | None = None, threshold: float | None = None,
+           exclude: set[int] | None = None) -> Decision:
+    """Score every fruit, set ``Fruit.pick_probability``, and plan the best one (or "no pick")."""
+    thr = model.threshold if threshold is None else float(threshold)
+    exclude = exclude or set()
+    feats: dict[int, dict[str, float]] = {}
+    grasps: dict[int, GraspCandidate | None] = {}
+    for f in fruits:
+        g = planner.best(f, fruits, view_positions)
+        grasps[f.id] = g
+        feats[f.id] = fruit_features(f, g, planner)
+    probs_arr = model.score_rows([feats[f.id] for f in fruits], [f.label for f in fruits])
+    probs: dict[int, float] = {}
+    for f, p in zip(fruits, probs_arr):
+        g = grasps[f.id]
+        if g is None or not g.reachable or f.id in exclude:
+            p = 0.0  # no reachable approach: the arm cannot try, whatever the model says
+        f.pick_probability = float(p)
+        probs[f.id] = float(p)
+    if not fruits:
+        return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps)
+    best = max(fruits, key=lambda f: probs[f.id])
+    if probs[best.id] < thr:
+        n_ripe = sum(f.label == "ripe" for f in fruits)
+        why = "no fruit is ripe" if n_ripe == 0 else f"best pick probability {probs[best.id]:.2f} < threshold {thr:.2f}"
+        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps)
+    plan = planner.plan(best, probs[best.id], fruits, view_positions, reason=f"highest pick probability ({model.name})")
+    return Decision(plan, probs, feats, grasps)
+
+
+def binary_metrics(y_true: Sequence[int], y_pred: Sequence[int]) -> dict[str, float]:
+    yt = np.asarray(y_true, bool)
+    yp = np.asarray(y_pred, bool)
+    tp = int((yt & yp).sum())
+    fp = int((~yt & yp).sum())
+    fn = int((yt & ~yp).sum())
+    n = len(yt)
+    return {"n": n, "accuracy": float((yt == yp).mean()) if n else math.nan,
+            "precision": tp / (tp + fp) if tp + fp else math.nan, "recall": tp / (tp + fn) if tp + fn else math.nan}

@@ -1,0 +1,77 @@
+"""The paper's grasp formula on hand-computed cases, and the poses built from it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from p2ag.decision.grasp import GraspConfig, GraspPlanner, approach_angle, paper_grasp_center, tool_pose
+from p2ag.types import Fruit
+
+
+@pytest.mark.parametrize(
+    "angle, expected",
+    [
+        (0.0, [0.50, 0.03, 0.80]),  # factor_y = cos 0 = 1: all of w/2 along +y
+        (math.pi / 2, [0.53, 0.00, 0.80]),  # factor_x = sin 90 = 1: all along +x
+        (math.pi / 6, [0.50 + 0.5 * 0.03, 0.03 * math.sqrt(3) / 2, 0.80]),  # sin 30 = 0.5, cos 30 = 0.866
+        (math.pi, [0.50, -0.03, 0.80]),
+    ],
+)
+def test_paper_formula_hand_computed(angle, expected):
+    got = paper_grasp_center([0.50, 0.00, 0.80], 0.06, angle)
+    assert np.allclose(got, expected, atol=1e-12)
+    assert got[2] == 0.80  # z normal to the ground: unchanged
+
+
+def test_angle_of_a_direction_round_trips_through_the_formula():
+    d = np.array([0.6, 0.8, 0.0])
+    a = approach_angle(d)
+    assert math.isclose(math.sin(a), 0.6) and math.isclose(math.cos(a), 0.8)
+    assert np.allclose(paper_grasp_center([0, 0, 1], 0.1, a), [0.03, 0.04, 1.0])
+
+
+def test_tool_pose_axes():
+    T = tool_pose([0.5, 0.1, 0.8], [1.0, 0.0, 0.3])
+    R = T[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1)
+    assert np.allclose(R[:, 2], [1, 0, 0])  # approach, horizontal
+    assert np.allclose(R[:, 1], [0, 0, -1])  # tool y down
+    assert np.allclose(T[:3, 3], [0.5, 0.1, 0.8])
+
+
+def fruit(i, c, r=0.03):
+    return Fruit(id=i, center_base_m=np.array(c, float), radius_m=r, label="ripe", label_probs={"ripe": 1.0})
+
+
+def test_plan_pregrasp_is_standoff_before_the_centre_and_checks_reach():
+    planner = GraspPlanner(GraspConfig(standoff_m=0.1))
+    f = fruit(0, [0.55, 0.0, 0.6])
+    plan = planner.plan(f, 0.9, [f])
+    assert plan.pick and plan.reachable
+    assert np.allclose(plan.approach_dir_base, [1, 0, 0])
+    assert np.allclose(plan.T_base_pregrasp[:3, 3], [0.55 - 0.13, 0, 0.6])
+    far = fruit(1, [2.0, 0.0, 0.6])
+    assert planner.plan(far, 0.9, [far]).reachable is False
+
+
+def test_blocked_radial_approach_picks_a_clear_viewpoint():
+    planner = GraspPlanner()
+    target = fruit(0, [0.55, 0.0, 0.6])
+    blocker = fruit(1, [0.48, 0.0, 0.6])  # right in front, on the radial line
+    views = {"left": np.array([0.2, 0.35, 0.6]), "right": np.array([0.2, -0.35, 0.6])}
+    cands = planner.candidates(target, [target, blocker], views)
+    radial = [c for c in cands if c.viewpoint is None][0]
+    assert radial.clearance_m < 0
+    best = planner.best(target, [target, blocker], views)
+    assert best.viewpoint in ("left", "right") and best.clearance_m > radial.clearance_m
+
+
+def test_neighbour_behind_the_centre_plane_does_not_block():
+    planner = GraspPlanner()
+    target = fruit(0, [0.55, 0.0, 0.6])
+    behind = fruit(1, [0.61, 0.0, 0.6])  # touching, on the far side
+    g = [c for c in planner.candidates(target, [target, behind]) if c.viewpoint is None][0]
+    assert g.clearance_m > 0

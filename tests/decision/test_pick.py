@@ -1,0 +1,79 @@
+"""The pick model: fitting, JSON round trip with validation, and the "no pick" answer."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickModel, decide, fallback_model
+from p2ag.errors import InputError
+from p2ag.types import Fruit, FruitObservation
+
+
+def fruit(i, c, label="ripe", r=0.03, area=3000.0, depth=0.4):
+    probs = {"ripe": 0.9 if label == "ripe" else 0.05, "half_ripe": 0.05, "unripe": 0.9 if label == "unripe" else 0.03, "rotten": 0.02}
+    obs = FruitObservation(id=i, view="centre", bbox_xyxy=np.zeros(4), score=0.9, area_px=area, centroid_px=np.zeros(2),
+                           depth_m=depth, width_m=2 * r)
+    return Fruit(id=i, center_base_m=np.array(c, float), radius_m=r, label=label, label_probs=probs, observations=[obs],
+                 extras={"visibility": 0.8, "width_m": 2 * r})
+
+
+def synthetic_rows(rng, n=300):
+    rows, y = [], []
+    for _ in range(n):
+        depth = rng.uniform(0.25, 0.8)
+        width = rng.uniform(0.04, 0.08)
+        area = (600 * width / depth) ** 2
+        row = {"depth_m": depth, "width_m": width, "area_px": area, "p_ripe": rng.uniform(0.5, 1), "radius_m": width / 2,
+               "visibility": rng.uniform(0.2, 1), "clearance_m": rng.uniform(-0.03, 0.05), "reach_margin_m": 0.6 - depth}
+        rows.append(row)
+        y.append(int(depth < 0.55 and row["clearance_m"] > 0))
+    return rows, y
+
+
+def test_fit_learns_the_rule_and_round_trips(tmp_path):
+    rng = np.random.default_rng(0)
+    rows, y = synthetic_rows(rng)
+    ext = PickModel.fit("extended", EXTENDED_FEATURES, rows, y)
+    paper = PickModel.fit("paper", PAPER_FEATURES, rows, y)
+    test_rows, yt = synthetic_rows(np.random.default_rng(1))
+    acc_ext = ((ext.predict_proba(ext.matrix(test_rows)) > 0.5) == np.array(yt, bool)).mean()
+    acc_paper = ((paper.predict_proba(paper.matrix(test_rows)) > 0.5) == np.array(yt, bool)).mean()
+    assert acc_ext > 0.85 and acc_ext > acc_paper  # only the extended model sees the clearance
+    ext.save(tmp_path / "m.json")
+    back = PickModel.load(tmp_path / "m.json")
+    assert np.allclose(back.predict_proba(back.matrix(test_rows)), ext.predict_proba(ext.matrix(test_rows)))
+
+
+def test_load_validates(tmp_path):
+    p = tmp_path / "bad.json"
+    p.write_text("{not json")
+    with pytest.raises(InputError, match="bad.json"):
+        PickModel.load(p)
+    good = fallback_model("paper").to_json()
+    good["coef"] = good["coef"][:2]
+    p.write_text(json.dumps(good))
+    with pytest.raises(InputError, match="coef"):
+        PickModel.load(p)
+    with pytest.raises(InputError, match="not found"):
+        PickModel.load(tmp_path / "missing.json")
+
+
+def test_no_pick_when_nothing_is_ripe():
+    fruits = [fruit(0, [0.5, 0.0, 0.6], "unripe"), fruit(1, [0.5, 0.1, 0.6], "unripe")]
+    d = decide(fruits, fallback_model("extended"), GraspPlanner())
+    assert not d.plan.pick and "ripe" in d.plan.reason
+    assert all(f.pick_probability == 0.0 for f in fruits)
+    d = decide([], fallback_model("paper"), GraspPlanner())
+    assert not d.plan.pick
+
+
+def test_best_fruit_is_the_highest_probability_ripe_one():
+    fruits = [fruit(0, [0.5, 0.0, 0.6], "unripe"), fruit(1, [0.5, 0.2, 0.6], "ripe"), fruit(2, [3.0, 0.0, 0.6], "ripe")]
+    d = decide(fruits, fallback_model("extended"), GraspPlanner(), threshold=0.01)
+    assert d.plan.pick and d.plan.fruit_id == 1  # fruit 2 is out of reach
+    assert d.probabilities[2] == 0.0
+    assert d.plan.T_base_grasp is not None and np.allclose(d.plan.grasp_center_base_m, fruits[1].center_base_m)

@@ -1,0 +1,103 @@
+"""Association and fusion on hand-made observations: no simulator involved."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from p2ag.geometry.transforms import look_at
+from p2ag.mapping.semantic_map import SemanticMap
+from p2ag.types import CameraIntrinsics, FruitObservation
+
+CAM = CameraIntrinsics.from_fov(640, 480, np.deg2rad(58))
+RIPE = {"ripe": 0.9, "half_ripe": 0.05, "unripe": 0.03, "rotten": 0.02}
+UNRIPE = {"ripe": 0.05, "half_ripe": 0.1, "unripe": 0.8, "rotten": 0.05}
+
+
+def observe(oid, view, T_base_cam, center, radius, rng, probs=RIPE, noise=0.0008, n=300):
+    """The observation a camera at T_base_cam would make of a sphere (visible cap points)."""
+    eye = T_base_cam[:3, 3]
+    to_cam = eye - center
+    to_cam /= np.linalg.norm(to_cam)
+    pts = []
+    while len(pts) < n:
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        if d @ to_cam > 0.3:
+            pts.append(center + radius * d)
+    P = np.array(pts) + rng.normal(scale=noise, size=(n, 3))
+    surface = center + radius * to_cam
+    depth = float(np.linalg.norm(surface - eye))
+    area = np.pi * (CAM.fx * radius / (depth + radius)) ** 2
+    return FruitObservation(id=oid, view=view, bbox_xyxy=np.zeros(4), score=0.9, area_px=area, centroid_px=np.zeros(2),
+                            depth_m=depth, depth_source="centroid", valid_depth_px=int(area), xyz_base_m=surface,
+                            width_m=2 * radius * 0.97, points_base_m=P, label=max(probs, key=probs.get), label_probs=probs)
+
+
+def views_around(target):
+    out = {}
+    for name, eye in {"left": [0.15, 0.3, 0.8], "centre": [0.15, 0.0, 0.8], "right": [0.15, -0.3, 0.8], "top": [0.2, 0.0, 1.15]}.items():
+        out[name] = look_at(np.array(eye), target)
+    return out
+
+
+def test_one_fruit_seen_in_four_views_becomes_one():
+    rng = np.random.default_rng(1)
+    c = np.array([0.55, 0.02, 0.82])
+    m = SemanticMap()
+    for name, T in views_around(c).items():
+        m.add(name, [observe(0, name, T, c, 0.03, rng)], T_base_cam=T, camera=CAM)
+    fruits = m.fruits()
+    assert len(fruits) == 1
+    f = fruits[0]
+    assert f.views == ["centre", "left", "right", "top"]
+    assert np.linalg.norm(f.center_base_m - c) < 0.003
+    assert abs(f.radius_m - 0.03) < 0.003
+    assert f.label == "ripe" and abs(sum(f.label_probs.values()) - 1) < 1e-6
+    assert f.extras["visibility"] is not None and f.extras["visibility"] > 0.5
+
+
+def test_two_touching_fruits_stay_two_and_do_not_swap():
+    rng = np.random.default_rng(2)
+    a = np.array([0.55, 0.0, 0.82])
+    b = a + np.array([0.0, 0.058, 0.0])  # radii 0.03 + 0.028: touching
+    m = SemanticMap()
+    for name, T in views_around((a + b) / 2).items():
+        obs = [observe(0, name, T, a, 0.03, rng, RIPE), observe(1, name, T, b, 0.028, rng, UNRIPE)]
+        if name == "right":
+            obs = obs[::-1]  # order within a view must not matter
+        m.add(name, obs, T_base_cam=T, camera=CAM)
+    fruits = m.fruits()
+    assert len(fruits) == 2
+    by_label = {f.label: f for f in fruits}
+    assert set(by_label) == {"ripe", "unripe"}
+    assert np.linalg.norm(by_label["ripe"].center_base_m - a) < 0.004
+    assert np.linalg.norm(by_label["unripe"].center_base_m - b) < 0.004
+    assert all(len(f.observations) == 4 for f in fruits)
+
+
+def test_one_to_one_within_a_view():
+    """Two detections in the same view never merge, however close (a split mask stays two)."""
+    rng = np.random.default_rng(3)
+    c = np.array([0.55, 0.0, 0.82])
+    T = views_around(c)["centre"]
+    m = SemanticMap()
+    m.add("centre", [observe(0, "centre", T, c, 0.03, rng), observe(1, "centre", T, c + [0, 0.004, 0], 0.03, rng)], T, CAM)
+    assert len(m.fruits()) == 2
+
+
+def test_map_json_and_picture(tmp_path):
+    rng = np.random.default_rng(4)
+    c = np.array([0.55, 0.0, 0.82])
+    m = SemanticMap()
+    for name, T in views_around(c).items():
+        m.add(name, [observe(0, name, T, c, 0.03, rng)], T, CAM)
+    no_depth = FruitObservation(id=5, view="extra", bbox_xyxy=np.zeros(4), score=0.5, area_px=10.0, centroid_px=np.zeros(2))
+    m.add("extra", [no_depth])
+    m.save(tmp_path / "map.json")
+    data = json.loads((tmp_path / "map.json").read_text())
+    assert data["n_observations"] == 5 and data["n_unplaced"] == 1
+    assert len(data["fruits"]) == 1 and len(data["fruits"][0]["observations"]) == 4
+    m.draw(tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 1000
