@@ -14,7 +14,9 @@ from typing import Optional
 
 import typer
 
-from p2ag.errors import InputError
+os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")  # before cv2 loads: faults are reported in one line
+
+from p2ag.errors import InputError  # noqa: E402
 
 app = typer.Typer(
     name="p2ag",

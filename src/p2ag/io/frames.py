@@ -23,6 +23,11 @@ from p2ag.errors import InputError
 from p2ag.io.atomic import write_image, write_json
 from p2ag.types import CameraIntrinsics, Frame, validate_rigid_transform
 
+try:  # corrupt files are reported by us, in one line: keep OpenCV's own warnings quiet
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+except AttributeError:  # pragma: no cover - older OpenCV builds
+    pass
+
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 DEPTH_SCALE_M = 0.001  # one unit of the uint16 depth PNG, in metres
 
