@@ -101,30 +101,38 @@ def measure(
     """
     observations: list[FruitObservation] = []
     for i in range(len(instances)):
-        mask = instances.masks[i]
+        full_mask = instances.masks[i]
+        box = mask_bbox(full_mask)
+        # work on the mask's box plus a margin (for the depth-edge window): same numbers, less work
+        h, w = full_mask.shape
+        x0, y0 = max(int(box[0]) - 2, 0), max(int(box[1]) - 2, 0)
+        x1, y1 = min(int(box[2]) + 2, w), min(int(box[3]) + 2, h)
+        mask = full_mask[y0:y1, x0:x1]
         area, cu, cv = mask_moments(mask)
         obs = FruitObservation(
             id=i,
             view=view,
-            bbox_xyxy=mask_bbox(mask) if area > 0 else instances.boxes[i].copy(),
+            bbox_xyxy=box if area > 0 else instances.boxes[i].copy(),
             score=float(instances.scores[i]),
             area_px=area,
-            centroid_px=np.array([cu, cv]),
-            mask=mask if keep_masks else None,
+            centroid_px=np.array([cu + x0, cv + y0]),
+            mask=full_mask if keep_masks else None,
         )
         if depth_m is not None and area > 0:
+            depth = depth_m[y0:y1, x0:x1]
+            crop_cam = CameraIntrinsics(camera.fx, camera.fy, camera.cx - x0, camera.cy - y0, x1 - x0, y1 - y0)
             eroded = erode_mask(mask)
-            sample = sample_depth(depth_m, mask, (cu, cv), eroded=eroded)
+            sample = sample_depth(depth, mask, (cu, cv), eroded=eroded)
             obs.valid_depth_px = sample.valid_px
             if sample.depth_m is not None:
                 z = sample.depth_m
                 obs.depth_m = z
                 obs.depth_source = sample.source
-                obs.xyz_camera_m = backproject(cu, cv, z, camera)
-                width = fruit_width(depth_m, mask, (cu, cv), z, camera)
+                obs.xyz_camera_m = backproject(cu, cv, z, crop_cam)
+                width = fruit_width(depth, mask, (cu, cv), z, crop_cam)
                 if width is not None:
                     obs.width_m, obs.width_ends_camera_m = width
-                obs.points_camera_m = surface_points(depth_m, eroded, camera)
+                obs.points_camera_m = surface_points(depth, eroded, crop_cam)
                 if T_base_cam is not None:
                     obs.xyz_base_m = apply_transform(T_base_cam, obs.xyz_camera_m)
                     if obs.width_ends_camera_m is not None:
