@@ -68,6 +68,31 @@ def demo(
     run_demo(out, seed=seed)
 
 
+# ----------------------------------------------------------------------------- simulate
+@app.command()
+def simulate(
+    out: Path = typer.Option(..., "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite."),
+    plants: int = typer.Option(..., "--plants", help="Number of procedural plants (at least 1)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the whole dataset; the same seed gives the same bytes."),
+    viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help="'quarter-sphere' (left, centre, right, top around the plant centroid, as in the paper) or 'random' (random poses and distances, for training data)."),
+    views_per_plant: Optional[int] = typer.Option(None, "--views-per-plant", help="Views per plant (default 4 for quarter-sphere, at most 4; 8 for random)."),
+    depth: str = typer.Option("ideal", "--depth", help="Depth sensor: 'ideal' (exact), 'noisy' (ToF/structured-light model: noise ~ depth^2, holes at edges and dark surfaces) or 'stereo' (StereoSGBM on a 5 cm stereo pair)."),
+    width: int = typer.Option(640, "--width", help="Image width in pixels."),
+    height: int = typer.Option(480, "--height", help="Image height in pixels."),
+    fov: float = typer.Option(58.0, "--fov", help="Vertical field of view of the wrist camera, degrees."),
+    radius: float = typer.Option(0.4, "--radius", help="Quarter-sphere radius: camera distance from the plant centroid, metres."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
+) -> None:
+    """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from p2ag.sim.dataset import write_dataset
+
+    summary = write_dataset(out, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
+                            width=width, height=height, fov_deg=fov, radius=radius, overwrite=overwrite)
+    _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
+            f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``p2ag`` command."""
     try:
