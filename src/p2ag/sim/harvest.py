@@ -84,6 +84,14 @@ class HarvestWorld:
         # the arm's stiff position servos (kp 4000, kv 200) on light links are unstable under
         # explicit Euler at 2 ms: integrate damping implicitly (this world only)
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        # firm finger-fruit contacts: the default soft contact lets a light fruit sink 12 mm into
+        # the pads and creep out of the grip; stiffer solref/solimp and a few no-slip iterations
+        m.opt.noslip_iterations = 4
+        firm = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("finger_left_pad", "finger_right_pad")]
+        firm += list(world.fruit_geom_id.values())
+        for gid in firm:
+            m.geom_solref[gid] = [0.004, 1.0]
+            m.geom_solimp[gid] = [0.95, 0.99, 0.001, 0.5, 2.0]
         self.grasp_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp_site")
         # fingers: force actuators, ctrl in newtons along the opening direction
         for aid in world.gripper_actuator_ids:
@@ -235,6 +243,8 @@ class PickOutcome:
     knocked_off: list[int] = field(default_factory=list)
     detached: list[dict[str, Any]] = field(default_factory=list)
     wall_s: float = 0.0
+    target_in_tool_m: list[float] | None = None  # the target's centre in the grasp-site frame after the retreat
+    fingers_m: list[float] | None = None
 
 
 def execute_pick(hw: HarvestWorld, plan: HarvestPlan, target_gt: int | None) -> PickOutcome:
@@ -266,6 +276,10 @@ def execute_pick(hw: HarvestWorld, plan: HarvestPlan, target_gt: int | None) -> 
     hw.run_segment(q_pre, q_pre, 0.15, -cfg.close_force_n, target_gt, log)
     after = {fid for fid in hw.fruit_ids if hw.attached(fid)}
     came_off = sorted(before - after)
+    if target_gt is not None:
+        T = w.site_pose(hw.grasp_site)
+        log["target_in_tool_m"] = [round(float(x), 4) for x in T[:3, :3].T @ (hw.fruit_center(target_gt) - T[:3, 3])]
+        log["fingers_m"] = [round(float(x), 4) for x in w.data.qpos[w.gripper_qpos_adr]]
     held = [fid for fid in came_off if hw.in_gripper(fid)]
     knocked = [fid for fid in came_off if fid != target_gt or fid not in held]
     if target_gt is not None and target_gt in held:
@@ -286,7 +300,8 @@ def execute_pick(hw: HarvestWorld, plan: HarvestPlan, target_gt: int | None) -> 
     w.set_arm_qpos(q_pre)
     hw.open_gripper()
     return PickOutcome(ok, target_gt, reason, knocked_off=[f for f in knocked if f != target_gt] if target_gt in held else knocked,
-                       detached=log.get("detached", []), wall_s=time.perf_counter() - t0)
+                       detached=log.get("detached", []), wall_s=time.perf_counter() - t0,
+                       target_in_tool_m=log.get("target_in_tool_m"), fingers_m=log.get("fingers_m"))
 
 
 # ----------------------------------------------------------------------------- perception
@@ -564,7 +579,8 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
                 failed_at.append(np.asarray(plan.grasp_center_base_m, float))
             knocked_total.extend(out.knocked_off)
             outcome = {"success": out.success, "target_gt": target_gt, "reason": out.reason, "knocked_off": out.knocked_off,
-                       "detached": out.detached, "wall_s": round(out.wall_s, 3)}
+                       "detached": out.detached, "target_in_tool_m": out.target_in_tool_m, "fingers_m": out.fingers_m,
+                       "wall_s": round(out.wall_s, 3)}
         t3 = time.perf_counter()
         cyc = {"cycle": cycle, "n_map": len(fruits), "plan": {"pick": plan.pick, "fruit_id": plan.fruit_id,
                "probability": round(float(plan.probability), 4), "reason": plan.reason, "viewpoint": plan.viewpoint},
@@ -635,3 +651,41 @@ def plan_target_fruit(plan: HarvestPlan, gt: Sequence[GTFruit]) -> int | None:
         if d < g.radius + 0.01 and d < bd:
             best, bd = g.id, d
     return best
+
+
+# ----------------------------------------------------------------------------- survey (training data)
+def survey_plant(plant_seed: int, perception: Perception, config: HarvestConfig | None = None,
+                 model: PickModel | None = None) -> dict[str, Any]:
+    """One four-view look at a fresh plant, no picking: the map's fruits with their pick-model
+    features and the true "should pick" label (ripe, within reach, not blocked for the gripper).
+
+    Returns ``{"rows": [{"features", "label", "y", "gt_id"}], "map": map record, "look": Look}``.
+    """
+    from p2ag.decision.pick import fallback_model
+    from p2ag.evaluation.harvest import map_record
+    from p2ag.sim.plant import generate_plant
+    from p2ag.sim.scene import SimWorld
+
+    cfg = config or HarvestConfig()
+    rng = np.random.default_rng(np.random.SeedSequence([int(plant_seed), 0x5E]))
+    world = SimWorld(generate_plant(plant_seed), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
+    try:
+        hw = HarvestWorld(world, cfg)
+        planner = GraspPlanner(sim_grasp_config())
+        centroid = world.plant.centroid_base_m
+        view_positions = {v.name: v.eye_base_m for v in quarter_sphere_viewpoints(centroid, radius=cfg.view_radius_m)}
+        gt = ground_truth(hw, planner, view_positions)
+        lk = look(hw, perception, rng, centroid)
+        fruits = lk.semantic_map.fruits()
+        dec = decide(fruits, model or fallback_model("extended"), planner, view_positions)
+        rec, match = map_record(fruits, [g.center for g in gt], [g.radius for g in gt], [g.cls for g in gt],
+                                _visible(lk, [g.id for g in gt]))
+        gt_by_idx = {i: gt[j] for i, j, _ in match.pairs}
+        rows = []
+        for i, f in enumerate(fruits):
+            g = gt_by_idx.get(i)
+            rows.append({"plant": int(plant_seed), "features": dec.features[f.id], "label": f.label,
+                         "y": int(g.pickable) if g else 0, "gt_id": None if g is None else g.id})
+        return {"rows": rows, "map": rec, "look": lk, "gt": [_gt_json(g) for g in gt]}
+    finally:
+        world.close()

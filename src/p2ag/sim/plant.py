@@ -235,8 +235,9 @@ def generate_plant(
         for j in range(n_fruit):
             diam = float(np.clip(rng.normal(mean_d, 0.08 * (dmax - dmin) + 0.002), dmin, dmax))
             r_xy = diam / 2.0
-            flat = rng.uniform(0.78, 0.9) if variety == "normal" else rng.uniform(0.88, 0.98)
-            radii = np.array([r_xy * rng.uniform(0.97, 1.03), r_xy * rng.uniform(0.97, 1.03), r_xy * flat])
+            flat = rng.uniform(0.78, 0.9) if variety == "normal" else rng.uniform(0.86, 0.96)
+            rx, ry = r_xy * rng.uniform(0.97, 1.03), r_xy * rng.uniform(0.97, 1.03)
+            radii = np.array([rx, ry, min(rx, ry) * flat])
             placed = False
             for _ in range(25):
                 s_att = 0.25 + 0.75 * (j + rng.uniform(-0.3, 0.3)) / max(n_fruit - 1, 1) if n_fruit > 1 else 0.6

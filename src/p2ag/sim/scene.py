@@ -549,6 +549,11 @@ def _add_plant(spec, plant: PlantSpec) -> None:
         eq.name1 = f"fruit_{f.id}"
         eq.name2 = "plant"
         eq.active = True
+        data = np.zeros(len(eq.data))
+        data[0:3] = f.attach_base_m  # anchor (in body2 = plant, i.e. base coordinates): the pedicel's joint
+        data[10] = 1.0  # relative pose from the initial pose (relquat 0), torquescale 1
+        eq.data = data
+        eq.solref = [0.005, 1.0]
 
 
 def _rot_y_small(a: float) -> np.ndarray:

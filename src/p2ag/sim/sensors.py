@@ -48,8 +48,10 @@ def noisy_depth(depth_m: np.ndarray, rgb: np.ndarray, rng: np.random.Generator) 
 
 
 def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, fx: float, baseline_m: float,
-                 num_disparities: int = 128, block_size: int = 5) -> np.ndarray:
-    """Depth (metres, 0 = none) of the left image from a rectified stereo pair with StereoSGBM."""
+                 min_depth_m: float = 0.15, block_size: int = 5) -> np.ndarray:
+    """Depth (metres, 0 = none) of the left image from a rectified stereo pair with StereoSGBM;
+    the disparity search covers depths from ``min_depth_m`` out."""
+    num_disparities = int(np.ceil(fx * baseline_m / min_depth_m / 16.0)) * 16
     gl = cv2.cvtColor(np.asarray(left_rgb, np.uint8), cv2.COLOR_RGB2GRAY)
     gr = cv2.cvtColor(np.asarray(right_rgb, np.uint8), cv2.COLOR_RGB2GRAY)
     num_disparities = max(16, int(num_disparities) // 16 * 16)
