@@ -185,12 +185,19 @@ class PickModel:
 
 
 def default_pick_model(kind: str | None = None) -> PickModel:
-    """The shipped default ('extended' unless the model card says otherwise), or a fallback prior."""
-    kind = kind or "extended"
-    path = MODELS_DIR / DEFAULT_MODEL_NAMES.get(kind, "")
-    if path.is_file():
-        return PickModel.load(path)
-    return fallback_model(kind)
+    """The shipped model of ``kind`` ('paper' | 'extended'); with ``kind`` None, the one that
+    ``p2ag train pick`` found better on held-out plants (its metadata's ``default``). Falls
+    back to a hand-set prior when no model is shipped."""
+    if kind is not None:
+        path = MODELS_DIR / DEFAULT_MODEL_NAMES.get(kind, "")
+        if kind not in DEFAULT_MODEL_NAMES:
+            raise InputError(f"unknown pick model kind {kind!r} (choose paper or extended)")
+        return PickModel.load(path) if path.is_file() else fallback_model(kind)
+    loaded = {k: PickModel.load(MODELS_DIR / n) for k, n in DEFAULT_MODEL_NAMES.items() if (MODELS_DIR / n).is_file()}
+    if not loaded:
+        return fallback_model("extended")
+    named = [m.metadata.get("default") for m in loaded.values() if m.metadata.get("default") in loaded]
+    return loaded[named[0]] if named else loaded.get("extended", next(iter(loaded.values())))
 
 
 def fallback_model(kind: str = "extended") -> PickModel:

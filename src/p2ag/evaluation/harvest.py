@@ -110,3 +110,62 @@ def harvest_summary(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "knocked_off": sum(t.get("knocked_off", 0) for t in trials),
         "ripe_left": sum(t["ripe_left"] for t in trials),
     }
+
+
+def _median(values: Sequence[float]) -> float | None:
+    return percentile(values, 50)
+
+
+def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
+                     model_kind: str | None = None, baseline: bool = True, progress: Any | None = None,
+                     model_path: Any | None = None) -> dict[str, Any]:
+    """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
+    and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
+    import time as _time
+
+    from p2ag.decision.pick import PickModel, binary_metrics, default_pick_model
+    from p2ag.sim.harvest import HarvestConfig, Perception, harvest_plant
+
+    model = PickModel.load(model_path) if model_path is not None else default_pick_model(model_kind)
+    perc = Perception(perception)
+    cfg = HarvestConfig(depth_mode=depth_mode)
+    t0 = _time.perf_counter()
+    trials, base_trials = [], []
+    for k in range(plants):
+        s = seed + k
+        trials.append(harvest_plant(s, model, perc, cfg, mode="map"))
+        if baseline:
+            base_trials.append(harvest_plant(s, model, perc, cfg, mode="direct"))
+        if progress is not None:
+            progress(k + 1)
+    rows = [r for t in trials for r in t["pick_rows"]]
+    y = [r["y"] for r in rows]
+    yp = [int(r["p"] >= model.threshold) for r in rows]
+    pm = binary_metrics(y, yp)
+    cycles = [c for t in trials for c in t["cycles"]]
+    report: dict[str, Any] = {
+        "plants": plants,
+        "seed": seed,
+        "depth": depth_mode,
+        "perception": perc.description,
+        "pick_model_name": model.name,
+        "fruits_gt": sum(t["n_fruits"] for t in trials),
+        "ripe_reachable": sum(t["ripe_reachable"] for t in trials),
+        "map": map_metrics([t["map"] for t in trials]),
+        "pick_model": {"accuracy": pm["accuracy"], "precision": pm["precision"], "recall": pm["recall"], "n": pm["n"],
+                       "positives": int(sum(y))},
+        "harvest": harvest_summary(trials),
+        "cycle_s": {
+            "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles if c["n_map"] or True]),
+            "total_median": _median([c["total_s"] for c in cycles]),
+            "cycles": len(cycles),
+        },
+        "wall_s": round(_time.perf_counter() - t0, 1),
+        "per_plant": [{k: t[k] for k in ("plant_seed", "n_fruits", "ripe_reachable", "attempts", "successes", "wrong_picks",
+                                         "knocked_off", "ripe_left")} for t in trials],
+    }
+    if baseline:
+        report["baseline_direct"] = harvest_summary(base_trials)
+        report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "wrong_picks", "knocked_off", "ripe_left")}
+                                                  for t in base_trials]
+    return report
