@@ -294,6 +294,7 @@ class HarvestPlan:
     T_base_pregrasp: np.ndarray | None = None
     T_base_grasp: np.ndarray | None = None
     reachable: bool | None = None
+    target_radius_m: float | None = None  # expected fruit radius (the gripper opens to fit it)
 
     @property
     def pick(self) -> bool:

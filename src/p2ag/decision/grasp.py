@@ -65,7 +65,7 @@ class GraspConfig:
     reach_min_m: float = 0.25
     reach_max_m: float = 0.80
     standoff_m: float = 0.12  # pre-grasp distance before the fruit centre
-    finger_margin_m: float = 0.012  # open fingers reach this far beyond the fruit's radius
+    finger_margin_m: float = 0.024  # the open fingers' outer faces lie this far beyond the fruit's radius
     min_height_m: float = 0.05
 
 
@@ -165,7 +165,8 @@ class GraspPlanner:
             return HarvestPlan(fruit_id=None, probability=probability, reason="no approach direction")
         return HarvestPlan(fruit_id=fruit.id, probability=float(probability), reason=reason, viewpoint=g.viewpoint,
                            grasp_center_base_m=g.center, approach_dir_base=g.approach,
-                           T_base_pregrasp=g.T_base_pregrasp, T_base_grasp=g.T_base_grasp, reachable=g.reachable)
+                           T_base_pregrasp=g.T_base_pregrasp, T_base_grasp=g.T_base_grasp, reachable=g.reachable,
+                           target_radius_m=float(fruit.radius_m))
 
 
 def plan_to_json(plan: HarvestPlan, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -187,6 +188,7 @@ def plan_to_json(plan: HarvestPlan, extra: Mapping[str, Any] | None = None) -> d
         "T_base_pregrasp": vec(plan.T_base_pregrasp),
         "T_base_grasp": vec(plan.T_base_grasp),
         "reachable": plan.reachable,
+        "target_radius_m": None if plan.target_radius_m is None else round(float(plan.target_radius_m), 5),
     }
     if extra:
         out.update(extra)

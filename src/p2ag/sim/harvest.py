@@ -10,7 +10,7 @@ One cycle:
 4. the arm goes (kinematically) to the pre-grasp pose, then under physics approaches along the
    tool z, closes the fingers with a set force, pulls back: a fruit's peduncle (modelled here as
    a stiff spring-damper to its rest pose that carries its weight; the scene's weld equalities
-   are switched off) gives way when it carries more than ``break_force_n`` (any fruit: a
+   are switched off) gives way when it carries more than its break force (60 N per kg of fruit, 3 to 15 N) (any fruit: a
    neighbour pushed too hard is knocked off), and the arm retreats to the pre-grasp pose.
 
 A pick succeeds when the target is between the fingers after the retreat and no other fruit
@@ -48,12 +48,14 @@ class HarvestConfig:
     image_size: tuple[int, int] = (640, 480)
     fov_y_deg: float = 58.0
     view_radius_m: float = 0.45
-    break_force_n: float = 8.0  # the peduncle gives way above this force (its own weight included)
+    break_force_per_kg: float = 60.0  # the peduncle gives way above this force per kg of fruit
+    break_force_min_n: float = 3.0  # (own weight included; clipped to 3..15 N)
     close_force_n: float = 15.0  # per finger
     approach_s: float = 0.6
     close_s: float = 0.35
     retreat_s: float = 0.8
     max_cycles: int = 12
+    finger_clearance_m: float = 0.010  # open the pads this much wider than the expected fruit radius
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)
     scene_seed: int | None = None  # default: the plant seed
@@ -118,7 +120,14 @@ class HarvestWorld:
             self._dof[f.id] = int(m.jnt_dofadr[j])
             self._qadr[f.id] = int(m.jnt_qposadr[j])
             self._attached.add(f.id)
-        self.k_lin, self.k_rot = 2500.0, 0.6  # N/m, N m/rad
+        # spring rates from the fruit's own mass and inertia (natural frequency ~ OMEGA): the
+        # force is applied explicitly, so a fixed stiffness would go unstable on cherries
+        self.omega_lin, self.omega_rot = 140.0, 90.0  # rad/s, omega * dt < 0.3
+        self.break_force: dict[int, float] = {}
+        for f in world.plant.fruits:
+            mass = float(m.body_subtreemass[world.fruit_body_id[f.id]])
+            # a bigger fruit hangs on a stronger peduncle: ~60 N/kg, 3..15 N
+            self.break_force[f.id] = float(np.clip(config.break_force_per_kg * mass, config.break_force_min_n, 15.0))
         self.open_gripper()
 
     @property
@@ -148,8 +157,8 @@ class HarvestWorld:
             v = d.qvel[dof: dof + 3]
             R = d.xmat[b].reshape(3, 3)
             w_world = R @ d.qvel[dof + 3: dof + 6]
-            c_lin = 2.0 * math.sqrt(self.k_lin * mass)
-            F = self.k_lin * (x0 - d.xpos[b]) - c_lin * v - mass * m.opt.gravity
+            k_lin = mass * self.omega_lin**2
+            F = k_lin * (x0 - d.xpos[b]) - 2.0 * mass * self.omega_lin * v - mass * m.opt.gravity
             qerr = np.zeros(4)
             qinv = np.zeros(4)
             mj.mju_negQuat(qinv, d.xquat[b])
@@ -157,7 +166,7 @@ class HarvestWorld:
             rv = np.zeros(3)
             mj.mju_quat2Vel(rv, qerr, 1.0)
             inertia = float(np.max(m.body_inertia[b]))
-            Tq = self.k_rot * rv - 2.0 * math.sqrt(self.k_rot * inertia) * w_world
+            Tq = inertia * self.omega_rot**2 * rv - 2.0 * inertia * self.omega_rot * w_world
             d.xfrc_applied[b, :3] = F
             d.xfrc_applied[b, 3:] = Tq
             out[fid] = float(np.linalg.norm(F))
@@ -174,13 +183,15 @@ class HarvestWorld:
             d.qvel[self._dof[fid]: self._dof[fid] + 6] = 0
         self.mj.mj_forward(self.world.model, d)
 
-    def open_gripper(self) -> None:
+    def open_gripper(self, opening_m: float | None = None) -> None:
+        """Kinematically open each finger to ``opening_m`` (fully open when None)."""
         from p2ag.sim.scene import GRIPPER_OPEN_M
 
         d = self.world.data
-        d.qpos[self.world.gripper_qpos_adr] = GRIPPER_OPEN_M
+        q = GRIPPER_OPEN_M if opening_m is None else float(np.clip(opening_m, 0.0, GRIPPER_OPEN_M))
+        d.qpos[self.world.gripper_qpos_adr] = q
         d.qvel[:] = 0
-        d.ctrl[self.world.gripper_actuator_ids] = 8.0  # hold open
+        d.ctrl[self.world.gripper_actuator_ids] = 0.0
         self.mj.mj_forward(self.world.model, d)
 
     def remove_fruit(self, fid: int) -> None:
@@ -211,24 +222,29 @@ class HarvestWorld:
         local = T[:3, :3].T @ (p - T[:3, 3])
         f = self.world.plant.fruit(fid)
         return abs(local[0]) < 0.02 and abs(local[1]) < 0.03 and abs(local[2]) < float(max(f.radii_m)) + 0.03 and \
-            not self.attached(fid) and d.qpos[self.world.gripper_qpos_adr].max() > 0.0005
+            not self.attached(fid)
 
     # --------------------------------------------------------------- physics
-    def run_segment(self, q_from: np.ndarray, q_to: np.ndarray, duration_s: float, finger_force: float,
-                    target: int | None, log: dict[str, Any]) -> None:
+    def run_segment(self, q_from: np.ndarray, q_to: np.ndarray, duration_s: float, finger_force: float | None,
+                    target: int | None, log: dict[str, Any], finger_hold_m: float | None = None) -> None:
         """Step the physics for ``duration_s`` with the arm's targets moving q_from -> q_to
-        (smoothstep) and the fingers pushed with ``finger_force`` (negative closes); breaks
-        peduncles above ``break_force_n`` as it goes."""
+        (smoothstep) and the fingers pushed with ``finger_force`` (negative closes) or, when it is
+        None, held at ``finger_hold_m`` by a PD loop; breaks
+        peduncles above their break force as it goes."""
         w = self.world
         m, d = w.model, w.data
         n = max(1, int(round(duration_s / m.opt.timestep)))
-        d.ctrl[w.gripper_actuator_ids] = finger_force
+        if finger_force is not None:
+            d.ctrl[w.gripper_actuator_ids] = finger_force
+        gq, gv = w.gripper_qpos_adr, [m.jnt_dofadr[m.actuator_trnid[a, 0]] for a in w.gripper_actuator_ids]
         for k in range(n):
+            if finger_force is None:
+                d.ctrl[w.gripper_actuator_ids] = np.clip(300.0 * (finger_hold_m - d.qpos[gq]) - 8.0 * d.qvel[gv], -40, 40)
             s = min(1.0, (k + 1) / (0.8 * n))
             s = s * s * (3 - 2 * s)
             d.ctrl[w.arm_actuator_ids] = q_from + s * (q_to - q_from)
             for fid, force in self.peduncle_forces().items():
-                if force > self.cfg.break_force_n:
+                if force > self.break_force[fid]:
                     self.detach(fid)
                     log.setdefault("detached", []).append({"fruit": fid, "force_n": round(force, 2), "t_step": k,
                                                             "target": fid == target})
@@ -245,6 +261,12 @@ class PickOutcome:
     wall_s: float = 0.0
     target_in_tool_m: list[float] | None = None  # the target's centre in the grasp-site frame after the retreat
     fingers_m: list[float] | None = None
+
+
+def plan_radius(plan: HarvestPlan) -> float:
+    """The fruit radius a plan expects (HarvestPlan.target_radius_m, else 45 mm: fully open)."""
+    r = getattr(plan, "target_radius_m", None)
+    return 0.045 if r is None else float(r)
 
 
 def execute_pick(hw: HarvestWorld, plan: HarvestPlan, target_gt: int | None) -> PickOutcome:
@@ -265,11 +287,14 @@ def execute_pick(hw: HarvestWorld, plan: HarvestPlan, target_gt: int | None) -> 
         return PickOutcome(False, target_gt, f"grasp out of reach ({ik_grasp.position_error_m * 1000:.0f} mm)", wall_s=time.perf_counter() - t0)
     before = {fid for fid in hw.fruit_ids if hw.attached(fid)}
     w.set_arm_qpos(ik_pre.qpos)
-    hw.open_gripper()
+    # open just enough for the fruit the plan expects (pads' inner faces 12 mm + q from the axis)
+    radius = plan_radius(plan)
+    opening = float(np.clip(radius + hw.cfg.finger_clearance_m - 0.012, 0.004, 0.045))
+    hw.open_gripper(opening)
     hw.settle_fruits()
     log: dict[str, Any] = {}
     q_pre, q_grasp = ik_pre.qpos, ik_grasp.qpos
-    hw.run_segment(q_pre, q_grasp, cfg.approach_s, 8.0, target_gt, log)
+    hw.run_segment(q_pre, q_grasp, cfg.approach_s, None, target_gt, log, finger_hold_m=opening)
     hw.run_segment(q_grasp, q_grasp, cfg.close_s, -cfg.close_force_n, target_gt, log)
     # pull straight back along the approach (the peduncle breaks under the pull), then retreat
     hw.run_segment(q_grasp, q_pre, cfg.retreat_s, -cfg.close_force_n, target_gt, log)
@@ -640,7 +665,7 @@ def direct_plan(lk: Look, planner: GraspPlanner, exclude: set[int]) -> HarvestPl
     T_p = tool_pose(center - d * (planner.config.standoff_m + w / 2), d)
     return HarvestPlan(fruit_id=int(o.id), probability=1.0, reason="nearest fruit labelled ripe (centre view)", viewpoint="centre",
                        grasp_center_base_m=center, approach_dir_base=d, T_base_pregrasp=T_p, T_base_grasp=T_g,
-                       reachable=planner.geometric_reach(center))
+                       reachable=planner.geometric_reach(center), target_radius_m=w / 2)
 
 
 def plan_target_fruit(plan: HarvestPlan, gt: Sequence[GTFruit]) -> int | None:
