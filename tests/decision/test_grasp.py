@@ -60,8 +60,8 @@ def test_plan_pregrasp_is_standoff_before_the_centre_and_checks_reach():
 def test_blocked_radial_approach_picks_a_clear_viewpoint():
     planner = GraspPlanner()
     target = fruit(0, [0.55, 0.0, 0.6])
-    blocker = fruit(1, [0.48, 0.0, 0.6])  # right in front, on the radial line
-    views = {"left": np.array([0.2, 0.35, 0.6]), "right": np.array([0.2, -0.35, 0.6])}
+    blocker = fruit(1, [0.45, 0.0, 0.6])  # 10 cm in front, on the radial line
+    views = {"left": np.array([0.5, 0.4, 0.6]), "right": np.array([0.5, -0.4, 0.6])}
     cands = planner.candidates(target, [target, blocker], views)
     radial = [c for c in cands if c.viewpoint is None][0]
     assert radial.clearance_m < 0
