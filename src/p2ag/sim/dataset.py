@@ -9,8 +9,8 @@
     DIR/masks/NAME.png     uint16 fruit id per pixel (0 = none); ids are unique in the folder
     DIR/ground_truth.json  every fruit (id, class, variety, center_base_m, radii_m,
                            R_base_fruit, truss, peduncle_attach_base_m, and per view of its
-                           plant: visible_fraction, bbox_xyxy, area_px), plants, views and the
-                           viewpoints the arm could not reach
+                           plant: visible_fraction, bbox_xyxy, area_px, center_px, center_visible), plants,
+                           views and the viewpoints the arm could not reach
     DIR/annotations.json   COCO instances (RLE masks) over all frames, categories = the four
                            classes, iscrowd 0
 
@@ -209,7 +209,8 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                     for f in plant.fruits:
                         t = truth[f.id]
                         fruit_views[f.id][name] = {"visible_fraction": t["visible_fraction"], "bbox_xyxy": t["bbox_xyxy"],
-                                                   "area_px": t["area_px"]}
+                                                   "area_px": t["area_px"], "center_px": t["center_px"],
+                                                   "center_visible": t["center_visible"]}
                         if t["area_px"] > 0:
                             x0, y0, x1, y1 = t["bbox_xyxy"]
                             coco_anns.append({"id": len(coco_anns) + 1, "image_id": image_id, "category_id": cat_id[f.cls],

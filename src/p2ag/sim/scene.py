@@ -37,10 +37,21 @@ from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from p2ag.errors import InputError  # noqa: E402
+
+
+def _gl_fault(exc: BaseException) -> str:
+    backend = os.environ.get("MUJOCO_GL", "(unset)")
+    return (f"cannot create an OpenGL context for MuJoCo (MUJOCO_GL={backend}: {type(exc).__name__}: {exc}); "
+            "set MUJOCO_GL=egl (Debian packages libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (Debian package libosmesa6)")
+
+
+try:
+    import mujoco  # noqa: E402
+except Exception as _exc:  # noqa: BLE001 - a missing GL library surfaces as many error types
+    raise InputError(_gl_fault(_exc)) from None
 from p2ag.geometry.transforms import make_transform, rot_x, rot_z  # noqa: E402
 from p2ag.sim.plant import PlantSpec, generate_plant  # noqa: E402
 from p2ag.types import CameraIntrinsics  # noqa: E402
@@ -819,11 +830,7 @@ class SimWorld:
             try:
                 r = mujoco.Renderer(self.model, height=key[1], width=key[0])
             except Exception as exc:  # noqa: BLE001 - GL failures come in many types
-                backend = os.environ.get("MUJOCO_GL", "(unset)")
-                raise GLContextError(
-                    f"cannot create an OpenGL context for MuJoCo (MUJOCO_GL={backend}: {type(exc).__name__}: {exc}); "
-                    "set MUJOCO_GL=egl (Debian package libegl1 + libgl1-mesa-dri) or MUJOCO_GL=osmesa (package libosmesa6)"
-                ) from None
+                raise GLContextError(_gl_fault(exc)) from None
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0

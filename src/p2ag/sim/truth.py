@@ -89,13 +89,25 @@ def mask_bbox_xyxy(mask: np.ndarray) -> list[float] | None:
 
 def view_truth(fruits: list[FruitSpec], instance_ids: np.ndarray, T_base_cam: np.ndarray, camera: CameraIntrinsics) -> dict[int, dict]:
     """Per fruit: ``visible_fraction`` (0..1), ``bbox_xyxy`` (None when unseen), ``area_px``,
-    ``silhouette_px`` (unoccluded, unbounded)."""
+    ``silhouette_px`` (unoccluded, unbounded), ``center_px`` (the centre's projection, or None
+    when behind the camera) and ``center_visible`` (whether that pixel shows this fruit: a thin
+    stem or another fruit in front can hide it even when most of the fruit is visible)."""
     out: dict[int, dict] = {}
+    T_cam_base = invert_transform(T_base_cam)
+    h, w = instance_ids.shape[:2]
     counts = np.bincount(instance_ids.ravel(), minlength=65536) if instance_ids.size else np.zeros(65536, int)
     for f in fruits:
         area = int(counts[f.id]) if f.id < counts.size else 0
         sil = silhouette_area_px(f, T_base_cam, camera)
         frac = 0.0 if sil == 0 else min(1.0, area / sil)
         bbox = mask_bbox_xyxy(instance_ids == f.id) if area else None
-        out[f.id] = {"visible_fraction": round(float(frac), 4), "bbox_xyxy": bbox, "area_px": area, "silhouette_px": sil}
+        p = T_cam_base[:3, :3] @ f.center_base_m + T_cam_base[:3, 3]
+        center_px, center_visible = None, False
+        if p[2] > 1e-6:
+            u, v = camera.fx * p[0] / p[2] + camera.cx, camera.fy * p[1] / p[2] + camera.cy
+            center_px = [round(float(u), 3), round(float(v), 3)]
+            ui, vi = int(round(u)), int(round(v))
+            center_visible = bool(0 <= ui < w and 0 <= vi < h and instance_ids[vi, ui] == f.id)
+        out[f.id] = {"visible_fraction": round(float(frac), 4), "bbox_xyxy": bbox, "area_px": area, "silhouette_px": sil,
+                     "center_px": center_px, "center_visible": center_visible}
     return out
