@@ -93,6 +93,113 @@ def simulate(
             f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
 
 
+# ----------------------------------------------------------------------------- pick / harvest / bench
+_PERCEPTION_HELP = ("'pipeline' (the default segmenter + ripeness classifier, as `p2ag run`) or 'gt' (the renderer's "
+                    "own masks and the true labels: isolates mapping and decision errors from perception errors).")
+
+
+@train_app.command("pick")
+def train_pick(
+    out: Path = typer.Option(Path("models"), "--out", help="Folder for pick_paper.json, pick_extended.json and pick_MODEL_CARD.md."),
+    plants: int = typer.Option(60, "--plants", help="Number of simulated training plants (at least 4)."),
+    seed: int = typer.Option(1000, "--seed", help="First plant seed (keep it away from the evaluation seeds 0..)."),
+    perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP),
+    depth: str = typer.Option("ideal,stereo", "--depth", help="Comma-separated depth modes, used in turn across plants: ideal, noisy, stereo."),
+) -> None:
+    """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from p2ag.decision.train import run_train_pick
+
+    modes = _depth_modes(depth)
+    if perception not in ("pipeline", "gt"):
+        raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
+    rep = run_train_pick(plants, seed, out, perception=perception, depth_modes=modes)
+    _stderr(f"p2ag train pick: {rep['candidates']} candidate fruit on {rep['plants']} plants; held-out accuracy paper "
+            f"{rep['paper']['accuracy']:.3f}, extended {rep['extended']['accuracy']:.3f}; default {rep['default']} -> {out}")
+
+
+@train_app.command("segmenter")
+def train_segmenter(
+    train: list[str] = typer.Option(..., "--train", help="Training data COCO_JSON:IMAGE_DIR, repeatable; append ':train' or ':val' to keep only that split of the Laboro photos (p2ag.io.splits.laboro_split), and '*N' to repeat a set N times per epoch."),
+    val: Optional[str] = typer.Option(None, "--val", help="Validation data COCO_JSON:IMAGE_DIR[:train|:val]; its mask AP is logged as training goes."),
+    backbone: str = typer.Option("slim", "--backbone", help="Backbone: 'slim' (CPU-sized, slim heads), 'resnet18', or 'resnet50' (the paper's, meant for 550 px)."),
+    size: int = typer.Option(384, "--size", help="Network input size in pixels (square; images are stretched to it)."),
+    out: Path = typer.Option(..., "--out", help="Run folder: last.pt, best.pt (best validation mask AP) and log.jsonl."),
+    resume: bool = typer.Option(False, "--resume", help="Continue from OUT/last.pt (model, optimiser, schedule and time spent)."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) with a fresh schedule."),
+    classes: str = typer.Option("tomato", "--classes", help="'tomato' (one class-agnostic class) or 'ripeness' (ripe, half_ripe, unripe, rotten)."),
+    iters: int = typer.Option(20000, "--iters", help="Maximum number of iterations."),
+    minutes: Optional[float] = typer.Option(None, "--minutes", help="Time budget in minutes: the learning-rate schedule ends when it is spent."),
+    batch: int = typer.Option(8, "--batch", help="Images per iteration."),
+    lr: float = typer.Option(2e-3, "--lr", help="Peak learning rate (AdamW), after a linear warm-up."),
+    seed: int = typer.Option(0, "--seed", help="Seed of initialisation, shuffling and augmentation."),
+    threads: int = typer.Option(2, "--threads", min=1, help="Torch CPU threads."),
+    eval_minutes: float = typer.Option(10.0, "--eval-minutes", help="Minutes between validation runs."),
+    checkpoint_minutes: float = typer.Option(4.0, "--checkpoint-minutes", help="Minutes between checkpoints (OUT/last.pt)."),
+) -> None:
+    """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
+    from p2ag.segmentation.yolact.train import run_train_cli
+
+    run_train_cli(train, val, backbone=backbone, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
+                  minutes=minutes, batch=batch, lr=lr, seed=seed, threads=threads, eval_minutes=eval_minutes,
+                  checkpoint_minutes=checkpoint_minutes)
+
+
+def _depth_modes(text: str) -> list[str]:
+    modes = [m.strip() for m in text.split(",") if m.strip()]
+    bad = [m for m in modes if m not in ("ideal", "noisy", "stereo")]
+    if not modes or bad:
+        raise InputError(f"--depth must name ideal, noisy or stereo, got {text!r}")
+    return modes
+
+
+@eval_app.command("harvest")
+def eval_harvest(
+    out: Path = typer.Option(..., "--out", help="Report file (JSON): map, pick-model, harvest and cycle-time metrics, and the direct baseline."),
+    plants: int = typer.Option(20, "--plants", help="Number of simulated plants (at least 1)."),
+    seed: int = typer.Option(0, "--seed", help="First plant seed; plants are seed, seed+1, ..."),
+    depth: str = typer.Option("ideal", "--depth", help="Depth sensor: ideal, noisy or stereo."),
+    perception: str = typer.Option("pipeline", "--perception", help=_PERCEPTION_HELP),
+    pick_model: str = typer.Option("default", "--pick-model", help="'default' (the better shipped model), 'paper', 'extended', or a pick-model JSON file."),
+    baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="Also run the direct baseline (one look from the centre, nearest fruit labelled ripe)."),
+) -> None:
+    """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from p2ag.evaluation.harvest import run_eval_harvest
+
+    if plants < 1:
+        raise InputError(f"--plants must be at least 1, got {plants}")
+    modes = _depth_modes(depth)
+    if len(modes) != 1:
+        raise InputError(f"--depth takes one mode, got {depth!r}")
+    if perception not in ("pipeline", "gt"):
+        raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
+    rep = run_eval_harvest(out, plants, seed, modes[0], perception, pick_model, baseline)
+    h = rep["harvest"]
+    _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['successes']}/{rep['ripe_reachable']} ripe reachable fruit picked "
+            f"({h['attempts']} attempts) -> {out}")
+
+
+@app.command()
+def bench(
+    out: Path = typer.Option(Path("out/bench_cycle.json"), "--out", help="Report file (JSON): median milliseconds per stage and per four-view cycle."),
+    plants: int = typer.Option(3, "--plants", help="Simulated plants whose four views are rendered once and saved, then timed."),
+    repeats: int = typer.Option(5, "--repeats", help="Timed repetitions of each plant's four-view cycle."),
+    seed: int = typer.Option(0, "--seed", help="First plant seed."),
+    depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the saved frames: ideal, noisy or stereo."),
+    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+) -> None:
+    """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision) on saved simulated frames."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from p2ag.evaluation.harvest import run_bench
+
+    modes = _depth_modes(depth)
+    if plants < 1 or repeats < 1:
+        raise InputError("--plants and --repeats must be at least 1")
+    rep = run_bench(out, plants, repeats, seed, modes[0], threads)
+    _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median ({rep['segmenter']}) -> {out}")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``p2ag`` command."""
     try:

@@ -74,3 +74,78 @@ def write_models(paper: PickModel, extended: PickModel, report: dict[str, Any], 
     paper.save(p1)
     extended.save(p2)
     return [p1, p2]
+
+
+def model_card(report: dict[str, Any], perception: str, seeds: Sequence[int], depth_modes: Sequence[str]) -> str:
+    def fmt(m: dict[str, Any]) -> str:
+        f = lambda v: "n/a" if v is None or v != v else f"{v:.3f}"  # noqa: E731
+        return f"accuracy {f(m['accuracy'])}, precision {f(m['precision'])}, recall {f(m['recall'])} (n = {m['n']})"
+
+    return f"""# Pick models: `pick_paper.json`, `pick_extended.json`
+
+Logistic regression (scikit-learn, balanced class weights, standardised features), stored as a
+small JSON file (`format: p2ag-pick-model/1`: feature names, coefficients, intercept, mean,
+scale, threshold), loaded and validated by `p2ag.decision.pick.PickModel.load`.
+
+- **paper**: exactly the paper's parameters: depth (m, camera of the fruit's reference view:
+  `centre` when it saw the fruit, else the view with the largest mask), width in the base frame
+  (m), segmentation area (px).
+- **extended**: the paper's three plus what the semantic map knows: fused probability of
+  `ripe`, fitted radius, visibility (seen area over a full disc's), clearance of the best
+  approach corridor to other fruit, margin to the arm's reach limit.
+
+As in the paper the classifier comes first: only fruits the map labels `ripe` are candidates
+(`ripe_gate`), so both models are fitted on those rows. Probabilities below `threshold` (0.5)
+mean "no pick".
+
+## Training data
+
+`p2ag train pick` on {len(seeds)} simulated plants (seeds {min(seeds)}..{max(seeds)}, disjoint from the
+evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}.
+One four-view look per plant; each map fruit is matched to the true fruit it stands for. Label 1
+("should pick") when that fruit is ripe, reachable (IK for the pre-grasp and grasp poses of its
+best true approach) and graspable, and its approach corridor is clear of the other fruit; map
+fruits matching no true fruit get 0. Rows: {report['rows']}, candidates (labelled ripe): {report['candidates']},
+train {report['train_rows']} ({report['train_positive']} positive), held-out {report['test_rows']} ({report['test_positive']} positive; 25 % of the plants).
+
+## Held-out scores (candidates on held-out plants)
+
+- paper: {fmt(report['paper'])}
+- extended: {fmt(report['extended'])}
+
+Default (`p2ag.decision.pick.default_pick_model()`): **{report['default']}** (the better held-out
+accuracy). The shipped files were then refitted on all candidate rows. Small held-out sets make
+these numbers noisy; `p2ag eval harvest` reports the pick model on fresh plants.
+
+## Limits
+
+Simulated plants only (the project's procedural greenhouse); "blocked" means blocked by other
+fruit (leaves and stems do not collide in the simulator). No real-robot data.
+"""
+
+
+def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str = "gt",
+                   depth_modes: Sequence[str] = ("ideal", "stereo")) -> dict[str, Any]:
+    """``p2ag train pick``: survey ``plants`` simulated plants, fit both models, write them
+    (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from p2ag.io.atomic import atomic_path
+    from p2ag.sim.harvest import Perception
+
+    if plants < 4:
+        raise InputError(f"--plants must be at least 4, got {plants}")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("--out must be a folder", out_dir)
+    perc = Perception(perception)
+    seeds = list(range(seed, seed + plants))
+    with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
+        task = prog.add_task("", total=plants)
+        rows = collect_rows(seeds, perc, depth_modes, progress=lambda k: prog.update(task, completed=k))
+    meta = {"perception": perc.description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
+    paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
+    write_models(paper, extended, report, out_dir)
+    with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
+        tmp.write_text(model_card(report, perc.description, seeds, depth_modes))
+    return report

@@ -169,3 +169,131 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "wrong_picks", "knocked_off", "ripe_left")}
                                                   for t in base_trials]
     return report
+
+
+def _resolve_model(pick_model: str):
+    from pathlib import Path
+
+    from p2ag.decision.pick import PickModel, default_pick_model
+
+    if pick_model in ("default", "", None):
+        return None, None
+    if pick_model in ("paper", "extended"):
+        return pick_model, None
+    p = Path(pick_model)
+    PickModel.load(p)  # validate before any work
+    return None, p
+
+
+def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
+                     baseline: bool = True) -> dict[str, Any]:
+    """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
+    from pathlib import Path
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from p2ag.errors import InputError
+    from p2ag.io.atomic import write_json
+
+    out = Path(out)
+    if out.is_dir():
+        raise InputError("--out must be a file name, not a folder", out)
+    kind, path = _resolve_model(pick_model)
+    with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
+        task = prog.add_task("", total=plants)
+        rep = evaluate_harvest(plants, seed, depth_mode, perception, model_kind=kind, model_path=path, baseline=baseline,
+                               progress=lambda k: prog.update(task, completed=k))
+    write_json(out, rep)
+    return rep
+
+
+def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2) -> dict[str, Any]:
+    """``p2ag bench``: render each plant's four views once, then time the per-view stages, the
+    fusion and the decision on those saved frames (no rendering or physics in the numbers)."""
+    import platform
+    import time as _time
+    from datetime import datetime, timezone
+    from pathlib import Path
+
+    import os
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from p2ag.decision.grasp import GraspPlanner
+    from p2ag.decision.pick import decide, default_pick_model
+    from p2ag.io.atomic import write_json
+    from p2ag.mapping.semantic_map import SemanticMap
+    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
+    from p2ag.pipeline import Pipeline
+    from p2ag.sim.harvest import VIEW_NAMES, HarvestConfig, HarvestWorld, sim_grasp_config
+    from p2ag.sim.plant import generate_plant
+    from p2ag.sim.scene import SimWorld
+    from p2ag.types import Frame
+
+    cfg = HarvestConfig(depth_mode=depth_mode)
+    pipe = Pipeline.default(threads=threads)
+    model = default_pick_model()
+    planner = GraspPlanner(sim_grasp_config())
+    saved = []
+    for k in range(plants):
+        s = seed + k
+        world = SimWorld(generate_plant(s), scene_seed=s)
+        hw = HarvestWorld(world, cfg)
+        rng = np.random.default_rng(s)
+        vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
+        frames = []
+        for v in vps:
+            res = world.move_camera_to(v.T_base_cam)
+            if not res.ok:
+                world.set_arm_qpos(res.qpos)
+            rr = world.render(cfg.camera, depth_mode, rng)
+            frames.append(Frame(rgb=rr.rgb, camera=rr.camera, depth_m=rr.depth_m, T_base_cam=rr.T_base_cam, name=v.name))
+        saved.append((frames, {v.name: v.eye_base_m for v in vps}))
+        del hw
+        world.close()
+    stages: dict[str, list[float]] = {k: [] for k in ("segmentation", "classification", "measurement", "fusion", "decision")}
+    cycles: list[float] = []
+    n_obs = []
+    with Progress(TextColumn("timing cycles"), BarColumn(), MofNCompleteColumn(), transient=True) as prog:
+        task = prog.add_task("", total=plants * repeats)
+        for frames, vpos in saved:
+            for r in range(repeats + 1):  # the first round warms up and is not counted
+                t0 = _time.perf_counter()
+                smap = SemanticMap()
+                per = {k: 0.0 for k in stages}
+                for fr in frames:
+                    res = pipe.process(fr, view=fr.name)
+                    for k in ("segmentation", "classification", "measurement"):
+                        per[k] += res.timings_s.get(k, 0.0)
+                    t1 = _time.perf_counter()
+                    smap.add(fr.name, res.observations, T_base_cam=fr.T_base_cam, camera=fr.camera)
+                    per["fusion"] += _time.perf_counter() - t1
+                t1 = _time.perf_counter()
+                fruits = smap.fruits()
+                per["fusion"] += _time.perf_counter() - t1
+                t2 = _time.perf_counter()
+                decide(fruits, model, planner, vpos)
+                per["decision"] = _time.perf_counter() - t2
+                total = _time.perf_counter() - t0
+                if r == 0:
+                    continue
+                for k in stages:
+                    stages[k].append(per[k])
+                cycles.append(total)
+                n_obs.append(len(smap.observations))
+                prog.advance(task)
+    seg = type(pipe.segmenter).__name__
+    clf = type(pipe.classifier).__name__ if pipe.classifier is not None else "none"
+    rep = {
+        "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning), on saved simulated frames",
+        "segmenter": seg, "classifier": clf, "pick_model": model.name, "depth": depth_mode,
+        "image_size": list(cfg.image_size), "plants": plants, "repeats": repeats, "threads": threads,
+        "stage_ms_median": {k: round(1000 * float(np.median(v)), 2) for k, v in stages.items()},
+        "cycle_ms_median": round(1000 * float(np.median(cycles)), 2),
+        "cycle_ms_p90": round(1000 * float(np.percentile(cycles, 90)), 2),
+        "observations_per_cycle_median": float(np.median(n_obs)),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_implementation()} {platform.python_version()}",
+        "date_utc": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"),
+    }
+    write_json(Path(out), rep)
+    return rep

@@ -518,7 +518,7 @@ class CycleRecord:
 
 def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, config: HarvestConfig | None = None,
                   mode: str = "map", on_cycle: Callable[[dict[str, Any]], None] | None = None,
-                  world: Any | None = None) -> dict[str, Any]:
+                  world: Any | None = None, on_look: Callable[[int, Look, Any, HarvestPlan], None] | None = None) -> dict[str, Any]:
     """Harvest one simulated plant until "no pick"; returns the trial record.
 
     ``mode`` ``map``: the four views, the map and the pick model. ``direct``: the baseline of a
@@ -576,6 +576,8 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
             skip = {o.id for o in lk.captures[0].observations if o.xyz_base_m is not None and failed_twice(np.asarray(o.xyz_base_m))}
             dec, plan = None, direct_plan(lk, planner, skip)
         t2 = time.perf_counter()
+        if on_look is not None:
+            on_look(cycle, lk, dec, plan)
         if cycle == 0:
             centers = [g.center for g in gt]
             rec, match = map_record(fruits, centers, [g.radius for g in gt], [g.cls for g in gt],

@@ -1,0 +1,109 @@
+"""Map, decision and harvest: `p2ag eval harvest` (ideal and stereo depth, pipeline and gt
+perception) and `p2ag bench` (per-stage cycle time), then the section "Map, decision and
+harvest" of docs/RESULTS.md.
+
+    .venv/bin/python benchmarks/bench_cycle.py [--plants 20] [--seed 0] [--depth ideal stereo]
+        [--perception pipeline gt] [--bench-plants 3] [--no-baseline] [--from-json]
+
+The issue asks for 20 plants per depth mode; on 2 busy cores that takes a while (about 10 to
+20 s per plant and mode with the baseline), so --plants sets N and the section says which N
+was measured. Reports land in out/bench/harvest_{perception}_{depth}.json and
+out/bench/bench_cycle.json; --from-json rebuilds the section from those files without rerunning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+OUT = HERE.parent / "out" / "bench"
+
+from results_md import machine_line, update_section  # noqa: E402
+
+
+def fmt(v, nd=3, pct=False):
+    if v is None:
+        return "-"
+    if pct:
+        return f"{100 * v:.1f} %"
+    return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--plants", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--depth", nargs="+", default=["ideal", "stereo"])
+    ap.add_argument("--perception", nargs="+", default=["pipeline", "gt"])
+    ap.add_argument("--bench-plants", type=int, default=3)
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--from-json", action="store_true", help="only rebuild the RESULTS.md section from out/bench/*.json")
+    args = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    from p2ag.evaluation.harvest import run_bench, run_eval_harvest
+
+    reports = {}
+    for perc in args.perception:
+        for depth in args.depth:
+            path = OUT / f"harvest_{perc}_{depth}.json"
+            if not args.from_json:
+                t = time.perf_counter()
+                print(f"eval harvest: {perc} perception, {depth} depth, {args.plants} plants", flush=True)
+                run_eval_harvest(path, args.plants, args.seed, depth, perc, "default", baseline=not args.no_baseline)
+                print(f"  {time.perf_counter() - t:.0f} s", flush=True)
+            if path.exists():
+                reports[(perc, depth)] = json.loads(path.read_text())
+    bench_path = OUT / "bench_cycle.json"
+    if not args.from_json:
+        run_bench(bench_path, args.bench_plants, 5, args.seed, "ideal")
+    bench = json.loads(bench_path.read_text()) if bench_path.exists() else None
+
+    lines = [machine_line(), "",
+             "`benchmarks/bench_cycle.py` (`p2ag eval harvest`, `p2ag bench`). Plants are seeds "
+             f"{args.seed}.. of the procedural greenhouse; the pick models were trained on seeds 1000.. "
+             "(`p2ag train pick`, see models/pick_MODEL_CARD.md). Perception `pipeline` is `p2ag run`'s default "
+             "segmenter + classifier as installed at measuring time (named per row); `gt` uses the renderer's masks "
+             "and true labels, to separate mapping/decision errors from perception errors.", ""]
+    if reports:
+        lines += ["| perception | depth | plants | fruits | map precision | map recall | position error median / p90 (mm) | radius error median (mm) | label accuracy |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for (perc, depth), r in reports.items():
+            m = r["map"]
+            lines.append(f"| {r['perception']} | {depth} | {r['plants']} | {r['fruits_gt']} | {fmt(m['precision'])} | {fmt(m['recall'])} | "
+                         f"{fmt(m['position_error_mm_median'], 1)} / {fmt(m['position_error_mm_p90'], 1)} | {fmt(m['radius_error_mm_median'], 1)} | {fmt(m['label_accuracy'])} |")
+        lines += ["", "Harvest (`success rate` = fruit picked / ripe reachable fruit; a pick counts when the target is between the "
+                  "fingers after the retreat and no other fruit came off). Baseline: one look from the centre, nearest fruit "
+                  "labelled ripe, the paper's grasp formula on its surface point.", "",
+                  "| perception | depth | pick model | pick-model accuracy / precision / recall | ripe reachable | picked (map) | attempts | knocked off | success rate (map) | picked (baseline) | attempts | knocked off | success rate (baseline) | perception cycle median (s) | full cycle median (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for (perc, depth), r in reports.items():
+            h, pm = r["harvest"], r["pick_model"]
+            b = r.get("baseline_direct") or {}
+            lines.append(f"| {perc} | {depth} | {r['pick_model_name']} | {fmt(pm['accuracy'])} / {fmt(pm['precision'])} / {fmt(pm['recall'])} (n={pm['n']}) | "
+                         f"{r['ripe_reachable']} | {h['successes']} | {h['attempts']} | {h['knocked_off']} | {fmt(h['success_rate'], pct=True)} | "
+                         f"{b.get('successes', '-')} | {b.get('attempts', '-')} | {b.get('knocked_off', '-')} | {fmt(b.get('success_rate'), pct=True)} | "
+                         f"{fmt(r['cycle_s']['perception_median'], 3)} | {fmt(r['cycle_s']['total_median'], 2)} |")
+        lines += ["", "Perception cycle = the four views' segmentation + classification + measurement + map fusion + decision "
+                  "(no rendering); full cycle adds rendering, IK and the physics of the pick (simulation cost, not robot time)."]
+    if bench:
+        s = bench["stage_ms_median"]
+        lines += ["", f"`p2ag bench` on saved simulated frames ({bench['plants']} plants x 4 views, {bench['image_size'][0]}x{bench['image_size'][1]}, "
+                  f"{bench['repeats']} repeats, segmenter {bench['segmenter']}, classifier {bench['classifier']}, {bench['threads']} threads): "
+                  "median ms per four-view cycle", "",
+                  "| segmentation | classification | measurement | fusion | decision | full cycle (median / p90) |", "|---|---|---|---|---|---|",
+                  f"| {s['segmentation']:.1f} | {s['classification']:.1f} | {s['measurement']:.1f} | {s['fusion']:.1f} | {s['decision']:.1f} | "
+                  f"{bench['cycle_ms_median']:.0f} / {bench['cycle_ms_p90']:.0f} |"]
+    update_section("Map, decision and harvest", "\n".join(lines))
+    print("updated docs/RESULTS.md: Map, decision and harvest")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
