@@ -6,8 +6,10 @@ Two feature sets:
   view), width in the base frame (m) and segmentation area (pixels). The reference view is
   ``centre`` when the fruit was seen there, else the view where its mask was largest.
 - ``extended``: the paper's three plus what the map knows: ripeness probability, fitted
-  radius, visibility (seen area over a full disc's), approach clearance of the best grasp and
-  the margin to the arm's reach limit.
+  radius, visibility (seen area over a full disc's), approach clearance of the best grasp, the
+  margin to the arm's reach limit, and ``margin_m``: the smallest of clearance, reach margin and
+  the radius's margin to what the gripper can hold (all three must be positive to pick, a
+  conjunction a linear model cannot form from the parts alone).
 
 As in the paper's pipeline the classifier comes first: only fruits whose fused label is
 ``ripe`` are candidates (``ripe_gate``); the others get probability 0. The best fruit is the one
@@ -29,7 +31,8 @@ from p2ag.errors import InputError
 from p2ag.types import Fruit, HarvestPlan
 
 PAPER_FEATURES: tuple[str, ...] = ("depth_m", "width_m", "area_px")
-EXTENDED_FEATURES: tuple[str, ...] = PAPER_FEATURES + ("p_ripe", "radius_m", "visibility", "clearance_m", "reach_margin_m")
+EXTENDED_FEATURES: tuple[str, ...] = PAPER_FEATURES + ("p_ripe", "radius_m", "visibility", "clearance_m", "reach_margin_m", "margin_m")
+GRASP_RADIUS_RANGE_M = (0.0125, 0.05)  # fruit radii the two-finger gripper holds
 ALL_FEATURES = EXTENDED_FEATURES
 MODEL_FORMAT = "p2ag-pick-model/1"
 MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
@@ -60,7 +63,7 @@ def fruit_features(fruit: Fruit, grasp: GraspCandidate | None, planner: GraspPla
     dist = float(np.linalg.norm(np.asarray(fruit.center_base_m) - shoulder))
     margin = min(planner.config.reach_max_m - dist, dist - planner.config.reach_min_m)
     clearance = float(grasp.clearance_m) if grasp is not None else -0.05
-    return {
+    out = {
         "depth_m": depth,
         "width_m": width,
         "area_px": area,
@@ -70,6 +73,16 @@ def fruit_features(fruit: Fruit, grasp: GraspCandidate | None, planner: GraspPla
         "clearance_m": float(np.clip(clearance, -0.1, 0.1)),
         "reach_margin_m": float(np.clip(margin, -0.3, 0.3)),
     }
+    return derive_features(out)
+
+
+def derive_features(row: dict[str, float]) -> dict[str, float]:
+    """Add the features computed from others (``margin_m``) when missing; returns ``row``."""
+    if "margin_m" not in row:
+        lo, hi = GRASP_RADIUS_RANGE_M
+        r = row["radius_m"]
+        row["margin_m"] = float(min(row["clearance_m"], row["reach_margin_m"], r - lo, hi - r))
+    return row
 
 
 @dataclass
@@ -102,6 +115,7 @@ class PickModel:
 
     # -------------------------------------------------------------- inference
     def matrix(self, rows: Sequence[Mapping[str, float]]) -> np.ndarray:
+        rows = [derive_features(dict(r)) for r in rows]
         return np.array([[float(r[f]) for f in self.features] for r in rows], float).reshape(len(rows), len(self.features))
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
@@ -120,11 +134,11 @@ class PickModel:
     # -------------------------------------------------------------- training
     @classmethod
     def fit(cls, name: str, features: Sequence[str], rows: Sequence[Mapping[str, float]], y: Sequence[int],
-            C: float = 1.0, threshold: float = 0.5, ripe_gate: bool = True, metadata: dict | None = None) -> "PickModel":
+            C: float = 10.0, threshold: float = 0.5, ripe_gate: bool = True, metadata: dict | None = None) -> "PickModel":
         from sklearn.linear_model import LogisticRegression
 
         features = tuple(features)
-        X = np.array([[float(r[f]) for f in features] for r in rows], float)
+        X = np.array([[float(derive_features(dict(r))[f]) for f in features] for r in rows], float)
         y = np.asarray(y, int)
         if len(X) == 0 or len(set(y.tolist())) < 2:
             raise InputError(f"pick model '{name}' needs training examples of both classes, got {len(X)} rows, classes {sorted(set(y.tolist()))}")
@@ -204,11 +218,11 @@ def fallback_model(kind: str = "extended") -> PickModel:
     """A hand-set prior (used only when the shipped JSON is missing): near, wide, clear fruit."""
     feats = PAPER_FEATURES if kind == "paper" else EXTENDED_FEATURES
     coef = {"depth_m": -1.0, "width_m": 0.5, "area_px": 0.5, "p_ripe": 1.0, "radius_m": 0.3, "visibility": 0.5,
-            "clearance_m": 2.0, "reach_margin_m": 2.0}
+            "clearance_m": 2.0, "reach_margin_m": 2.0, "margin_m": 2.0}
     mean = {"depth_m": 0.45, "width_m": 0.055, "area_px": 3000, "p_ripe": 0.6, "radius_m": 0.028, "visibility": 0.6,
-            "clearance_m": 0.0, "reach_margin_m": 0.0}
+            "clearance_m": 0.0, "reach_margin_m": 0.0, "margin_m": 0.0}
     scale = {"depth_m": 0.1, "width_m": 0.01, "area_px": 1500, "p_ripe": 0.2, "radius_m": 0.005, "visibility": 0.2,
-             "clearance_m": 0.01, "reach_margin_m": 0.03}
+             "clearance_m": 0.01, "reach_margin_m": 0.03, "margin_m": 0.01}
     return PickModel(f"{kind}-fallback", feats, [coef[f] for f in feats], 1.0, [mean[f] for f in feats],
                      [scale[f] for f in feats], metadata={"note": "hand-set fallback; train with `p2ag train pick`"})
 

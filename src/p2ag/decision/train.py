@@ -92,7 +92,8 @@ scale, threshold), loaded and validated by `p2ag.decision.pick.PickModel.load`.
   (m), segmentation area (px).
 - **extended**: the paper's three plus what the semantic map knows: fused probability of
   `ripe`, fitted radius, visibility (seen area over a full disc's), clearance of the best
-  approach corridor to other fruit, margin to the arm's reach limit.
+  approach corridor to other fruit, margin to the arm's reach limit, and the smallest of these
+  margins and of the radius's margin to what the gripper holds (`margin_m`).
 
 As in the paper the classifier comes first: only fruits the map labels `ripe` are candidates
 (`ripe_gate`), so both models are fitted on those rows. Probabilities below `threshold` (0.5)
