@@ -180,6 +180,30 @@ def eval_harvest(
             f"({h['attempts']} attempts) -> {out}")
 
 
+@eval_app.command("segmentation")
+def eval_segmentation(
+    images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
+    annotations: Path = typer.Option(..., "--annotations", help="COCO JSON with instance masks (polygons or RLE) or boxes only (then mask metrics are null)."),
+    out: Path = typer.Option(..., "--out", help="Report file (JSON): images, instances, agnostic and ripeness COCO AP, ms_per_image, segmenter."),
+    segmenter: str = typer.Option("yolact", "--segmenter", help="'yolact' (ONNX model) or 'classical' (the baseline)."),
+    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped models/yolact_tomato.onnx."),
+    class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
+    split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),
+    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default."),
+    max_images: Optional[int] = typer.Option(None, "--max-images", min=1, help="Evaluate only the first N (selected) images."),
+) -> None:
+    """COCO mask and box AP of a segmenter on annotated images (class-agnostic, and by ripeness)."""
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    rep = evaluate_segmentation(images, annotations, out, segmenter=segmenter, model=model, class_map=class_map,
+                                split=None if split == "all" else split, threads=threads, classifier=classifier,
+                                max_images=max_images)
+    a = rep["agnostic"]
+    _stderr(f"p2ag eval segmentation: {rep['segmenter']} on {rep['images']} images: mask AP {a['mask_ap']} AP50 {a['mask_ap50']}, "
+            f"box AP50 {a['box_ap50']}, {rep['ms_per_image']} ms/image -> {out}")
+
+
 @app.command()
 def bench(
     out: Path = typer.Option(Path("out/bench_cycle.json"), "--out", help="Report file (JSON): median milliseconds per stage and per four-view cycle."),

@@ -1,0 +1,136 @@
+"""``p2ag eval segmentation``: score a segmenter on a COCO-annotated image folder.
+
+Writes ``{"images", "instances", "agnostic": {mask_ap, mask_ap50, mask_ap75, box_ap, box_ap50},
+"ripeness": {...} | null, "ms_per_image", "segmenter", ...}``. ``agnostic`` treats every
+annotation as one class, ``tomato``. ``ripeness`` scores segmenter + ripeness classifier against
+the dataset's classes mapped onto p2ag's labels (built-in rules for Laboro names and red/green,
+or ``--class-map``); it is null when no ripeness classifier is available. The YOLACT segmenter
+keeps detections down to a score of 0.05 here (COCO AP integrates over the whole ranking).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from p2ag.errors import InputError
+from p2ag.evaluation.coco_metrics import coco_ap, has_masks
+
+AP_SCORE_THRESHOLD = 0.05
+
+
+def _check_gt(gt: dict[str, Any], path: Path) -> None:
+    ids = set()
+    for im in gt["images"]:
+        if not isinstance(im, dict) or "id" not in im or "file_name" not in im:
+            raise InputError("every image needs 'id' and 'file_name'", path)
+        ids.add(im["id"])
+    for a in gt["annotations"]:
+        if not isinstance(a, dict) or a.get("image_id") not in ids:
+            raise InputError(f"annotation {a.get('id') if isinstance(a, dict) else a!r} refers to no listed image", path)
+        if not a.get("segmentation") and not (isinstance(a.get("bbox"), list) and len(a["bbox"]) == 4):
+            raise InputError(f"annotation {a.get('id')} has neither a segmentation nor a bbox", path)
+
+
+def _ripeness_classifier(path: Path | None):
+    try:
+        from p2ag.classification import RipenessClassifier
+    except ImportError:
+        return None
+    try:
+        return RipenessClassifier.load(path)
+    except InputError:
+        if path is not None:
+            raise
+        return None  # no shipped classifier yet
+
+
+def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter: str = "yolact", model: Path | None = None,
+                          class_map: Path | None = None, split: str | None = None, threads: int | None = 2,
+                          classifier: Path | None = None, max_images: int | None = None, progress: bool = True) -> dict[str, Any]:
+    from p2ag.io.atomic import write_json
+    from p2ag.io.splits import laboro_split
+    from p2ag.segmentation import make_segmenter
+    from p2ag.segmentation.yolact.data import read_coco, read_rgb
+
+    images, annotations = Path(images), Path(annotations)
+    if not images.is_dir():
+        raise InputError("image folder not found", images)
+    if not annotations.is_file():
+        raise InputError("annotation file not found", annotations)
+    if split not in (None, "train", "val", "all"):
+        raise InputError(f"--split must be train, val or all, got '{split}'")
+    gt = read_coco(annotations)
+    _check_gt(gt, annotations)
+    cmap = None
+    if class_map is not None:
+        from p2ag.io.coco import load_class_map
+
+        cmap = load_class_map(class_map)
+    chosen = [im for im in gt["images"] if split in (None, "all") or laboro_split(im["file_name"]) == split]
+    if max_images:
+        chosen = chosen[:max_images]
+    if not chosen:
+        raise InputError(f"no images to evaluate (split '{split}')", annotations)
+    for im in chosen:
+        if not (images / im["file_name"]).is_file():
+            raise InputError(f"image '{im['file_name']}' listed in {annotations.name} is missing", images / im["file_name"])
+    seg = make_segmenter(segmenter, model, threads)
+    if hasattr(seg, "score_threshold"):
+        seg.score_threshold = AP_SCORE_THRESHOLD
+    clf = _ripeness_classifier(classifier)
+    preds, labels, times = {}, {}, []
+    ids = [im["id"] for im in chosen]
+    from rich.progress import Progress
+
+    with Progress(transient=True, disable=not progress) as bar:
+        task = bar.add_task(f"eval {seg.name}", total=len(chosen))
+        for im in chosen:
+            rgb = read_rgb(images / im["file_name"])
+            if ("width" in im and im["width"] != rgb.shape[1]) or ("height" in im and im["height"] != rgb.shape[0]):
+                raise InputError(f"image is {rgb.shape[1]}x{rgb.shape[0]} but the annotations say "
+                                 f"{im.get('width')}x{im.get('height')}", images / im["file_name"])
+            t0 = time.perf_counter()
+            inst = seg.segment(rgb)
+            times.append(time.perf_counter() - t0)
+            preds[im["id"]] = inst
+            if clf is not None and len(inst):
+                labels[im["id"]] = clf.predict(rgb, inst)[0]
+            bar.advance(task)
+    agnostic = coco_ap(gt, preds, ids)
+    ripeness = None
+    if clf is not None:
+        from p2ag.io.coco import map_category
+
+        def gt_class(name: str) -> str | None:
+            try:
+                return map_category(name, cmap)
+            except KeyError:
+                raise InputError(f"class '{name}' maps to no ripeness label (give --class-map)", annotations) from None
+
+        inv = {id(p): k for k, p in preds.items()}
+
+        def pred_class(inst, i: int) -> str | None:
+            return labels[inv[id(inst)]][i]
+
+        ripeness = coco_ap(gt, preds, ids, gt_class=gt_class, pred_class=pred_class)
+    wanted = set(ids)
+    report = {
+        "images": len(ids),
+        "instances": sum(1 for a in gt["annotations"] if a["image_id"] in wanted and not a.get("iscrowd", 0)),
+        "agnostic": agnostic,
+        "ripeness": ripeness,
+        "ms_per_image": round(1000.0 * float(np.mean(times)), 2),
+        "segmenter": seg.name,
+        "model": str(getattr(seg, "path", "")) or None,
+        "classifier": getattr(clf, "name", None),
+        "split": split or "all",
+        "masks_in_annotations": has_masks({"annotations": [a for a in gt["annotations"] if a["image_id"] in wanted]}),
+        "score_threshold": getattr(seg, "score_threshold", None),
+        "threads": threads,
+    }
+    write_json(out, report)
+    return report

@@ -1,0 +1,81 @@
+"""From raw network outputs to :class:`p2ag.types.Instances`, in numpy (no torch).
+
+Decode the boxes, drop low scores, Fast NMS per class, then assemble each kept detection's
+mask as sigmoid(prototypes @ coefficients), upsample it to the image and crop it to its box.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from p2ag.segmentation.yolact import boxes as bx
+from p2ag.types import Instances
+
+
+def assemble_masks(proto: np.ndarray, coef: np.ndarray, boxes_px: np.ndarray, height: int, width: int,
+                   threshold: float = 0.5) -> np.ndarray:
+    """Masks (N, height, width) bool: sigmoid(proto @ coef.T), resized to the image, cropped to boxes.
+
+    ``proto`` (Hp, Wp, k), ``coef`` (N, k), ``boxes_px`` (N, 4) xyxy in image pixels (x2 exclusive).
+    """
+    n = coef.shape[0]
+    out = np.zeros((n, height, width), bool)
+    if n == 0:
+        return out
+    logits = proto.reshape(-1, proto.shape[-1]) @ coef.T  # (Hp*Wp, N)
+    logits = logits.reshape(proto.shape[0], proto.shape[1], n).astype(np.float32)
+    thr_logit = float(np.log(threshold / (1.0 - threshold)))  # sigmoid(x) > t  <=>  x > logit(t)
+    for s in range(0, n, 256):
+        chunk = np.ascontiguousarray(logits[..., s:s + 256])
+        up = cv2.resize(chunk, (width, height), interpolation=cv2.INTER_LINEAR)
+        if up.ndim == 2:
+            up = up[..., None]
+        for j in range(up.shape[-1]):
+            i = s + j
+            x1, y1, x2, y2 = boxes_px[i]
+            c0, r0 = max(0, int(np.floor(x1))), max(0, int(np.floor(y1)))
+            c1, r1 = min(width, int(np.ceil(x2))), min(height, int(np.ceil(y2)))
+            if c1 > c0 and r1 > r0:
+                out[i, r0:r1, c0:c1] = up[r0:r1, c0:c1, j] > thr_logit
+    return out
+
+
+def postprocess(loc: np.ndarray, conf: np.ndarray, coef: np.ndarray, proto: np.ndarray, anchors: np.ndarray,
+                height: int, width: int, score_threshold: float = 0.3, nms_iou: float = 0.5, top_k: int = 200,
+                max_detections: int = 100, mask_threshold: float = 0.5) -> Instances:
+    """One image's raw outputs (no batch axis) -> Instances at (height, width).
+
+    ``conf`` holds softmax probabilities with background first; the score of a detection is
+    its class probability. Fast NMS runs per class.
+    """
+    boxes_rel = bx.decode(loc.astype(np.float32), anchors)
+    fg = conf[:, 1:]
+    all_idx, all_cls, all_scores = [], [], []
+    for c in range(fg.shape[1]):
+        sc = fg[:, c]
+        cand = np.flatnonzero(sc > score_threshold)
+        if cand.size == 0:
+            continue
+        keep = bx.fast_nms(boxes_rel[cand], sc[cand], nms_iou, top_k)
+        all_idx.append(cand[keep])
+        all_cls.append(np.full(keep.size, c, np.int64))
+        all_scores.append(sc[cand[keep]])
+    if not all_idx:
+        return Instances.empty(height, width)
+    idx = np.concatenate(all_idx)
+    cls = np.concatenate(all_cls)
+    scores = np.concatenate(all_scores)
+    order = np.argsort(-scores, kind="stable")[:max_detections]
+    idx, cls, scores = idx[order], cls[order], scores[order]
+    scale = np.array([width, height, width, height], np.float32)
+    boxes_px = np.clip(boxes_rel[idx] * scale, 0, scale).astype(np.float32)
+    masks = assemble_masks(proto, coef[idx], boxes_px, height, width, mask_threshold)
+    keep = (boxes_px[:, 2] > boxes_px[:, 0]) & (boxes_px[:, 3] > boxes_px[:, 1])
+    return Instances(masks[keep], boxes_px[keep], scores[keep].astype(np.float32), cls[keep])
+
+
+def preprocess(rgb: np.ndarray, size: int) -> np.ndarray:
+    """RGB uint8 (H, W, 3) -> float32 (1, 3, size, size) in 0..255 (stretched, as in training)."""
+    x = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(x.transpose(2, 0, 1)[None]).astype(np.float32)

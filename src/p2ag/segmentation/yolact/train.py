@@ -1,0 +1,259 @@
+"""Training loop of YOLACT: AdamW, warm-up then cosine schedule (by iterations or by a time
+budget), checkpoints every few minutes with resume, validation mask AP as it trains."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from p2ag.errors import InputError
+from p2ag.segmentation.yolact.config import YolactConfig
+from p2ag.segmentation.yolact.data import DatasetSpec, TrainDataset, collate, load_samples, read_coco, read_rgb
+
+
+@dataclass
+class TrainOptions:
+    train: list[DatasetSpec]
+    val: DatasetSpec | None
+    out: Path
+    backbone: str = "slim"
+    size: int = 384
+    classes: list[str] = field(default_factory=lambda: ["tomato"])
+    batch: int = 8
+    lr: float = 2e-3
+    weight_decay: float = 5e-4
+    iters: int = 20000
+    minutes: float | None = None  # time budget: the schedule ends when it is spent
+    warmup: int = 300
+    seed: int = 0
+    threads: int = 2
+    resume: bool = False
+    init: Path | None = None  # start from these weights (fine-tuning), not a resume
+    checkpoint_minutes: float = 4.0
+    eval_minutes: float = 10.0
+    max_val_images: int | None = None
+    cache_side: int = 640
+    workers: int = 1
+    device: str | None = None
+    repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
+
+
+class TorchSegmenter:
+    """A training-time segmenter: the torch model plus the numpy post-processing of the runtime."""
+
+    name = "yolact-torch"
+
+    def __init__(self, model: Any, cfg: YolactConfig, device: str = "cpu", score_threshold: float = 0.05):
+        from p2ag.segmentation.yolact.boxes import make_anchors
+
+        self.model, self.cfg, self.device = model, cfg, device
+        self.anchors = make_anchors(cfg)
+        self.score_threshold = score_threshold
+
+    def segment(self, rgb: np.ndarray):
+        import torch
+
+        from p2ag.segmentation.yolact.postprocess import postprocess, preprocess
+
+        x = torch.from_numpy(preprocess(rgb, self.cfg.size)).to(self.device)
+        with torch.no_grad():
+            loc, conf, coef, proto = (t[0].float().cpu().numpy() for t in self.model(x))
+        return postprocess(loc, conf, coef, proto, self.anchors, rgb.shape[0], rgb.shape[1], self.score_threshold)
+
+
+def load_val(spec: DatasetSpec, max_images: int | None = None) -> tuple[dict, list[Any], dict[Any, np.ndarray]]:
+    from p2ag.io.splits import laboro_split
+
+    gt = read_coco(spec.annotations)
+    ids, images = [], {}
+    for im in gt["images"]:
+        if spec.split and laboro_split(im["file_name"]) != spec.split:
+            continue
+        ids.append(im["id"])
+        images[im["id"]] = read_rgb(spec.images / im["file_name"])
+        if max_images and len(ids) >= max_images:
+            break
+    return gt, ids, images
+
+
+def validate(segmenter: Any, gt: dict, ids: list[Any], images: dict[Any, np.ndarray]) -> dict[str, float | None]:
+    from p2ag.evaluation.coco_metrics import coco_ap
+
+    preds = {i: segmenter.segment(images[i]) for i in ids}
+    return coco_ap(gt, preds, ids)
+
+
+def _lr_at(opt: TrainOptions, it: int, elapsed: float) -> float:
+    if it < opt.warmup:
+        return opt.lr * (0.1 + 0.9 * it / opt.warmup)
+    prog = (it - opt.warmup) / max(1, opt.iters - opt.warmup)
+    if opt.minutes:
+        prog = max(prog, elapsed / (60.0 * opt.minutes))
+    prog = min(1.0, prog)
+    return opt.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * prog)))
+
+
+def _done(opt: TrainOptions, it: int, elapsed: float) -> bool:
+    return it >= opt.iters or (opt.minutes is not None and elapsed >= 60.0 * opt.minutes)
+
+
+def train(opt: TrainOptions) -> Path:
+    """Train; returns the path of the best (or last) checkpoint. Logs to OUT/log.jsonl."""
+    import torch
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from p2ag.segmentation.yolact.loss import yolact_loss
+    from p2ag.segmentation.yolact.model import Yolact, count_parameters
+
+    console = Console()
+    torch.set_num_threads(opt.threads)
+    torch.manual_seed(opt.seed)
+    device = opt.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    out = Path(opt.out)
+    out.mkdir(parents=True, exist_ok=True)
+    last_path, best_path = out / "last.pt", out / "best.pt"
+
+    cfg = YolactConfig(backbone=opt.backbone, size=opt.size, class_names=list(opt.classes))
+    model = Yolact(cfg).to(device)
+    optim = torch.optim.AdamW(model.parameters(), lr=opt.lr, weight_decay=opt.weight_decay)
+    state = {"iter": 0, "elapsed": 0.0, "epoch": 0, "best_ap": -1.0}
+    if opt.resume and last_path.exists():
+        ck = torch.load(last_path, map_location=device, weights_only=False)
+        cfg = YolactConfig.from_dict(ck["config"])
+        model = Yolact(cfg).to(device)
+        model.load_state_dict(ck["model"])
+        optim = torch.optim.AdamW(model.parameters(), lr=opt.lr, weight_decay=opt.weight_decay)
+        optim.load_state_dict(ck["optim"])
+        state = ck["state"]
+        console.log(f"resumed from {last_path} at iteration {state['iter']} ({state['elapsed'] / 60:.1f} min)")
+    elif opt.resume:
+        console.log(f"no checkpoint at {last_path}: starting afresh")
+    elif opt.init is not None:
+        ck = torch.load(opt.init, map_location=device, weights_only=False)
+        missing = model.load_state_dict(ck["model"], strict=False)
+        console.log(f"initialised from {opt.init} ({missing})")
+    console.log(f"YOLACT {cfg.backbone} {cfg.size}px, classes {cfg.class_names}, {count_parameters(model) / 1e6:.2f} M parameters, device {device}")
+
+    samples = []
+    for k, spec in enumerate(opt.train):
+        s = load_samples(spec, cfg.class_names, opt.cache_side)
+        rep = opt.repeat[k] if opt.repeat and k < len(opt.repeat) else 1
+        console.log(f"train data {spec}: {len(s)} images, {sum(len(x['labels']) for x in s)} instances (x{rep})")
+        samples += s * rep
+    if not samples:
+        raise InputError("no training images (check the dataset specs and their split)")
+    ds = TrainDataset(samples, cfg, opt.seed, train=True)
+    val = load_val(opt.val, opt.max_val_images) if opt.val is not None else None
+    if val is not None:
+        console.log(f"val data {opt.val}: {len(val[1])} images")
+
+    def save(path: Path, extra: dict | None = None) -> None:
+        tmp = path.with_suffix(".tmp")
+        torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "state": state,
+                    **(extra or {})}, tmp)
+        tmp.replace(path)
+
+    log_f = (out / "log.jsonl").open("a")
+
+    def log(rec: dict) -> None:
+        log_f.write(json.dumps(rec) + "\n")
+        log_f.flush()
+
+    def run_val() -> None:
+        model.eval()
+        m = validate(TorchSegmenter(model, cfg, device), *val)
+        model.train()
+        ap = m["mask_ap"] if m["mask_ap"] is not None else m["box_ap"]
+        rec = {"iter": state["iter"], "elapsed_min": round(state["elapsed"] / 60, 2), "val": m}
+        log(rec)
+        console.log(f"[val] iter {state['iter']}: mask AP {m['mask_ap']} AP50 {m['mask_ap50']} box AP50 {m['box_ap50']}")
+        state.setdefault("val_history", []).append(rec)
+        if ap is not None and ap > state["best_ap"]:
+            state["best_ap"] = ap
+            save(best_path, {"val": m})
+
+    g = torch.Generator().manual_seed(opt.seed)
+    t_start = time.time() - state["elapsed"]
+    last_ck = last_ev = time.time()
+    avg: dict[str, float] = {}
+    model.train()
+    with Progress(TextColumn("[bold]train"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TextColumn("{task.fields[losses]}"), TimeElapsedColumn(), console=console) as progress:
+        task = progress.add_task("train", total=opt.iters, completed=state["iter"], losses="")
+        while not _done(opt, state["iter"], state["elapsed"]):
+            ds.epoch = state["epoch"]
+            order = np.random.default_rng([opt.seed, state["epoch"]]).permutation(len(ds))
+            sampler = [int(i) for i in order]
+            loader = torch.utils.data.DataLoader(ds, batch_size=opt.batch, sampler=sampler, collate_fn=collate,
+                                                 num_workers=opt.workers, drop_last=True,
+                                                 persistent_workers=False)
+            for batch in loader:
+                if _done(opt, state["iter"], state["elapsed"]):
+                    break
+                lr = _lr_at(opt, state["iter"], state["elapsed"])
+                for pg in optim.param_groups:
+                    pg["lr"] = lr
+                batch = {k: (v.to(device) if hasattr(v, "to") else [t.to(device) for t in v]) for k, v in batch.items()}
+                outs = model(batch["image"])
+                losses = yolact_loss(outs, batch, g)
+                optim.zero_grad(set_to_none=True)
+                losses["total"].backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+                optim.step()
+                state["iter"] += 1
+                state["elapsed"] = time.time() - t_start
+                for k, v in losses.items():
+                    fv = float(v.detach())
+                    avg[k] = 0.95 * avg.get(k, fv) + 0.05 * fv
+                text = " ".join(f"{k} {v:.3f}" for k, v in avg.items()) + f" lr {lr:.1e}"
+                progress.update(task, completed=state["iter"], losses=text)
+                if state["iter"] % 50 == 0:
+                    log({"iter": state["iter"], "elapsed_min": round(state["elapsed"] / 60, 2), "lr": lr,
+                         **{k: round(v, 4) for k, v in avg.items()}})
+                    console.log(f"iter {state['iter']} {state['elapsed'] / 60:.1f} min: {text}")
+                now = time.time()
+                if now - last_ck > 60 * opt.checkpoint_minutes:
+                    save(last_path)
+                    last_ck = now
+                if val is not None and now - last_ev > 60 * opt.eval_minutes:
+                    run_val()
+                    last_ev = time.time()
+            else:
+                state["epoch"] += 1
+    if val is not None:
+        run_val()
+    save(last_path)
+    log_f.close()
+    console.log(f"done: {state['iter']} iterations in {state['elapsed'] / 60:.1f} min; best val AP {state['best_ap']}")
+    return best_path if best_path.exists() else last_path
+
+
+def run_train_cli(train_specs: list[str], val_spec: str | None, *, classes: str = "tomato", **kw: Any) -> Path:
+    """``p2ag train segmenter``: parse the dataset specs (``...*N`` repeats a set) and train."""
+    from p2ag.segmentation.yolact.data import RIPENESS, parse_spec
+
+    specs, repeat = [], []
+    for t in train_specs:
+        rep = 1
+        if "*" in t:
+            t, _, r = t.rpartition("*")
+            if not r.isdigit() or int(r) < 1:
+                raise InputError(f"--train repeat must be a positive whole number, got '*{r}'")
+            rep = int(r)
+        specs.append(parse_spec(t))
+        repeat.append(rep)
+    if classes == "tomato":
+        names = ["tomato"]
+    elif classes == "ripeness":
+        names = list(RIPENESS)
+    else:
+        raise InputError(f"--classes must be 'tomato' or 'ripeness', got '{classes}'")
+    opt = TrainOptions(train=specs, val=parse_spec(val_spec) if val_spec else None, classes=names, repeat=repeat, **kw)
+    return train(opt)
