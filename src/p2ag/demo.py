@@ -40,7 +40,7 @@ def _depth_picture(depth_m: np.ndarray) -> np.ndarray:
     return out
 
 
-def figure5(captures: list[Any], fruits: list[Any], scale: float = 0.5) -> np.ndarray:
+def figure5(captures: list[Any], fruits: list[Any], scale: float = 0.75) -> np.ndarray:
     """The Figure-5 grid: 3 rows x len(captures) columns."""
     import cv2
 
