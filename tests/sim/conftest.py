@@ -32,11 +32,11 @@ def world():
 
 @pytest.fixture(scope="session")
 def sim_folder(tmp_path_factory):
-    """One plant, four quarter-sphere views at 320x240, ideal depth."""
+    """Two plants, four quarter-sphere views each at 320x240, ideal depth."""
     from p2ag.sim.dataset import write_dataset
 
     out = tmp_path_factory.mktemp("sim") / "plants"
-    write_dataset(out, plants=1, seed=5, width=320, height=240, progress=False)
+    write_dataset(out, plants=2, seed=5, width=320, height=240, progress=False)
     return out
 
 

@@ -36,7 +36,7 @@ def test_same_seed_same_bytes(tmp_path):
 def test_folder_reads_as_frames_and_truth_agrees(sim_folder):
     folder = FrameFolder.open(sim_folder)
     gt = json.loads((sim_folder / "ground_truth.json").read_text())
-    assert folder.names == sorted(gt["views"]) == ["p000_centre", "p000_left", "p000_right", "p000_top"]
+    assert folder.names == sorted(gt["views"]) == [f"p00{i}_{v}" for i in range(2) for v in ("centre", "left", "right", "top")]
     cam = folder.camera
     checked_centre = checked_depth = strict_hits = 0
     for name in folder.names:
@@ -46,7 +46,9 @@ def test_folder_reads_as_frames_and_truth_agrees(sim_folder):
         assert ids.dtype == np.uint16 and ids.shape == (cam.height, cam.width)
         T_cam_base = invert_transform(frame.T_base_cam)
         for fr in gt["fruits"]:
-            t = fr["views"][name]
+            t = fr["views"].get(name)  # only the views of the fruit's own plant
+            if t is None:
+                continue
             mask = ids == fr["id"]
             assert t["area_px"] == int(mask.sum())
             if t["area_px"]:
@@ -113,7 +115,7 @@ def test_measure_on_ground_truth_masks_is_within_5mm(sim_folder):
     for name in folder.names:
         frame = folder.load(name)
         ids = cv2.imread(str(sim_folder / "masks" / f"{name}.png"), cv2.IMREAD_UNCHANGED)
-        keep = [fid for fid, f in fruits.items() if f["views"][name]["visible_fraction"] > 0.7]
+        keep = [fid for fid, f in fruits.items() if name in f["views"] and f["views"][name]["visible_fraction"] > 0.7]
         if not keep:
             continue
         inst = Instances.from_masks(np.stack([ids == fid for fid in keep]))

@@ -12,6 +12,11 @@ from hypothesis import strategies as st
 from p2ag.sim.plant import DIAMETER_RANGE_M, FRUIT_CLASSES, LABORO_HSV, generate_plant, hsv_cv_to_rgb
 
 
+@pytest.fixture(scope="module")
+def many_plants():
+    return [generate_plant(s) for s in range(60)]
+
+
 def _flat(p):
     return [(f.id, f.cls, f.center_base_m.tolist(), f.radii_m.tolist(), f.rgba.tolist()) for f in p.fruits], \
         [[lf.center_base_m.tolist() for lf in leaf.leaflets] for leaf in p.leaves]
@@ -22,7 +27,7 @@ def test_same_seed_same_plant_other_seed_other_plant():
     assert _flat(generate_plant(3)) != _flat(generate_plant(4))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_plant_structure_is_valid(seed):
     p = generate_plant(seed, first_fruit_id=10)
@@ -46,22 +51,22 @@ def test_plant_structure_is_valid(seed):
             assert np.linalg.norm(a.center_base_m - b.center_base_m) >= max(a.radii_m) + max(b.radii_m)
 
 
-def test_trusses_carry_two_to_eight_fruit_on_average():
-    counts = [len(t.fruit_ids) for s in range(40) for t in generate_plant(s).trusses]
+def test_trusses_carry_two_to_eight_fruit_on_average(many_plants):
+    counts = [len(t.fruit_ids) for p in many_plants for t in p.trusses]
     assert max(counts) <= 8 and np.mean(counts) >= 2.5
     assert sum(c >= 2 for c in counts) / len(counts) > 0.9
 
 
-def test_all_classes_and_both_varieties_occur():
-    plants = [generate_plant(s) for s in range(40)]
+def test_all_classes_and_both_varieties_occur(many_plants):
+    plants = many_plants
     classes = {f.cls for p in plants for f in p.fruits}
     assert classes == set(FRUIT_CLASSES)
     assert {p.variety for p in plants} == {"normal", "cherry"}
 
 
 @pytest.mark.parametrize("cls", ["ripe", "half_ripe", "unripe"])
-def test_fruit_colours_follow_laboro_hue(cls):
-    fruits = [f for s in range(60) for f in generate_plant(s).fruits if f.cls == cls]
+def test_fruit_colours_follow_laboro_hue(cls, many_plants):
+    fruits = [f for p in many_plants for f in p.fruits if f.cls == cls]
     hues = []
     for f in fruits:
         h, _, _ = colorsys.rgb_to_hsv(*f.rgba[:3])

@@ -27,8 +27,8 @@ def test_p2ag_run_classical_locates_visible_fruit_within_5mm(sim_folder, tmp_pat
     for name in gt["views"]:
         detections = json.loads((out / f"{name}.json").read_text())["fruits"]
         for fruit in gt["fruits"]:
-            t = fruit["views"][name]
-            if t["visible_fraction"] <= 0.7:
+            t = fruit["views"].get(name)
+            if t is None or t["visible_fraction"] <= 0.7:
                 continue
             wanted += 1
             best = max(detections, key=lambda d: _iou(d["bbox_xyxy"], t["bbox_xyxy"]), default=None)

@@ -197,7 +197,7 @@ def generate_plant(
     s = (fruit_zone_z[0] - 0.15 - base[2]) / (top_z - base[2])
     while s < 0.98:
         nodes.append(_polyline_point(stem, max(s, 0.02)))
-        s += rng.uniform(0.09, 0.14) / stem_len
+        s += rng.uniform(0.06, 0.1) / stem_len
     nodes_arr = np.array(nodes)
 
     toward = math.radians(towards_robot_deg)
@@ -252,8 +252,8 @@ def generate_plant(
                     break
             if not placed:
                 continue
-            mat = float(np.clip(maturity + 0.25 * (1 - s_att) - 0.12 + rng.normal(0, 0.15), 0, 1))
-            cls = "ripe" if mat > 0.62 else ("half_ripe" if mat > 0.38 else "unripe")
+            mat = float(np.clip(maturity + 0.25 * (1 - s_att) - 0.05 + rng.normal(0, 0.15), 0, 1))
+            cls = "ripe" if mat > 0.58 else ("half_ripe" if mat > 0.36 else "unripe")
             if rng.random() < rotten_probability:
                 cls = "rotten"
             R = rot_z(rng.uniform(0, 2 * math.pi)) @ rot_x(rng.normal(0, 0.12)) @ rot_y(rng.normal(0, 0.12))
@@ -276,25 +276,26 @@ def generate_plant(
     # ---- compound leaves on every node that is not a truss (and a few that are)
     leaves: list[Leaf] = []
     for i, n0 in enumerate(nodes_arr):
-        if i in truss_nodes and rng.random() < 0.7:
+        if i in truss_nodes and rng.random() < 0.4:
             continue
         az = phyllo + i * math.radians(137.5)
         d = np.array([math.cos(az), math.sin(az), 0.0])
-        length = rng.uniform(0.22, 0.42)
+        length = rng.uniform(0.3, 0.5)
         up = rng.uniform(0.05, 0.25)
         droop = rng.uniform(0.1, 0.3)
         m = 8
         ts = np.linspace(0, 1, m)
         rachis = n0 + np.outer(ts * length, d) + np.outer(up * ts - droop * ts**2 * length, [0, 0, 1])
         leaf = Leaf(i, rachis)
-        n_pairs = int(rng.integers(2, 5))
-        positions = [(0.3 + 0.6 * p / max(n_pairs - 1, 1), side) for p in range(n_pairs) for side in (-1, 1)] + [(1.0, 0)]
+        n_pairs = int(rng.integers(3, 6))
+        positions = [(0.2 + 0.7 * p / max(n_pairs - 1, 1), side, 1.0) for p in range(n_pairs) for side in (-1, 1)] + [(1.0, 0, 1.0)]
+        positions += [(0.2 + 0.7 * (p + 0.5) / max(n_pairs - 1, 1), side, 0.45) for p in range(n_pairs - 1) for side in (-1, 1)]
         size_scale = rng.uniform(0.8, 1.25)
-        for s_pos, side in positions:
+        for s_pos, side, small in positions:
             p = _polyline_point(rachis, min(s_pos, 1.0))
             tangent = _polyline_point(rachis, min(s_pos + 0.02, 1.0)) - _polyline_point(rachis, max(s_pos - 0.02, 0.0))
             tangent /= np.linalg.norm(tangent) + 1e-12
-            half_len = size_scale * rng.uniform(0.028, 0.05) * (1.15 if side == 0 else 1.0)
+            half_len = small * size_scale * rng.uniform(0.035, 0.06) * (1.15 if side == 0 else 1.0)
             radii = np.array([half_len, half_len * rng.uniform(0.4, 0.55), 0.0012])
             # leaflet axis: sideways from the rachis (terminal one along it), drooping, rolled
             side_dir = np.cross([0.0, 0.0, 1.0], tangent)

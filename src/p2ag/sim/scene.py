@@ -353,6 +353,13 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
     # plastic / glass wall behind the row, and the roof
     wall_v = rng.uniform(0.7, 0.95)
     tint = np.array([wall_v, wall_v, wall_v * rng.uniform(0.92, 1.05), 1.0])
+    # plastic film: brighter towards the top, faint seams and haze
+    hh, ww = 128, 256
+    grad = np.linspace(1.0, rng.uniform(0.6, 0.8), hh)[:, None] * np.ones((1, ww))
+    film = grad * (0.92 + 0.08 * _noise(rng, hh, ww, 12))
+    film[:, ::64] *= 0.8
+    _add_texture(spec, "wall_tex", (np.clip(np.stack([film] * 3, -1), 0, 1) * 255).astype(np.uint8))
+    _add_material(spec, "wall_mat", "wall_tex", rgba=tint, specular=0.1, shininess=0.1, texrepeat=(4, 1))
     for name, pos, size in (("wall_back", [3.2, 0, 1.0], [0.02, 8, 3]), ("wall_behind_robot", [-3.2, 0, 1.0], [0.02, 8, 3]),
                             ("roof", [0, 0, 3.2], [8, 8, 0.02])):
         g = wb.add_geom()
@@ -360,7 +367,7 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
         g.type = mujoco.mjtGeom.mjGEOM_BOX
         g.pos = pos
         g.size = size
-        g.rgba = tint
+        g.material = "wall_mat"
         g.contype = g.conaffinity = 0
     # greenhouse frame posts and heating pipes along the row
     for i, y in enumerate(np.arange(-4, 4.01, 2.0)):
