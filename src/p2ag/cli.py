@@ -145,6 +145,33 @@ def train_segmenter(
                   checkpoint_minutes=checkpoint_minutes)
 
 
+
+_CLASS_MAP_HELP = ('JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} (null: skip and count); built in: '
+                   'Laboro *_fully_ripened/*_half_ripened/*_green, red/green, and our own four names.')
+_OK_NG_HELP = "Map the tomato-ok-ng classes OK -> ripe (sound) and NG -> rotten (damaged)."
+
+
+@train_app.command("classifier")
+def train_classifier(
+    data: list[str] = typer.Option([], "--data", help="Training data COCO_JSON:IMAGE_DIR (masks or boxes), repeatable; --split selects its photos."),
+    data_whole: list[str] = typer.Option([], "--data-whole", help="Training data COCO_JSON:IMAGE_DIR used whole whatever --split says (train-only sets such as laboro extra-640), repeatable."),
+    model: str = typer.Option("lr", "--model", help="Classifier: 'lr' (logistic regression, the default), 'svm' (RBF) or 'knn'."),
+    features: str = typer.Option("colour", "--features", help="Feature set: 'colour' (HSV/Lab statistics in the mask) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
+    split: str = typer.Option("train", "--split", help="'train' (the project's fixed train split: laboro_split / okng_split), 'val', or 'all' photos."),
+    class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
+    ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
+    out: Path = typer.Option(..., "--out", help="Model file to write (.npz)."),
+    seed: int = typer.Option(0, "--seed", help="Seed (SVM's Platt folds, kNN's sample)."),
+    c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 0.1, svm 10; see p2ag.classification.train)."),
+    k: Optional[int] = typer.Option(None, "--k", help="Neighbours for knn (default 7)."),
+) -> None:
+    """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos."""
+    from p2ag.classification.commands import run_train_classifier
+
+    rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
+                               ok_ng=ok_ng, seed=seed, C=c, k=k)
+    _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
+
 def _depth_modes(text: str) -> list[str]:
     modes = [m.strip() for m in text.split(",") if m.strip()]
     bad = [m for m in modes if m not in ("ideal", "noisy", "stereo")]
@@ -203,6 +230,24 @@ def eval_segmentation(
     _stderr(f"p2ag eval segmentation: {rep['segmenter']} on {rep['images']} images: mask AP {a['mask_ap']} AP50 {a['mask_ap50']}, "
             f"box AP50 {a['box_ap50']}, {rep['ms_per_image']} ms/image -> {out}")
 
+
+
+@eval_app.command("classification")
+def eval_classification(
+    images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
+    annotations: Path = typer.Option(..., "--annotations", help="COCO JSON; crops come from the ground-truth masks (polygons/RLE) or boxes."),
+    out: Path = typer.Option(..., "--out", help="Report file (JSON): crops, and per model accuracy, macro_f1, per_class, confusion, labels, model_bytes, us_per_crop."),
+    model: str = typer.Option("all", "--model", help="'lr', 'svm', 'knn' (the shipped models in models/), 'all' (all three) or a model file (.npz)."),
+    class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
+    ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
+    split: str = typer.Option("all", "--split", help="'val' or 'train' keeps that split of the photos (laboro_split, or okng_split for OK/NG files); 'all' keeps every image."),
+) -> None:
+    """Accuracy of ripeness classifiers on ground-truth crops of annotated images."""
+    from p2ag.classification.commands import run_eval_classification
+
+    rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng)
+    accs = ", ".join(f"{k} {v['accuracy']}" for k, v in rep["models"].items())
+    _stderr(f"p2ag eval classification: {rep['crops']} crops ({rep['skipped']} skipped), accuracy {accs} -> {out}")
 
 @app.command()
 def bench(

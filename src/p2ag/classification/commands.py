@@ -1,0 +1,110 @@
+"""The work behind ``p2ag train classifier`` and ``p2ag eval classification``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from p2ag.classification.data import SPLITS, CropSet, Source, load_crops
+from p2ag.classification.features import FEATURE_SETS
+from p2ag.classification.model import KINDS
+from p2ag.errors import InputError
+from p2ag.io.coco import load_class_map
+
+
+def _progress(label: str):
+    """A rich progress callback (to stderr) for long crop extraction, or None when not a terminal."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.progress import Progress
+
+    prog = Progress(transient=True)
+    task = prog.add_task(label, total=None)
+
+    def cb(done: int, total: int) -> None:
+        prog.update(task, completed=done, total=total)
+
+    return prog, cb
+
+
+def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, class_map_path: Path | None, ok_ng: bool) -> CropSet:
+    cmap = load_class_map(class_map_path)
+    sets = []
+    for src in sources:
+        prog, cb = _progress(f"crops from {src.annotations.name}")
+        if prog is not None:
+            prog.start()
+        try:
+            sets.append(load_crops(src, feature_sets, split=split, class_map=cmap, ok_ng=ok_ng, progress=cb))
+        finally:
+            if prog is not None:
+                prog.stop()
+    return CropSet.concat(sets)
+
+
+def run_train_classifier(
+    data: Sequence[str],
+    data_whole: Sequence[str],
+    out: Path,
+    kind: str = "lr",
+    feature_set: str = "colour",
+    split: str = "train",
+    class_map: Path | None = None,
+    ok_ng: bool = False,
+    seed: int = 0,
+    C: float | None = None,
+    k: int | None = None,
+) -> dict[str, Any]:
+    """Train one model and write it to ``out`` (.npz); returns a summary."""
+    if kind not in KINDS:
+        raise InputError(f"--model must be one of {', '.join(KINDS)}, got {kind!r}")
+    if feature_set not in FEATURE_SETS:
+        raise InputError(f"--features must be one of {', '.join(FEATURE_SETS)}, got {feature_set!r}")
+    if split not in SPLITS:
+        raise InputError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+    if Path(out).suffix != ".npz":
+        raise InputError("the model file must end in .npz", out)
+    sources = [Source.parse(s) for s in data] + [Source.parse(s, whole=True) for s in data_whole]
+    if not sources:
+        raise InputError("give at least one --data COCO_JSON:IMAGE_DIR")
+    crops = gather(sources, [feature_set], split, class_map, ok_ng)
+    if len(crops) == 0:
+        raise InputError("no training crops: no annotation maps to a ripeness label on this split")
+    from p2ag.classification.train import fit_model
+
+    opts: dict[str, Any] = {}
+    if C is not None:
+        opts["C"] = C
+    if k is not None:
+        opts["k"] = k
+    meta = {"sources": crops.sources, "split": split, "class_map": str(class_map) if class_map else None, "ok_ng": ok_ng,
+            "licences": sorted({s["licence"] or "unknown" for s in crops.sources})}
+    clf = fit_model(kind, crops.features[feature_set], crops.y, feature_set, seed=seed, meta=meta, **opts)
+    nbytes = clf.save(out)
+    return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out)}
+
+
+def run_eval_classification(
+    images: Path,
+    annotations: Path,
+    out: Path,
+    model: str = "lr",
+    split: str = "all",
+    class_map: Path | None = None,
+    ok_ng: bool = False,
+) -> dict[str, Any]:
+    """Evaluate shipped or given models on ground-truth crops; writes the JSON report atomically."""
+    from p2ag.classification.evaluate import report, resolve_models
+    from p2ag.io.atomic import write_json
+
+    if split not in SPLITS:
+        raise InputError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+    models = resolve_models(model)  # bad model files fail before any work
+    if not Path(images).is_dir():
+        raise InputError("image folder not found", images)
+    src = Source(Path(annotations), Path(images))
+    crops = gather([src], sorted({m.feature_set for m in models.values()}), split, class_map, ok_ng)
+    rep = report(models, crops, {"annotations": str(annotations), "images": str(images), "split": split})
+    write_json(out, rep)
+    return rep

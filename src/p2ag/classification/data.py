@@ -1,0 +1,143 @@
+"""Crops from annotated photos: a COCO file plus its image folder, filtered by split.
+
+A source is ``COCO_JSON:IMAGE_DIR``.  Crops come from each annotation's mask (polygon/RLE) or,
+when it has none, from its box (see :mod:`p2ag.classification.features`).  The split of a photo
+is the project's fixed one: :func:`p2ag.io.splits.okng_split` for tomato-ok-ng (a file whose
+used classes are OK/NG) and :func:`p2ag.io.splits.laboro_split` for every other file.  A source
+marked ``whole`` (e.g. Laboro extra-640, which is train-only) is used entire whatever the split.
+``skipped`` counts the annotations of the whole file whose class maps to null.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+
+from p2ag import LABELS
+from p2ag.classification.features import fruit_features
+from p2ag.errors import InputError
+from p2ag.io.coco import OK_NG_MAP, CocoDataset
+from p2ag.io.frames import read_rgb
+from p2ag.io.splits import laboro_split, okng_split
+
+SPLITS = ("train", "val", "all")
+
+
+@dataclass
+class Source:
+    """One annotated image set."""
+
+    annotations: Path
+    images: Path
+    whole: bool = False  # use every photo whatever the split (train-only sets)
+
+    @classmethod
+    def parse(cls, spec: str, whole: bool = False) -> "Source":
+        """``COCO_JSON:IMAGE_DIR`` (the last ':' separates them)."""
+        if ":" not in spec:
+            raise InputError(f"--data must be COCO_JSON:IMAGE_DIR, got {spec!r}")
+        ann, img = spec.rsplit(":", 1)
+        src = cls(Path(ann), Path(img), whole)
+        if not src.images.is_dir():
+            raise InputError("image folder not found", src.images)
+        return src
+
+    def __str__(self) -> str:
+        return f"{self.annotations}:{self.images}"
+
+
+@dataclass
+class CropSet:
+    """Feature vectors of many crops, for one or more feature sets."""
+
+    features: dict[str, np.ndarray]  # feature set -> (N, D) float32
+    y: np.ndarray  # (N,) int indices into LABELS
+    groups: list[str] = field(default_factory=list)  # photo file name of each crop
+    from_mask: np.ndarray | None = None  # (N,) bool: crop from a mask (else a box)
+    skipped: int = 0  # annotations whose class maps to null
+    sources: list[dict] = field(default_factory=list)
+    feature_seconds: dict[str, float] = field(default_factory=dict)  # total extraction time per feature set
+
+    def __len__(self) -> int:
+        return int(self.y.size)
+
+    def counts(self) -> dict[str, int]:
+        return {LABELS[i]: int((self.y == i).sum()) for i in range(len(LABELS)) if (self.y == i).any()}
+
+    @staticmethod
+    def concat(sets: Iterable["CropSet"]) -> "CropSet":
+        sets = list(sets)
+        keys = sets[0].features.keys() if sets else []
+        return CropSet(
+            {k: np.concatenate([s.features[k] for s in sets]) for k in keys},
+            np.concatenate([s.y for s in sets]) if sets else np.zeros(0, np.int64),
+            [g for s in sets for g in s.groups],
+            np.concatenate([s.from_mask for s in sets]) if sets else np.zeros(0, bool),
+            sum(s.skipped for s in sets),
+            [d for s in sets for d in s.sources],
+            {k: sum(s.feature_seconds.get(k, 0.0) for s in sets) for k in keys},
+        )
+
+
+def split_function(ds: CocoDataset) -> Callable[[str], str]:
+    """The project's split rule for the photos of ``ds``."""
+    used = {ds.category_names[c] for c in ds.category_labels}
+    if used and all(n.upper() in OK_NG_MAP for n in used):
+        return okng_split
+    return laboro_split
+
+
+def load_crops(
+    source: Source,
+    feature_sets: Iterable[str],
+    split: str = "all",
+    class_map: Mapping[str, str | None] | None = None,
+    ok_ng: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> CropSet:
+    """Feature vectors of every mapped annotation of ``source`` on ``split`` (train|val|all)."""
+    if split not in SPLITS:
+        raise InputError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
+    feature_sets = list(feature_sets)
+    ds = CocoDataset.load(source.annotations, class_map=class_map, ok_ng=ok_ng)
+    rule = split_function(ds)
+    feats: dict[str, list[np.ndarray]] = {k: [] for k in feature_sets}
+    ys: list[int] = []
+    groups: list[str] = []
+    from_mask: list[bool] = []
+    seconds = {k: 0.0 for k in feature_sets}
+    images = [im for im in ds.images if ds.annotations(im.id)]
+    if split != "all" and not source.whole:
+        images = [im for im in images if rule(im.file_name) == split]
+    for n, im in enumerate(images):
+        path = ds.image_path(im, source.images)
+        rgb = read_rgb(path)
+        if rgb.shape[:2] != (im.height, im.width):
+            raise InputError(f"image is {rgb.shape[1]}x{rgb.shape[0]} but {source.annotations.name} says {im.width}x{im.height}", path)
+        for ann in ds.annotations(im.id):
+            mask = ds.mask(ann)
+            for k in feature_sets:
+                t = time.perf_counter()
+                feats[k].append(fruit_features(rgb, mask, ann.bbox_xyxy, k))
+                seconds[k] += time.perf_counter() - t
+            ys.append(LABELS.index(ann.label))
+            groups.append(im.file_name)
+            from_mask.append(mask is not None)
+        if progress is not None:
+            progress(n + 1, len(images))
+    from p2ag.classification.features import feature_dim
+
+    return CropSet(
+        {k: (np.stack(v) if v else np.zeros((0, feature_dim(k)), np.float32)) for k, v in feats.items()},
+        np.asarray(ys, np.int64),
+        groups,
+        np.asarray(from_mask, bool),
+        ds.skipped,
+        [{"annotations": str(source.annotations), "images": str(source.images), "split": "all" if source.whole else split,
+          "photos": len(images), "crops": len(ys), "licence": ds.licence}],
+        seconds,
+    )

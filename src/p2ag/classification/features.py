@@ -1,0 +1,182 @@
+"""Crop features for ripeness classification.
+
+Every fruit becomes one fixed-length feature vector, computed from the image and its instance
+mask (or, when there is no mask, its box):
+
+1. **The crop.**  The mask's tight box (or the given box) is made square about its centre
+   (side = the longer edge), cut out of the image (parts outside the image count as
+   background), every pixel outside the mask is set to the neutral grey
+   :data:`BACKGROUND` (128, 128, 128), and the square is resized to ``size x size`` with
+   ``cv2.INTER_AREA``.  A box without a mask uses the ellipse inscribed in the box as its mask
+   (a tomato is round; the corners of a box are background).  An empty mask falls back to the
+   box; an empty box gives an all-grey crop (and so a valid, if uninformative, feature vector).
+2. **Feature sets.**
+
+   - ``raw16`` / ``raw24`` / ``raw32``: the paper's raw downsized pixels: the ``size x size x 3``
+     RGB crop, flattened (row-major, RGB interleaved) and divided by 255;
+   - ``colour``: colour statistics of the pixels inside the mask of a 32 x 32 crop: an 18-bin
+     hue histogram, 8-bin saturation and value histograms (each normalised to sum 1), the mean
+     and standard deviation of L, a, b (OpenCV 8-bit Lab, divided by 255), and the cosine and
+     sine of the saturation-weighted mean hue, the 10/25/50/75/90 % quantiles of hue (shifted so
+     that red is one run), L, a and b, and a 6 x 6 histogram of (a, b) over 0.25..0.75 (98 numbers).
+"""
+
+from __future__ import annotations
+
+import re
+
+import cv2
+import numpy as np
+
+from p2ag.types import Instances
+
+BACKGROUND = 128
+"""Grey level given to pixels outside the mask."""
+
+COLOUR_CROP = 32
+HUE_BINS, SAT_BINS, VAL_BINS = 18, 8, 8
+QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
+AB_BINS = 6
+COLOUR_DIM = HUE_BINS + SAT_BINS + VAL_BINS + 6 + 2 + 4 * len(QUANTILES) + AB_BINS * AB_BINS
+
+FEATURE_SETS = ("raw16", "raw24", "raw32", "colour")
+
+
+def feature_dim(feature_set: str) -> int:
+    """Length of one feature vector of ``feature_set``."""
+    if feature_set == "colour":
+        return COLOUR_DIM
+    m = re.fullmatch(r"raw(\d+)", feature_set)
+    if m and 4 <= int(m.group(1)) <= 64:
+        return int(m.group(1)) ** 2 * 3
+    raise ValueError(f"unknown feature set {feature_set!r}; known: {', '.join(FEATURE_SETS)}")
+
+
+def _raw_size(feature_set: str) -> int:
+    feature_dim(feature_set)
+    return int(feature_set[3:])
+
+
+def _box_from_mask(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
+
+
+def masked_crop(
+    rgb: np.ndarray,
+    mask: np.ndarray | None = None,
+    box: np.ndarray | None = None,
+    size: int = 16,
+    background: int = BACKGROUND,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The square masked crop of one fruit, resized: (uint8 (size, size, 3), bool (size, size)).
+
+    ``mask`` is bool (H, W) (or None); ``box`` is xyxy with exclusive x2/y2 (used when the mask is
+    None or empty).  The returned mask marks the crop pixels that are fruit (more than half
+    covered after resizing).
+    """
+    h, w = rgb.shape[:2]
+    mbox = _box_from_mask(mask) if mask is not None else None
+    use_mask = mbox is not None
+    if use_mask:
+        x1, y1, x2, y2 = mbox
+    elif box is not None:
+        bx = np.asarray(box, dtype=np.float64).reshape(4)
+        if not np.all(np.isfinite(bx)):
+            bx = np.zeros(4)
+        x1, y1 = int(np.floor(bx[0])), int(np.floor(bx[1]))
+        x2, y2 = int(np.ceil(bx[2])), int(np.ceil(bx[3]))
+    else:
+        x1 = y1 = x2 = y2 = 0
+    bw, bh = x2 - x1, y2 - y1
+    # clip against the image: a box wholly outside it is empty
+    if bw <= 0 or bh <= 0 or x2 <= 0 or y2 <= 0 or x1 >= w or y1 >= h:
+        return np.full((size, size, 3), background, np.uint8), np.zeros((size, size), bool)
+
+    side = max(bw, bh)
+    sx1 = x1 + (bw - side) // 2
+    sy1 = y1 + (bh - side) // 2
+    patch = np.full((side, side, 3), background, np.uint8)
+    pmask = np.zeros((side, side), np.uint8)
+    # intersection of the square with the image
+    ix1, iy1, ix2, iy2 = max(sx1, 0), max(sy1, 0), min(sx1 + side, w), min(sy1 + side, h)
+    if use_mask:
+        pmask[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1] = mask[iy1:iy2, ix1:ix2]
+    else:
+        ell = np.zeros((side, side), np.uint8)
+        cx, cy = (x1 - sx1) + bw / 2.0 - 0.5, (y1 - sy1) + bh / 2.0 - 0.5
+        cv2.ellipse(ell, (int(round(cx)), int(round(cy))), (max(int(round(bw / 2.0)), 1), max(int(round(bh / 2.0)), 1)), 0, 0, 360, 1, -1)
+        inside = np.zeros((side, side), np.uint8)
+        inside[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1] = 1
+        pmask = ell & inside
+    region = rgb[iy1:iy2, ix1:ix2]
+    sub = pmask[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1].astype(bool)
+    patch[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1][sub] = region[sub]
+    if side == size:
+        return patch, pmask.astype(bool)
+    interp = cv2.INTER_AREA if side > size else cv2.INTER_LINEAR
+    crop = cv2.resize(patch, (size, size), interpolation=interp)
+    cmask = cv2.resize(pmask.astype(np.float32), (size, size), interpolation=interp) > 0.5
+    return crop, cmask
+
+
+def raw_features(crop: np.ndarray) -> np.ndarray:
+    """The paper's features: the crop's pixels, flattened, in [0, 1] (float32)."""
+    return (np.asarray(crop, np.float32) / 255.0).reshape(-1)
+
+
+def colour_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
+    """Colour statistics of the fruit pixels of a crop (float32, :data:`COLOUR_DIM` numbers)."""
+    px = np.asarray(crop, np.uint8)[np.asarray(crop_mask, bool)]
+    out = np.zeros(COLOUR_DIM, np.float32)
+    if px.shape[0] == 0:
+        return out
+    px = px.reshape(-1, 1, 3)
+    hsv = cv2.cvtColor(px, cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.float64)
+    lab = cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64) / 255.0
+    n = hsv.shape[0]
+    hh = np.bincount(np.minimum((hsv[:, 0] * HUE_BINS / 180.0).astype(int), HUE_BINS - 1), minlength=HUE_BINS) / n
+    sh = np.bincount(np.minimum((hsv[:, 1] * SAT_BINS / 256.0).astype(int), SAT_BINS - 1), minlength=SAT_BINS) / n
+    vh = np.bincount(np.minimum((hsv[:, 2] * VAL_BINS / 256.0).astype(int), VAL_BINS - 1), minlength=VAL_BINS) / n
+    ang = hsv[:, 0] * (2.0 * np.pi / 180.0)
+    wgt = hsv[:, 1] / 255.0
+    sw = wgt.sum()
+    if sw > 0:
+        c, s = float((np.cos(ang) * wgt).sum() / sw), float((np.sin(ang) * wgt).sum() / sw)
+    else:
+        c = s = 0.0
+    # quantiles: hue shifted so that red is one run (green 60 deg -> 90/180), and L, a, b
+    hue_shift = ((hsv[:, 0] + 30.0) % 180.0) / 180.0
+    q = np.quantile(np.stack([hue_shift, lab[:, 0], lab[:, 1], lab[:, 2]], axis=1), QUANTILES, axis=0).T.reshape(-1)
+    # coarse a-b histogram over the part of the plane that fruit colours use (a, b in 0.25..0.75)
+    ai = np.clip(((lab[:, 1] - 0.25) * 2 * AB_BINS).astype(int), 0, AB_BINS - 1)
+    bi = np.clip(((lab[:, 2] - 0.25) * 2 * AB_BINS).astype(int), 0, AB_BINS - 1)
+    ab = np.bincount(ai * AB_BINS + bi, minlength=AB_BINS * AB_BINS) / n
+    out[:] = np.concatenate([hh, sh, vh, lab.mean(0), lab.std(0), [c, s], q, ab])
+    return out
+
+
+def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | None, feature_set: str) -> np.ndarray:
+    """One fruit's feature vector of ``feature_set`` (see the module docs)."""
+    if feature_set == "colour":
+        crop, cmask = masked_crop(rgb, mask, box, COLOUR_CROP)
+        return colour_features(crop, cmask)
+    crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
+    return raw_features(crop)
+
+
+def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str) -> np.ndarray:
+    """Feature vectors (N, D) float32 of every instance of an image (N may be 0)."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    n = len(instances)
+    out = np.zeros((n, feature_dim(feature_set)), np.float32)
+    if n and instances.masks.shape[1:] != rgb.shape[:2]:
+        raise ValueError(f"masks are {instances.masks.shape[1:]} but the image is {rgb.shape[:2]}")
+    for i in range(n):
+        out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)
+    return out

@@ -1,0 +1,111 @@
+"""Training: scikit-learn fits, converted into numpy :class:`RipenessClassifier` models.
+
+Every model is a pipeline of a standard scaler and the classifier; class balance is handled on
+purpose: ``class_weight="balanced"`` for LR and SVM, and a class-balanced sample of training
+points (at most ``knn_per_class`` of each class) for kNN.  No scikit-learn object is kept: the
+fitted numbers are copied into plain arrays (see :mod:`p2ag.classification.model`).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from typing import Any
+
+import warnings
+
+import numpy as np
+
+from p2ag import LABELS
+from p2ag.classification.model import KINDS, RipenessClassifier
+from p2ag.errors import InputError
+
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "lr": {"C": 0.1},
+    "svm": {"C": 10.0},
+    "knn": {"k": 7, "knn_per_class": 400},
+}
+
+
+def _scaler(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    mean = X.mean(axis=0)
+    scale = X.std(axis=0)
+    scale = np.where(scale < 1e-6, 1.0, scale)  # constant features (e.g. always-grey corners)
+    return mean.astype(np.float32), scale.astype(np.float32)
+
+
+def fit_model(
+    kind: str,
+    X: np.ndarray,
+    y: np.ndarray,
+    feature_set: str,
+    seed: int = 0,
+    meta: dict[str, Any] | None = None,
+    quantize: bool = True,
+    **options: Any,
+) -> RipenessClassifier:
+    """Fit an ``lr``, ``svm`` or ``knn`` model on features X (N, D) and labels y (indices into LABELS).
+
+    ``quantize`` stores SVM support vectors and kNN points as float16 (half the bytes; the model
+    in memory is the quantised one, so saving and loading changes nothing).
+    """
+    if kind not in KINDS:
+        raise InputError(f"unknown model kind {kind!r}; use one of {', '.join(KINDS)}")
+    X = np.asarray(X, np.float32)
+    y = np.asarray(y, np.int64)
+    classes = np.unique(y)
+    if classes.size < 2:
+        raise InputError(f"training needs crops of at least two classes; got only {[LABELS[i] for i in classes]}")
+    opts = {**DEFAULTS[kind], **options}
+    mean, scale = _scaler(X)
+    Z = (X.astype(np.float64) - mean) / scale
+    yi = np.searchsorted(classes, y)  # 0..C-1
+    info = dict(meta or {})
+    info.update({"kind": kind, "feature_set": feature_set, "options": opts, "seed": seed,
+                 "trained_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+                 "train_counts": {LABELS[c]: int((y == c).sum()) for c in classes}})
+    if kind == "lr":
+        from sklearn.linear_model import LogisticRegression
+
+        lr = LogisticRegression(C=float(opts["C"]), class_weight="balanced", max_iter=3000, random_state=seed)
+        lr.fit(Z, yi)
+        coef, icpt = lr.coef_.astype(np.float32), lr.intercept_.astype(np.float32)
+        if classes.size == 2:  # sigmoid(w.z + b) == softmax([0, w.z + b])
+            coef = np.vstack([np.zeros_like(coef), coef])
+            icpt = np.concatenate([[0.0], icpt]).astype(np.float32)
+        params = {"coef": coef, "intercept": icpt}
+    elif kind == "svm":
+        from sklearn.svm import SVC
+
+        svc = SVC(C=float(opts["C"]), kernel="rbf", gamma="scale", probability=True, class_weight="balanced", random_state=seed)
+        with warnings.catch_warnings():  # SVC(probability=True) is deprecated from 1.9 (still exact here)
+            warnings.simplefilter("ignore", FutureWarning)
+            svc.fit(Z, yi)
+            prob_a, prob_b = svc.probA_, svc.probB_
+        sv = svc.support_vectors_.astype(np.float16 if quantize else np.float32)
+        params = {
+            "support_vectors": sv,
+            "dual_coef": svc._dual_coef_.astype(np.float32),
+            "intercept": svc._intercept_.astype(np.float32),
+            "n_support": svc.n_support_.astype(np.int64),
+            "gamma": np.array(float(svc._gamma)),
+            "prob_a": np.asarray(prob_a, np.float64),
+            "prob_b": np.asarray(prob_b, np.float64),
+        }
+    else:
+        rng = np.random.default_rng(seed)
+        per = int(opts["knn_per_class"])
+        keep = []
+        for c in range(classes.size):
+            idx = np.flatnonzero(yi == c)
+            if idx.size > per:
+                idx = np.sort(rng.choice(idx, per, replace=False))
+            keep.append(idx)
+        keep = np.concatenate(keep)
+        k = int(min(int(opts["k"]), keep.size))
+        params = {
+            "points": Z[keep].astype(np.float16 if quantize else np.float32),
+            "point_classes": yi[keep].astype(np.uint8),
+            "k": np.array(k),
+        }
+        info["knn_points"] = int(keep.size)
+    return RipenessClassifier(kind, feature_set, classes, mean, scale, params, info)
