@@ -154,6 +154,11 @@ def _polyline_point(poly: np.ndarray, s: float) -> np.ndarray:
     return poly[i] + f * (poly[i + 1] - poly[i])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross is slow on tiny arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _ellipsoids_overlap(c1, r1, c2, r2, margin=0.002) -> bool:
     return float(np.linalg.norm(c1 - c2)) < max(r1) + max(r2) + margin
 
@@ -298,16 +303,16 @@ def generate_plant(
             half_len = small * size_scale * rng.uniform(0.035, 0.06) * (1.15 if side == 0 else 1.0)
             radii = np.array([half_len, half_len * rng.uniform(0.4, 0.55), 0.0012])
             # leaflet axis: sideways from the rachis (terminal one along it), drooping, rolled
-            side_dir = np.cross([0.0, 0.0, 1.0], tangent)
+            side_dir = _cross(np.array([0.0, 0.0, 1.0]), tangent)
             side_dir /= np.linalg.norm(side_dir) + 1e-12
             axis = tangent if side == 0 else (side * side_dir * 0.85 + tangent * 0.5)
             axis = axis / np.linalg.norm(axis)
             axis = axis + np.array([0, 0, -rng.uniform(0.1, 0.6)])
             axis /= np.linalg.norm(axis)
-            normal = np.cross(axis, np.cross([0.0, 0.0, 1.0], axis))
+            normal = _cross(axis, _cross(np.array([0.0, 0.0, 1.0]), axis))
             normal /= np.linalg.norm(normal) + 1e-12
             roll = rng.normal(0, 0.5)
-            y_ax = np.cross(normal, axis)
+            y_ax = _cross(normal, axis)
             R = np.column_stack([axis, y_ax, normal]) @ rot_x(roll)
             center = p + axis * half_len * 0.95
             col = leaf_base.copy()

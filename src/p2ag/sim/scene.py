@@ -31,6 +31,7 @@ kinematics of the arm, and it is the ground truth ``T_base_cam`` returned with e
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -154,20 +155,15 @@ def _add_material(spec, name: str, texture: str | None = None, rgba=(1, 1, 1, 1)
 
 
 # ----------------------------------------------------------------------------- leaflet meshes
-def leaflet_mesh(half_length: float, aspect: float = 0.5, nx: int = 9, ny: int = 5, thickness: float = 0.0006):
-    """Vertices, faces and texture coordinates of a cupped, tapered leaflet (centred, x along it)."""
-    xs = np.linspace(-0.97, 0.97, nx)
-    ys = np.linspace(-1.0, 1.0, ny)
-    top, uv = [], []
-    for x in xs:
-        half_w = aspect * math.sqrt(max(1 - x * x, 0.0)) * (1.0 - 0.25 * x)
-        for y in ys:
-            z = 0.18 * aspect * (y * y) - 0.08 * (x * x)
-            top.append((x * half_length, y * half_w * half_length, z * half_length))
-            uv.append(((x + 1) / 2, (y + 1) / 2))
-    top = np.array(top)
-    bottom = top - np.array([0, 0, thickness])
-    verts = np.vstack([top, bottom])
+@functools.lru_cache(maxsize=None)
+def _leaflet_template(aspect_q: int, nx: int, ny: int):
+    """Unit-length leaflet top surface (half length 1), faces and uv, for aspect = aspect_q / 100."""
+    aspect = aspect_q / 100.0
+    x = np.repeat(np.linspace(-0.97, 0.97, nx), ny)
+    y = np.tile(np.linspace(-1.0, 1.0, ny), nx)
+    half_w = aspect * np.sqrt(np.maximum(1 - x * x, 0.0)) * (1.0 - 0.25 * x)
+    top = np.column_stack([x, y * half_w, 0.18 * aspect * y * y - 0.08 * x * x])
+    uv = np.column_stack([(x + 1) / 2, (y + 1) / 2])
     n = len(top)
     faces = []
     for i in range(nx - 1):
@@ -178,7 +174,15 @@ def leaflet_mesh(half_length: float, aspect: float = 0.5, nx: int = 9, ny: int =
         for j in (0, ny - 1):
             a, c = i * ny + j, (i + 1) * ny + j
             faces += [(a, c, c + n), (a, c + n, a + n)] if j == 0 else [(a, c + n, c), (a, a + n, c + n)]
-    return verts, np.array(faces), np.vstack([uv, uv])
+    return top, np.array(faces, dtype=np.int64), np.vstack([uv, uv])
+
+
+def leaflet_mesh(half_length: float, aspect: float = 0.5, nx: int = 9, ny: int = 5, thickness: float = 0.0006):
+    """Vertices, faces and texture coordinates of a cupped, tapered leaflet (centred, x along it;
+    the aspect ratio is quantised to 0.01)."""
+    top, faces, uv = _leaflet_template(int(round(aspect * 100)), nx, ny)
+    top = top * half_length
+    return np.vstack([top, top - np.array([0.0, 0.0, thickness])]), faces, uv
 
 
 # ----------------------------------------------------------------------------- building
@@ -405,8 +409,12 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
                                     n_trusses=(0, 0), towards_robot_deg=180.0)
                 body = wb.add_body()
                 body.name = f"neighbour_{k}"
-                _add_plant_geometry(spec, body, nb, f"nb{k}_", n_leaf_textures=3, with_trusses=False)
+                _add_plant_geometry(spec, body, nb, f"nb{k}_", n_leaf_textures=3, with_trusses=False, leaflet_grid=(5, 3))
                 k += 1
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def tube_mesh(points: np.ndarray, radius: float | np.ndarray, sides: int = 6) -> tuple[np.ndarray, np.ndarray]:
@@ -420,9 +428,9 @@ def tube_mesh(points: np.ndarray, radius: float | np.ndarray, sides: int = 6) ->
         t /= np.linalg.norm(t) + 1e-12
         if abs(t @ ref) > 0.9:
             ref = np.array([1.0, 0.0, 0.0])
-        u = np.cross(t, ref)
+        u = _cross3(t, ref)
         u /= np.linalg.norm(u)
-        v = np.cross(t, u)
+        v = _cross3(t, u)
         for k in range(sides):
             a = 2 * math.pi * k / sides
             verts.append(P[i] + r[i] * (math.cos(a) * u + math.sin(a) * v))
@@ -497,7 +505,8 @@ def _add_static_mesh_geom(body, name: str, mesh: str, rgba, material: str | None
     g.mass = 0.01
 
 
-def _add_plant_geometry(spec, body, plant: PlantSpec, prefix: str, n_leaf_textures: int, with_trusses: bool) -> None:
+def _add_plant_geometry(spec, body, plant: PlantSpec, prefix: str, n_leaf_textures: int, with_trusses: bool,
+                        leaflet_grid: tuple[int, int] = (9, 5)) -> None:
     """Stem, rachises, peduncles and pedicels as one tube mesh; the leaflets as one textured mesh
     per leaf texture (a few geoms per plant keep the software renderer fast)."""
     stems = _MeshBuilder()
@@ -516,7 +525,7 @@ def _add_plant_geometry(spec, body, plant: PlantSpec, prefix: str, n_leaf_textur
     builders = [_MeshBuilder() for _ in range(n_leaf_textures)]
     for leaf in plant.leaves:
         for lf in leaf.leaflets:
-            v, f, uv = leaflet_mesh(float(lf.radii_m[0]), aspect=float(lf.radii_m[1] / lf.radii_m[0]))
+            v, f, uv = leaflet_mesh(float(lf.radii_m[0]), aspect=float(lf.radii_m[1] / lf.radii_m[0]), nx=leaflet_grid[0], ny=leaflet_grid[1])
             v = v @ lf.R_base_leaflet.T + lf.center_base_m
             builders[lf.texture % n_leaf_textures].add(v, f, uv)
     for k, bld in enumerate(builders):
