@@ -66,7 +66,19 @@ def test_blocked_radial_approach_picks_a_clear_viewpoint():
     radial = [c for c in cands if c.viewpoint is None][0]
     assert radial.clearance_m < 0
     best = planner.best(target, [target, blocker], views)
-    assert best.viewpoint in ("left", "right") and best.clearance_m > radial.clearance_m
+    assert best.viewpoint is not None and best.clearance_m > 0 > radial.clearance_m
+    assert abs(best.approach @ radial.approach) < 0.95  # turned away from the blocked line
+
+
+def test_neighbour_straight_above_the_pads_does_not_block():
+    planner = GraspPlanner()
+    target = fruit(0, [0.55, 0.0, 0.6])
+    above = fruit(1, [0.55, 0.0, 0.6 + 0.03 + 0.03 + 0.002])  # touching from above
+    g = [c for c in planner.candidates(target, [target, above]) if c.viewpoint is None][0]
+    assert g.clearance_m > 0
+    beside = fruit(2, [0.55, 0.062, 0.6])  # touching from the side: in the way of a pad
+    g = [c for c in planner.candidates(target, [target, beside]) if c.viewpoint is None][0]
+    assert g.clearance_m < 0
 
 
 def test_neighbour_behind_the_centre_plane_does_not_block():

@@ -65,7 +65,16 @@ class GraspConfig:
     reach_min_m: float = 0.25
     reach_max_m: float = 0.80
     standoff_m: float = 0.12  # pre-grasp distance before the fruit centre
-    finger_margin_m: float = 0.024  # the open fingers' outer faces lie this far beyond the fruit's radius
+    finger_gap_m: float = 0.010  # open pads' inner faces this far beyond the fruit's radius
+    pad_thickness_m: float = 0.012
+    pad_half_height_m: float = 0.012
+    pad_ahead_m: float = 0.015  # pads reach this far past the grasp point
+    pad_behind_m: float = 0.055  # and this far behind it
+    palm_half_width_m: float = 0.06
+    palm_half_height_m: float = 0.02
+    palm_depth_m: float = 0.03
+    safety_m: float = 0.003
+    extra_azimuths_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)  # approaches turned from the radial one
     min_height_m: float = 0.05
 
 
@@ -103,28 +112,36 @@ class GraspPlanner:
 
     def clearance(self, center: np.ndarray, approach: np.ndarray, radius: float,
                   others: Sequence[tuple[np.ndarray, float]]) -> float:
-        """Smallest gap between the gripper's swept corridor and any other fruit (negative: collision).
+        """Smallest gap between the fingers' swept volume and any other fruit (negative: collision).
 
-        The corridor is a solid cylinder along the approach, of radius ``radius + finger_margin_m``
-        (open fingers around the fruit), from the pre-grasp pose to the fruit's centre plane: a
-        neighbour behind the target, beyond that plane, only counts by its distance to the rim.
+        The fingers are two pads beside the fruit (tool x), from ``radius + finger_gap_m`` to
+        ``radius + finger_gap_m + pad_thickness_m`` off the approach axis, ``pad_half_height_m``
+        above and below it; they sweep along the approach from the pre-grasp pose to the grasp,
+        reaching ``pad_ahead_m`` beyond the fruit's centre plane and ``pad_behind_m`` behind the
+        grasp point; the palm (``palm_*``) sweeps behind them. Leaves and stems yield, so only
+        fruit count as obstacles.
         """
         c = self.config
-        R = radius + c.finger_margin_m
-        length = c.standoff_m + radius
-        a = np.asarray(approach, float)
+        T = tool_pose(center, approach)
+        R = T[:3, :3]
+        x0 = radius + c.finger_gap_m
+        x1 = x0 + c.pad_thickness_m
+        z0 = -(c.standoff_m + radius) - c.pad_behind_m
+        z1 = c.pad_ahead_m
+        pad_c = np.array([0.5 * (x0 + x1), 0.0, 0.5 * (z0 + z1)])
+        pad_half = np.array([0.5 * (x1 - x0), c.pad_half_height_m, 0.5 * (z1 - z0)])
+        # the palm, behind the pads, swept from the pre-grasp pose
+        pz0 = -(c.standoff_m + radius) - c.pad_behind_m - c.palm_depth_m
+        pz1 = -c.pad_behind_m
+        palm_c = np.array([0.0, 0.0, 0.5 * (pz0 + pz1)])
+        palm_half = np.array([c.palm_half_width_m, c.palm_half_height_m, 0.5 * (pz1 - pz0)])
         gap = math.inf
         for oc, orad in others:
-            d = np.asarray(oc, float) - center
-            t = float(d @ a)
-            rho = float(np.linalg.norm(d - t * a))
-            if t > 0:
-                dist = math.hypot(max(rho - R, 0.0), t)
-            elif t < -length:
-                dist = math.hypot(max(rho - R, 0.0), -length - t)
-            else:
-                dist = max(rho - R, 0.0)
-            gap = min(gap, dist - orad)
+            p = R.T @ (np.asarray(oc, float) - center)
+            p[0] = abs(p[0])  # the two pads mirror each other across the tool's y-z plane
+            d_pad = float(np.linalg.norm(np.maximum(np.abs(p - pad_c) - pad_half, 0.0)))
+            d_palm = float(np.linalg.norm(np.maximum(np.abs(p - palm_c) - palm_half, 0.0)))
+            gap = min(gap, min(d_pad, d_palm) - orad - c.safety_m)
         return float(gap if math.isfinite(gap) else 1.0)
 
     def candidates(self, fruit: Fruit, others: Sequence[Fruit],
@@ -135,7 +152,12 @@ class GraspPlanner:
         radial = center - shoulder
         radial[2] = 0
         if np.linalg.norm(radial) > 1e-6:
-            dirs.append((None, radial / np.linalg.norm(radial)))
+            radial = radial / np.linalg.norm(radial)
+            dirs.append((None, radial))
+            for az in self.config.extra_azimuths_deg:
+                a = math.radians(az)
+                rz = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+                dirs.append((f"radial{az:+.0f}", rz @ radial))
         for name, pos in (view_positions or {}).items():
             d = center - np.asarray(pos, float)
             d[2] = 0

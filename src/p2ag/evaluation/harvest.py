@@ -101,7 +101,9 @@ def harvest_summary(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
     att = sum(t["attempts"] for t in trials)
     suc = sum(t["successes"] for t in trials)
     rr = sum(t["ripe_reachable"] for t in trials)
+    pickable0 = sum(t.get("pickable_at_start", 0) for t in trials)
     return {
+        "pickable_at_start": pickable0,
         "attempts": att,
         "successes": suc,
         "success_rate": rate(suc, rr),
@@ -142,6 +144,8 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
     y = [r["y"] for r in rows]
     yp = [int(r["p"] >= model.threshold) for r in rows]
     pm = binary_metrics(y, yp)
+    cand = [(r["y"], int(r["p"] >= model.threshold)) for r in rows if r["label"] == "ripe"]
+    pc = binary_metrics([a for a, _ in cand], [b for _, b in cand])
     cycles = [c for t in trials for c in t["cycles"]]
     report: dict[str, Any] = {
         "plants": plants,
@@ -153,7 +157,8 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "ripe_reachable": sum(t["ripe_reachable"] for t in trials),
         "map": map_metrics([t["map"] for t in trials]),
         "pick_model": {"accuracy": pm["accuracy"], "precision": pm["precision"], "recall": pm["recall"], "n": pm["n"],
-                       "positives": int(sum(y))},
+                       "positives": int(sum(y)),
+                       "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
         "cycle_s": {
             "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles if c["n_map"] or True]),

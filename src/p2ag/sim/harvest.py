@@ -542,6 +542,7 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
     gt0 = ground_truth(hw, planner, view_positions)
     ripe_reachable = [g.id for g in gt0 if g.ripe_reachable]
     record: dict[str, Any] = {"plant_seed": int(plant_seed), "mode": mode, "n_fruits": len(gt0), "ripe_reachable": len(ripe_reachable),
+                              "pickable_at_start": sum(g.pickable for g in gt0),
                               "ripe_reachable_ids": ripe_reachable, "gt": [_gt_json(g) for g in gt0], "cycles": []}
     attempts = successes = wrong = 0
     knocked_total: list[int] = []
