@@ -874,6 +874,39 @@ class SimWorld:
             elif kind == "seg":
                 r.disable_segmentation_rendering()
 
+    def _ids_from_seg(self, seg: np.ndarray) -> np.ndarray:
+        gid = seg[..., 0]
+        is_geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (gid >= 0)
+        return np.where(is_geom, self.geom_fruit_id[np.clip(gid, 0, self.model.ngeom)], 0).astype(np.uint16)
+
+    def _render_depth_and_ids(self, r, separate_passes: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Ideal depth (m, 0 = none) and fruit ids per pixel. MuJoCo renders depth with the
+        segmentation colours on, so both come from one pass: the depth through the Renderer, the
+        id colours read back from the same framebuffer (``separate_passes`` renders twice, the
+        plain public-API way, which gives the same ids)."""
+        far = 0.95 * self.model.vis.map.zfar * self.model.stat.extent
+        one_pass = not separate_passes and hasattr(r, "_rect") and hasattr(r, "_mjr_context")
+        r.enable_depth_rendering()
+        try:
+            r.update_scene(self.data, camera=self.camera_id, scene_option=self._scene_option)
+            depth = r.render().astype(np.float32)
+            if one_pass:
+                buf = np.empty((r.height, r.width, 3), dtype=np.uint8)
+                mujoco.mjr_readPixels(buf, None, r._rect, r._mjr_context)
+                buf = np.flipud(buf)
+                segimage = buf[..., 0].astype(np.int64) + (buf[..., 1].astype(np.int64) << 8) + (buf[..., 2].astype(np.int64) << 16)
+                lut = np.zeros(r.scene.ngeom + 2, dtype=np.uint16)
+                for g in r.scene.geoms[: r.scene.ngeom]:
+                    if g.segid != -1 and g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM) and 0 <= g.objid < self.model.ngeom:
+                        lut[g.segid + 1] = self.geom_fruit_id[g.objid]
+                ids = lut[np.clip(segimage, 0, lut.size - 1)]
+        finally:
+            r.disable_depth_rendering()
+        if not one_pass:
+            ids = self._ids_from_seg(self._render_pass(r, self.camera_id, "seg"))
+        depth[~np.isfinite(depth) | (depth > far)] = 0.0
+        return depth, ids
+
     def render(self, camera: CameraIntrinsics, depth_mode: str = "ideal", rng: np.random.Generator | None = None) -> RenderResult:
         """RGB, depth (``ideal`` | ``noisy`` | ``stereo``) and fruit ids from the wrist camera."""
         from p2ag.sim.sensors import noisy_depth, stereo_depth
@@ -884,12 +917,7 @@ class SimWorld:
         mujoco.mj_forward(self.model, self.data)
         r = self.renderer(camera.width, camera.height)
         rgb = self._render_pass(r, self.camera_id, "rgb").copy()
-        depth = self._render_pass(r, self.camera_id, "depth").astype(np.float32)
-        depth[~np.isfinite(depth) | (depth > 0.95 * self.model.vis.map.zfar * self.model.stat.extent)] = 0.0
-        seg = self._render_pass(r, self.camera_id, "seg")
-        gid = seg[..., 0]
-        is_geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (gid >= 0)
-        ids = np.where(is_geom, self.geom_fruit_id[np.clip(gid, 0, self.model.ngeom)], 0).astype(np.uint16)
+        depth, ids = self._render_depth_and_ids(r)
         rgb_right = None
         if depth_mode == "ideal":
             out_depth = depth
