@@ -81,6 +81,7 @@ def simulate(
     height: int = typer.Option(480, "--height", help="Image height in pixels."),
     fov: float = typer.Option(58.0, "--fov", help="Vertical field of view of the wrist camera, degrees."),
     radius: float = typer.Option(0.4, "--radius", help="Quarter-sphere radius: camera distance from the plant centroid, metres."),
+    camera_effects: bool = typer.Option(True, "--camera-effects/--no-camera-effects", help="Add exposure and white-balance error, occasional blur and sensor noise to the RGB images (the ground truth is unaffected)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth."""
@@ -88,7 +89,8 @@ def simulate(
     from p2ag.sim.dataset import write_dataset
 
     summary = write_dataset(out, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
-                            width=width, height=height, fov_deg=fov, radius=radius, overwrite=overwrite)
+                            width=width, height=height, fov_deg=fov, radius=radius, camera_effects=camera_effects,
+                            overwrite=overwrite)
     _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
             f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
 

@@ -160,7 +160,7 @@ def test_cli_refuses_non_empty_and_unwritable_folders(tmp_path):
         r = _cli("--out", ro / "sim", "--plants", "1")
         if r.returncode == 0:  # running as root: permissions are not enforced; /proc refuses everyone
             r = _cli("--out", "/proc/p2ag-sim-test", "--plants", "1")
-        assert r.returncode == 2 and "cannot write" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert r.returncode == 2 and "cannot create the output folder" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     finally:
         ro.chmod(0o700)
 

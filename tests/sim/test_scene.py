@@ -170,3 +170,15 @@ def test_one_pass_ids_equal_the_segmentation_pass(world, small_camera):
     d2, ids2 = world._render_depth_and_ids(r, separate_passes=True)
     assert np.array_equal(d1, d2)
     assert np.array_equal(ids1, ids2) and ids1.any()
+
+
+def test_camera_effects_are_seeded_and_mild():
+    from p2ag.sim.sensors import camera_effects
+
+    rgb = np.random.default_rng(0).integers(30, 220, size=(60, 80, 3)).astype(np.uint8)
+    a = camera_effects(rgb, np.random.default_rng(5))
+    b = camera_effects(rgb, np.random.default_rng(5))
+    c = camera_effects(rgb, np.random.default_rng(6))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    ratio = a.astype(float).mean() / rgb.astype(float).mean()
+    assert 0.7 < ratio < 1.3

@@ -98,6 +98,7 @@ def write_dataset(
     fov_deg: float = 58.0,
     radius: float = 0.4,
     neighbours: bool = True,
+    camera_effects: bool = True,
     overwrite: bool = False,
     progress: bool = True,
 ) -> DatasetSummary:
@@ -113,9 +114,10 @@ def write_dataset(
     try:
         tmp.mkdir()
     except OSError as exc:
-        raise InputError(f"cannot write here ({exc.strerror or exc})", parent) from None
+        raise InputError(f"cannot create the output folder here: {exc.strerror or exc}", parent) from None
     try:
-        summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours, progress)
+        summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
+                         camera_effects, progress)
         if out.exists():
             old = parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(out, old)
@@ -137,7 +139,8 @@ def plant_seeds(seed: int, index: int) -> tuple[int, int, int]:
 
 
 def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plant: int | None, depth: str,
-           width: int, height: int, fov_deg: float, radius: float, neighbours: bool, progress: bool) -> DatasetSummary:
+           width: int, height: int, fov_deg: float, radius: float, neighbours: bool, camera_effects: bool,
+           progress: bool) -> DatasetSummary:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from p2ag.io.atomic import write_image, write_json
@@ -198,7 +201,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                     vname = vp.name if viewpoints == "quarter-sphere" else f"rand{done:02d}"
                     name = f"p{pi:03d}_{vname}"
                     frame_rng = np.random.default_rng(np.random.SeedSequence([view_seed, vi]))
-                    rr = world.render(camera, depth, rng=frame_rng)
+                    rr = world.render(camera, depth, rng=frame_rng, camera_effects=camera_effects)
                     writer.add(name, rr.rgb, rr.depth_m, rr.T_base_cam)
                     write_image(root / "masks" / f"{name}.png", rr.instance_ids)
                     if rr.rgb_right is not None:
@@ -235,7 +238,8 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                 gt_fruits.append({"id": f.id, "plant": pi, "class": f.cls, "variety": f.variety, "center_base_m": _r(f.center_base_m),
                                   "radii_m": _r(f.radii_m), "R_base_fruit": _r(f.R_base_fruit), "truss": f.truss,
                                   "peduncle_attach_base_m": _r(f.attach_base_m), "views": fruit_views[f.id]})
-    extra = {"depth_mode": depth, "sensor": {"kind": depth, "stereo_baseline_m": STEREO_BASELINE_M if depth == "stereo" else None},
+    extra = {"depth_mode": depth, "sensor": {"kind": depth, "stereo_baseline_m": STEREO_BASELINE_M if depth == "stereo" else None,
+                                             "camera_effects": camera_effects},
              "generator": "p2ag simulate"}
     writer.close(extra=extra)
     write_json(root / "ground_truth.json", {

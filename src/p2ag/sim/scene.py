@@ -907,8 +907,15 @@ class SimWorld:
         depth[~np.isfinite(depth) | (depth > far)] = 0.0
         return depth, ids
 
-    def render(self, camera: CameraIntrinsics, depth_mode: str = "ideal", rng: np.random.Generator | None = None) -> RenderResult:
-        """RGB, depth (``ideal`` | ``noisy`` | ``stereo``) and fruit ids from the wrist camera."""
+    def render(self, camera: CameraIntrinsics, depth_mode: str = "ideal", rng: np.random.Generator | None = None,
+               camera_effects: bool = False) -> RenderResult:
+        """RGB, depth (``ideal`` | ``noisy`` | ``stereo``) and fruit ids from the wrist camera.
+
+        ``rng`` drives the sensor noise (noisy depth, camera effects); ``camera_effects`` adds
+        exposure / white-balance error, occasional blur and sensor noise to the RGB image(s)
+        (:func:`p2ag.sim.sensors.camera_effects`), before stereo matching.
+        """
+        from p2ag.sim.sensors import camera_effects as apply_camera_effects
         from p2ag.sim.sensors import noisy_depth, stereo_depth
 
         if depth_mode not in DEPTH_MODES:
@@ -919,12 +926,18 @@ class SimWorld:
         rgb = self._render_pass(r, self.camera_id, "rgb").copy()
         depth, ids = self._render_depth_and_ids(r)
         rgb_right = None
+        if rng is None:
+            rng = np.random.default_rng(0)
+        if camera_effects:
+            rgb = apply_camera_effects(rgb, rng)
         if depth_mode == "ideal":
             out_depth = depth
         elif depth_mode == "noisy":
-            out_depth = noisy_depth(depth, rgb, rng if rng is not None else np.random.default_rng(0))
+            out_depth = noisy_depth(depth, rgb, rng)
         else:
             rgb_right = self._render_pass(r, self.camera_right_id, "rgb").copy()
+            if camera_effects:
+                rgb_right = apply_camera_effects(rgb_right, rng)
             out_depth = stereo_depth(rgb, rgb_right, camera.fx, STEREO_BASELINE_M)
         return RenderResult(rgb, out_depth, ids, self.camera_pose(), camera, depth_mode, depth, rgb_right)
 

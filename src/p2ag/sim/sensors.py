@@ -66,3 +66,18 @@ def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, fx: float, baselin
     ok = disp > 0.5
     depth[ok] = float(fx) * float(baseline_m) / disp[ok]
     return depth.astype(np.float32)
+
+
+def camera_effects(rgb: np.ndarray, rng: np.random.Generator, exposure: tuple[float, float] = (0.8, 1.2),
+                   white_balance: float = 0.05, noise_dn: float = 2.0, blur_probability: float = 0.3) -> np.ndarray:
+    """What a real colour camera adds to a perfect rendering: an exposure and white-balance error
+    for the whole frame, a slight defocus blur now and then, and sensor noise (in 8-bit levels).
+    Used for the images of ``p2ag simulate`` so that a segmenter trained on them sees photo-like
+    variation; the ground truth is unaffected."""
+    img = np.asarray(rgb, dtype=np.float32)
+    gain = rng.uniform(*exposure) * (1.0 + rng.uniform(-white_balance, white_balance, size=3))
+    img = img * gain.astype(np.float32)
+    if rng.random() < blur_probability:
+        img = cv2.GaussianBlur(img, (0, 0), sigmaX=float(rng.uniform(0.5, 1.1)))
+    img = img + rng.normal(0.0, noise_dn, size=img.shape).astype(np.float32)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
