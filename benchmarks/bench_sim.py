@@ -36,6 +36,50 @@ from p2ag.sim.truth import view_truth  # noqa: E402
 from p2ag.types import CameraIntrinsics  # noqa: E402
 
 
+def sim_colour_stats(seed: int, plants: int = 6) -> list[str]:
+    """Per-class fruit colour of rendered views, measured as colour_stats measures Laboro: the
+    circular-mean hue and the median saturation/value of each fruit's mask (eroded 2 px, at
+    least 50 px), then the mean +- sd over fruit. Returns markdown table rows."""
+    import cv2
+
+    from p2ag.sim.plant import LABORO_HSV
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sim_colour_"))
+    try:
+        write_dataset(tmp / "c", plants=plants, seed=seed + 1000, viewpoints="random", views_per_plant=3,
+                      width=640, height=480, neighbours=True, progress=False)
+        gt = __import__("json").loads((tmp / "c" / "ground_truth.json").read_text())
+        cls_of = {f["id"]: f["class"] for f in gt["fruits"]}
+        per: dict[str, list] = {}
+        for name in gt["views"]:
+            bgr = cv2.imread(str(tmp / "c" / "rgb" / f"{name}.png"))
+            hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+            ids = cv2.imread(str(tmp / "c" / "masks" / f"{name}.png"), cv2.IMREAD_UNCHANGED)
+            for fid in np.unique(ids):
+                if fid == 0:
+                    continue
+                m = cv2.erode((ids == fid).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+                if m.sum() < 50:
+                    continue
+                px = hsv[m].astype(np.float64)
+                ang = px[:, 0] * (2 * np.pi / 180.0)
+                h = (np.degrees(np.arctan2(np.sin(ang).mean(), np.cos(ang).mean())) / 2.0) % 180.0
+                per.setdefault(cls_of[int(fid)], []).append((h - 180.0 if h > 120 else h, np.median(px[:, 1]), np.median(px[:, 2])))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    rows = []
+    for cls in ("ripe", "half_ripe", "unripe", "rotten"):
+        if cls not in per:
+            continue
+        r = np.array(per[cls])
+        ref = LABORO_HSV.get(cls)
+        ref_s = (f"{ref['h'][0]:.1f} +- {ref['h'][1]:.1f} | {ref['s'][0]:.0f} +- {ref['s'][1]:.0f} | {ref['v'][0]:.0f} +- {ref['v'][1]:.0f}"
+                 if ref else "- | - | -")
+        rows.append(f"| {cls} | {len(r)} | {r[:, 0].mean():.1f} +- {r[:, 0].std():.1f} | {r[:, 1].mean():.0f} +- {r[:, 1].std():.0f} | "
+                    f"{r[:, 2].mean():.0f} +- {r[:, 2].std():.0f} | {ref_s} |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--plants", type=int, default=4)
@@ -80,6 +124,7 @@ def main() -> None:
         e2e = time.perf_counter() - t
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    colour_rows = sim_colour_stats(args.seed)
     med = statistics.median
     view_s = med(ik_t) + med(render_t) + med(truth_t)
     load = os.getloadavg()[0]
@@ -106,6 +151,15 @@ def main() -> None:
         "| step | time |",
         "|---|---|",
         *[f"| {a} | {b} |" for a, b in rows],
+        "",
+        "Fruit colour in rendered images against the Laboro photos the albedos were drawn from "
+        "(OpenCV HSV: hue 0-180, saturation and value 0-255; per fruit the circular-mean hue and median S, V of its "
+        "eroded mask, then mean +- sd over fruit; simulated: 6 plants x 3 random views with camera effects; "
+        "Laboro: `python -m p2ag.sim.colour_stats`, which has no rotten class):",
+        "",
+        "| class | sim fruit | sim hue | sim sat | sim val | Laboro hue | Laboro sat | Laboro val |",
+        "|---|---|---|---|---|---|---|---|",
+        *colour_rows,
         "",
         "Each plant's stems and leaves are merged into a few meshes: the software renderer pays per geom "
         "(about 0.1 ms each), so one ellipsoid per leaflet (1,700 geoms with neighbours) cost 160 ms per RGB pass "
