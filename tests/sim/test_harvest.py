@@ -53,6 +53,7 @@ def test_grasp_of_an_easy_fruit_detaches_it_and_nothing_else():
         world.close()
 
 
+@pytest.mark.slow
 def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
     seed, world, hw, *_ = easy_plant()
     world.close()
