@@ -95,18 +95,22 @@ def harvest_summary(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Aggregate per-plant harvest trials ``{"attempts", "successes", "wrong_picks", "ripe_left",
     "ripe_reachable", "knocked_off"}``.
 
-    ``success_rate`` is successes per ripe reachable fruit (the share of the crop that was
-    harvested, the issue's target); ``success_per_attempt`` is successes per attempt.
+    ``success_rate`` is the share of the ripe reachable fruit (at the start) that were picked
+    successfully (the issue's target); ``successes`` counts every successful pick, including ripe
+    fruit the ground truth had not counted as reachable or graspable (those attempts are also
+    ``wrong_picks``); ``success_per_attempt`` is successes per attempt.
     """
     att = sum(t["attempts"] for t in trials)
     suc = sum(t["successes"] for t in trials)
     rr = sum(t["ripe_reachable"] for t in trials)
+    prr = sum(t.get("picked_ripe_reachable", 0) for t in trials)
     pickable0 = sum(t.get("pickable_at_start", 0) for t in trials)
     return {
         "pickable_at_start": pickable0,
         "attempts": att,
         "successes": suc,
-        "success_rate": rate(suc, rr),
+        "picked_ripe_reachable": prr,
+        "success_rate": rate(prr, rr),
         "success_per_attempt": rate(suc, att),
         "wrong_picks": sum(t["wrong_picks"] for t in trials),
         "knocked_off": sum(t.get("knocked_off", 0) for t in trials),
@@ -166,12 +170,12 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
             "cycles": len(cycles),
         },
         "wall_s": round(_time.perf_counter() - t0, 1),
-        "per_plant": [{k: t[k] for k in ("plant_seed", "n_fruits", "ripe_reachable", "attempts", "successes", "wrong_picks",
-                                         "knocked_off", "ripe_left")} for t in trials],
+        "per_plant": [{k: t[k] for k in ("plant_seed", "n_fruits", "ripe_reachable", "attempts", "successes", "picked_ripe_reachable",
+                                         "wrong_picks", "knocked_off", "ripe_left")} for t in trials],
     }
     if baseline:
         report["baseline_direct"] = harvest_summary(base_trials)
-        report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "wrong_picks", "knocked_off", "ripe_left")}
+        report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "picked_ripe_reachable", "wrong_picks", "knocked_off", "ripe_left")}
                                                   for t in base_trials]
     return report
 

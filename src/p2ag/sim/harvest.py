@@ -544,7 +544,7 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
     record: dict[str, Any] = {"plant_seed": int(plant_seed), "mode": mode, "n_fruits": len(gt0), "ripe_reachable": len(ripe_reachable),
                               "pickable_at_start": sum(g.pickable for g in gt0),
                               "ripe_reachable_ids": ripe_reachable, "gt": [_gt_json(g) for g in gt0], "cycles": []}
-    attempts = successes = wrong = 0
+    attempts = successes = wrong = picked_rr = 0
     knocked_total: list[int] = []
     first_map: dict[str, Any] | None = None
     pick_rows: list[dict[str, Any]] = []
@@ -600,6 +600,7 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
             attempts += 1
             out = execute_pick(hw, plan, target_gt)
             successes += int(out.success)
+            picked_rr += int(out.success and target_gt in ripe_reachable)
             gtd = {g.id: g for g in gt}
             if target_gt is None or not gtd[target_gt].ripe_reachable:
                 wrong += 1
@@ -620,7 +621,7 @@ def harvest_plant(plant_seed: int, model: PickModel, perception: Perception, con
         if not plan.pick:
             break
     left = [g for g in ground_truth(hw, planner, view_positions, check_ik=False) if g.id in ripe_reachable]
-    record.update({"attempts": attempts, "successes": successes, "wrong_picks": wrong, "knocked_off": len(knocked_total),
+    record.update({"attempts": attempts, "successes": successes, "picked_ripe_reachable": picked_rr, "wrong_picks": wrong, "knocked_off": len(knocked_total),
                    "knocked_off_ids": knocked_total, "ripe_left": len(left), "map": first_map, "pick_rows": pick_rows})
     if own_world:
         world.close()
