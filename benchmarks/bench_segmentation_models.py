@@ -1,0 +1,223 @@
+"""YOLACT segmentation: accuracy on the Laboro validation split and speed per backbone and size.
+
+    .venv/bin/python benchmarks/bench_segmentation_models.py [--part accuracy|speed|all]
+        [--backbones slim resnet18 resnet50] [--sizes 384 512 550] [--repeats 10] [--threads 2]
+        [--yolo-python /tmp/yolo-venv/bin/python]
+
+accuracy: ``p2ag eval segmentation --split val`` for the shipped YOLACT model and the classical
+baseline on the same photos (laboro-tomato/train, val split), results in out/bench_seg_*.json.
+speed: each backbone's network (random weights: speed does not depend on them) exported to ONNX
+and timed in onnxruntime, batch 1, median of ``--repeats`` runs after warm-up; the shipped
+model's whole ``segment()`` (resize, network, Fast NMS, masks at 1024x768) on val photos; and,
+when ``--yolo-python`` names a Python with ultralytics, a yolov8n-seg network (random weights,
+from its yaml) exported there and timed here, in the same run, same threads.
+
+Both parts cache their results in out/ and the "Segmentation (YOLACT)" section of
+docs/RESULTS.md is rendered from whatever is cached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_md import machine_line, update_section  # noqa: E402
+
+SHARED = ROOT.parent / "shared" / "data"
+OUT = ROOT / "out"
+SPEED_JSON = OUT / "bench_seg_speed.json"
+ACC_JSON = OUT / "bench_seg_accuracy.json"
+
+YOLO_EXPORT = r"""
+import sys, shutil
+from pathlib import Path
+from ultralytics import YOLO
+out = Path(sys.argv[1]); sizes = [int(s) for s in sys.argv[2:]]
+for s in sizes:
+    m = YOLO("yolov8n-seg.yaml")
+    p = m.export(format="onnx", imgsz=s, simplify=False, dynamic=False, opset=17)
+    shutil.move(p, out / f"yolov8n-seg_{s}.onnx")
+"""
+
+
+def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int) -> float:
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), sess_options=so, providers=["CPUExecutionProvider"])
+    name = sess.get_inputs()[0].name
+    x = np.random.default_rng(0).uniform(0, 255, shape).astype(np.float32)
+    if "yolo" in path.name:
+        x /= 255.0
+    for _ in range(3):
+        sess.run(None, {name: x})
+    samples = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        sess.run(None, {name: x})
+        samples.append(time.perf_counter() - t)
+    return 1000.0 * statistics.median(samples)
+
+
+def load_avg() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def speed(args) -> dict:
+    import torch
+
+    from p2ag.segmentation.yolact.config import YolactConfig
+    from p2ag.segmentation.yolact.export import export_onnx
+    from p2ag.segmentation.yolact.model import Yolact, count_parameters
+
+    torch.set_num_threads(1)
+    rows = []
+    res = {"machine": machine_line(), "threads": args.threads, "repeats": args.repeats, "rows": rows,
+           "load_before": load_avg()}
+    with tempfile.TemporaryDirectory() as tmpd:
+        tmp = Path(tmpd)
+        for bb in args.backbones:
+            for size in args.sizes:
+                torch.manual_seed(0)
+                cfg = YolactConfig(backbone=bb, size=size)
+                model = Yolact(cfg)
+                ck = tmp / f"{bb}_{size}.pt"
+                torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "state": {}}, ck)
+                onnx_path = export_onnx(ck, tmp / f"{bb}_{size}.onnx", fp16_weights=False)
+                ms = time_session(onnx_path, (1, 3, size, size), args.threads, args.repeats)
+                rows.append({"network": f"YOLACT {bb}", "size": size, "ms": round(ms, 1),
+                             "params_m": round(count_parameters(model) / 1e6, 2)})
+                print(rows[-1], flush=True)
+        if args.yolo_python:
+            try:
+                subprocess.run([args.yolo_python, "-c", YOLO_EXPORT, str(tmp), *map(str, args.sizes)], check=True,
+                               cwd=tmp, timeout=900, capture_output=True, text=True)
+                for size in args.sizes:
+                    ms = time_session(tmp / f"yolov8n-seg_{size}.onnx", (1, 3, size, size), args.threads, args.repeats)
+                    rows.append({"network": "yolov8n-seg", "size": size, "ms": round(ms, 1), "params_m": 3.4})
+                    print(rows[-1], flush=True)
+            except (subprocess.SubprocessError, OSError) as exc:
+                res["yolo_error"] = f"{type(exc).__name__}: {str(getattr(exc, 'stderr', '') or exc)[-300:]}"
+                print("yolov8n-seg not measured:", res["yolo_error"], flush=True)
+    shipped = ROOT / "models" / "yolact_tomato.onnx"
+    imgs = SHARED / "laboro-tomato" / "train" / "images"
+    if shipped.exists() and imgs.is_dir():
+        from p2ag.io.splits import laboro_split
+        from p2ag.segmentation.yolact.data import read_rgb
+        from p2ag.segmentation.yolact.runtime import YolactOnnxSegmenter
+
+        seg = YolactOnnxSegmenter(shipped, threads=args.threads)
+        photos = [p for p in sorted(imgs.iterdir()) if laboro_split(p.name) == "val"][:10]
+        rgbs = [read_rgb(p) for p in photos]
+        seg.segment(rgbs[0])
+        t_all = []
+        for rgb in rgbs:
+            t = time.perf_counter()
+            seg.segment(rgb)
+            t_all.append(time.perf_counter() - t)
+        res["shipped"] = {"size": seg.size, "backbone": seg.cfg.backbone, "photos": len(rgbs),
+                          "image_size": f"{rgbs[0].shape[1]}x{rgbs[0].shape[0]}",
+                          "ms_segment": round(1000 * statistics.median(t_all), 1),
+                          "score_threshold": seg.score_threshold}
+    res["load_after"] = load_avg()
+    return res
+
+
+def accuracy(args) -> dict:
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    d = SHARED / "laboro-tomato" / "train"
+    out = {"machine": machine_line(), "load_before": load_avg()}
+    for name in ("yolact", "classical"):
+        out[name] = evaluate_segmentation(d / "images", d / "annotations.json", OUT / f"bench_seg_{name}_val.json",
+                                          segmenter=name, split="val", threads=args.threads, progress=False)
+        print(name, out[name]["agnostic"], out[name]["ms_per_image"], flush=True)
+    out["load_after"] = load_avg()
+    return out
+
+
+def fmt(v) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def render() -> str:
+    parts = []
+    if ACC_JSON.exists():
+        acc = json.loads(ACC_JSON.read_text())
+        y = acc["yolact"]
+        parts.append(f"{acc['machine']} (1-minute load average {acc['load_before']}-{acc['load_after']}: the 2 cores were shared)")
+        parts.append(f"`benchmarks/bench_segmentation_models.py --part accuracy` = `p2ag eval segmentation --split val` on the "
+                     f"project's validation split of laboro-tomato/train ({y['images']} photos, {y['instances']} annotated "
+                     "tomatoes, full size), pycocotools, class-agnostic (every annotation is `tomato`). Detections down to "
+                     "score 0.05 are scored. Laboro labels foreground fruit only, so unlabelled background fruit count as "
+                     "false positives.")
+        parts.append("| segmenter | mask AP | mask AP50 | mask AP75 | box AP | box AP50 | ms/image (2 threads) |\n|---|---|---|---|---|---|---|")
+        for name in ("yolact", "classical"):
+            r = acc[name]
+            a = r["agnostic"]
+            label = f"YOLACT ({Path(r['model']).name})" if name == "yolact" else "classical baseline"
+            parts[-1] += (f"\n| {label} | {fmt(a['mask_ap'])} | {fmt(a['mask_ap50'])} | {fmt(a['mask_ap75'])} | "
+                          f"{fmt(a['box_ap'])} | {fmt(a['box_ap50'])} | {r['ms_per_image']} |")
+        rip = y.get("ripeness")
+        if rip:
+            parts.append(f"Ripeness (YOLACT + classifier `{y.get('classifier')}`, Laboro classes mapped to ripe/half_ripe/unripe): "
+                         f"mask AP {fmt(rip['mask_ap'])}, mask AP50 {fmt(rip['mask_ap50'])}, box AP50 {fmt(rip['box_ap50'])}.")
+    if SPEED_JSON.exists():
+        sp = json.loads(SPEED_JSON.read_text())
+        parts.append(f"Speed: {sp['machine']} (1-minute load average {sp['load_before']}-{sp['load_after']})")
+        parts.append(f"`benchmarks/bench_segmentation_models.py --part speed`: network forward pass only, batch 1, onnxruntime "
+                     f"{sp['threads']} threads, median of {sp['repeats']} runs after 3 warm-ups, float32.")
+        sizes = sorted({r["size"] for r in sp["rows"]})
+        nets = list(dict.fromkeys(r["network"] for r in sp["rows"]))
+        table = "| network | params (M) | " + " | ".join(f"{s} px (ms)" for s in sizes) + " |\n|---|---|" + "---|" * len(sizes)
+        for n in nets:
+            cells = {r["size"]: r for r in sp["rows"] if r["network"] == n}
+            p = next(iter(cells.values()))["params_m"]
+            table += f"\n| {n} | {p} | " + " | ".join(str(cells[s]["ms"]) if s in cells else "-" for s in sizes) + " |"
+        parts.append(table)
+        if not any(r["network"] == "yolov8n-seg" for r in sp["rows"]):
+            parts.append("yolov8n-seg was not measured in this run" + (f" ({sp['yolo_error']})" if sp.get("yolo_error") else
+                         " (no `--yolo-python` with ultralytics given)") + ": no figure for it is reported here.")
+        if sp.get("shipped"):
+            s = sp["shipped"]
+            parts.append(f"Shipped model end to end (`YolactOnnxSegmenter.segment`: resize, network, Fast NMS, masks at "
+                         f"{s['image_size']}, score threshold {s['score_threshold']}): median {s['ms_segment']} ms per photo "
+                         f"over {s['photos']} val photos ({s['backbone']}, {s['size']} px).")
+    return "\n\n".join(parts) if parts else "Not measured yet."
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--part", choices=("accuracy", "speed", "all", "render"), default="all", help="what to measure")
+    ap.add_argument("--backbones", nargs="+", default=["slim", "resnet18", "resnet50"], help="backbones to time")
+    ap.add_argument("--sizes", nargs="+", type=int, default=[384, 512, 550], help="input sizes to time")
+    ap.add_argument("--repeats", type=int, default=10, help="timed runs per network (median)")
+    ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads")
+    ap.add_argument("--yolo-python", default=None, help="a Python with ultralytics, to export yolov8n-seg for comparison")
+    args = ap.parse_args()
+    OUT.mkdir(exist_ok=True)
+    if args.part in ("accuracy", "all"):
+        if not (SHARED / "laboro-tomato" / "train").is_dir():
+            sys.exit(f"accuracy needs {SHARED}/laboro-tomato/train")
+        ACC_JSON.write_text(json.dumps(accuracy(args), indent=2))
+    if args.part in ("speed", "all"):
+        SPEED_JSON.write_text(json.dumps(speed(args), indent=2))
+    update_section("Segmentation (YOLACT)", render())
+    print(f"updated {ROOT / 'docs' / 'RESULTS.md'}")
+
+
+if __name__ == "__main__":
+    main()

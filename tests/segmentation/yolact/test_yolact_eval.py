@@ -1,0 +1,136 @@
+"""COCO metrics, dataset specs and the `p2ag eval segmentation` / `p2ag train segmenter` commands' errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from p2ag.errors import InputError
+from p2ag.evaluation.coco_metrics import coco_ap
+from p2ag.types import Instances
+
+
+def _square(x, y, s, h=64, w=64):
+    m = np.zeros((h, w), bool)
+    m[y:y + s, x:x + s] = True
+    return m
+
+
+def _gt(with_masks=True):
+    anns = []
+    for k, (x, y, s, cat) in enumerate([(5, 5, 20, 1), (35, 30, 15, 2)]):
+        a = {"id": k + 1, "image_id": 7, "category_id": cat, "bbox": [x, y, s, s], "area": s * s, "iscrowd": 0}
+        if with_masks:
+            a["segmentation"] = [[x, y, x + s, y, x + s, y + s, x, y + s]]
+        anns.append(a)
+    return {"images": [{"id": 7, "file_name": "a.png", "width": 64, "height": 64}], "annotations": anns,
+            "categories": [{"id": 1, "name": "b_fully_ripened"}, {"id": 2, "name": "b_green"}]}
+
+
+def test_perfect_and_empty_predictions():
+    gt = _gt()
+    perfect = Instances.from_masks(np.stack([_square(5, 5, 20), _square(35, 30, 15)]), scores=np.array([0.9, 0.8]))
+    r = coco_ap(gt, {7: perfect})
+    assert r["mask_ap"] == pytest.approx(1.0) and r["box_ap50"] == pytest.approx(1.0)
+    r0 = coco_ap(gt, {7: Instances.empty(64, 64)})
+    assert r0["mask_ap"] == 0.0 and r0["box_ap"] == 0.0
+    # one of two found: AP50 of about half
+    half = Instances.from_masks(np.stack([_square(5, 5, 20)]))
+    assert 0.4 < coco_ap(gt, {7: half})["mask_ap50"] < 0.6
+
+
+def test_boxes_only_gives_null_mask_metrics():
+    gt = _gt(with_masks=False)
+    pred = Instances.from_masks(np.stack([_square(5, 5, 20), _square(35, 30, 15)]))
+    r = coco_ap(gt, {7: pred})
+    assert r["mask_ap"] is None and r["mask_ap50"] is None and r["box_ap50"] == pytest.approx(1.0)
+
+
+def test_class_mapped_metrics():
+    gt = _gt()
+    pred = Instances.from_masks(np.stack([_square(5, 5, 20), _square(35, 30, 15)]))
+    cls = {"b_fully_ripened": "ripe", "b_green": "unripe"}
+    right = coco_ap(gt, {7: pred}, gt_class=cls.get, pred_class=lambda inst, i: ["ripe", "unripe"][i])
+    wrong = coco_ap(gt, {7: pred}, gt_class=cls.get, pred_class=lambda inst, i: ["unripe", "ripe"][i])
+    assert right["mask_ap"] == pytest.approx(1.0) and wrong["mask_ap"] == 0.0
+
+
+def test_parse_spec_and_split(tmp_path):
+    from p2ag.segmentation.yolact.data import parse_spec
+
+    ann = tmp_path / "a.json"
+    ann.write_text("{}")
+    s = parse_spec(f"{ann}:{tmp_path}:val")
+    assert s.split == "val" and s.images == tmp_path
+    assert parse_spec(f"{ann}:{tmp_path}").split is None
+    with pytest.raises(InputError, match="COCO_JSON:IMAGE_DIR"):
+        parse_spec(str(ann))
+    with pytest.raises(InputError, match="not found"):
+        parse_spec(f"{tmp_path}/missing.json:{tmp_path}")
+
+
+def test_augment_keeps_masks_aligned():
+    from p2ag.segmentation.yolact.data import augment
+
+    img = np.zeros((80, 120, 3), np.uint8)
+    m = _square(30, 20, 30, 80, 120)
+    img[m] = 255
+    sample = {"image": img, "masks": m[None], "labels": np.zeros(1, np.int64)}
+    for seed in range(10):
+        out_img, out_m, labs = augment(sample, 128, np.random.default_rng(seed), train=True)
+        assert out_img.shape == (128, 128, 3) and out_m.shape[1:] == (128, 128)
+        if len(out_m):
+            bright = out_img.mean(-1) > 100
+            assert (bright & out_m[0]).sum() / out_m[0].sum() > 0.9
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "p2ag.cli", *map(str, args)], capture_output=True, text=True, timeout=120)
+
+
+def test_eval_cli_bad_files(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    r = _cli("eval", "segmentation", "--images", tmp_path, "--annotations", bad, "--out", tmp_path / "r.json",
+             "--segmenter", "classical")
+    assert r.returncode == 2 and "bad.json" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    gt = _gt()
+    ann = tmp_path / "gt.json"
+    ann.write_text(json.dumps(gt))
+    r = _cli("eval", "segmentation", "--images", tmp_path, "--annotations", ann, "--out", tmp_path / "r.json",
+             "--segmenter", "classical")
+    assert r.returncode == 2 and "a.png" in r.stderr and "missing" in r.stderr
+    assert not (tmp_path / "r.json").exists()
+    model = tmp_path / "m.onnx"
+    model.write_bytes(b"garbage")
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((64, 64, 3), np.uint8))
+    r = _cli("eval", "segmentation", "--images", tmp_path, "--annotations", ann, "--out", tmp_path / "r.json",
+             "--model", model)
+    assert r.returncode == 2 and "m.onnx: not a valid ONNX model" in r.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_eval_cli_classical_writes_report(tmp_path):
+    img = np.full((64, 64, 3), (40, 120, 40), np.uint8)
+    img[_square(5, 5, 20)] = (200, 30, 30)
+    cv2.imwrite(str(tmp_path / "a.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    ann = tmp_path / "gt.json"
+    ann.write_text(json.dumps(_gt()))
+    r = _cli("eval", "segmentation", "--images", tmp_path, "--annotations", ann, "--out", tmp_path / "r.json",
+             "--segmenter", "classical")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["images"] == 1 and rep["instances"] == 2 and rep["segmenter"] == "classical"
+    assert set(rep["agnostic"]) == {"mask_ap", "mask_ap50", "mask_ap75", "box_ap", "box_ap50"}
+    assert rep["ms_per_image"] > 0
+
+
+def test_train_cli_bad_spec(tmp_path):
+    r = _cli("train", "segmenter", "--train", "nothing", "--out", tmp_path / "run")
+    assert r.returncode == 2 and "COCO_JSON:IMAGE_DIR" in r.stderr
