@@ -158,7 +158,7 @@ def train_classifier(
     data: list[str] = typer.Option([], "--data", help="Training data COCO_JSON:IMAGE_DIR (masks or boxes), repeatable; --split selects its photos."),
     data_whole: list[str] = typer.Option([], "--data-whole", help="Training data COCO_JSON:IMAGE_DIR used whole whatever --split says (train-only sets such as laboro extra-640), repeatable."),
     model: str = typer.Option("lr", "--model", help="Classifier: 'lr' (logistic regression, the default), 'svm' (RBF) or 'knn'."),
-    features: str = typer.Option("colour", "--features", help="Feature set: 'colour' (HSV/Lab statistics in the mask) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
+    features: str = typer.Option("colour_texture", "--features", help="Feature set: 'colour_texture' (colour statistics plus texture in the mask), 'colour' (HSV/Lab statistics only) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
     split: str = typer.Option("train", "--split", help="'train' (the project's fixed train split: laboro_split / okng_split), 'val', or 'all' photos."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
@@ -166,12 +166,13 @@ def train_classifier(
     seed: int = typer.Option(0, "--seed", help="Seed (SVM's Platt folds, kNN's sample)."),
     c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 0.1, svm 10; see p2ag.classification.train)."),
     k: Optional[int] = typer.Option(None, "--k", help="Neighbours for knn (default 7)."),
+    flat: bool = typer.Option(False, "--flat", help="One four-class model instead of the two-stage one (a rotten-vs-sound gate, then ripeness of sound fruit; used when there are rotten crops)."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos."""
     from p2ag.classification.commands import run_train_classifier
 
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
-                               ok_ng=ok_ng, seed=seed, C=c, k=k)
+                               ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=not flat)
     _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
 
 def _depth_modes(text: str) -> list[str]:

@@ -48,13 +48,14 @@ def run_train_classifier(
     data_whole: Sequence[str],
     out: Path,
     kind: str = "lr",
-    feature_set: str = "colour",
+    feature_set: str = "colour_texture",
     split: str = "train",
     class_map: Path | None = None,
     ok_ng: bool = False,
     seed: int = 0,
     C: float | None = None,
     k: int | None = None,
+    two_stage: bool = True,
 ) -> dict[str, Any]:
     """Train one model and write it to ``out`` (.npz); returns a summary."""
     if kind not in KINDS:
@@ -71,7 +72,7 @@ def run_train_classifier(
     crops = gather(sources, [feature_set], split, class_map, ok_ng)
     if len(crops) == 0:
         raise InputError("no training crops: no annotation maps to a ripeness label on this split")
-    from p2ag.classification.train import fit_model
+    from p2ag.classification.train import fit_classifier
 
     opts: dict[str, Any] = {}
     if C is not None:
@@ -80,7 +81,8 @@ def run_train_classifier(
         opts["k"] = k
     meta = {"sources": crops.sources, "split": split, "class_map": str(class_map) if class_map else None, "ok_ng": ok_ng,
             "licences": sorted({s["licence"] or "unknown" for s in crops.sources})}
-    clf = fit_model(kind, crops.features[feature_set], crops.y, feature_set, seed=seed, meta=meta, **opts)
+    clf = fit_classifier(kind, crops.features[feature_set], crops.y, feature_set, damage_only=crops.damage_only,
+                         groups=crops.source_ids, two_stage=two_stage, seed=seed, meta=meta, **opts)
     nbytes = clf.save(out)
     return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out)}
 

@@ -61,6 +61,8 @@ class CropSet:
     skipped: int = 0  # annotations whose class maps to null
     sources: list[dict] = field(default_factory=list)
     feature_seconds: dict[str, float] = field(default_factory=dict)  # total extraction time per feature set
+    damage_only: np.ndarray | None = None  # (N,) bool: label says only sound/damaged (OK/NG)
+    source_ids: np.ndarray | None = None  # (N,) int: which source each crop came from
 
     def __len__(self) -> int:
         return int(self.y.size)
@@ -80,6 +82,8 @@ class CropSet:
             sum(s.skipped for s in sets),
             [d for s in sets for d in s.sources],
             {k: sum(s.feature_seconds.get(k, 0.0) for s in sets) for k in keys},
+            np.concatenate([s.damage_only if s.damage_only is not None else np.zeros(len(s), bool) for s in sets]) if sets else np.zeros(0, bool),
+            np.concatenate([np.full(len(s), i, np.int64) for i, s in enumerate(sets)]) if sets else np.zeros(0, np.int64),
         )
 
 
@@ -105,6 +109,7 @@ def load_crops(
     feature_sets = list(feature_sets)
     ds = CocoDataset.load(source.annotations, class_map=class_map, ok_ng=ok_ng)
     rule = split_function(ds)
+    damage = rule is okng_split
     feats: dict[str, list[np.ndarray]] = {k: [] for k in feature_sets}
     ys: list[int] = []
     groups: list[str] = []
@@ -140,4 +145,6 @@ def load_crops(
         [{"annotations": str(source.annotations), "images": str(source.images), "split": "all" if source.whole else split,
           "photos": len(images), "crops": len(ys), "licence": ds.licence}],
         seconds,
+        np.full(len(ys), damage, bool),
+        np.zeros(len(ys), np.int64),
     )

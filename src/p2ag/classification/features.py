@@ -18,7 +18,13 @@ mask (or, when there is no mask, its box):
      hue histogram, 8-bin saturation and value histograms (each normalised to sum 1), the mean
      and standard deviation of L, a, b (OpenCV 8-bit Lab, divided by 255), and the cosine and
      sine of the saturation-weighted mean hue, the 10/25/50/75/90 % quantiles of hue (shifted so
-     that red is one run), L, a and b, and a 6 x 6 histogram of (a, b) over 0.25..0.75 (98 numbers).
+     that red is one run), L, a and b, and a 6 x 6 histogram of (a, b) over 0.25..0.75 (98 numbers);
+   - ``colour_texture``: ``colour`` plus texture statistics of a 64 x 64 crop inside the mask
+     eroded by 2 px (damage shows as wrinkles, cracks and spots, not as a colour): a 10-bin
+     histogram of uniform 8-neighbour local binary patterns, mean / std / quantiles of the Sobel
+     gradient magnitude and of the absolute Laplacian, the share of dark (V < 0.35) and of pale
+     (S < 0.35) pixels, the standard deviations of L, a, b and the mean absolute step of a along
+     the rows (125 numbers).
 """
 
 from __future__ import annotations
@@ -39,13 +45,20 @@ QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
 AB_BINS = 6
 COLOUR_DIM = HUE_BINS + SAT_BINS + VAL_BINS + 6 + 2 + 4 * len(QUANTILES) + AB_BINS * AB_BINS
 
-FEATURE_SETS = ("raw16", "raw24", "raw32", "colour")
+TEXTURE_CROP = 64
+LBP_BINS = 10
+TEXTURE_DIM = LBP_BINS + 17
+COLOUR_TEXTURE_DIM = COLOUR_DIM + TEXTURE_DIM
+
+FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture")
 
 
 def feature_dim(feature_set: str) -> int:
     """Length of one feature vector of ``feature_set``."""
     if feature_set == "colour":
         return COLOUR_DIM
+    if feature_set == "colour_texture":
+        return COLOUR_TEXTURE_DIM
     m = re.fullmatch(r"raw(\d+)", feature_set)
     if m and 4 <= int(m.group(1)) <= 64:
         return int(m.group(1)) ** 2 * 3
@@ -159,11 +172,67 @@ def colour_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def _lbp_uniform_table() -> np.ndarray:
+    table = np.empty(256, np.int64)
+    for v in range(256):
+        bits = [(v >> i) & 1 for i in range(8)]
+        changes = sum(bits[i] != bits[(i + 1) % 8] for i in range(8))
+        table[v] = sum(bits) if changes <= 2 else 9
+    return table
+
+
+_LBP_UNIFORM = _lbp_uniform_table()
+_LBP_OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1))
+_ERODE = np.ones((5, 5), np.uint8)
+
+
+def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
+    """Texture statistics inside the (eroded) mask of a crop (float32, :data:`TEXTURE_DIM` numbers)."""
+    m = np.asarray(crop_mask, bool)
+    me = cv2.erode(m.astype(np.uint8), _ERODE).astype(bool)
+    if me.sum() < 10:
+        me = m
+    out = np.zeros(TEXTURE_DIM, np.float32)
+    if me.sum() == 0:
+        return out
+    crop = np.ascontiguousarray(crop, np.uint8)
+    g = cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    mag = np.hypot(gx, gy)[me].astype(np.float64) / 255.0
+    lap = np.abs(cv2.Laplacian(g, cv2.CV_32F, ksize=3))[me].astype(np.float64) / 255.0
+    c = g[1:-1, 1:-1]
+    code = np.zeros(c.shape, np.int64)
+    hh, ww = g.shape
+    for b, (dy, dx) in enumerate(_LBP_OFFSETS):
+        code |= (g[1 + dy : hh - 1 + dy, 1 + dx : ww - 1 + dx] >= c).astype(np.int64) << b
+    inner = me[1:-1, 1:-1]
+    lbp = np.bincount(_LBP_UNIFORM[code[inner]], minlength=LBP_BINS) / max(int(inner.sum()), 1)
+    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[me].astype(np.float64) / 255.0
+    lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB)[me].astype(np.float64) / 255.0
+    step_a = float(np.abs(np.diff(lab[:, 1])).mean()) if lab.shape[0] > 1 else 0.0
+    out[:] = np.concatenate([
+        lbp,
+        [mag.mean(), mag.std(), lap.mean(), lap.std()],
+        np.quantile(mag, (0.25, 0.5, 0.75, 0.9)),
+        np.quantile(lap, (0.5, 0.75, 0.9)),
+        [(hsv[:, 2] < 0.35).mean(), (hsv[:, 1] < 0.35).mean()],
+        lab.std(0),
+        [step_a],
+    ])
+    return out
+
+
 def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | None, feature_set: str) -> np.ndarray:
     """One fruit's feature vector of ``feature_set`` (see the module docs)."""
     if feature_set == "colour":
         crop, cmask = masked_crop(rgb, mask, box, COLOUR_CROP)
         return colour_features(crop, cmask)
+    if feature_set == "colour_texture":
+        crop, cmask = masked_crop(rgb, mask, box, TEXTURE_CROP)
+        small = cv2.resize(crop, (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA)
+        smask = cv2.resize(cmask.astype(np.float32), (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA) > 0.5
+        return np.concatenate([colour_features(small, smask), texture_features(crop, cmask)])
     crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
     return raw_features(crop)
 

@@ -20,6 +20,12 @@ knn                ``points`` float16 (M, D) (standardised), ``point_classes`` (
                    ``classes``, ``k``; probability = share of the k nearest (Euclidean)
 =================  ==========================================================================
 
+A two-stage model also holds a ``gate``: a two-class sound (stored as ``ripe``) / ``rotten``
+model of the same kind and feature set, stored under the same names prefixed ``gate__``.  Then
+``p(rotten) = gate``, and the main model (which does not know ``rotten``) shares out the rest:
+``p(c) = (1 - p(rotten)) * main(c)``.  This lets data that speaks only of damage (tomato-ok-ng:
+OK/NG) train the gate without teaching the main model that every sound fruit is ripe.
+
 Probabilities are always (N, 4) in :data:`p2ag.LABELS` order (0 for classes the model does not
 know); the label is the most probable class.
 """
@@ -41,6 +47,7 @@ from p2ag.errors import InputError
 from p2ag.types import Instances
 
 FORMAT = "p2ag-ripeness-v1"
+GATE_PREFIX = "gate__"
 KINDS = ("lr", "svm", "knn")
 MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
 DEFAULT_MODEL = MODELS_DIR / "ripeness_lr.npz"
@@ -112,9 +119,17 @@ class RipenessClassifier:
     params: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    gate: "RipenessClassifier | None" = None  # rotten-vs-sound model of a two-stage classifier
 
     def __post_init__(self) -> None:
         self.check()
+        if self.gate is not None:
+            rot = LABELS.index("rotten")
+            if self.gate.gate is not None or sorted(self.gate.classes.tolist()) != [0, rot] or rot in self.classes.tolist():
+                raise InputError("corrupt ripeness model: a gate must be a two-class sound/rotten model and the main "
+                                 "model must not know 'rotten'", self.path)
+            if self.gate.feature_set != self.feature_set:
+                raise InputError("corrupt ripeness model: gate and main model use different feature sets", self.path)
 
     # ------------------------------------------------------------------ checks
     def check(self, source: str | Path | None = None) -> None:
@@ -172,12 +187,13 @@ class RipenessClassifier:
     # ------------------------------------------------------------------ identity
     @property
     def name(self) -> str:
-        """Short name for reports, e.g. ``lr-raw16``."""
-        return f"{self.kind}-{self.feature_set}"
+        """Short name for reports, e.g. ``lr-raw16`` (``-2stage`` when a rotten gate is present)."""
+        return f"{self.kind}-{self.feature_set}" + ("-2stage" if self.gate is not None else "")
 
     @property
     def labels(self) -> tuple[str, ...]:
-        return tuple(LABELS[i] for i in self.classes)
+        known = set(self.classes.tolist()) | (set(self.gate.classes.tolist()) if self.gate is not None else set())
+        return tuple(LABELS[i] for i in sorted(known))
 
     # ------------------------------------------------------------------ inference
     def predict_proba_features(self, X: np.ndarray) -> np.ndarray:
@@ -202,6 +218,11 @@ class RipenessClassifier:
         else:
             P = self._svm_proba(Z)
         out[:, self.classes] = P
+        if self.gate is not None:
+            rot = LABELS.index("rotten")
+            p_rot = self.gate.predict_proba_features(X)[:, rot]
+            out *= (1.0 - p_rot)[:, None]
+            out[:, rot] = p_rot
         return out
 
     def _svm_proba(self, Z: np.ndarray) -> np.ndarray:
@@ -265,6 +286,10 @@ class RipenessClassifier:
         }
         for k, v in self.params.items():
             arrays[k] = np.asarray(v)
+        if self.gate is not None:
+            for k, v in self.gate.to_arrays().items():
+                if k not in ("p2ag_format", "meta"):
+                    arrays[GATE_PREFIX + k] = v
         return arrays
 
     def to_bytes(self) -> bytes:
@@ -301,13 +326,20 @@ class RipenessClassifier:
         fmt = str(arrays["p2ag_format"])
         if fmt != FORMAT:
             raise InputError(f"not a p2ag ripeness model (format {fmt!r}, expected {FORMAT!r})", path)
-        for key in ("kind", "feature_set", "classes", "scaler_mean", "scaler_scale"):
-            if key not in arrays:
-                raise InputError(f"corrupt ripeness model: no '{key}' entry", path)
         try:
             meta = json.loads(str(arrays.get("meta", "{}")))
         except json.JSONDecodeError:
             raise InputError("corrupt ripeness model: 'meta' is not JSON", path) from None
+        gate_arrays = {k[len(GATE_PREFIX):]: v for k, v in arrays.items() if k.startswith(GATE_PREFIX)}
+        main_arrays = {k: v for k, v in arrays.items() if not k.startswith(GATE_PREFIX)}
+        gate = cls._from_arrays(gate_arrays, path, {}, None) if gate_arrays else None
+        return cls._from_arrays(main_arrays, path, meta if isinstance(meta, dict) else {}, gate)
+
+    @classmethod
+    def _from_arrays(cls, arrays: dict[str, np.ndarray], path: Path, meta: dict, gate: "RipenessClassifier | None") -> "RipenessClassifier":
+        for key in ("kind", "feature_set", "classes", "scaler_mean", "scaler_scale"):
+            if key not in arrays:
+                raise InputError(f"corrupt ripeness model: no '{key}' entry", path)
         skip = {"p2ag_format", "kind", "feature_set", "classes", "scaler_mean", "scaler_scale", "meta"}
         params = {k: v for k, v in arrays.items() if k not in skip}
         for k, v in params.items():
@@ -315,7 +347,7 @@ class RipenessClassifier:
                 raise InputError(f"corrupt ripeness model: '{k}' is not numeric", path)
         try:
             return cls(str(arrays["kind"]), str(arrays["feature_set"]), arrays["classes"], arrays["scaler_mean"],
-                       arrays["scaler_scale"], params, meta if isinstance(meta, dict) else {}, path)
+                       arrays["scaler_scale"], params, meta, path, gate)
         except InputError as exc:
             raise InputError(exc.fault, path) from None
         except (TypeError, ValueError) as exc:
