@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from p2ag.geometry.transforms import apply_transform, invert_transform, make_transform, rot_z
+from p2ag.geometry.transforms import apply_transform, invert_transform
 from p2ag.mapping.viewpoints import look_from, quarter_sphere_viewpoints
 from p2ag.sim.scene import ARM_ACTUATORS, ARM_JOINTS, GRIPPER_ACTUATORS, GRIPPER_JOINTS, rotation_error
 from p2ag.sim.sensors import noisy_depth

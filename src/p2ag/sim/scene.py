@@ -53,7 +53,7 @@ try:
     import mujoco  # noqa: E402
 except Exception as _exc:  # noqa: BLE001 - a missing GL library surfaces as many error types
     raise InputError(_gl_fault(_exc)) from None
-from p2ag.geometry.transforms import make_transform, rot_x, rot_z  # noqa: E402
+from p2ag.geometry.transforms import make_transform, rot_x  # noqa: E402
 from p2ag.sim.plant import PlantSpec, generate_plant  # noqa: E402
 from p2ag.types import CameraIntrinsics  # noqa: E402
 
@@ -77,21 +77,6 @@ def _quat(R: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.asarray(R, dtype=np.float64).reshape(9))
     return q
-
-
-def _capsule_chain(body, points: np.ndarray, radius: float, rgba, name: str, group: int = 0, material: str | None = None) -> None:
-    for i in range(len(points) - 1):
-        g = body.add_geom()
-        g.name = f"{name}_{i}"
-        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-        g.fromto = np.concatenate([points[i], points[i + 1]])
-        g.size = [radius, 0, 0]
-        g.rgba = rgba
-        g.contype = 0
-        g.conaffinity = 0
-        g.group = group
-        if material:
-            g.material = material
 
 
 # ----------------------------------------------------------------------------- textures
@@ -581,11 +566,6 @@ def _add_plant(spec, plant: PlantSpec) -> None:
         data[10] = 1.0  # relative pose from the initial pose (relquat 0), torquescale 1
         eq.data = data
         eq.solref = [0.005, 1.0]
-
-
-def _rot_y_small(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 def _add_lights(spec, rng: np.random.Generator) -> dict:
