@@ -208,8 +208,8 @@ def generate_plant(
     toward = math.radians(towards_robot_deg)
     phyllo = rng.uniform(0, 2 * math.pi)
     leaf_hue = rng.uniform(0.22, 0.30)
-    leaf_base = np.array([*colorsys.hsv_to_rgb(leaf_hue, rng.uniform(0.55, 0.75), rng.uniform(0.35, 0.55)), 1.0])
-    stem_rgba = np.array([*colorsys.hsv_to_rgb(leaf_hue - 0.02, rng.uniform(0.45, 0.6), rng.uniform(0.4, 0.55)), 1.0])
+    leaf_base = np.array([*colorsys.hsv_to_rgb(leaf_hue, rng.uniform(0.5, 0.72), rng.uniform(0.45, 0.7)), 1.0])
+    stem_rgba = np.array([*colorsys.hsv_to_rgb(leaf_hue - 0.03, rng.uniform(0.35, 0.55), rng.uniform(0.55, 0.75)), 1.0])
 
     # ---- trusses: on nodes inside the fruit zone, facing the robot
     zone_nodes = [i for i, p in enumerate(nodes_arr) if fruit_zone_z[0] + 0.1 <= p[2] <= fruit_zone_z[1] + 0.1]

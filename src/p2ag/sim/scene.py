@@ -328,10 +328,17 @@ def _add_robot(spec) -> None:
 def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours: bool) -> None:
     wb = spec.worldbody
     # floor: soil / concrete path with a mottled texture
-    floor_img = _noise(rng, 256, 256, 16)[..., None] * 0.35 + 0.65
-    floor_img = floor_img * np.array([1.0, 0.9, 0.75]) * rng.uniform(0.7, 1.0)
+    # floor: white plastic mulch (as in most Laboro photos) or bare soil
+    mulch = rng.random() < 0.65
+    if mulch:
+        floor_img = (0.85 + 0.15 * _noise(rng, 256, 256, 6))[..., None] * np.ones(3)
+        floor_rgba, floor_spec = [0.86, 0.88, 0.86, 1], 0.3
+    else:
+        floor_img = _noise(rng, 256, 256, 16)[..., None] * 0.35 + 0.65
+        floor_img = floor_img * np.array([1.0, 0.9, 0.75]) * rng.uniform(0.7, 1.0)
+        floor_rgba, floor_spec = [0.55, 0.5, 0.45, 1], 0.05
     _add_texture(spec, "floor_tex", (np.clip(floor_img, 0, 1) * 255).astype(np.uint8))
-    _add_material(spec, "floor_mat", "floor_tex", rgba=[0.55, 0.5, 0.45, 1], specular=0.05, shininess=0.05, texrepeat=(8, 8))
+    _add_material(spec, "floor_mat", "floor_tex", rgba=floor_rgba, specular=floor_spec, shininess=0.1, texrepeat=(8, 8))
     g = wb.add_geom()
     g.name = "floor"
     g.type = mujoco.mjtGeom.mjGEOM_PLANE
@@ -340,7 +347,7 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
     g.material = "floor_mat"
     g.contype = g.conaffinity = 0
     # plastic / glass wall behind the row, and the roof
-    wall_v = rng.uniform(0.7, 0.95)
+    wall_v = rng.uniform(0.8, 1.0)
     tint = np.array([wall_v, wall_v, wall_v * rng.uniform(0.92, 1.05), 1.0])
     # plastic film: brighter towards the top, faint seams and haze
     hh, ww = 128, 256
@@ -350,7 +357,8 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
     _add_texture(spec, "wall_tex", (np.clip(np.stack([film] * 3, -1), 0, 1) * 255).astype(np.uint8))
     _add_material(spec, "wall_mat", "wall_tex", rgba=tint, specular=0.1, shininess=0.1, texrepeat=(4, 1))
     for name, pos, size in (("wall_back", [3.2, 0, 1.0], [0.02, 8, 3]), ("wall_behind_robot", [-3.2, 0, 1.0], [0.02, 8, 3]),
-                            ("roof", [0, 0, 3.2], [8, 8, 0.02])):
+                            ("roof", [0, 0, 3.2], [8, 8, 0.02]), ("wall_end_left", [0, 8, 1.0], [3.3, 0.02, 3]),
+                            ("wall_end_right", [0, -8, 1.0], [3.3, 0.02, 3])):
         g = wb.add_geom()
         g.name = name
         g.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -573,7 +581,7 @@ def _add_lights(spec, rng: np.random.Generator) -> dict:
     az = rng.uniform(0, 2 * math.pi)
     el = rng.uniform(math.radians(35), math.radians(80))
     d = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    strength = rng.uniform(0.45, 0.85)
+    strength = rng.uniform(0.5, 0.95)
     warmth = rng.uniform(-0.08, 0.1)
     colour = np.clip(strength * np.array([1.0 + warmth, 1.0, 1.0 - warmth]), 0, 1)
     sun = spec.worldbody.add_light()
@@ -590,11 +598,11 @@ def _add_lights(spec, rng: np.random.Generator) -> dict:
     fill.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     fill.dir = [0.6, rng.uniform(-0.3, 0.3), -0.5]
     fill.pos = [-2, 0, 2]
-    f = rng.uniform(0.15, 0.35)
+    f = rng.uniform(0.2, 0.4)
     fill.diffuse = [f * 0.95, f, f * 1.05]
     fill.specular = [0.05, 0.05, 0.05]
     fill.castshadow = False
-    amb = rng.uniform(0.25, 0.4)
+    amb = rng.uniform(0.32, 0.5)
     spec.visual.headlight.ambient = [amb, amb, amb * rng.uniform(0.95, 1.05)]
     spec.visual.headlight.diffuse = [0.12, 0.12, 0.12]
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
