@@ -149,10 +149,13 @@ def test_noisy_depth_drops_edges_and_dark_surfaces():
     assert (nd[30:, 10:40] > 0).mean() > 0.98
 
 
-def test_stereo_depth_is_close_on_fruit(world, small_camera):
+def test_stereo_depth_is_close_on_fruit(world):
+    from p2ag.types import CameraIntrinsics
+
+    cam = CameraIntrinsics.from_fov(320, 240, math.radians(58.0))  # disparities of ~25 px on the fruit
     vp = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=0.4)[1]
     assert world.move_camera_to(vp.T_base_cam).ok
-    rr = world.render(small_camera, "stereo")
+    rr = world.render(cam, "stereo")
     assert rr.rgb_right is not None and not np.array_equal(rr.rgb, rr.rgb_right)
     on_fruit = (rr.instance_ids > 0) & (rr.depth_m > 0)
     assert on_fruit.sum() > 50
