@@ -81,14 +81,16 @@ def main() -> int:
         lines += ["", "Harvest (`success rate` = fruit picked / ripe reachable fruit; a pick counts when the target is between the "
                   "fingers after the retreat and no other fruit came off). Baseline: one look from the centre, nearest fruit "
                   "labelled ripe, the paper's grasp formula on its surface point.", "",
-                  "| perception | depth | pick model | pick-model accuracy / precision / recall | ripe reachable | picked (map) | attempts | knocked off | success rate (map) | picked (baseline) | attempts | knocked off | success rate (baseline) | perception cycle median (s) | full cycle median (s) |",
+                  "| perception | depth | pick model | pick-model accuracy / precision / recall | ripe reachable (pickable at start) | picked ripe reachable (all successes), map | attempts | knocked off | success rate, map | picked ripe reachable (all), baseline | attempts | knocked off | success rate, baseline | perception cycle median (s) | full cycle median (s) |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for (perc, depth), r in reports.items():
             h, pm = r["harvest"], r["pick_model"]
             b = r.get("baseline_direct") or {}
-            lines.append(f"| {perc} | {depth} | {r['pick_model_name']} | {fmt(pm['accuracy'])} / {fmt(pm['precision'])} / {fmt(pm['recall'])} (n={pm['n']}) | "
-                         f"{r['ripe_reachable']} | {h['successes']} | {h['attempts']} | {h['knocked_off']} | {fmt(h['success_rate'], pct=True)} | "
-                         f"{b.get('successes', '-')} | {b.get('attempts', '-')} | {b.get('knocked_off', '-')} | {fmt(b.get('success_rate'), pct=True)} | "
+            cand = pm.get("candidates") or {}
+            lines.append(f"| {perc} | {depth} | {r['pick_model_name']} | {fmt(pm['accuracy'])} / {fmt(pm['precision'])} / {fmt(pm['recall'])} (n={pm['n']}; "
+                         f"labelled-ripe only: {fmt(cand.get('accuracy'))}, n={cand.get('n', '-')}) | "
+                         f"{r['ripe_reachable']} ({h.get('pickable_at_start', '-')}) | {h.get('picked_ripe_reachable', '-')} ({h['successes']}) | {h['attempts']} | {h['knocked_off']} | {fmt(h['success_rate'], pct=True)} | "
+                         f"{b.get('picked_ripe_reachable', '-')} ({b.get('successes', '-')}) | {b.get('attempts', '-')} | {b.get('knocked_off', '-')} | {fmt(b.get('success_rate'), pct=True)} | "
                          f"{fmt(r['cycle_s']['perception_median'], 3)} | {fmt(r['cycle_s']['total_median'], 2)} |")
         lines += ["", "Perception cycle = the four views' segmentation + classification + measurement + map fusion + decision "
                   "(no rendering); full cycle adds rendering, IK and the physics of the pick (simulation cost, not robot time)."]
@@ -100,6 +102,20 @@ def main() -> int:
                   "| segmentation | classification | measurement | fusion | decision | full cycle (median / p90) |", "|---|---|---|---|---|---|",
                   f"| {s['segmentation']:.1f} | {s['classification']:.1f} | {s['measurement']:.1f} | {s['fusion']:.1f} | {s['decision']:.1f} | "
                   f"{bench['cycle_ms_median']:.0f} / {bench['cycle_ms_p90']:.0f} |"]
+    lines += ["", "Notes:", "",
+              "- *ripe reachable*: true class ripe, the IK reaches the pre-grasp and grasp poses of its best true approach, "
+              "and the gripper can hold its size (12.5 to 50 mm radius). *pickable at start* adds: its approach is not "
+              "blocked by other fruit at the start; a blocked fruit becomes pickable only when its neighbours go, so the "
+              "success rate over ripe reachable fruit is bounded by the blocked share.",
+              "- *wrong picks*: attempts on fruit that were not ripe reachable (some still succeed: a ripe fruit the IK check "
+              "had called out of reach); *knocked off*: other fruit whose peduncle broke during the attempt.",
+              "- The peduncle is modelled in `p2ag.sim.harvest` (a spring-damper to the rest pose carrying the fruit's weight, "
+              "breaking above 60 N per kg of fruit, 3 to 15 N); the fingers close with 15 N each. Leaves and stems do not "
+              "collide in the simulator.",
+              "- Map position error is between the fused sphere centre and the true ellipsoid centre; radius error against the "
+              "mean semi-axis. Precision/recall count a map fruit as found when its centre lies within the true radius + 1 cm.",
+              "- Pick-model accuracy is over every map fruit of the first look (fruit not labelled ripe are gated to 0, which "
+              "makes most of them easy negatives); `candidates` in the JSON reports the fruit labelled ripe alone."]
     update_section("Map, decision and harvest", "\n".join(lines))
     print("updated docs/RESULTS.md: Map, decision and harvest")
     return 0

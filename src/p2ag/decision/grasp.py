@@ -8,8 +8,14 @@ surface point moved by half the fruit's width along the horizontal approach dire
 fitted a sphere, the grasp centre is the fitted centre (the same point, better estimated), and
 the approach is chosen among the viewpoints' horizontal directions for the most clearance.
 
-Tool frame of the poses: z = approach direction (horizontal), y = -world z (down), x = y cross z
-(the fingers close along x, horizontally).
+Candidates: the radial approach from the arm's shoulder, the same turned by +-20/40 degrees, and
+the horizontal directions from each viewpoint; when all of those are blocked (less than 1 cm of
+clearance), approaches tilted 30 degrees from above or below (an extension of the paper's, whose
+approach is always level). Clearance is measured between the fingers' and palm's swept volume
+and the other fruit of the map.
+
+Tool frame of the poses: z = approach direction, y = down (orthogonal to z), x = y cross z (the
+fingers close along x, horizontally).
 """
 
 from __future__ import annotations
@@ -40,15 +46,19 @@ def paper_grasp_center(surface_point: np.ndarray, width_m: float, angle_rad: flo
     return p
 
 
-def tool_pose(center: np.ndarray, approach: np.ndarray) -> np.ndarray:
-    """T_base_tool at ``center`` with tool z along the (horizontal) approach, tool y down."""
+def tool_pose(center: np.ndarray, approach: np.ndarray, keep_tilt: bool = False) -> np.ndarray:
+    """T_base_tool at ``center`` with tool z along the approach made horizontal (the paper's z
+    normal to the ground), tool y down, fingers closing along the horizontal tool x. With
+    ``keep_tilt`` the approach keeps its vertical component (tool y is then the downward
+    direction orthogonal to it; the fingers still close horizontally)."""
     z = np.asarray(approach, float).copy()
-    z[2] = 0.0
-    n = np.linalg.norm(z)
-    if n < 1e-9:
+    if not keep_tilt:
+        z[2] = 0.0
+    if np.linalg.norm(z[:2]) < 1e-9:
         raise ValueError("approach direction must have a horizontal component")
-    z /= n
-    y = -UP
+    z /= np.linalg.norm(z)
+    y = -UP + (UP @ z) * z
+    y /= np.linalg.norm(y)
     x = np.cross(y, z)
     return make_transform(np.column_stack([x, y, z]), np.asarray(center, float))
 
@@ -75,6 +85,7 @@ class GraspConfig:
     palm_depth_m: float = 0.03
     safety_m: float = 0.003
     extra_azimuths_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)  # approaches turned from the radial one
+    extra_elevations_deg: tuple[float, ...] = (-30.0, 30.0)  # tilted approaches (+ = from above), when level ones are blocked
     min_height_m: float = 0.05
 
 
@@ -122,7 +133,7 @@ class GraspPlanner:
         fruit count as obstacles.
         """
         c = self.config
-        T = tool_pose(center, approach)
+        T = tool_pose(center, approach, keep_tilt=True)
         R = T[:3, :3]
         x0 = radius + c.finger_gap_m
         x1 = x0 + c.pad_thickness_m
@@ -163,11 +174,18 @@ class GraspPlanner:
             d[2] = 0
             if np.linalg.norm(d) > 1e-3:
                 dirs.append((name, d / np.linalg.norm(d)))
+        # tilted approaches (from above / below), tried after the horizontal ones, when those are blocked
+        tilted = []
+        for name, a in dirs[:1 + len(self.config.extra_azimuths_deg)]:
+            for el in self.config.extra_elevations_deg:
+                e = math.radians(el)
+                tilted.append((f"{name or 'radial'}/el{el:+.0f}", math.cos(e) * a - math.sin(e) * UP))
+        dirs += tilted
         obstacles = [(o.center_base_m, o.radius_m) for o in others if o.id != fruit.id]
         out = []
         for name, a in dirs:
-            T_g = tool_pose(center, a)
-            T_p = tool_pose(center - a * (self.config.standoff_m + fruit.radius_m), a)
+            T_g = tool_pose(center, a, keep_tilt=True)
+            T_p = tool_pose(center - a * (self.config.standoff_m + fruit.radius_m), a, keep_tilt=True)
             ok = self.reachable(T_g) and self.reachable(T_p)
             out.append(GraspCandidate(name, a, center, self.clearance(center, a, fruit.radius_m, obstacles), ok, T_g, T_p))
         return out
@@ -177,8 +195,10 @@ class GraspPlanner:
         cands = self.candidates(fruit, others, view_positions)
         if not cands:
             return None
-        # reachable first, then clearance; among near-equal clearances prefer the radial approach
-        return max(cands, key=lambda g: (g.reachable, round(min(g.clearance_m, 0.05), 3), g.viewpoint is None))
+        # reachable first, then a comfortable clearance (1 cm), then the paper's horizontal approach,
+        # then more clearance; among near-equal ones the radial approach
+        return max(cands, key=lambda g: (g.reachable, round(min(g.clearance_m, 0.01), 3), abs(g.approach[2]) < 1e-9,
+                                         round(min(g.clearance_m, 0.05), 3), g.viewpoint is None))
 
     def plan(self, fruit: Fruit, probability: float, others: Sequence[Fruit],
              view_positions: Mapping[str, np.ndarray] | None = None, reason: str = "") -> HarvestPlan:

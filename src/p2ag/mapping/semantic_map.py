@@ -52,6 +52,9 @@ class MapConfig:
     gate_abs_m: float = 0.006
     prior_weight: float = 0.3  # weight of the radius prior in the sphere fits
     min_views: int = 1  # fruits seen in fewer views are dropped from fruits()
+    # a fruit seen in one view only is dropped when its sphere fit ran onto the smallest radius
+    # (a sliver of mask, whose depth is mostly background or holes: its centre is unreliable)
+    drop_single_view_slivers: bool = True
     max_points_per_fit: int = 1200
 
 
@@ -153,10 +156,15 @@ class SemanticMap:
         """The fused fruits (base frame), ordered by id; cached until the next ``add``."""
         if self._fruits is None:
             fruits = []
+            self.dropped: list[Fruit] = []
             for track in self._tracks:
                 if len({p.obs.view for p in track}) < self.config.min_views:
                     continue
-                fruits.append(self._fuse(len(fruits), track))
+                f = self._fuse(len(fruits), track)
+                if self.config.drop_single_view_slivers and f.extras["n_views"] == 1 and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4:
+                    self.dropped.append(f)
+                    continue
+                fruits.append(f)
             self._fruits = fruits
         return self._fruits
 
