@@ -29,7 +29,7 @@ from results_md import machine_line, update_section  # noqa: E402
 
 
 def fmt(v, nd=3, pct=False):
-    if v is None:
+    if v is None or (isinstance(v, float) and v != v):
         return "-"
     if pct:
         return f"{100 * v:.1f} %"

@@ -116,8 +116,9 @@ def train_pick(
     if perception not in ("pipeline", "gt"):
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
     rep = run_train_pick(plants, seed, out, perception=perception, depth_modes=modes)
+    acc = {k: "n/a" if rep[k]["accuracy"] is None else f"{rep[k]['accuracy']:.3f}" for k in ("paper", "extended")}
     _stderr(f"p2ag train pick: {rep['candidates']} candidate fruit on {rep['plants']} plants; held-out accuracy paper "
-            f"{rep['paper']['accuracy']:.3f}, extended {rep['extended']['accuracy']:.3f}; default {rep['default']} -> {out}")
+            f"{acc['paper']}, extended {acc['extended']}; default {rep['default']} -> {out}")
 
 
 @train_app.command("segmenter")

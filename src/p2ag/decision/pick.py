@@ -273,5 +273,5 @@ def binary_metrics(y_true: Sequence[int], y_pred: Sequence[int]) -> dict[str, fl
     fp = int((~yt & yp).sum())
     fn = int((yt & ~yp).sum())
     n = len(yt)
-    return {"n": n, "accuracy": float((yt == yp).mean()) if n else math.nan,
-            "precision": tp / (tp + fp) if tp + fp else math.nan, "recall": tp / (tp + fn) if tp + fn else math.nan}
+    return {"n": n, "accuracy": float((yt == yp).mean()) if n else None,
+            "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None}

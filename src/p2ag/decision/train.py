@@ -59,7 +59,7 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
                           metadata={**(metadata or {}), "held_out": held, "training": report})
         models[name] = m
         report[name] = held
-    best = max(models, key=lambda k: (report[k]["accuracy"] if report[k]["accuracy"] == report[k]["accuracy"] else -1, k == "extended"))
+    best = max(models, key=lambda k: (report[k]["accuracy"] if report[k]["accuracy"] is not None else -1.0, k == "extended"))
     report["default"] = best
     for m in models.values():
         m.metadata["default"] = best
