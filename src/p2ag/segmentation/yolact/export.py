@@ -76,8 +76,12 @@ def export_onnx(checkpoint: str | Path, out: str | Path, score_threshold: float 
     dummy = torch.rand(1, 3, cfg.size, cfg.size) * 255
     out = Path(out)
     with atomic_path(out) as tmp:
-        torch.onnx.export(model, (dummy,), str(tmp), input_names=["image"], output_names=OUTPUT_NAMES,
-                          opset_version=opset, dynamo=False, do_constant_folding=True)
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(model, (dummy,), str(tmp), input_names=["image"], output_names=OUTPUT_NAMES,
+                              opset_version=opset, dynamo=False, do_constant_folding=True)
         mp = onnx.load(str(tmp))
         if fp16_weights:
             _weights_to_fp16(mp)
@@ -101,3 +105,28 @@ def export_onnx(checkpoint: str | Path, out: str | Path, score_threshold: float 
         onnx.checker.check_model(mp)
         onnx.save(mp, str(tmp))
     return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m p2ag.segmentation.yolact.export CHECKPOINT OUT.onnx [--score-threshold T] [--fp32]``."""
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(description="Export a YOLACT checkpoint (best.pt / last.pt) to ONNX with runtime metadata.")
+    ap.add_argument("checkpoint", help="checkpoint written by `p2ag train segmenter`")
+    ap.add_argument("out", help="ONNX file to write")
+    ap.add_argument("--score-threshold", type=float, default=0.3, help="default score threshold of the runtime")
+    ap.add_argument("--fp32", action="store_true", help="store weights as float32 (default: float16 storage, float32 compute)")
+    ap.add_argument("--metadata", default=None, help="JSON file of extra metadata to store (e.g. training data, metrics)")
+    args = ap.parse_args(argv)
+    try:
+        extra = json.loads(Path(args.metadata).read_text()) if args.metadata else None
+        p = export_onnx(args.checkpoint, args.out, args.score_threshold, fp16_weights=not args.fp32, extra_metadata=extra)
+    except InputError as exc:
+        sys.stderr.write(f"export: error: {exc}\n")
+        sys.exit(2)
+    print(f"wrote {p} ({p.stat().st_size / 1e6:.1f} MB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -173,7 +173,7 @@ def train(opt: TrainOptions) -> Path:
         ap = m["mask_ap"] if m["mask_ap"] is not None else m["box_ap"]
         rec = {"iter": state["iter"], "elapsed_min": round(state["elapsed"] / 60, 2), "val": m}
         log(rec)
-        console.log(f"[val] iter {state['iter']}: mask AP {m['mask_ap']} AP50 {m['mask_ap50']} box AP50 {m['box_ap50']}")
+        console.log(f"val: iter {state['iter']}: mask AP {m['mask_ap']} AP50 {m['mask_ap50']} box AP50 {m['box_ap50']}")
         state.setdefault("val_history", []).append(rec)
         if ap is not None and ap > state["best_ap"]:
             state["best_ap"] = ap
