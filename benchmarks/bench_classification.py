@@ -44,7 +44,7 @@ from p2ag.classification.train import fit_classifier  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 OUT = ROOT / "out"
-FEATURE_SETS = ("raw16", "colour", "colour_texture")
+FEATURE_SETS = ("colour_texture", "colour", "raw16")
 KINDS = ("lr", "svm", "knn")
 SIM_TRAIN_SEED, SIM_VAL_SEED = 7000, 9000
 
@@ -126,7 +126,11 @@ def main() -> None:
     ap.add_argument("--ship-features", default="colour_texture", help="feature set of the shipped models")
     ap.add_argument("--no-results", action="store_true", help="do not touch docs/RESULTS.md")
     ap.add_argument("--refresh", action="store_true", help="recompute the cached features")
+    ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved out/bench_classification.json")
     args = ap.parse_args()
+    if args.from_json:
+        write_results(markdown(json.loads(args.from_json.read_text())))
+        return
 
     crops = gather(args.sim_plants, args.refresh)
     train_names = ["laboro_train", "laboro_extra640", "okng_train", "sim_train"]
@@ -136,16 +140,16 @@ def main() -> None:
                      "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
                      "crops": {k: {"n": len(v), "counts": v.counts()} for k, v in crops.items()},
                      "runs": []}
-    plan = [("real+sim", train_names, fs, kind, True) for fs in FEATURE_SETS for kind in KINDS]
-    plan += [("real+sim, flat", train_names, fs, "lr", False) for fs in FEATURE_SETS]  # one 4-class model
-    plan += [("real", real_names, fs, "lr", True) for fs in FEATURE_SETS]  # without simulated fruit
+    plan = [("real+sim", train_names, fs, kind, False) for fs in FEATURE_SETS for kind in KINDS]
+    plan += [("real+sim, 2-stage", train_names, "colour_texture", "lr", True)]  # rotten gate + ripeness model
+    plan += [("real", real_names, fs, "lr", False) for fs in FEATURE_SETS]  # without simulated fruit
     for training, names, fs, kind, two_stage in plan:
         X, y, damage, groups = concat(crops, names, fs)
         t = time.time()
         meta = {"training": training, "sources": names,
                 "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)",
                              "tomato-ok-ng: none stated upstream", "p2ag simulated fruit: project's own"]}
-        clf = fit_classifier(kind, X, y, fs, damage_only=damage, groups=groups, two_stage=two_stage, seed=0, meta=meta)
+        clf = fit_classifier(kind, X, y, fs, damage_only=damage, two_stage=two_stage, seed=0, meta=meta)
         fit_s = time.time() - t
         run = {"training": training, "model": kind, "features": fs, "name": clf.name, "train_crops": int(len(y)),
                "fit_s": round(fit_s, 1), "model_bytes": len(clf.to_bytes()), "val": {}}
@@ -163,18 +167,17 @@ def main() -> None:
         print(f"{training:15s} {clf.name:26s} laboro {v['laboro_val']['accuracy']:.4f} "
               f"okng {v['okng_val']['accuracy']:.4f} (rot/sound {v['okng_val'].get('rotten_vs_sound', {}).get('accuracy')}) "
               f"sim {v['sim_val']['accuracy']:.4f} {run['model_bytes']} B fit {fit_s:.0f} s", flush=True)
-        if args.ship and training == "real+sim" and two_stage and fs == args.ship_features:
+        if args.ship and training == "real+sim" and fs == args.ship_features:
             path = ROOT / "models" / f"ripeness_{kind}.npz"
             clf.meta["validation"] = {vn: {"accuracy": v[vn]["accuracy"], "macro_f1": v[vn]["macro_f1"]} for vn in val_names}
             clf.meta["sim_datasets"] = {"train_seed": SIM_TRAIN_SEED, "val_seed": SIM_VAL_SEED, "plants": args.sim_plants}
             n = clf.save(path)
             print(f"  shipped {path} ({n} bytes)", flush=True)
-    OUT.mkdir(exist_ok=True)
-    (OUT / "bench_classification.json").write_text(json.dumps(results, indent=1) + "\n")
-    md = markdown(results)
-    print(md)
+        OUT.mkdir(exist_ok=True)  # after every run, so that a long run leaves its numbers so far
+        (OUT / "bench_classification.json").write_text(json.dumps(results, indent=1) + "\n")
+    print(markdown(results))
     if not args.no_results:
-        write_results(md)
+        write_results(markdown(results))
 
 
 def markdown(res: dict) -> str:
@@ -214,7 +217,7 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def write_results(md: str) -> None:
+def write_results(md: str, quiet: bool = False) -> None:
     """Replace (or append) the '## Ripeness classification' section of docs/RESULTS.md."""
     path = ROOT / "docs" / "RESULTS.md"
     text = path.read_text() if path.is_file() else "# Results\n"
@@ -227,7 +230,8 @@ def write_results(md: str) -> None:
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
-    print(f"updated {path}")
+    if not quiet:
+        print(f"updated {path}")
 
 
 if __name__ == "__main__":

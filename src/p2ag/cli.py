@@ -165,15 +165,15 @@ def train_classifier(
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz)."),
     seed: int = typer.Option(0, "--seed", help="Seed (SVM's Platt folds, kNN's sample)."),
-    c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 0.1, svm 10; see p2ag.classification.train)."),
+    c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 1, svm 10; see p2ag.classification.train)."),
     k: Optional[int] = typer.Option(None, "--k", help="Neighbours for knn (default 7)."),
-    flat: bool = typer.Option(False, "--flat", help="One four-class model instead of the two-stage one (a rotten-vs-sound gate, then ripeness of sound fruit; used when there are rotten crops)."),
+    two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos."""
     from p2ag.classification.commands import run_train_classifier
 
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
-                               ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=not flat)
+                               ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage)
     _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
 
 def _depth_modes(text: str) -> list[str]:

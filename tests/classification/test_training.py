@@ -38,7 +38,7 @@ def test_two_stage_model(tmp_path: Path) -> None:
     y = np.repeat([0, 1, 2, 0, 3], 30)
     damage = np.repeat([False, False, False, True, True], 30)
     X = (centres[y] + rng.normal(0, 1.0, (y.size, d))).astype(np.float32)
-    clf = fit_classifier("lr", X, y, "colour", damage_only=damage)
+    clf = fit_classifier("lr", X, y, "colour", damage_only=damage, two_stage=True)
     assert clf.gate is not None and clf.name == "lr-colour-2stage"
     assert LABELS.index("rotten") not in clf.classes.tolist()
     P = clf.predict_proba_features(X)

@@ -55,7 +55,7 @@ def run_train_classifier(
     seed: int = 0,
     C: float | None = None,
     k: int | None = None,
-    two_stage: bool = True,
+    two_stage: bool = False,
 ) -> dict[str, Any]:
     """Train one model and write it to ``out`` (.npz); returns a summary."""
     if kind not in KINDS:
@@ -82,7 +82,7 @@ def run_train_classifier(
     meta = {"sources": crops.sources, "split": split, "class_map": str(class_map) if class_map else None, "ok_ng": ok_ng,
             "licences": sorted({s["licence"] or "unknown" for s in crops.sources})}
     clf = fit_classifier(kind, crops.features[feature_set], crops.y, feature_set, damage_only=crops.damage_only,
-                         groups=crops.source_ids, two_stage=two_stage, seed=seed, meta=meta, **opts)
+                         two_stage=two_stage, seed=seed, meta=meta, **opts)
     nbytes = clf.save(out)
     return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out)}
 

@@ -22,7 +22,7 @@ from p2ag.classification.model import KINDS, RipenessClassifier
 from p2ag.errors import InputError
 
 DEFAULTS: dict[str, dict[str, Any]] = {
-    "lr": {"C": 0.1},
+    "lr": {"C": 1.0},
     "svm": {"C": 10.0},
     "knn": {"k": 7, "knn_per_class": 400},
 }
@@ -142,12 +142,13 @@ def fit_classifier(
     feature_set: str,
     damage_only: np.ndarray | None = None,
     groups: np.ndarray | None = None,
-    two_stage: bool = True,
+    two_stage: bool = False,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
     **options: Any,
 ) -> RipenessClassifier:
-    """Fit the ripeness classifier: two-stage when there are rotten crops, else one model.
+    """Fit the ripeness classifier: one four-class model, or (``two_stage``, when there are
+    rotten crops) a rotten gate and a ripeness model.
 
     Two-stage (see :mod:`p2ag.classification.model`): the main model learns ripe / half_ripe /
     unripe from the crops that speak of ripeness (not ``damage_only``, not rotten); the gate
