@@ -18,7 +18,7 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from p2ag import LABELS
-from p2ag.classification.features import fruit_features
+from p2ag.classification.features import fruit_features, single_threaded_cv
 from p2ag.errors import InputError
 from p2ag.io.coco import OK_NG_MAP, CocoDataset
 from p2ag.io.frames import read_rgb
@@ -118,6 +118,26 @@ def load_crops(
     images = [im for im in ds.images if ds.annotations(im.id)]
     if split != "all" and not source.whole:
         images = [im for im in images if rule(im.file_name) == split]
+    with single_threaded_cv():
+        _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress)
+    from p2ag.classification.features import feature_dim
+
+    return CropSet(
+        {k: (np.stack(v) if v else np.zeros((0, feature_dim(k)), np.float32)) for k, v in feats.items()},
+        np.asarray(ys, np.int64),
+        groups,
+        np.asarray(from_mask, bool),
+        ds.skipped,
+        [{"annotations": str(source.annotations), "images": str(source.images), "split": "all" if source.whole else split,
+          "photos": len(images), "crops": len(ys), "licence": ds.licence}],
+        seconds,
+        np.full(len(ys), damage, bool),
+        np.zeros(len(ys), np.int64),
+    )
+
+
+def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress) -> None:  # noqa: ANN001
+    """The body of :func:`load_crops`: read each photo, crop every annotation, time the features."""
     for n, im in enumerate(images):
         path = ds.image_path(im, source.images)
         rgb = read_rgb(path)
@@ -134,17 +154,3 @@ def load_crops(
             from_mask.append(mask is not None)
         if progress is not None:
             progress(n + 1, len(images))
-    from p2ag.classification.features import feature_dim
-
-    return CropSet(
-        {k: (np.stack(v) if v else np.zeros((0, feature_dim(k)), np.float32)) for k, v in feats.items()},
-        np.asarray(ys, np.int64),
-        groups,
-        np.asarray(from_mask, bool),
-        ds.skipped,
-        [{"annotations": str(source.annotations), "images": str(source.images), "split": "all" if source.whole else split,
-          "photos": len(images), "crops": len(ys), "licence": ds.licence}],
-        seconds,
-        np.full(len(ys), damage, bool),
-        np.zeros(len(ys), np.int64),
-    )

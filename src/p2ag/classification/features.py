@@ -30,6 +30,8 @@ mask (or, when there is no mask, its box):
 from __future__ import annotations
 
 import re
+from contextlib import contextmanager
+from typing import Iterator
 
 import cv2
 import numpy as np
@@ -125,9 +127,10 @@ def masked_crop(
         inside = np.zeros((side, side), np.uint8)
         inside[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1] = 1
         pmask = ell & inside
-    region = rgb[iy1:iy2, ix1:ix2]
-    sub = pmask[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1].astype(bool)
-    patch[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1][sub] = region[sub]
+    square = np.full((side, side, 3), background, np.uint8)
+    square[iy1 - sy1 : iy2 - sy1, ix1 - sx1 : ix2 - sx1] = rgb[iy1:iy2, ix1:ix2]
+    pmask = np.ascontiguousarray(pmask, np.uint8)
+    cv2.copyTo(square, pmask, patch)  # the fruit's pixels over the grey (numpy's masked copy is slow)
     if side == size:
         return patch, pmask.astype(bool)
     interp = cv2.INTER_AREA if side > size else cv2.INTER_LINEAR
@@ -143,13 +146,13 @@ def raw_features(crop: np.ndarray) -> np.ndarray:
 
 def colour_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     """Colour statistics of the fruit pixels of a crop (float32, :data:`COLOUR_DIM` numbers)."""
-    px = np.asarray(crop, np.uint8)[np.asarray(crop_mask, bool)]
+    m = np.asarray(crop_mask, bool)
     out = np.zeros(COLOUR_DIM, np.float32)
-    if px.shape[0] == 0:
+    if not m.any():
         return out
-    px = px.reshape(-1, 1, 3)
-    hsv = cv2.cvtColor(px, cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.float64)
-    lab = cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64) / 255.0
+    crop = np.ascontiguousarray(crop, np.uint8)
+    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[m].astype(np.float64)
+    lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB)[m].astype(np.float64) / 255.0
     n = hsv.shape[0]
     hh = np.bincount(np.minimum((hsv[:, 0] * HUE_BINS / 180.0).astype(int), HUE_BINS - 1), minlength=HUE_BINS) / n
     sh = np.bincount(np.minimum((hsv[:, 1] * SAT_BINS / 256.0).astype(int), SAT_BINS - 1), minlength=SAT_BINS) / n
@@ -223,8 +226,21 @@ def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     return out
 
 
+@contextmanager
+def single_threaded_cv() -> Iterator[None]:
+    """Run OpenCV single-threaded for a while: on these tiny crops its thread pool costs 10-30x
+    more than the work when the CPUs are busy (measured: a 32 x 32 Lab conversion 414 us with
+    2 threads under load, 14 us with one).  Changing the thread count itself costs a few ms, so
+    wrap a whole batch of crops, not each one."""
+    n = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(n)
+
+
 def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | None, feature_set: str) -> np.ndarray:
-    """One fruit's feature vector of ``feature_set`` (see the module docs)."""
     if feature_set == "colour":
         crop, cmask = masked_crop(rgb, mask, box, COLOUR_CROP)
         return colour_features(crop, cmask)
@@ -246,6 +262,7 @@ def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str) -
     out = np.zeros((n, feature_dim(feature_set)), np.float32)
     if n and instances.masks.shape[1:] != rgb.shape[:2]:
         raise ValueError(f"masks are {instances.masks.shape[1:]} but the image is {rgb.shape[:2]}")
-    for i in range(n):
-        out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)
+    with single_threaded_cv():
+        for i in range(n):
+            out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)
     return out
