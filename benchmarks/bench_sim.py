@@ -87,7 +87,9 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="print only; leave docs/RESULTS.md alone")
     args = ap.parse_args()
     cam = CameraIntrinsics.from_fov(640, 480, math.radians(58.0))
+    load0 = os.getloadavg()[0]
     gen_t, build_t, ik_t, render_t, truth_t, mode_t = [], [], [], [], [], {"noisy": [], "stereo": []}
+    view_cpu = []  # process CPU seconds (all threads, the renderer's included) per ideal view
     n_fruit, n_geoms = [], []
     for i in range(args.plants):
         ps, ss, _ = plant_seeds(args.seed, i)
@@ -101,6 +103,7 @@ def main() -> None:
         n_geoms.append(world.model.ngeom)
         world.render(cam)  # warm-up: GL context and texture upload
         for vp in quarter_sphere_viewpoints(plant.centroid_base_m, radius=0.4):
+            c0 = time.process_time()
             t = time.perf_counter()
             res = world.move_camera_to(vp.T_base_cam)
             ik_t.append(time.perf_counter() - t)
@@ -112,6 +115,7 @@ def main() -> None:
             t = time.perf_counter()
             view_truth(plant.fruits, rr.instance_ids, rr.T_base_cam, cam)
             truth_t.append(time.perf_counter() - t)
+            view_cpu.append(time.process_time() - c0)
             for mode in mode_t:
                 t = time.perf_counter()
                 world.render(cam, mode, rng=np.random.default_rng(0))
@@ -135,6 +139,8 @@ def main() -> None:
         ("render RGB + ideal depth + instance ids (640x480)", f"{med(render_t) * 1000:.1f} ms"),
         ("ground truth of a view (all fruit of the plant)", f"{med(truth_t) * 1000:.1f} ms"),
         ("**views per second, ideal depth (IK + render + truth)**", f"**{1.0 / view_s:.1f}**"),
+        ("CPU time per view (IK + render + truth, all threads of the process)",
+         f"{med(view_cpu) * 1000:.0f} ms = {1.0 / med(view_cpu):.1f} views per CPU-second"),
         ("render with noisy depth", f"{med(mode_t['noisy']) * 1000:.1f} ms"),
         ("render with stereo depth (2nd camera + StereoSGBM)", f"{med(mode_t['stereo']) * 1000:.1f} ms"),
         (f"`write_dataset`, {args.plants} plants x 4 views, end to end (build, PNG, COCO, JSON)",
@@ -145,8 +151,9 @@ def main() -> None:
         "",
         f"`benchmarks/bench_sim.py --plants {args.plants}`: medians over {args.plants} plants x 4 quarter-sphere views, "
         f"640x480, MuJoCo {__import__('mujoco').__version__} with MUJOCO_GL={os.environ.get('MUJOCO_GL')} (Mesa on the CPU), "
-        f"shadows off. The machine was shared (1-minute load average {load:.1f} on 2 cores at the end of the run), so "
-        "these are pessimistic.",
+        f"shadows off. The machine was shared (1-minute load average {load0:.1f} at the start and {load:.1f} at the end of the "
+        "run, on 2 cores), so wall-clock figures are pessimistic and vary between runs by a factor of 2-3 "
+        "(11.1 views/s was measured at load 5.8, 3.9 at load 8.4); the CPU time per view varies less.",
         "",
         "| step | time |",
         "|---|---|",

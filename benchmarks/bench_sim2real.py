@@ -134,7 +134,7 @@ def main() -> None:
     real_x, real_y = sample(tr_images, tr_masks, args.pixels, rng)
     del tr_images, tr_masks
     val_images, val_masks = load_laboro("val")
-    rows = []
+    rows, ious = [], []
     for name, (x, y) in {
         f"simulated only ({args.plants} plants x 4 random views)": (sim_x, sim_y),
         f"Laboro train split ({args.pixels} pixels)": (real_x, real_y),
@@ -143,6 +143,7 @@ def main() -> None:
         model = HistGradientBoostingClassifier(max_iter=150, random_state=0).fit(x, y)
         iou, f1 = score(model, val_images, val_masks)
         rows.append(f"| {name} | {iou:.3f} | {f1:.3f} |")
+        ious.append(iou)
         print(rows[-1], flush=True)
     body = "\n".join([
         machine_line(),
@@ -157,6 +158,11 @@ def main() -> None:
         *rows,
         "",
         f"Run time {time.perf_counter() - t0:.0f} s.",
+        "",
+        f"Simulated images alone reach {ious[0] / ious[1]:.0%} of the real-trained IoU; adding them to the real pixels "
+        f"{'raises' if ious[2] > ious[1] else 'lowers'} it ({ious[2]:.3f} against {ious[1]:.3f}). At the level of pixel colour "
+        f"the simulator {'helps' if ious[2] > ious[1] else 'is not yet a useful complement to the Laboro photos'}; whether its "
+        "shapes and masks help a YOLACT segmenter is not measured here.",
     ])
     print(body)
     if not args.no_write:
