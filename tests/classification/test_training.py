@@ -134,3 +134,13 @@ def test_shipped_models(kind: str) -> None:
     assert probs.shape == (3, 4) and len(labels) == 3
     if kind == "lr":  # a red disc and a green disc
         assert labels[0] == "ripe" and labels[1] == "unripe"
+
+
+def test_okng_split_keeps_copies_together() -> None:
+    from p2ag.io.splits import okng_split
+
+    names = [f"IMG_{n}.jpg" for n in range(8000, 8200)]
+    sides = [okng_split(n) for n in names]
+    assert 0.1 < sides.count("val") / len(sides) < 0.3  # about a fifth
+    for n in names:
+        assert okng_split(n.replace(".jpg", "_1.jpg")) == okng_split(n)
