@@ -61,11 +61,13 @@ def run(
 def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder for the demo's frames, results and pictures."),
     seed: int = typer.Option(0, "--seed", help="Seed of the built-in scene; the same seed gives the same output."),
+    depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the simulated camera: ideal, noisy or stereo."),
+    perception: str = typer.Option("auto", "--perception", help="'pipeline' (default segmenter + classifier), 'gt' (the renderer's masks and true labels) or 'auto' (pipeline once the YOLACT model and the classifier are shipped, else gt)."),
 ) -> None:
-    """Run the whole pipeline on a built-in scene and write its results and pictures."""
+    """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
     from p2ag.demo import run_demo
 
-    run_demo(out, seed=seed)
+    run_demo(out, seed=seed, depth_mode=_depth_modes(depth)[0], perception=perception)
 
 
 # ----------------------------------------------------------------------------- simulate

@@ -10,9 +10,9 @@ shipped pick model, plans the grasp, and lets the simulated arm pick until "no p
 - ``plan.json`` (the first decision: target, viewpoint, poses, probability),
 - ``harvest.json`` (every cycle of the harvest and its outcome),
 
-and prints a short summary. The perception is the default pipeline (``p2ag run``'s); when no
-ripeness classifier is installed yet it falls back to the simulator's true masks and labels, and
-says so.
+and prints a short summary. The perception (``auto``) is the default pipeline (``p2ag run``'s) once
+the YOLACT segmenter and the ripeness classifier are shipped; until then the renderer's true masks
+and labels, and it says so (``perception="pipeline"`` forces the pipeline).
 """
 
 from __future__ import annotations
@@ -94,8 +94,18 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
     if out.exists() and not out.is_dir():
         raise InputError("--out must be a folder", out)
     t_start = time.perf_counter()
+    note = ""
     if perception == "auto":
-        perception = "pipeline" if load_classifier(None) is not None else "gt"
+        from p2ag.pipeline import resolve_segmenter_name
+
+        if resolve_segmenter_name("auto") == "yolact" and load_classifier(None) is not None:
+            perception = "pipeline"
+        else:
+            perception = "gt"
+            note = ("  (no shipped YOLACT model and ripeness classifier pair yet: the classical segmenter finds few of the "
+                    "simulated fruit, so the demo uses the renderer's masks and labels; --perception pipeline forces the pipeline)")
+    if perception not in ("pipeline", "gt"):
+        raise InputError(f"--perception must be auto, pipeline or gt, got {perception!r}")
     perc = Perception(perception)
     model = default_pick_model()
     cfg = HarvestConfig(depth_mode=depth_mode, max_cycles=8)
@@ -137,12 +147,12 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
         gt_counts[f.cls] = gt_counts.get(f.cls, 0) + 1
     summary = [
         f"p2ag demo: plant {seed} ({plant.variety}), {len(plant.fruits)} fruit: " + ", ".join(f"{n} {k}" for k, n in sorted(gt_counts.items())),
-        f"  perception: {perc.description}; depth: {depth_mode}; pick model: {model.name}",
+        f"  perception: {perc.description}; depth: {depth_mode}; pick model: {model.name}" + ("\n" + note if note else ""),
         f"  map after the four views: {len(fruits)} fruit, median position error "
         f"{(np.median(rec['map']['pos_err_m']) * 1000 if rec['map']['pos_err_m'] else float('nan')):.1f} mm",
         *lines,
-        f"  harvest: {rec['successes']} of {rec['ripe_reachable']} ripe reachable fruit picked in {rec['attempts']} attempt(s), "
-        f"{rec['knocked_off']} knocked off, {rec['ripe_left']} ripe reachable left",
+        f"  harvest: {rec['successes']} fruit picked in {rec['attempts']} attempt(s) ({rec['picked_ripe_reachable']} of the "
+        f"{rec['ripe_reachable']} ripe reachable ones), {rec['knocked_off']} knocked off, {rec['ripe_left']} ripe reachable left",
         f"  wrote {out / 'figure5.png'}, map.json, map.png, plan.json, harvest.json ({time.perf_counter() - t_start:.0f} s)",
     ]
     print("\n".join(summary))
