@@ -146,13 +146,15 @@ class GraspPlanner:
         pz1 = -c.pad_behind_m
         palm_c = np.array([0.0, 0.0, 0.5 * (pz0 + pz1)])
         palm_half = np.array([c.palm_half_width_m, c.palm_half_height_m, 0.5 * (pz1 - pz0)])
-        gap = math.inf
-        for oc, orad in others:
-            p = R.T @ (np.asarray(oc, float) - center)
-            p[0] = abs(p[0])  # the two pads mirror each other across the tool's y-z plane
-            d_pad = float(np.linalg.norm(np.maximum(np.abs(p - pad_c) - pad_half, 0.0)))
-            d_palm = float(np.linalg.norm(np.maximum(np.abs(p - palm_c) - palm_half, 0.0)))
-            gap = min(gap, min(d_pad, d_palm) - orad - c.safety_m)
+        if not others:
+            return 1.0
+        C = np.array([np.asarray(oc, float) for oc, _ in others]).reshape(-1, 3)
+        rad = np.array([float(r) for _, r in others])
+        P = (C - center) @ R  # obstacle centres in the tool frame
+        P[:, 0] = np.abs(P[:, 0])  # the two pads mirror each other across the tool's y-z plane
+        d_pad = np.linalg.norm(np.maximum(np.abs(P - pad_c) - pad_half, 0.0), axis=1)
+        d_palm = np.linalg.norm(np.maximum(np.abs(P - palm_c) - palm_half, 0.0), axis=1)
+        gap = float(np.min(np.minimum(d_pad, d_palm) - rad - c.safety_m))
         return float(gap if math.isfinite(gap) else 1.0)
 
     def candidates(self, fruit: Fruit, others: Sequence[Fruit],
