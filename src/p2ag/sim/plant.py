@@ -38,8 +38,14 @@ LABORO_HSV = {
     "unripe": {"h": (38.7, 4.8), "s": (162.5, 32.5), "v": (110.5, 36.8)},
 }
 # Photos show colour under greenhouse light; the renderer multiplies the albedo by light of
-# strength ~0.7-1.0, so the photo's value is lifted by this factor (clipped to 1) for the albedo.
-ALBEDO_VALUE_GAIN = 1.35
+# strength ~0.7-1.0, so the photo's value is lifted by these factors (clipped to 1) for the
+# albedo, and the saturation by SAT; both calibrated so that rendered fruit measure like the
+# Laboro fruit (benchmarks/bench_sim.py prints the comparison): with one value gain of 1.35 for
+# all classes ripe and unripe matched, half-ripe rendered at value 187 against 140, sat 154/178.
+ALBEDO_VALUE_GAIN = {"ripe": 1.35, "half_ripe": 1.0, "unripe": 1.35}
+ALBEDO_SAT_GAIN = {"ripe": 1.0, "half_ripe": 1.15, "unripe": 1.0}
+# Rendered hue came out 1.2 (ripe) and 4.7 (half-ripe) OpenCV units below the albedo's.
+ALBEDO_HUE_OFFSET = {"ripe": 1.0, "half_ripe": 4.5, "unripe": 0.0}
 
 # Fruit diameters (m) of the two varieties.
 DIAMETER_RANGE_M = {"normal": (0.055, 0.090), "cherry": (0.018, 0.035)}
@@ -56,9 +62,9 @@ def fruit_albedo(cls: str, rng: np.random.Generator) -> np.ndarray:
     if cls == "rotten":
         base = "ripe" if rng.random() < 0.6 else "half_ripe"
     st = LABORO_HSV[base]
-    h = rng.normal(*st["h"])
-    s = float(np.clip(rng.normal(*st["s"]), 90, 255))
-    v = float(np.clip(rng.normal(*st["v"]), 60, 230)) * ALBEDO_VALUE_GAIN
+    h = rng.normal(*st["h"]) + ALBEDO_HUE_OFFSET[base]
+    s = float(np.clip(rng.normal(*st["s"]), 90, 255)) * ALBEDO_SAT_GAIN[base]
+    v = float(np.clip(rng.normal(*st["v"]), 60, 230)) * ALBEDO_VALUE_GAIN[base]
     if cls == "rotten":  # duller and darker, shifted towards brown
         h = h + rng.uniform(3, 10)
         s *= rng.uniform(0.5, 0.75)
