@@ -59,8 +59,10 @@ def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
     world.close()
     rec = harvest_plant(seed, default_pick_model(), Perception("gt"), HarvestConfig(max_cycles=6))
     assert rec["ripe_reachable"] >= 1
-    assert rec["successes"] >= 1
-    assert rec["wrong_picks"] == 0
+    assert rec["successes"] >= 1 and rec["picked_ripe_reachable"] >= 1
+    cls = {g["id"]: g["cls"] for g in rec["gt"]}
+    targets = [c["outcome"]["target_gt"] for c in rec["cycles"] if c["outcome"]]
+    assert targets and all(cls.get(t) == "ripe" for t in targets)  # only ripe fruit are ever attempted
     assert rec["map"]["n_matched"] == rec["map"]["n_gt_visible"]
     assert np.median(rec["map"]["pos_err_m"]) < 0.005
     last = rec["cycles"][-1]
