@@ -60,6 +60,13 @@ def main() -> int:
                 print(f"  {time.perf_counter() - t:.0f} s", flush=True)
             if path.exists():
                 reports[(perc, depth)] = json.loads(path.read_text())
+    # the paper's pick model on the same plants (gt perception, first depth mode), for the comparison
+    paper_path = OUT / f"harvest_gt_{args.depth[0]}_paper.json"
+    if not args.from_json and "gt" in args.perception:
+        print(f"eval harvest: gt perception, {args.depth[0]} depth, paper pick model", flush=True)
+        run_eval_harvest(paper_path, args.plants, args.seed, args.depth[0], "gt", "paper", baseline=False)
+    if paper_path.exists():
+        reports[("gt", args.depth[0] + ", paper model")] = json.loads(paper_path.read_text())
     bench_path = OUT / "bench_cycle.json"
     if not args.from_json:
         run_bench(bench_path, args.bench_plants, 5, args.seed, "ideal")
@@ -85,7 +92,7 @@ def main() -> int:
                   "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for (perc, depth), r in reports.items():
             h, pm = r["harvest"], r["pick_model"]
-            b = r.get("baseline_direct") or {}
+            b = r.get("baseline_direct") or {"picked_ripe_reachable": "-", "successes": "-"}
             cand = pm.get("candidates") or {}
             lines.append(f"| {perc} | {depth} | {r['pick_model_name']} | {fmt(pm['accuracy'])} / {fmt(pm['precision'])} / {fmt(pm['recall'])} (n={pm['n']}; "
                          f"labelled-ripe only: {fmt(cand.get('accuracy'))}, n={cand.get('n', '-')}) | "

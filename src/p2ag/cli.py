@@ -209,8 +209,8 @@ def eval_harvest(
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
     rep = run_eval_harvest(out, plants, seed, modes[0], perception, pick_model, baseline)
     h = rep["harvest"]
-    _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['successes']}/{rep['ripe_reachable']} ripe reachable fruit picked "
-            f"({h['attempts']} attempts) -> {out}")
+    _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['picked_ripe_reachable']}/{rep['ripe_reachable']} ripe reachable fruit "
+            f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")
 
 
 @eval_app.command("segmentation")
