@@ -48,6 +48,16 @@ def test_fallback_on_a_depth_edge():
     assert s.source == "mask_median"
 
 
+def test_fallback_when_a_stem_crosses_the_centroid():
+    # a 5 px wide stem 15 cm in front of the fruit, inside the (hole-filled) mask
+    mask = disc_mask(r=12)
+    depth = np.full(mask.shape, 0.6, np.float32)
+    depth[:, 48:53] = 0.45
+    assert sample_depth(depth, mask, (50.0, 40.0)).source == "centroid"  # without fx: the paper's rule
+    s = sample_depth(depth, mask, (50.0, 40.0), fx=500.0)
+    assert s.source == "mask_median" and s.depth_m == pytest.approx(0.6)
+
+
 def test_no_depth_in_the_mask():
     s = sample_depth(np.zeros((81, 101), np.float32), disc_mask(), (50.0, 40.0))
     assert s.depth_m is None and s.source is None and s.valid_px == 0

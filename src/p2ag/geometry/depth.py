@@ -51,25 +51,34 @@ def is_depth_edge(depth_m: np.ndarray, u: int, v: int) -> bool:
     return float(win.max() - win.min()) > max(EDGE_ABS_M, EDGE_REL * d)
 
 
-def sample_depth(depth_m: np.ndarray, mask: np.ndarray, centroid_uv: tuple[float, float], eroded: np.ndarray | None = None) -> DepthSample:
+def sample_depth(depth_m: np.ndarray, mask: np.ndarray, centroid_uv: tuple[float, float], eroded: np.ndarray | None = None,
+                 fx: float | None = None) -> DepthSample:
     """Depth at the segmentation centre, as in the paper, made sturdier.
 
     The centroid pixel (rounded) is used when it lies in the image and in the mask, has a
-    reading and is not on a depth edge; otherwise the median of valid depth inside the eroded
-    mask (``mask_median``); ``None`` when the mask holds no valid depth at all.
+    reading, is not on a depth edge and (when ``fx`` is given) agrees with the rest of the fruit:
+    a reading further than about one fruit radius from the eroded mask's median is an occluder
+    (a stem across the fruit) or a hole, not the fruit. Otherwise the median of valid depth
+    inside the eroded mask (``mask_median``); ``None`` when the mask holds no valid depth.
     """
     valid = valid_depth(depth_m)
     n_valid = int(np.count_nonzero(valid & mask))
-    cu, cv = centroid_uv
-    if math.isfinite(cu) and math.isfinite(cv):
-        u, v = int(round(cu)), int(round(cv))
-        h, w = depth_m.shape
-        if 0 <= u < w and 0 <= v < h and mask[v, u] and valid[v, u] and not is_depth_edge(depth_m, u, v):
-            return DepthSample(float(depth_m[v, u]), "centroid", n_valid)
     if n_valid == 0:
         return DepthSample(None, None, 0)
     region = erode_mask(mask) if eroded is None else eroded
     vals = depth_m[region & valid]
     if vals.size == 0:
         vals = depth_m[mask & valid]
-    return DepthSample(float(np.median(vals)), "mask_median", n_valid)
+    median = float(np.median(vals))
+    cu, cv = centroid_uv
+    if math.isfinite(cu) and math.isfinite(cv):
+        u, v = int(round(cu)), int(round(cv))
+        h, w = depth_m.shape
+        if 0 <= u < w and 0 <= v < h and mask[v, u] and valid[v, u] and not is_depth_edge(depth_m, u, v):
+            z = float(depth_m[v, u])
+            if fx is None:
+                return DepthSample(z, "centroid", n_valid)
+            radius = median * math.sqrt(float(mask.sum()) / math.pi) / fx
+            if abs(z - median) <= max(EDGE_ABS_M, 0.8 * radius):
+                return DepthSample(z, "centroid", n_valid)
+    return DepthSample(median, "mask_median", n_valid)

@@ -122,7 +122,7 @@ def measure(
             depth = depth_m[y0:y1, x0:x1]
             crop_cam = CameraIntrinsics(camera.fx, camera.fy, camera.cx - x0, camera.cy - y0, x1 - x0, y1 - y0)
             eroded = erode_mask(mask)
-            sample = sample_depth(depth, mask, (cu, cv), eroded=eroded)
+            sample = sample_depth(depth, mask, (cu, cv), eroded=eroded, fx=camera.fx)
             obs.valid_depth_px = sample.valid_px
             if sample.depth_m is not None:
                 z = sample.depth_m
