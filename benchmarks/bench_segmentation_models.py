@@ -51,7 +51,7 @@ for s in sizes:
 """
 
 
-def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int) -> float:
+def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int) -> tuple[float, float]:
     import onnxruntime as ort
 
     so = ort.SessionOptions()
@@ -69,7 +69,7 @@ def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int)
         t = time.perf_counter()
         sess.run(None, {name: x})
         samples.append(time.perf_counter() - t)
-    return 1000.0 * statistics.median(samples)
+    return 1000.0 * statistics.median(samples), 1000.0 * min(samples)
 
 
 def load_avg() -> float:
@@ -97,8 +97,8 @@ def speed(args) -> dict:
                 ck = tmp / f"{bb}_{size}.pt"
                 torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "state": {}}, ck)
                 onnx_path = export_onnx(ck, tmp / f"{bb}_{size}.onnx", fp16_weights=False)
-                ms = time_session(onnx_path, (1, 3, size, size), args.threads, args.repeats)
-                rows.append({"network": f"YOLACT {bb}", "size": size, "ms": round(ms, 1),
+                ms, ms_min = time_session(onnx_path, (1, 3, size, size), args.threads, args.repeats)
+                rows.append({"network": f"YOLACT {bb}", "size": size, "ms": round(ms, 1), "ms_min": round(ms_min, 1),
                              "params_m": round(count_parameters(model) / 1e6, 2)})
                 print(rows[-1], flush=True)
         if args.yolo_python:
@@ -106,8 +106,9 @@ def speed(args) -> dict:
                 subprocess.run([args.yolo_python, "-c", YOLO_EXPORT, str(tmp), *map(str, args.sizes)], check=True,
                                cwd=tmp, timeout=900, capture_output=True, text=True)
                 for size in args.sizes:
-                    ms = time_session(tmp / f"yolov8n-seg_{size}.onnx", (1, 3, size, size), args.threads, args.repeats)
-                    rows.append({"network": "yolov8n-seg", "size": size, "ms": round(ms, 1), "params_m": 3.4})
+                    ms, ms_min = time_session(tmp / f"yolov8n-seg_{size}.onnx", (1, 3, size, size), args.threads, args.repeats)
+                    rows.append({"network": "yolov8n-seg", "size": size, "ms": round(ms, 1), "ms_min": round(ms_min, 1),
+                                 "params_m": 3.4})
                     print(rows[-1], flush=True)
             except (subprocess.SubprocessError, OSError) as exc:
                 res["yolo_error"] = f"{type(exc).__name__}: {str(getattr(exc, 'stderr', '') or exc)[-300:]}"
@@ -179,14 +180,15 @@ def render() -> str:
         sp = json.loads(SPEED_JSON.read_text())
         parts.append(f"Speed: {sp['machine']} (1-minute load average {sp['load_before']}-{sp['load_after']})")
         parts.append(f"`benchmarks/bench_segmentation_models.py --part speed`: network forward pass only, batch 1, onnxruntime "
-                     f"{sp['threads']} threads, median of {sp['repeats']} runs after 3 warm-ups, float32.")
+                     f"{sp['threads']} threads, median (fastest) of {sp['repeats']} runs after 3 warm-ups, float32. On a shared "
+                     "machine the fastest run is the better estimate of an idle one.")
         sizes = sorted({r["size"] for r in sp["rows"]})
         nets = list(dict.fromkeys(r["network"] for r in sp["rows"]))
         table = "| network | params (M) | " + " | ".join(f"{s} px (ms)" for s in sizes) + " |\n|---|---|" + "---|" * len(sizes)
         for n in nets:
             cells = {r["size"]: r for r in sp["rows"] if r["network"] == n}
             p = next(iter(cells.values()))["params_m"]
-            table += f"\n| {n} | {p} | " + " | ".join(str(cells[s]["ms"]) if s in cells else "-" for s in sizes) + " |"
+            table += f"\n| {n} | {p} | " + " | ".join(f"{cells[s]['ms']} ({cells[s].get('ms_min', '-')})" if s in cells else "-" for s in sizes) + " |"
         parts.append(table)
         if not any(r["network"] == "yolov8n-seg" for r in sp["rows"]):
             parts.append("yolov8n-seg was not measured in this run" + (f" ({sp['yolo_error']})" if sp.get("yolo_error") else

@@ -40,7 +40,7 @@ def test_tiny_model_overfits_two_images():
     from p2ag.segmentation.yolact.model import Yolact
     from p2ag.segmentation.yolact.postprocess import postprocess
 
-    t0 = time.time()
+    t0 = time.process_time()  # CPU time: wall time depends on who else shares the cores
     torch.manual_seed(0)
     torch.set_num_threads(1)
     cfg = YolactConfig(backbone="slim", size=128, fpn_channels=32, num_prototypes=8, proto_channels=32, head_channels=32)
@@ -82,4 +82,4 @@ def test_tiny_model_overfits_two_images():
             ious.append(max(mask_iou(m, p) for p in inst.masks))
     print("mask IoUs", np.round(ious, 3))
     assert min(ious) > 0.85 and np.mean(ious) > 0.9, f"mask IoUs {np.round(ious, 3)}"
-    assert time.time() - t0 < 120  # under a minute on an idle 2-core machine
+    assert time.process_time() - t0 < 60, "took more than a minute of CPU"
