@@ -214,6 +214,29 @@ def markdown(res: dict) -> str:
             f"{sv['accuracy']:.3f} | {sv['macro_f1']:.3f} | {us:.0f} | {r['model_bytes']} |"
         )
     lines.append("")
+    flat = [r for r in res["runs"] if r["training"] == "real+sim"]
+    if flat:
+        def best(key: str, vn: str) -> str:
+            r = max(flat, key=lambda r: r["val"][vn][key] if key != "rotten_vs_sound" else r["val"][vn].get(key, {}).get("accuracy", 0))
+            v = r["val"][vn][key] if key != "rotten_vs_sound" else r["val"][vn][key]["accuracy"]
+            return f"{r['name']} ({v:.3f})"
+
+        lines += [
+            f"Best of the real+sim models: Laboro accuracy {best('accuracy', 'laboro_val')}, OK/NG rotten/sound "
+            f"{best('rotten_vs_sound', 'okng_val')}, simulated accuracy {best('accuracy', 'sim_val')}.",
+            "",
+        ]
+    default = next((r for r in flat if r["model"] == "lr" and r["features"] == "colour_texture"), None)
+    if default:
+        lv = default["val"]["laboro_val"]
+        conf = lv["confusion"]
+        lines += [
+            f"Shipped default `{default['name']}` ({default['model_bytes']} bytes) on Laboro val, confusion "
+            "(rows: truth ripe / half_ripe / unripe; columns: predicted ripe / half_ripe / unripe / rotten): "
+            + "; ".join(" ".join(str(x) for x in conf[i]) for i in range(3))
+            + f". Per-class recall: " + ", ".join(f"{k} {lv['per_class'][k]['recall']:.3f}" for k in LABELS[:3]) + ".",
+            "",
+        ]
     return "\n".join(lines)
 
 
