@@ -106,6 +106,19 @@ def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
     return out
 
 
+def machine() -> str:
+    """CPU model, core count and Python version of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} CPU cores ({cpu}), Python {platform.python_version()}"
+
+
 def concat(crops: dict[str, CropSet], names: list[str], fs: str) -> tuple[np.ndarray, ...]:
     """Features, labels, damage-only flags (OK/NG) and source ids of the named crop sets."""
     sets = [crops[n] for n in names]
@@ -136,7 +149,7 @@ def main() -> None:
     train_names = ["laboro_train", "laboro_extra640", "okng_train", "sim_train"]
     real_names = ["laboro_train", "laboro_extra640", "okng_train"]
     val_names = ["laboro_val", "okng_val", "sim_val"]
-    results: dict = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()}, {os.cpu_count()} CPUs)",
+    results: dict = {"machine": machine(),
                      "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
                      "crops": {k: {"n": len(v), "counts": v.counts()} for k, v in crops.items()},
                      "runs": []}
@@ -175,6 +188,8 @@ def main() -> None:
             print(f"  shipped {path} ({n} bytes)", flush=True)
         OUT.mkdir(exist_ok=True)  # after every run, so that a long run leaves its numbers so far
         (OUT / "bench_classification.json").write_text(json.dumps(results, indent=1) + "\n")
+    results["load_avg_1min"] = os.getloadavg()[0]
+    (OUT / "bench_classification.json").write_text(json.dumps(results, indent=1) + "\n")
     print(markdown(results))
     if not args.no_results:
         write_results(markdown(results))
@@ -200,7 +215,9 @@ def markdown(res: dict) -> str:
         f"{c['okng_train']['n']} + simulated {c['sim_train']['n']} crops",
         "",
         "Accuracy / macro-F1 over the four labels (rotten/sound: NG told from OK, any other label counting as sound).",
-        "us/crop: features + model per crop, batch of the validation crops, one process on a shared 2-core machine.",
+        "us/crop: features + model per crop (after warm-up of OpenCV's tables), batch of the validation crops, one",
+        "process on a shared 2-core machine that was busy with other jobs (a YOLACT training among them): pessimistic."
+        + (f" 1-minute load average at the end: {res['load_avg_1min']:.1f}." if "load_avg_1min" in res else ""),
         "",
         "| training | model | features | Laboro acc | Laboro F1 | OK/NG acc | rotten/sound | sim acc | sim F1 | us/crop | bytes |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -226,6 +243,21 @@ def markdown(res: dict) -> str:
             f"{best('rotten_vs_sound', 'okng_val')}, simulated accuracy {best('accuracy', 'sim_val')}.",
             "",
         ]
+    def find(training: str, kind: str, fs: str) -> dict | None:
+        return next((r for r in res["runs"] if r["training"] == training and r["model"] == kind and r["features"] == fs), None)
+
+    def acc(r: dict, vn: str) -> float:
+        return r["val"][vn]["accuracy"] if vn != "okng_rs" else r["val"]["okng_val"]["rotten_vs_sound"]["accuracy"]
+
+    raw, ct, real = find("real+sim", "lr", "raw16"), find("real+sim", "lr", "colour_texture"), find("real", "lr", "colour_texture")
+    if raw and ct:
+        lines += [f"Features, LR: the paper's raw 16 x 16 crop scores {acc(raw, 'laboro_val'):.3f} on Laboro, "
+                  f"{acc(raw, 'okng_rs'):.3f} rotten/sound and {acc(raw, 'sim_val'):.3f} on simulated fruit; colour + texture "
+                  f"statistics {acc(ct, 'laboro_val'):.3f}, {acc(ct, 'okng_rs'):.3f} and {acc(ct, 'sim_val'):.3f}.", ""]
+    if real and ct:
+        lines += [f"Simulated fruit in training (LR, colour_texture): Laboro {acc(real, 'laboro_val'):.3f} -> {acc(ct, 'laboro_val'):.3f}, "
+                  f"rotten/sound {acc(real, 'okng_rs'):.3f} -> {acc(ct, 'okng_rs'):.3f}, simulated {acc(real, 'sim_val'):.3f} -> "
+                  f"{acc(ct, 'sim_val'):.3f} (without -> with).", ""]
     default = next((r for r in flat if r["model"] == "lr" and r["features"] == "colour_texture"), None)
     if default:
         lv = default["val"]["laboro_val"]
