@@ -144,3 +144,27 @@ def test_okng_split_keeps_copies_together() -> None:
     assert 0.1 < sides.count("val") / len(sides) < 0.3  # about a fifth
     for n in names:
         assert okng_split(n.replace(".jpg", "_1.jpg")) == okng_split(n)
+
+
+DATA = ROOT.parent / "shared" / "data"
+
+
+@pytest.mark.slow
+@pytest.mark.needs_data
+def test_shipped_lr_on_real_validation(tmp_path: Path) -> None:
+    """The shipped default on the held-out Laboro photos and OK/NG photos (docs/RESULTS.md)."""
+    lab = DATA / "laboro-tomato" / "train"
+    okng = DATA / "tomato-ok-ng" / "train"
+    if not (lab / "annotations.json").is_file() or not (okng / "annotations.json").is_file():
+        pytest.skip(f"real data not found under {DATA}")
+    out = tmp_path / "lab.json"
+    r = _cli("eval", "classification", "--images", str(lab / "images"), "--annotations", str(lab / "annotations.json"),
+             "--split", "val", "--model", "lr", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(out.read_text())
+    assert rep["crops"] > 300 and rep["models"]["lr"]["accuracy"] >= 0.9
+    out = tmp_path / "ok.json"
+    r = _cli("eval", "classification", "--images", str(okng / "images"), "--annotations", str(okng / "annotations.json"),
+             "--ok-ng", "--split", "val", "--model", "lr", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out.read_text())["models"]["lr"]["rotten_vs_sound"]["accuracy"] >= 0.9
