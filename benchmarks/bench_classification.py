@@ -210,11 +210,13 @@ def markdown(res: dict) -> str:
         "",
         f"- Laboro val (`laboro_split`, 1024 px photos): {cnt('laboro_val')}",
         f"- OK/NG val (`okng_split`, OK -> ripe, NG -> rotten): {cnt('okng_val')}",
-        f"- simulated val (other plants than training): {cnt('sim_val')}",
+        f"- simulated val (`p2ag simulate --viewpoints random --seed {SIM_VAL_SEED}`, other plants than the training "
+        f"set's seed {SIM_TRAIN_SEED}): {cnt('sim_val')}",
         f"- training: Laboro train {c['laboro_train']['n']} + extra-640 {c['laboro_extra640']['n']} + OK/NG train "
         f"{c['okng_train']['n']} + simulated {c['sim_train']['n']} crops",
         "",
-        "Accuracy / macro-F1 over the four labels (rotten/sound: NG told from OK, any other label counting as sound).",
+        "Accuracy over the four labels, macro-F1 over the labels present in each validation set; rotten/sound: NG told",
+        "from OK, any other label counting as sound.",
         "us/crop: features + model per crop (after warm-up of OpenCV's tables), batch of the validation crops, one",
         "process on a shared 2-core machine that was busy with other jobs (a YOLACT training among them): pessimistic."
         + (f" 1-minute load average at the end: {res['load_avg_1min']:.1f}." if "load_avg_1min" in res else ""),
