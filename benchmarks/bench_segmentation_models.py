@@ -59,6 +59,9 @@ def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int)
     so.inter_op_num_threads = 1
     sess = ort.InferenceSession(str(path), sess_options=so, providers=["CPUExecutionProvider"])
     name = sess.get_inputs()[0].name
+    static = sess.get_inputs()[0].shape
+    if all(isinstance(d, int) for d in static):
+        shape = tuple(static)  # yolov8 rounds the size up to its stride (550 -> 576)
     x = np.random.default_rng(0).uniform(0, 255, shape).astype(np.float32)
     if "yolo" in path.name:
         x /= 255.0
@@ -107,8 +110,11 @@ def speed(args) -> dict:
                                cwd=tmp, timeout=900, capture_output=True, text=True)
                 for size in args.sizes:
                     ms, ms_min = time_session(tmp / f"yolov8n-seg_{size}.onnx", (1, 3, size, size), args.threads, args.repeats)
+                    import onnx
+
+                    actual = onnx.load(str(tmp / f"yolov8n-seg_{size}.onnx")).graph.input[0].type.tensor_type.shape.dim[2].dim_value
                     rows.append({"network": "yolov8n-seg", "size": size, "ms": round(ms, 1), "ms_min": round(ms_min, 1),
-                                 "params_m": 3.4})
+                                 "params_m": 3.4, "actual_size": actual})
                     print(rows[-1], flush=True)
             except (subprocess.SubprocessError, OSError) as exc:
                 res["yolo_error"] = f"{type(exc).__name__}: {str(getattr(exc, 'stderr', '') or exc)[-300:]}"
@@ -141,10 +147,13 @@ def accuracy(args) -> dict:
     from p2ag.evaluation.segmentation_eval import evaluate_segmentation
 
     d = SHARED / "laboro-tomato" / "train"
-    out = {"machine": machine_line(), "load_before": load_avg()}
-    for name in ("yolact", "classical"):
+    out = json.loads(ACC_JSON.read_text()) if ACC_JSON.exists() else {}
+    out.update({"machine": machine_line(), "load_before": load_avg()})
+    for name in args.segmenters:
+        load = load_avg()
         out[name] = evaluate_segmentation(d / "images", d / "annotations.json", OUT / f"bench_seg_{name}_val.json",
                                           segmenter=name, split="val", threads=args.threads, progress=False)
+        out[name]["load_avg"] = [load, load_avg()]
         print(name, out[name]["agnostic"], out[name]["ms_per_image"], flush=True)
     out["load_after"] = load_avg()
     return out
@@ -158,20 +167,26 @@ def render() -> str:
     parts = []
     if ACC_JSON.exists():
         acc = json.loads(ACC_JSON.read_text())
-        y = acc["yolact"]
-        parts.append(f"{acc['machine']} (1-minute load average {acc['load_before']}-{acc['load_after']}: the 2 cores were shared)")
+        y = acc.get("yolact") or acc["classical"]
+        parts.append(f"{acc['machine']} The 2 cores were shared with other jobs: timings are pessimistic.")
         parts.append(f"`benchmarks/bench_segmentation_models.py --part accuracy` = `p2ag eval segmentation --split val` on the "
                      f"project's validation split of laboro-tomato/train ({y['images']} photos, {y['instances']} annotated "
                      "tomatoes, full size), pycocotools, class-agnostic (every annotation is `tomato`). Detections down to "
                      "score 0.05 are scored. Laboro labels foreground fruit only, so unlabelled background fruit count as "
                      "false positives.")
-        parts.append("| segmenter | mask AP | mask AP50 | mask AP75 | box AP | box AP50 | ms/image (2 threads) |\n|---|---|---|---|---|---|---|")
+        parts.append("| segmenter | mask AP | mask AP50 | mask AP75 | box AP | box AP50 | ms/image (2 threads) | load avg |\n|---|---|---|---|---|---|---|---|")
         for name in ("yolact", "classical"):
+            if name not in acc:
+                continue
             r = acc[name]
             a = r["agnostic"]
             label = f"YOLACT ({Path(r['model']).name})" if name == "yolact" else "classical baseline"
             parts[-1] += (f"\n| {label} | {fmt(a['mask_ap'])} | {fmt(a['mask_ap50'])} | {fmt(a['mask_ap75'])} | "
-                          f"{fmt(a['box_ap'])} | {fmt(a['box_ap50'])} | {r['ms_per_image']} |")
+                          f"{fmt(a['box_ap'])} | {fmt(a['box_ap50'])} | {r['ms_per_image']} | {'-'.join(map(str, r.get('load_avg', []))) or '-'} |")
+        parts.append("ms/image is the whole `segment()` on a full-size photo (YOLACT: resize, network, Fast NMS and up to 100 "
+                     "masks at score >= 0.05). The model is far from the 0.85 mask AP50 aimed for: it was trained from scratch for "
+                     "75 minutes on these two shared cores (see models/yolact_tomato.md); the classical colour baseline is "
+                     "much weaker still on these cluttered greenhouse photos.")
         rip = y.get("ripeness")
         if rip:
             parts.append(f"Ripeness (YOLACT + classifier `{y.get('classifier')}`, Laboro classes mapped to ripe/half_ripe/unripe): "
@@ -190,6 +205,10 @@ def render() -> str:
             p = next(iter(cells.values()))["params_m"]
             table += f"\n| {n} | {p} | " + " | ".join(f"{cells[s]['ms']} ({cells[s].get('ms_min', '-')})" if s in cells else "-" for s in sizes) + " |"
         parts.append(table)
+        odd = [r for r in sp["rows"] if r.get("actual_size") and r["actual_size"] != r["size"]]
+        if odd:
+            parts.append("yolov8n-seg rounds its input up to a multiple of 32: " + ", ".join(
+                f"the {r['size']} px column ran at {r['actual_size']} px" for r in odd) + ".")
         if not any(r["network"] == "yolov8n-seg" for r in sp["rows"]):
             parts.append("yolov8n-seg was not measured in this run" + (f" ({sp['yolo_error']})" if sp.get("yolo_error") else
                          " (no `--yolo-python` with ultralytics given)") + ": no figure for it is reported here.")
@@ -204,6 +223,7 @@ def render() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--part", choices=("accuracy", "speed", "all", "render"), default="all", help="what to measure")
+    ap.add_argument("--segmenters", nargs="+", default=["yolact", "classical"], help="segmenters to evaluate (accuracy)")
     ap.add_argument("--backbones", nargs="+", default=["slim", "resnet18", "resnet50"], help="backbones to time")
     ap.add_argument("--sizes", nargs="+", type=int, default=[384, 512, 550], help="input sizes to time")
     ap.add_argument("--repeats", type=int, default=10, help="timed runs per network (median)")
