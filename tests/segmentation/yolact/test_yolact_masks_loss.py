@@ -68,3 +68,24 @@ def test_hard_negative_mining_three_to_one():
     # the positive plus the 3 hardest negatives (fg logits 5, 4, 3), never the neutral one (9)
     expected = ce(0.0, 1) + ce(5.0, 0) + ce(4.0, 0) + ce(3.0, 0)
     assert float(loss) == pytest.approx(expected, rel=1e-5)
+
+
+def test_assemble_masks_equals_full_resize_then_crop():
+    import cv2
+
+    rng = np.random.default_rng(0)
+    proto = rng.normal(0, 1, (24, 24, 4)).astype(np.float32)
+    coef = rng.normal(0, 1, (6, 4)).astype(np.float32)
+    h, w = 150, 200
+    xy = rng.uniform(0, 150, (6, 2))
+    boxes = np.concatenate([xy, xy + rng.uniform(5, 80, (6, 2))], 1).astype(np.float32)
+    boxes = np.minimum(boxes, [w, h, w, h]).astype(np.float32)
+    got = assemble_masks(proto, coef, boxes, h, w)
+    logits = (proto.reshape(-1, 4) @ coef.T).reshape(24, 24, 6)
+    full = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR) > 0
+    for i, (x1, y1, x2, y2) in enumerate(boxes):
+        ref = np.zeros((h, w), bool)
+        r0, r1, c0, c1 = int(np.floor(y1)), int(np.ceil(y2)), int(np.floor(x1)), int(np.ceil(x2))
+        ref[r0:r1, c0:c1] = full[r0:r1, c0:c1, i]
+        # equal up to pixels whose logit is within float error of the threshold
+        assert (got[i] != ref).sum() <= 2

@@ -18,26 +18,28 @@ def assemble_masks(proto: np.ndarray, coef: np.ndarray, boxes_px: np.ndarray, he
     """Masks (N, height, width) bool: sigmoid(proto @ coef.T), resized to the image, cropped to boxes.
 
     ``proto`` (Hp, Wp, k), ``coef`` (N, k), ``boxes_px`` (N, 4) xyxy in image pixels (x2 exclusive).
+    Only each box's pixels are interpolated (bilinear, with exactly the pixel mapping of a full
+    ``cv2.resize`` to the image size), so the cost grows with the boxes' area, not the image's.
     """
     n = coef.shape[0]
     out = np.zeros((n, height, width), bool)
     if n == 0:
         return out
-    logits = proto.reshape(-1, proto.shape[-1]) @ coef.T  # (Hp*Wp, N)
-    logits = logits.reshape(proto.shape[0], proto.shape[1], n).astype(np.float32)
+    hp, wp = proto.shape[:2]
+    logits = (proto.reshape(-1, proto.shape[-1]) @ coef.T).reshape(hp, wp, n).astype(np.float32)
     thr_logit = float(np.log(threshold / (1.0 - threshold)))  # sigmoid(x) > t  <=>  x > logit(t)
-    for s in range(0, n, 256):
-        chunk = np.ascontiguousarray(logits[..., s:s + 256])
-        up = cv2.resize(chunk, (width, height), interpolation=cv2.INTER_LINEAR)
-        if up.ndim == 2:
-            up = up[..., None]
-        for j in range(up.shape[-1]):
-            i = s + j
-            x1, y1, x2, y2 = boxes_px[i]
-            c0, r0 = max(0, int(np.floor(x1))), max(0, int(np.floor(y1)))
-            c1, r1 = min(width, int(np.ceil(x2))), min(height, int(np.ceil(y2)))
-            if c1 > c0 and r1 > r0:
-                out[i, r0:r1, c0:c1] = up[r0:r1, c0:c1, j] > thr_logit
+    sx, sy = wp / width, hp / height
+    for i in range(n):
+        x1, y1, x2, y2 = boxes_px[i]
+        c0, r0 = max(0, int(np.floor(x1))), max(0, int(np.floor(y1)))
+        c1, r1 = min(width, int(np.ceil(x2))), min(height, int(np.ceil(y2)))
+        if c1 <= c0 or r1 <= r0:
+            continue
+        # destination pixel (u, v) of the crop samples the source at ((u + c0 + 0.5) * sx - 0.5, ...)
+        M = np.array([[sx, 0.0, (c0 + 0.5) * sx - 0.5], [0.0, sy, (r0 + 0.5) * sy - 0.5]], np.float64)
+        crop = cv2.warpAffine(np.ascontiguousarray(logits[..., i]), M, (c1 - c0, r1 - r0),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+        out[i, r0:r1, c0:c1] = crop > thr_logit
     return out
 
 
