@@ -205,6 +205,10 @@ def render() -> str:
             p = next(iter(cells.values()))["params_m"]
             table += f"\n| {n} | {p} | " + " | ".join(f"{cells[s]['ms']} ({cells[s].get('ms_min', '-')})" if s in cells else "-" for s in sizes) + " |"
         parts.append(table)
+        if max(sp["load_before"], sp["load_after"]) > 1.0:
+            parts.append(f"Other jobs shared the cores during this run (load average {sp['load_before']} before, "
+                         f"{sp['load_after']} after), and the load changed between rows: compare rows with care and rerun "
+                         "on a quiet machine for clean figures.")
         odd = [r for r in sp["rows"] if r.get("actual_size") and r["actual_size"] != r["size"]]
         if odd:
             parts.append("yolov8n-seg rounds its input up to a multiple of 32: " + ", ".join(
