@@ -51,6 +51,37 @@ for s in sizes:
 """
 
 
+def open_session(path: Path, shape: tuple[int, ...], threads: int):
+    """An onnxruntime session and its input, warmed up."""
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), sess_options=so, providers=["CPUExecutionProvider"])
+    static = sess.get_inputs()[0].shape
+    if all(isinstance(d, int) for d in static):
+        shape = tuple(static)  # yolov8 rounds the size up to its stride (550 -> 576)
+    x = np.random.default_rng(0).uniform(0, 255, shape).astype(np.float32)
+    if "yolo" in path.name:
+        x /= 255.0
+    feed = {sess.get_inputs()[0].name: x}
+    for _ in range(3):
+        sess.run(None, feed)
+    return sess, feed
+
+
+def time_interleaved(sessions: list, repeats: int) -> list[tuple[float, float]]:
+    """Time every session once per round, ``repeats`` rounds, so load changes hit all of them alike."""
+    samples: list[list[float]] = [[] for _ in sessions]
+    for _ in range(repeats):
+        for k, (sess, feed) in enumerate(sessions):
+            t = time.perf_counter()
+            sess.run(None, feed)
+            samples[k].append(time.perf_counter() - t)
+    return [(1000.0 * statistics.median(v), 1000.0 * min(v)) for v in samples]
+
+
 def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int) -> tuple[float, float]:
     import onnxruntime as ort
 
@@ -87,7 +118,8 @@ def speed(args) -> dict:
     from p2ag.segmentation.yolact.model import Yolact, count_parameters
 
     torch.set_num_threads(1)
-    rows = []
+    rows: list[dict] = []
+    pending: list = []
     res = {"machine": machine_line(), "threads": args.threads, "repeats": args.repeats, "rows": rows,
            "load_before": load_avg()}
     with tempfile.TemporaryDirectory() as tmpd:
@@ -100,25 +132,30 @@ def speed(args) -> dict:
                 ck = tmp / f"{bb}_{size}.pt"
                 torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "state": {}}, ck)
                 onnx_path = export_onnx(ck, tmp / f"{bb}_{size}.onnx", fp16_weights=False)
-                ms, ms_min = time_session(onnx_path, (1, 3, size, size), args.threads, args.repeats)
-                rows.append({"network": f"YOLACT {bb}", "size": size, "ms": round(ms, 1), "ms_min": round(ms_min, 1),
-                             "params_m": round(count_parameters(model) / 1e6, 2)})
-                print(rows[-1], flush=True)
+                pending.append((onnx_path, size, {"network": f"YOLACT {bb}", "size": size,
+                                                  "params_m": round(count_parameters(model) / 1e6, 2)}))
         if args.yolo_python:
             try:
                 subprocess.run([args.yolo_python, "-c", YOLO_EXPORT, str(tmp), *map(str, args.sizes)], check=True,
                                cwd=tmp, timeout=900, capture_output=True, text=True)
-                for size in args.sizes:
-                    ms, ms_min = time_session(tmp / f"yolov8n-seg_{size}.onnx", (1, 3, size, size), args.threads, args.repeats)
-                    import onnx
+                import onnx
 
-                    actual = onnx.load(str(tmp / f"yolov8n-seg_{size}.onnx")).graph.input[0].type.tensor_type.shape.dim[2].dim_value
-                    rows.append({"network": "yolov8n-seg", "size": size, "ms": round(ms, 1), "ms_min": round(ms_min, 1),
-                                 "params_m": 3.4, "actual_size": actual})
-                    print(rows[-1], flush=True)
+                for size in args.sizes:
+                    p = tmp / f"yolov8n-seg_{size}.onnx"
+                    actual = onnx.load(str(p)).graph.input[0].type.tensor_type.shape.dim[2].dim_value
+                    pending.append((p, size, {"network": "yolov8n-seg", "size": size, "params_m": 3.4, "actual_size": actual}))
             except (subprocess.SubprocessError, OSError) as exc:
                 res["yolo_error"] = f"{type(exc).__name__}: {str(getattr(exc, 'stderr', '') or exc)[-300:]}"
                 print("yolov8n-seg not measured:", res["yolo_error"], flush=True)
+        # time every network, round-robin (the same load for all), size by size to bound memory
+        for size in args.sizes:
+            group = [(p, row) for p, s_, row in pending if s_ == size]
+            sessions = [open_session(p, (1, 3, size, size), args.threads) for p, _ in group]
+            for (p, row), (ms, ms_min) in zip(group, time_interleaved(sessions, args.repeats)):
+                row.update(ms=round(ms, 1), ms_min=round(ms_min, 1))
+                rows.append(row)
+                print(row, flush=True)
+            del sessions
     shipped = ROOT / "models" / "yolact_tomato.onnx"
     imgs = SHARED / "laboro-tomato" / "train" / "images"
     if shipped.exists() and imgs.is_dir():
@@ -195,7 +232,8 @@ def render() -> str:
         sp = json.loads(SPEED_JSON.read_text())
         parts.append(f"Speed: {sp['machine']} (1-minute load average {sp['load_before']}-{sp['load_after']})")
         parts.append(f"`benchmarks/bench_segmentation_models.py --part speed`: network forward pass only, batch 1, onnxruntime "
-                     f"{sp['threads']} threads, median (fastest) of {sp['repeats']} runs after 3 warm-ups, float32. On a shared "
+                     f"{sp['threads']} threads, median (fastest) of {sp['repeats']} runs after 3 warm-ups, float32; the networks of "
+                     "one size are timed round-robin, so a change of load hits them alike. On a shared "
                      "machine the fastest run is the better estimate of an idle one.")
         sizes = sorted({r["size"] for r in sp["rows"]})
         nets = list(dict.fromkeys(r["network"] for r in sp["rows"]))
@@ -207,8 +245,8 @@ def render() -> str:
         parts.append(table)
         if max(sp["load_before"], sp["load_after"]) > 1.0:
             parts.append(f"Other jobs shared the cores during this run (load average {sp['load_before']} before, "
-                         f"{sp['load_after']} after), and the load changed between rows: compare rows with care and rerun "
-                         "on a quiet machine for clean figures.")
+                         f"{sp['load_after']} after), so absolute times are pessimistic; rows of one size were timed "
+                         "round-robin and compare fairly.")
         odd = [r for r in sp["rows"] if r.get("actual_size") and r["actual_size"] != r["size"]]
         if odd:
             parts.append("yolov8n-seg rounds its input up to a multiple of 32: " + ", ".join(
