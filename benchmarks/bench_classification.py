@@ -26,7 +26,6 @@ import argparse
 import datetime as dt
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -36,11 +35,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from p2ag import LABELS  # noqa: E402
 from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
 from p2ag.classification.evaluate import metrics, time_model  # noqa: E402
 from p2ag.classification.train import fit_classifier  # noqa: E402
+from results_md import machine_description  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 OUT = ROOT / "out"
@@ -106,19 +107,6 @@ def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
     return out
 
 
-def machine() -> str:
-    """CPU model, core count and Python version of this machine."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} CPU cores ({cpu}), Python {platform.python_version()}"
-
-
 def concat(crops: dict[str, CropSet], names: list[str], fs: str) -> tuple[np.ndarray, ...]:
     """Features, labels, damage-only flags (OK/NG) and source ids of the named crop sets."""
     sets = [crops[n] for n in names]
@@ -149,7 +137,7 @@ def main() -> None:
     train_names = ["laboro_train", "laboro_extra640", "okng_train", "sim_train"]
     real_names = ["laboro_train", "laboro_extra640", "okng_train"]
     val_names = ["laboro_val", "okng_val", "sim_val"]
-    results: dict = {"machine": machine(),
+    results: dict = {"machine": machine_description(),
                      "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
                      "crops": {k: {"n": len(v), "counts": v.counts()} for k, v in crops.items()},
                      "runs": []}

@@ -19,8 +19,8 @@ RESULTS = Path(__file__).resolve().parents[1] / "docs" / "RESULTS.md"
 HEADER = "# Results\n\nEvery figure here was measured by a script in `benchmarks/`; rerun it to refresh its section.\n"
 
 
-def machine_line() -> str:
-    """One line naming the machine, the Python and the date."""
+def machine_description() -> str:
+    """Core count, CPU model and Python version of this machine."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -29,7 +29,12 @@ def machine_line() -> str:
                 break
     except OSError:
         pass
-    return f"Measured {_dt.date.today().isoformat()} on {os.cpu_count()} CPU cores ({cpu}), Python {sys.version.split()[0]}."
+    return f"{os.cpu_count()} CPU cores ({cpu}), Python {sys.version.split()[0]}"
+
+
+def machine_line() -> str:
+    """One line naming the machine, the Python and the date."""
+    return f"Measured {_dt.date.today().isoformat()} on {machine_description()}."
 
 
 def update_section(heading: str, body: str, path: Path = RESULTS) -> None:
