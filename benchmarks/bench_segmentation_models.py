@@ -192,6 +192,15 @@ def accuracy(args) -> dict:
                                           segmenter=name, split="val", threads=args.threads, progress=False)
         out[name]["load_avg"] = [load, load_avg()]
         print(name, out[name]["agnostic"], out[name]["ms_per_image"], flush=True)
+    # simulated plants the model never saw (seeds of p2ag simulate's quarter-sphere views)
+    sim = ROOT / "runs" / "sim_seg_val"
+    if not (sim / "annotations.json").is_file():
+        subprocess.run([sys.executable, "-m", "p2ag.cli", "simulate", "--out", str(sim), "--plants", "6", "--seed", "9100", "--overwrite"],
+                       check=True, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
+    for name in args.segmenters:
+        out[f"sim_{name}"] = evaluate_segmentation(sim, sim / "annotations.json", OUT / f"bench_seg_{name}_simval.json",
+                                                   segmenter=name, threads=args.threads, progress=False)
+        print("sim", name, out[f"sim_{name}"]["agnostic"], flush=True)
     out["load_after"] = load_avg()
     return out
 
@@ -221,9 +230,17 @@ def render() -> str:
             parts[-1] += (f"\n| {label} | {fmt(a['mask_ap'])} | {fmt(a['mask_ap50'])} | {fmt(a['mask_ap75'])} | "
                           f"{fmt(a['box_ap'])} | {fmt(a['box_ap50'])} | {r['ms_per_image']} | {'-'.join(map(str, r.get('load_avg', []))) or '-'} |")
         parts.append("ms/image is the whole `segment()` on a full-size photo (YOLACT: resize, network, Fast NMS and up to 100 "
-                     "masks at score >= 0.05). The model is far from the 0.85 mask AP50 aimed for: it was trained from scratch for "
-                     "75 minutes on these two shared cores (see models/yolact_tomato.md); the classical colour baseline is "
-                     "much weaker still on these cluttered greenhouse photos.")
+                     "masks at score >= 0.05). The model is far from the 0.85 mask AP50 aimed for: it was trained from scratch on "
+                     "these two CPU cores, 75 minutes on real photos and then 26 minutes on real photos plus simulated plants "
+                     "(see models/yolact_tomato.md); the classical colour baseline is much weaker still on these cluttered "
+                     "greenhouse photos.")
+        sims = [(n, acc[f"sim_{n}"]) for n in ("yolact", "classical") if f"sim_{n}" in acc]
+        if sims:
+            rows = "\n".join(f"| {'YOLACT' if n == 'yolact' else 'classical baseline'} | {fmt(r['agnostic']['mask_ap'])} | "
+                             f"{fmt(r['agnostic']['mask_ap50'])} | {fmt(r['agnostic']['box_ap50'])} | {r['ms_per_image']} |" for n, r in sims)
+            parts.append(f"Simulated plants never trained on (`p2ag simulate --plants 6 --seed 9100`, {sims[0][1]['images']} "
+                         f"quarter-sphere views at 640x480, {sims[0][1]['instances']} fruit masks):\n\n"
+                         "| segmenter | mask AP | mask AP50 | box AP50 | ms/image |\n|---|---|---|---|---|\n" + rows)
         rip = y.get("ripeness")
         if rip:
             parts.append(f"Ripeness (YOLACT + classifier `{y.get('classifier')}`, Laboro classes mapped to ripe/half_ripe/unripe): "
