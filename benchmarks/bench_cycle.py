@@ -45,6 +45,7 @@ def main() -> int:
     ap.add_argument("--bench-plants", type=int, default=3)
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--from-json", action="store_true", help="only rebuild the RESULTS.md section from out/bench/*.json")
+    ap.add_argument("--bench-only", action="store_true", help="rerun only `p2ag bench` (stage timings), keep the cached harvest reports")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.evaluation.harvest import run_bench, run_eval_harvest
@@ -53,16 +54,20 @@ def main() -> int:
     for perc in args.perception:
         for depth in args.depth:
             path = OUT / f"harvest_{perc}_{depth}.json"
-            if not args.from_json:
+            if not (args.from_json or args.bench_only):
                 t = time.perf_counter()
                 print(f"eval harvest: {perc} perception, {depth} depth, {args.plants} plants", flush=True)
                 run_eval_harvest(path, args.plants, args.seed, depth, perc, "default", baseline=not args.no_baseline)
                 print(f"  {time.perf_counter() - t:.0f} s", flush=True)
+    # every cached report goes in the table, not only the ones rerun now
+    for perc in ("pipeline", "gt"):
+        for depth in ("ideal", "noisy", "stereo"):
+            path = OUT / f"harvest_{perc}_{depth}.json"
             if path.exists():
                 reports[(perc, depth)] = json.loads(path.read_text())
     # the paper's pick model on the same plants (gt perception, first depth mode), for the comparison
     paper_path = OUT / f"harvest_gt_{args.depth[0]}_paper.json"
-    if not args.from_json and "gt" in args.perception:
+    if not (args.from_json or args.bench_only) and "gt" in args.perception:
         print(f"eval harvest: gt perception, {args.depth[0]} depth, paper pick model", flush=True)
         run_eval_harvest(paper_path, args.plants, args.seed, args.depth[0], "gt", "paper", baseline=False)
     if paper_path.exists():
