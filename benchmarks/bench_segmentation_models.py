@@ -82,30 +82,6 @@ def time_interleaved(sessions: list, repeats: int) -> list[tuple[float, float]]:
     return [(1000.0 * statistics.median(v), 1000.0 * min(v)) for v in samples]
 
 
-def time_session(path: Path, shape: tuple[int, ...], threads: int, repeats: int) -> tuple[float, float]:
-    import onnxruntime as ort
-
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    so.inter_op_num_threads = 1
-    sess = ort.InferenceSession(str(path), sess_options=so, providers=["CPUExecutionProvider"])
-    name = sess.get_inputs()[0].name
-    static = sess.get_inputs()[0].shape
-    if all(isinstance(d, int) for d in static):
-        shape = tuple(static)  # yolov8 rounds the size up to its stride (550 -> 576)
-    x = np.random.default_rng(0).uniform(0, 255, shape).astype(np.float32)
-    if "yolo" in path.name:
-        x /= 255.0
-    for _ in range(3):
-        sess.run(None, {name: x})
-    samples = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        sess.run(None, {name: x})
-        samples.append(time.perf_counter() - t)
-    return 1000.0 * statistics.median(samples), 1000.0 * min(samples)
-
-
 def load_avg() -> float:
     return round(os.getloadavg()[0], 2)
 

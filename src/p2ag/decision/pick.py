@@ -18,7 +18,6 @@ with the highest pick probability; below ``threshold`` the answer is "no pick".
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 
 from p2ag.decision.grasp import GraspCandidate, GraspPlanner
 from p2ag.errors import InputError
+from p2ag.io.jsonfile import read_json
 from p2ag.types import Fruit, HarvestPlan
 
 PAPER_FEATURES: tuple[str, ...] = ("depth_m", "width_m", "area_px")
@@ -189,12 +189,7 @@ class PickModel:
                 raise InputError(f"unknown pick model kind {kind!r} (choose paper or extended)")
             path = MODELS_DIR / DEFAULT_MODEL_NAMES[kind]
         path = Path(path)
-        if not path.is_file():
-            raise InputError("pick model file not found", path)
-        try:
-            data = json.loads(path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(f"not valid JSON ({exc.__class__.__name__})", path) from None
+        data = read_json(path, missing="pick model file not found")
         return cls.from_json(data, str(path))
 
 

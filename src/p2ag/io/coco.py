@@ -32,7 +32,6 @@ Masks are decoded with pycocotools (polygons, RLE and uncompressed RLE).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -41,6 +40,7 @@ import numpy as np
 
 from p2ag import LABELS
 from p2ag.errors import InputError
+from p2ag.io.jsonfile import read_json
 
 OK_NG_MAP: dict[str, str] = {"OK": "ripe", "NG": "rotten"}
 """The tomato-ok-ng mapping, applied only when asked for (sound fruit -> ripe, damaged -> rotten)."""
@@ -89,12 +89,7 @@ def load_class_map(path: str | Path | None) -> dict[str, str | None] | None:
     if path is None:
         return None
     path = Path(path)
-    if not path.is_file():
-        raise InputError("class-map file not found", path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not valid JSON ({exc.__class__.__name__}: line {getattr(exc, 'lineno', '?')})", path) from None
+    data = read_json(path, missing="class-map file not found")
     if not isinstance(data, dict) or not data:
         raise InputError('a class map must be a non-empty JSON object {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null}', path)
     out: dict[str, str | None] = {}
@@ -177,12 +172,7 @@ class CocoDataset:
     def load(cls, path: str | Path, class_map: Mapping[str, str | None] | None = None, ok_ng: bool = False) -> "CocoDataset":
         """Read and check ``path``; every fault is an InputError naming the file."""
         path = Path(path)
-        if not path.is_file():
-            raise InputError("annotation file not found", path)
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"not valid JSON ({exc.__class__.__name__}: line {getattr(exc, 'lineno', '?')})", path) from None
+        data = read_json(path, missing="annotation file not found")
         if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("images", "annotations", "categories")):
             raise InputError('not a COCO annotation file (needs lists "images", "annotations" and "categories")', path)
 

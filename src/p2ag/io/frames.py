@@ -21,6 +21,7 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.io.atomic import write_image, write_json
+from p2ag.io.jsonfile import read_json
 from p2ag.types import CameraIntrinsics, Frame, validate_rigid_transform
 
 try:  # corrupt files are reported by us, in one line: keep OpenCV's own warnings quiet
@@ -76,12 +77,7 @@ def depth_to_png_units(depth_m: np.ndarray) -> np.ndarray:
 
 def read_camera_json(path: Path) -> tuple[CameraIntrinsics, dict[str, np.ndarray]]:
     """Intrinsics and the per-frame ``T_base_cam`` of a camera.json."""
-    if not path.is_file():
-        raise InputError("camera file not found (a frame folder needs camera.json)", path)
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not valid JSON ({exc.__class__.__name__}: line {getattr(exc, 'lineno', '?')})", path) from None
+    data = read_json(path, missing="camera file not found (a frame folder needs camera.json)")
     camera = CameraIntrinsics.from_dict(data, source=str(path))
     poses: dict[str, np.ndarray] = {}
     frames = data.get("frames", {}) or {}

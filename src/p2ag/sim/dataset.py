@@ -21,7 +21,6 @@ the end, so a failed run leaves nothing half-written. The same seed gives the sa
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.jsonfile import read_json
 from p2ag.sim.plant import FRUIT_CLASSES
 
 VIEWPOINT_MODES = ("quarter-sphere", "random")
@@ -257,9 +257,4 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
 def load_ground_truth(root: str | Path) -> dict:
     """Read ``ground_truth.json`` of a simulated folder."""
     path = Path(root) / "ground_truth.json"
-    if not path.is_file():
-        raise InputError("no ground_truth.json (not a folder written by p2ag simulate)", path)
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON (line {exc.lineno})", path) from None
+    return read_json(path, missing="no ground_truth.json (not a folder written by p2ag simulate)")
