@@ -67,7 +67,7 @@ def demo(
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
     from p2ag.demo import run_demo
 
-    run_demo(out, seed=seed, depth_mode=_depth_modes(depth)[0], perception=perception)
+    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception)
 
 
 # ----------------------------------------------------------------------------- simulate
@@ -186,6 +186,14 @@ def _depth_modes(text: str) -> list[str]:
     return modes
 
 
+def _depth_mode(text: str) -> str:
+    """The one depth mode of a command that renders with a single sensor."""
+    modes = _depth_modes(text)
+    if len(modes) != 1:
+        raise InputError(f"--depth takes one mode (ideal, noisy or stereo), got {text!r}")
+    return modes[0]
+
+
 @eval_app.command("harvest")
 def eval_harvest(
     out: Path = typer.Option(..., "--out", help="Report file (JSON): map, pick-model, harvest and cycle-time metrics, and the direct baseline."),
@@ -202,12 +210,10 @@ def eval_harvest(
 
     if plants < 1:
         raise InputError(f"--plants must be at least 1, got {plants}")
-    modes = _depth_modes(depth)
-    if len(modes) != 1:
-        raise InputError(f"--depth takes one mode, got {depth!r}")
+    mode = _depth_mode(depth)
     if perception not in ("pipeline", "gt"):
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
-    rep = run_eval_harvest(out, plants, seed, modes[0], perception, pick_model, baseline)
+    rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline)
     h = rep["harvest"]
     _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['picked_ripe_reachable']}/{rep['ripe_reachable']} ripe reachable fruit "
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")
@@ -268,10 +274,10 @@ def bench(
     os.environ.setdefault("MUJOCO_GL", "egl")
     from p2ag.evaluation.harvest import run_bench
 
-    modes = _depth_modes(depth)
+    mode = _depth_mode(depth)
     if plants < 1 or repeats < 1:
         raise InputError("--plants and --repeats must be at least 1")
-    rep = run_bench(out, plants, repeats, seed, modes[0], threads)
+    rep = run_bench(out, plants, repeats, seed, mode, threads)
     _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median ({rep['segmenter']}) -> {out}")
 
 

@@ -22,8 +22,6 @@ from p2ag.segmentation import make_segmenter
 from p2ag.segmentation.base import Segmenter
 from p2ag.types import Frame, FruitObservation, Instances
 
-DEFAULT_YOLACT_MODEL = Path(__file__).resolve().parents[2] / "models" / "yolact_tomato.onnx"
-
 
 @dataclass
 class FrameResult:
@@ -40,26 +38,12 @@ class FrameResult:
 
 
 def resolve_segmenter_name(name: str, model_path: Path | None = None) -> str:
-    """``auto`` is yolact when a model (given or shipped) exists and its runtime imports, else classical."""
+    """``auto`` is yolact when a model is given or the shipped one exists, else classical."""
     if name != "auto":
         return name
-    if model_path is not None:
-        return "yolact"
-    try:
-        from p2ag.segmentation.yolact import runtime  # noqa: F401
-    except ImportError:
-        return "classical"
-    return "yolact" if default_yolact_model().is_file() else "classical"
+    from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
 
-
-def default_yolact_model() -> Path:
-    """The shipped YOLACT model (models/yolact_tomato.onnx), whether or not it exists yet."""
-    try:
-        from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL  # type: ignore[attr-defined]
-
-        return Path(DEFAULT_MODEL)
-    except (ImportError, AttributeError):
-        return DEFAULT_YOLACT_MODEL
+    return "yolact" if model_path is not None or DEFAULT_MODEL.is_file() else "classical"
 
 
 def load_classifier(path: Path | None = None) -> Any | None:

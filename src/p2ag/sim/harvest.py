@@ -494,14 +494,19 @@ def look(hw: HarvestWorld, perception: Perception, rng: np.random.Generator, cen
     return Look(caps, smap, perc, rend)
 
 
-def fruit_gt_id(fruit: Any, gt: Sequence[GTFruit]) -> int | None:
-    """The true fruit a map fruit stands for: the nearest true centre within its radius + 1 cm."""
+def nearest_gt_id(point: np.ndarray, gt: Sequence[GTFruit]) -> int | None:
+    """Id of the true fruit whose centre is nearest to ``point``, if within its radius + 1 cm."""
     best, bd = None, math.inf
     for g in gt:
-        d = float(np.linalg.norm(fruit.center_base_m - g.center))
+        d = float(np.linalg.norm(point - g.center))
         if d < g.radius + 0.01 and d < bd:
             best, bd = g.id, d
     return best
+
+
+def fruit_gt_id(fruit: Any, gt: Sequence[GTFruit]) -> int | None:
+    """The true fruit a map fruit stands for: the nearest true centre within its radius + 1 cm."""
+    return nearest_gt_id(fruit.center_base_m, gt)
 
 
 @dataclass
@@ -674,12 +679,7 @@ def direct_plan(lk: Look, planner: GraspPlanner, exclude: set[int]) -> HarvestPl
 
 def plan_target_fruit(plan: HarvestPlan, gt: Sequence[GTFruit]) -> int | None:
     """The true fruit nearest to a baseline plan's grasp centre (within its radius + 1 cm)."""
-    best, bd = None, math.inf
-    for g in gt:
-        d = float(np.linalg.norm(plan.grasp_center_base_m - g.center))
-        if d < g.radius + 0.01 and d < bd:
-            best, bd = g.id, d
-    return best
+    return nearest_gt_id(plan.grasp_center_base_m, gt)
 
 
 # ----------------------------------------------------------------------------- survey (training data)
