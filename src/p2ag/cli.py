@@ -107,7 +107,8 @@ def train_pick(
     out: Path = typer.Option(Path("models"), "--out", help="Folder for pick_paper.json, pick_extended.json and pick_MODEL_CARD.md."),
     plants: int = typer.Option(60, "--plants", help="Number of simulated training plants (at least 4)."),
     seed: int = typer.Option(1000, "--seed", help="First plant seed (keep it away from the evaluation seeds 0..)."),
-    perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP),
+    perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP + " Comma-separated to mix them: "
+                                   "'pipeline,gt' gives each a full round of depth modes in turn, so one model serves both."),
     depth: str = typer.Option("ideal,stereo", "--depth", help="Comma-separated depth modes, used in turn across plants: ideal, noisy, stereo."),
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
@@ -115,9 +116,11 @@ def train_pick(
     from p2ag.decision.train import run_train_pick
 
     modes = _depth_modes(depth)
-    if perception not in ("pipeline", "gt"):
-        raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
-    rep = run_train_pick(plants, seed, out, perception=perception, depth_modes=modes)
+    kinds = [p.strip() for p in perception.split(",") if p.strip()]
+    bad = [p for p in kinds if p not in ("pipeline", "gt")]
+    if not kinds or bad or len(set(kinds)) != len(kinds):
+        raise InputError(f"--perception must be 'pipeline', 'gt' or both comma-separated, got {perception!r}")
+    rep = run_train_pick(plants, seed, out, perception=kinds, depth_modes=modes)
     acc = {k: "n/a" if rep[k]["accuracy"] is None else f"{rep[k]['accuracy']:.3f}" for k in ("paper", "extended")}
     _stderr(f"p2ag train pick: {rep['candidates']} candidate fruit on {rep['plants']} plants; held-out accuracy paper "
             f"{acc['paper']}, extended {acc['extended']}; default {rep['default']} -> {out}")
@@ -229,7 +232,7 @@ def eval_segmentation(
     class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),
     threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
-    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default (a YOLACT model with the ripeness classes is otherwise scored on its own labels)."),
     max_images: Optional[int] = typer.Option(None, "--max-images", min=1, help="Evaluate only the first N (selected) images."),
 ) -> None:
     """COCO mask and box AP of a segmenter on annotated images (class-agnostic, and by ripeness)."""

@@ -23,3 +23,10 @@ def test_train_pick_rejects_too_few_plants(run_cli, tmp_path):
     res = run_cli("train", "pick", "--plants", "2", "--out", tmp_path / "m")
     assert res.returncode == 2 and "--plants" in res.stderr
     assert not (tmp_path / "m").exists()
+
+
+def test_train_pick_rejects_an_unknown_or_repeated_perception(run_cli, tmp_path):
+    for bad in ("pipeline,oracle", "gt,gt", ","):
+        res = run_cli("train", "pick", "--plants", "4", "--perception", bad, "--out", tmp_path / "m")
+        assert res.returncode == 2 and "--perception" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "m").exists()

@@ -21,14 +21,20 @@ from p2ag.errors import InputError
 
 def collect_rows(seeds: Sequence[int], perception: Any, depth_modes: Sequence[str] = ("ideal", "stereo"),
                  progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """Survey each plant once. ``perception`` is one :class:`~p2ag.sim.harvest.Perception` or a
+    sequence of them; plants take the depth modes in turn, then the next perception, so that
+    every (perception, depth) pair gets about the same number of plants."""
     from p2ag.sim.harvest import HarvestConfig, survey_plant
 
+    percs = list(perception) if isinstance(perception, (list, tuple)) else [perception]
     rows: list[dict[str, Any]] = []
     for k, s in enumerate(seeds):
         cfg = HarvestConfig(depth_mode=depth_modes[k % len(depth_modes)])
-        out = survey_plant(int(s), perception, cfg)
+        perc = percs[(k // len(depth_modes)) % len(percs)]
+        out = survey_plant(int(s), perc, cfg)
         for r in out["rows"]:
             r["depth_mode"] = cfg.depth_mode
+            r["perception"] = perc.kind
         rows.extend(out["rows"])
         if progress:
             progress(k + 1)
@@ -102,7 +108,8 @@ mean "no pick".
 ## Training data
 
 `p2ag train pick` on {len(seeds)} simulated plants (seeds {min(seeds)}..{max(seeds)}, disjoint from the
-evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}.
+evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}
+(several perceptions take turns, a full round of depth modes each).
 One four-view look per plant; each map fruit is matched to the true fruit it stands for. Label 1
 ("should pick") when that fruit is ripe, reachable (IK for the pre-grasp and grasp poses of its
 best true approach) and graspable, and its approach corridor is clear of the other fruit; map
@@ -125,10 +132,11 @@ fruit (leaves and stems do not collide in the simulator). No real-robot data.
 """
 
 
-def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str = "gt",
+def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequence[str] = "gt",
                    depth_modes: Sequence[str] = ("ideal", "stereo")) -> dict[str, Any]:
     """``p2ag train pick``: survey ``plants`` simulated plants, fit both models, write them
-    (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``."""
+    (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``.
+    ``perception``: ``"gt"``, ``"pipeline"`` or several of them, taking turns across plants."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from p2ag.io.atomic import atomic_path
@@ -139,14 +147,16 @@ def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str = "gt"
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("--out must be a folder", out_dir)
-    perc = Perception(perception)
+    kinds = [perception] if isinstance(perception, str) else list(perception)
+    percs = [Perception(kind) for kind in kinds]
+    description = " and ".join(p.description for p in percs)
     seeds = list(range(seed, seed + plants))
     with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
-        rows = collect_rows(seeds, perc, depth_modes, progress=lambda k: prog.update(task, completed=k))
-    meta = {"perception": perc.description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
+        rows = collect_rows(seeds, percs, depth_modes, progress=lambda k: prog.update(task, completed=k))
+    meta = {"perception": description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
     paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
     write_models(paper, extended, report, out_dir)
     with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
-        tmp.write_text(model_card(report, perc.description, seeds, depth_modes))
+        tmp.write_text(model_card(report, description, seeds, depth_modes))
     return report

@@ -4,7 +4,9 @@ Writes ``{"images", "instances", "agnostic": {mask_ap, mask_ap50, mask_ap75, box
 "ripeness": {...} | null, "ms_per_image", "segmenter", ...}``. ``agnostic`` treats every
 annotation as one class, ``tomato``. ``ripeness`` scores segmenter + ripeness classifier against
 the dataset's classes mapped onto p2ag's labels (built-in rules for Laboro names and red/green,
-or ``--class-map``); it is null when no ripeness classifier is available. The YOLACT segmenter
+or ``--class-map``); it is null when no ripeness classifier is available. A YOLACT model
+trained with the four ripeness classes (``--classes ripeness``) is scored on its own labels
+unless ``--classifier`` names a classifier. The YOLACT segmenter
 keeps detections down to a score of 0.05 here (COCO AP integrates over the whole ranking).
 """
 
@@ -33,6 +35,15 @@ def _check_gt(gt: dict[str, Any], path: Path) -> None:
             raise InputError(f"annotation {a.get('id') if isinstance(a, dict) else a!r} refers to no listed image", path)
         if not a.get("segmentation") and not (isinstance(a.get("bbox"), list) and len(a["bbox"]) == 4):
             raise InputError(f"annotation {a.get('id')} has neither a segmentation nor a bbox", path)
+
+
+def _head_classes(seg) -> list[str] | None:
+    """The ripeness classes of a segmenter trained with them (``p2ag train segmenter --classes
+    ripeness``): its own labels are then scored instead of the separate classifier's."""
+    from p2ag import LABELS
+
+    names = list(getattr(seg, "class_names", None) or [])
+    return names if len(names) > 1 and all(n in LABELS for n in names) else None
 
 
 def _ripeness_classifier(path: Path | None):
@@ -81,7 +92,8 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
     seg = make_segmenter(segmenter, model, threads)
     if hasattr(seg, "score_threshold"):
         seg.score_threshold = AP_SCORE_THRESHOLD
-    clf = _ripeness_classifier(classifier)
+    head = _head_classes(seg) if classifier is None else None
+    clf = None if head else _ripeness_classifier(classifier)
     preds, labels, times = {}, {}, []
     ids = [im["id"] for im in chosen]
     from rich.progress import Progress
@@ -97,12 +109,14 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             inst = seg.segment(rgb)
             times.append(time.perf_counter() - t0)
             preds[im["id"]] = inst
-            if clf is not None and len(inst):
+            if head and len(inst):
+                labels[im["id"]] = [head[int(c)] for c in inst.class_ids]
+            elif clf is not None and len(inst):
                 labels[im["id"]] = clf.predict(rgb, inst)[0]
             bar.advance(task)
     agnostic = coco_ap(gt, preds, ids)
     ripeness = None
-    if clf is not None:
+    if clf is not None or head:
         from p2ag.io.coco import map_category
 
         def gt_class(name: str) -> str | None:
@@ -126,7 +140,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
         "ms_per_image": round(1000.0 * float(np.mean(times)), 2),
         "segmenter": seg.name,
         "model": str(getattr(seg, "path", "")) or None,
-        "classifier": getattr(clf, "name", None),
+        "classifier": "segmenter's ripeness head" if head else getattr(clf, "name", None),
         "split": split or "all",
         "masks_in_annotations": has_masks({"annotations": [a for a in gt["annotations"] if a["image_id"] in wanted]}),
         "score_threshold": getattr(seg, "score_threshold", None),

@@ -134,3 +134,45 @@ def test_eval_cli_classical_writes_report(tmp_path):
 def test_train_cli_bad_spec(tmp_path):
     r = _cli("train", "segmenter", "--train", "nothing", "--out", tmp_path / "run")
     assert r.returncode == 2 and "COCO_JSON:IMAGE_DIR" in r.stderr
+
+
+class _HeadSegmenter:
+    """A segmenter with the four ripeness classes that returns the two ground-truth squares."""
+
+    name = "fake-head"
+    class_names = ["ripe", "half_ripe", "unripe", "rotten"]
+
+    def __init__(self, class_ids):
+        self.class_ids = class_ids
+
+    def segment(self, rgb):
+        masks = np.stack([_square(5, 5, 20), _square(35, 30, 15)])
+        boxes = np.array([[5, 5, 25, 25], [35, 30, 50, 45]], np.float32)
+        return Instances(masks=masks, boxes=boxes, scores=np.array([0.9, 0.8], np.float32),
+                         class_ids=np.array(self.class_ids))
+
+
+@pytest.mark.parametrize("class_ids, expected_ap50", [([0, 2], 1.0), ([2, 0], 0.0)])
+def test_a_ripeness_head_is_scored_on_its_own_labels(tmp_path, monkeypatch, class_ids, expected_ap50):
+    import p2ag.segmentation as segmentation
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((64, 64, 3), np.uint8))
+    ann = tmp_path / "gt.json"
+    ann.write_text(json.dumps(_gt()))  # b_fully_ripened -> ripe, b_green -> unripe
+    monkeypatch.setattr(segmentation, "make_segmenter", lambda *a, **k: _HeadSegmenter(class_ids))
+    rep = evaluate_segmentation(tmp_path, ann, tmp_path / "r.json", progress=False)
+    assert rep["classifier"] == "segmenter's ripeness head"
+    assert rep["agnostic"]["mask_ap50"] == pytest.approx(1.0)
+    assert rep["ripeness"]["mask_ap50"] == pytest.approx(expected_ap50)
+
+
+def test_dataset_categories_map_onto_the_model_classes():
+    from p2ag import LABELS
+    from p2ag.segmentation.yolact.data import category_to_class
+
+    four = list(LABELS)
+    assert [category_to_class(n, four) for n in ("b_fully_ripened", "l_half_ripened", "b_green", "NG", "red", "leaf")] == \
+        [0, 1, 2, 3, 0, None]
+    assert category_to_class("leaf", ["tomato"]) == 0  # one class: everything annotated is a tomato
+    assert category_to_class("b_green", ["ripe", "half_ripe"]) is None  # a class the model does not have

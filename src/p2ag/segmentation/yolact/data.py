@@ -49,21 +49,18 @@ def parse_spec(spec: str) -> DatasetSpec:
 
 
 def category_to_class(name: str, class_names: list[str]) -> int | None:
-    """The model's foreground class index for a dataset category, or None to ignore it."""
+    """The model's foreground class index for a dataset category, or None to ignore it. One class:
+    every category is a tomato; otherwise the names map as everywhere in p2ag
+    (:func:`p2ag.io.coco.map_category`, with tomato-ok-ng's ``NG`` -> rotten)."""
     if len(class_names) == 1:
         return 0
-    n = name.lower()
-    if n.endswith("fully_ripened") or n in ("red", "ripe"):
-        r = "ripe"
-    elif n.endswith("half_ripened") or n == "half_ripe":
-        r = "half_ripe"
-    elif n.endswith("green") or n == "unripe":
-        r = "unripe"
-    elif n in ("rotten", "ng"):
-        r = "rotten"
-    else:
+    from p2ag.io.coco import map_category
+
+    try:
+        label = map_category(name, ok_ng=True)
+    except KeyError:
         return None
-    return class_names.index(r) if r in class_names else None
+    return class_names.index(label) if label in class_names else None
 
 
 def read_coco(path: Path) -> dict[str, Any]:

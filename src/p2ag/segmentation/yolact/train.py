@@ -44,6 +44,18 @@ class TrainOptions:
     repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
 
 
+def load_matching_weights(model: Any, state: dict[str, Any]) -> tuple[int, list[str]]:
+    """Copy into ``model`` every tensor of ``state`` whose name and shape match (fine-tuning from a
+    checkpoint with another head, e.g. the one-class model into the four ripeness classes).
+    Returns the number of tensors copied and the names of the model's tensors left as they were."""
+    own = model.state_dict()
+    keep = {k: v for k, v in state.items() if k in own and tuple(own[k].shape) == tuple(v.shape)}
+    if not keep:
+        raise InputError("--init checkpoint shares no weights with this model (another backbone or size of heads?)")
+    model.load_state_dict(keep, strict=False)
+    return len(keep), [k for k in own if k not in keep]
+
+
 class TorchSegmenter:
     """A training-time segmenter: the torch model plus the numpy post-processing of the runtime."""
 
@@ -137,8 +149,10 @@ def train(opt: TrainOptions) -> Path:
         console.log(f"no checkpoint at {last_path}: starting afresh")
     elif opt.init is not None:
         ck = torch.load(opt.init, map_location=device, weights_only=False)
-        missing = model.load_state_dict(ck["model"], strict=False)
-        console.log(f"initialised from {opt.init} ({missing})")
+        loaded, skipped = load_matching_weights(model, ck["model"])
+        console.log(f"initialised from {opt.init}: {loaded} tensors loaded"
+                    + (f", {len(skipped)} kept fresh (shape or name differs: {', '.join(skipped[:4])}"
+                       f"{' ...' if len(skipped) > 4 else ''})" if skipped else ""))
     console.log(f"YOLACT {cfg.backbone} {cfg.size}px, classes {cfg.class_names}, {count_parameters(model) / 1e6:.2f} M parameters, device {device}")
 
     samples = []
