@@ -7,8 +7,9 @@ it on the held-out side:
   unripe, crops from the polygon masks) plus all of Laboro ``extra-640`` (train only), and
   tomato-ok-ng photos by :func:`p2ag.io.splits.okng_split` (OK -> ripe, NG -> rotten, crops
   from boxes);
-- simulated: two datasets written by ``p2ag simulate --viewpoints random`` with different seeds
-  (different plants), one for training and one for validation (all four classes).
+- simulated: datasets written by ``p2ag simulate`` with different seeds (different plants), for
+  training and for validation (all four classes); each side has random viewpoints (for variety)
+  and the quarter-sphere views the harvest loop takes (the fruit as the robot sees them).
 
 It reports accuracy, macro-F1, the rotten-vs-sound accuracy on OK/NG, microseconds per crop
 (features + model, this machine) and model bytes, writes ``out/bench_classification.json``,
@@ -48,19 +49,20 @@ OUT = ROOT / "out"
 FEATURE_SETS = ("colour_texture", "colour", "raw16")
 KINDS = ("lr", "svm", "knn")
 SIM_TRAIN_SEED, SIM_VAL_SEED = 7000, 9000
+QS_SEED_OFFSET = 100  # quarter-sphere datasets take seed + 100 (other plants than the random-view ones)
 
 
 def _src(rel: str) -> Source:
     return Source(DATA / rel / "annotations.json", DATA / rel / "images")
 
 
-def simulate(out: Path, plants: int, seed: int) -> Path:
+def simulate(out: Path, plants: int, seed: int, viewpoints: str = "random") -> Path:
     """A simulated dataset (written once, reused)."""
     if (out / "annotations.json").is_file():
         return out
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     cmd = [sys.executable, "-m", "p2ag.cli", "simulate", "--out", str(out), "--plants", str(plants), "--seed", str(seed),
-           "--viewpoints", "random", "--overwrite"]
+           "--viewpoints", viewpoints, "--overwrite"]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, env=env)
     return out
@@ -68,18 +70,26 @@ def simulate(out: Path, plants: int, seed: int) -> Path:
 
 def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
     cache = OUT / "bench_classification_features.npz"
-    sim_tr = simulate(OUT / f"sim_cls_train_{SIM_TRAIN_SEED}_{sim_plants}", sim_plants, SIM_TRAIN_SEED)
-    sim_va = simulate(OUT / f"sim_cls_val_{SIM_VAL_SEED}_{max(sim_plants // 3, 2)}", max(sim_plants // 3, 2), SIM_VAL_SEED)
+    def sim(kind: str, seed: int, plants: int) -> list[Source]:
+        qs = seed + QS_SEED_OFFSET
+        d1 = simulate(OUT / f"sim_cls_{kind}_{seed}_{plants}", plants, seed)
+        d2 = simulate(OUT / f"sim_cls_{kind}_qs_{qs}_{plants}", plants, qs, "quarter-sphere")
+        return [Source(d / "annotations.json", d) for d in (d1, d2)]
+
+    n_val = max(sim_plants // 3, 2)
     specs = {
         "laboro_train": (_src("laboro-tomato/train"), "train", False),
         "laboro_extra640": (_src("laboro-tomato/extra-640"), "all", False),
         "okng_train": (_src("tomato-ok-ng/train"), "train", True),
-        "sim_train": (Source(sim_tr / "annotations.json", sim_tr), "all", False),
+        "sim_train": (sim("train", SIM_TRAIN_SEED, sim_plants), "all", False),
         "laboro_val": (_src("laboro-tomato/train"), "val", False),
         "okng_val": (_src("tomato-ok-ng/train"), "val", True),
-        "sim_val": (Source(sim_va / "annotations.json", sim_va), "all", False),
+        "sim_val": (sim("val", SIM_VAL_SEED, n_val), "all", False),
     }
     key = json.dumps({k: [str(v[0]), v[1]] for k, v in specs.items()}, sort_keys=True)
+    for name, (src, split, ok_ng) in specs.items():
+        if not isinstance(src, list):
+            specs[name] = ([src], split, ok_ng)
     if cache.is_file() and not refresh:
         z = np.load(cache, allow_pickle=False)
         if str(z["key"]) == key:
@@ -94,7 +104,7 @@ def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
     arrays: dict[str, np.ndarray] = {"key": np.array(key)}
     for name, (src, split, ok_ng) in specs.items():
         t = time.time()
-        cs = load_crops(src, FEATURE_SETS, split=split, ok_ng=ok_ng)
+        cs = CropSet.concat([load_crops(one, FEATURE_SETS, split=split, ok_ng=ok_ng) for one in src])
         out[name] = cs
         print(f"{name}: {len(cs)} crops {cs.counts()} ({time.time() - t:.1f} s)", flush=True)
         for fs in FEATURE_SETS:
@@ -140,6 +150,7 @@ def main() -> None:
     results: dict = {"machine": machine_description(),
                      "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
                      "crops": {k: {"n": len(v), "counts": v.counts()} for k, v in crops.items()},
+                     "sim_plants": args.sim_plants, "sim_val_plants": max(args.sim_plants // 3, 2),
                      "runs": []}
     plan = [("real+sim", train_names, fs, kind, False) for fs in FEATURE_SETS for kind in KINDS]
     plan += [("real+sim, 2-stage", train_names, "colour_texture", "lr", True)]  # rotten gate + ripeness model
@@ -171,7 +182,9 @@ def main() -> None:
         if args.ship and training == "real+sim" and fs == args.ship_features:
             path = ROOT / "models" / f"ripeness_{kind}.npz"
             clf.meta["validation"] = {vn: {"accuracy": v[vn]["accuracy"], "macro_f1": v[vn]["macro_f1"]} for vn in val_names}
-            clf.meta["sim_datasets"] = {"train_seed": SIM_TRAIN_SEED, "val_seed": SIM_VAL_SEED, "plants": args.sim_plants}
+            clf.meta["sim_datasets"] = {"train_seeds": [SIM_TRAIN_SEED, SIM_TRAIN_SEED + QS_SEED_OFFSET],
+                                        "val_seeds": [SIM_VAL_SEED, SIM_VAL_SEED + QS_SEED_OFFSET],
+                                        "viewpoints": ["random", "quarter-sphere"], "plants": args.sim_plants}
             n = clf.save(path)
             print(f"  shipped {path} ({n} bytes)", flush=True)
         OUT.mkdir(exist_ok=True)  # after every run, so that a long run leaves its numbers so far
@@ -198,8 +211,9 @@ def markdown(res: dict) -> str:
         "",
         f"- Laboro val (`laboro_split`, 1024 px photos): {cnt('laboro_val')}",
         f"- OK/NG val (`okng_split`, OK -> ripe, NG -> rotten): {cnt('okng_val')}",
-        f"- simulated val (`p2ag simulate --viewpoints random --seed {SIM_VAL_SEED}`, other plants than the training "
-        f"set's seed {SIM_TRAIN_SEED}): {cnt('sim_val')}",
+        f"- simulated val (`p2ag simulate`, {res.get('sim_val_plants', '?')} plants with random viewpoints, seed {SIM_VAL_SEED}, "
+        f"and as many with quarter-sphere views, seed {SIM_VAL_SEED + QS_SEED_OFFSET}; other plants than the training "
+        f"sets' seeds {SIM_TRAIN_SEED} and {SIM_TRAIN_SEED + QS_SEED_OFFSET}, {res.get('sim_plants', '?')} plants each): {cnt('sim_val')}",
         f"- training: Laboro train {c['laboro_train']['n']} + extra-640 {c['laboro_extra640']['n']} + OK/NG train "
         f"{c['okng_train']['n']} + simulated {c['sim_train']['n']} crops",
         "",
