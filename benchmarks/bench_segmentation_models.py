@@ -2,10 +2,12 @@
 
     .venv/bin/python benchmarks/bench_segmentation_models.py [--part accuracy|speed|all]
         [--backbones slim resnet18 resnet50] [--sizes 384 512 550] [--repeats 10] [--threads 2]
-        [--yolo-python /tmp/yolo-venv/bin/python]
+        [--yolo-python /tmp/yolo-venv/bin/python] [--ripeness-head MODEL.onnx --ripeness-head-notes TEXT]
 
 accuracy: ``p2ag eval segmentation --split val`` for the shipped YOLACT model and the classical
-baseline on the same photos (laboro-tomato/train, val split), results in out/bench_seg_*.json.
+baseline on the same photos (laboro-tomato/train, val split), results in out/bench_seg_*.json;
+with ``--ripeness-head``, a YOLACT trained with the four ripeness classes is scored on its own
+labels next to the shipped segmenter + classifier.
 speed: each backbone's network (random weights: speed does not depend on them) exported to ONNX
 and timed in onnxruntime, batch 1, median of ``--repeats`` runs after warm-up; the shipped
 model's whole ``segment()`` (resize, network, Fast NMS, masks at 1024x768) on val photos; and,
@@ -177,6 +179,11 @@ def accuracy(args) -> dict:
         out[f"sim_{name}"] = evaluate_segmentation(sim, sim / "annotations.json", OUT / f"bench_seg_{name}_simval.json",
                                                    segmenter=name, threads=args.threads, progress=False)
         print("sim", name, out[f"sim_{name}"]["agnostic"], flush=True)
+    if args.ripeness_head:  # a YOLACT trained with the four ripeness classes, scored on its own labels
+        out["ripeness_head"] = evaluate_segmentation(d / "images", d / "annotations.json", OUT / "bench_seg_ripeness_head_val.json",
+                                                     model=args.ripeness_head, split="val", threads=args.threads, progress=False)
+        out["ripeness_head"]["notes"] = args.ripeness_head_notes
+        print("ripeness head", out["ripeness_head"]["ripeness"], flush=True)
     out["load_after"] = load_avg()
     return out
 
@@ -207,9 +214,9 @@ def render() -> str:
                           f"{fmt(a['box_ap'])} | {fmt(a['box_ap50'])} | {r['ms_per_image']} | {'-'.join(map(str, r.get('load_avg', []))) or '-'} |")
         parts.append("ms/image is the whole `segment()` on a full-size photo (YOLACT: resize, network, Fast NMS and up to 100 "
                      "masks at score >= 0.05). The model is far from the 0.85 mask AP50 aimed for: it was trained from scratch on "
-                     "these two CPU cores, 75 minutes on real photos and then 26 minutes on real photos plus simulated plants "
-                     "(see models/yolact_tomato.md); the classical colour baseline is much weaker still on these cluttered "
-                     "greenhouse photos.")
+                     "these two CPU cores, in stages on real photos and then real photos plus simulated plants "
+                     "(models/yolact_tomato.md gives the stages and their minutes); the classical colour baseline is much weaker "
+                     "still on these cluttered greenhouse photos.")
         sims = [(n, acc[f"sim_{n}"]) for n in ("yolact", "classical") if f"sim_{n}" in acc]
         if sims:
             rows = "\n".join(f"| {'YOLACT' if n == 'yolact' else 'classical baseline'} | {fmt(r['agnostic']['mask_ap'])} | "
@@ -221,6 +228,16 @@ def render() -> str:
         if rip:
             parts.append(f"Ripeness (YOLACT + classifier `{y.get('classifier')}`, Laboro classes mapped to ripe/half_ripe/unripe): "
                          f"mask AP {fmt(rip['mask_ap'])}, mask AP50 {fmt(rip['mask_ap50'])}, box AP50 {fmt(rip['box_ap50'])}.")
+        head = acc.get("ripeness_head")
+        if head and head.get("ripeness"):
+            rows = [("shipped one-class YOLACT + classifier `" + str(y.get("classifier")) + "`", y), ("YOLACT with a ripeness head (" +
+                    Path(head["model"]).name + ")", head)]
+            table = ("| perception | ripeness mask AP | ripeness mask AP50 | ripeness box AP50 | agnostic mask AP50 |\n|---|---|---|---|---|")
+            for label, r in rows:
+                table += (f"\n| {label} | {fmt(r['ripeness']['mask_ap'])} | {fmt(r['ripeness']['mask_ap50'])} | "
+                          f"{fmt(r['ripeness']['box_ap50'])} | {fmt(r['agnostic']['mask_ap50'])} |")
+            parts.append("Ripeness head against the separate classifier (`--part accuracy --ripeness-head MODEL`, Laboro val, "
+                         "the same mapping of Laboro's classes):\n\n" + table + (f"\n\n{head['notes']}" if head.get("notes") else ""))
     if SPEED_JSON.exists():
         sp = json.loads(SPEED_JSON.read_text())
         parts.append(f"Speed: {sp['machine']} (1-minute load average {sp['load_before']}-{sp['load_after']})")
@@ -264,6 +281,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=10, help="timed runs per network (median)")
     ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads")
     ap.add_argument("--yolo-python", default=None, help="a Python with ultralytics, to export yolov8n-seg for comparison")
+    ap.add_argument("--ripeness-head", default=None, help="ONNX model of a YOLACT trained with --classes ripeness, scored "
+                    "against the shipped segmenter + classifier (accuracy)")
+    ap.add_argument("--ripeness-head-notes", default="", help="one line on how that model was trained, printed under its table")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     if args.part in ("accuracy", "all"):
