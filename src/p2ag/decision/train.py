@@ -82,11 +82,13 @@ def write_models(paper: PickModel, extended: PickModel, report: dict[str, Any], 
     return [p1, p2]
 
 
-def model_card(report: dict[str, Any], perception: str, seeds: Sequence[int], depth_modes: Sequence[str]) -> str:
+def model_card(report: dict[str, Any], perception: str, seeds: Sequence[int], depth_modes: Sequence[str],
+               n_perceptions: int = 1) -> str:
     def fmt(m: dict[str, Any]) -> str:
         f = lambda v: "n/a" if v is None or v != v else f"{v:.3f}"  # noqa: E731
         return f"accuracy {f(m['accuracy'])}, precision {f(m['precision'])}, recall {f(m['recall'])} (n = {m['n']})"
 
+    turns = " (taking turns across plants, a full round of depth modes each)" if n_perceptions > 1 else ""
     return f"""# Pick models: `pick_paper.json`, `pick_extended.json`
 
 Logistic regression (scikit-learn, balanced class weights, standardised features), stored as a
@@ -108,8 +110,7 @@ mean "no pick".
 ## Training data
 
 `p2ag train pick` on {len(seeds)} simulated plants (seeds {min(seeds)}..{max(seeds)}, disjoint from the
-evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}
-(several perceptions take turns, a full round of depth modes each).
+evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}{turns}.
 One four-view look per plant; each map fruit is matched to the true fruit it stands for. Label 1
 ("should pick") when that fruit is ripe, reachable (IK for the pre-grasp and grasp poses of its
 best true approach) and graspable, and its approach corridor is clear of the other fruit; map
@@ -158,5 +159,5 @@ def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequ
     paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
     write_models(paper, extended, report, out_dir)
     with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
-        tmp.write_text(model_card(report, description, seeds, depth_modes))
+        tmp.write_text(model_card(report, description, seeds, depth_modes, n_perceptions=len(percs)))
     return report
