@@ -52,8 +52,9 @@ SIM_TRAIN_SEED, SIM_VAL_SEED = 7000, 9000
 QS_SEED_OFFSET = 100  # quarter-sphere datasets take seed + 100 (other plants than the random-view ones)
 
 
-def _src(rel: str) -> Source:
-    return Source(DATA / rel / "annotations.json", DATA / rel / "images")
+def _src(rel: str) -> list[Source]:
+    """One shared dataset as a crop set's list of sources (simulated crop sets have two)."""
+    return [Source(DATA / rel / "annotations.json", DATA / rel / "images")]
 
 
 def simulate(out: Path, plants: int, seed: int, viewpoints: str = "random") -> Path:
@@ -70,6 +71,7 @@ def simulate(out: Path, plants: int, seed: int, viewpoints: str = "random") -> P
 
 def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
     cache = OUT / "bench_classification_features.npz"
+
     def sim(kind: str, seed: int, plants: int) -> list[Source]:
         qs = seed + QS_SEED_OFFSET
         d1 = simulate(OUT / f"sim_cls_{kind}_{seed}_{plants}", plants, seed)
@@ -87,9 +89,6 @@ def gather(sim_plants: int, refresh: bool) -> dict[str, CropSet]:
         "sim_val": (sim("val", SIM_VAL_SEED, n_val), "all", False),
     }
     key = json.dumps({k: [str(v[0]), v[1]] for k, v in specs.items()}, sort_keys=True)
-    for name, (src, split, ok_ng) in specs.items():
-        if not isinstance(src, list):
-            specs[name] = ([src], split, ok_ng)
     if cache.is_file() and not refresh:
         z = np.load(cache, allow_pickle=False)
         if str(z["key"]) == key:

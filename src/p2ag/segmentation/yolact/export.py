@@ -23,13 +23,12 @@ OUTPUT_NAMES = ["loc", "conf", "coef", "proto"]
 
 
 def load_checkpoint(path: str | Path, device: str = "cpu"):
-    import torch
-
     from p2ag.segmentation.yolact.config import YolactConfig
     from p2ag.segmentation.yolact.model import Yolact
+    from p2ag.segmentation.yolact.train import read_checkpoint
 
+    ck = read_checkpoint(path, device)
     try:
-        ck = torch.load(path, map_location=device, weights_only=False)
         cfg = YolactConfig.from_dict(ck["config"])
         model = Yolact(cfg)
         model.load_state_dict(ck["model"])

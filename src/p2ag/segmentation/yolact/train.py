@@ -44,6 +44,23 @@ class TrainOptions:
     repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
 
 
+def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
+    """A checkpoint written by :func:`train` (``last.pt`` / ``best.pt``): a dict with at least
+    ``config`` and ``model``. Anything else is an InputError naming the file."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("checkpoint not found", path)
+    try:
+        ck = torch.load(path, map_location=device, weights_only=False)
+    except Exception as exc:  # noqa: BLE001 - any failure means: not one of our checkpoints
+        raise InputError(f"not a YOLACT checkpoint ({type(exc).__name__})", path) from None
+    if not isinstance(ck, dict) or not isinstance(ck.get("model"), dict) or not isinstance(ck.get("config"), dict):
+        raise InputError("not a YOLACT checkpoint (no model weights and config)", path)
+    return ck
+
+
 def load_matching_weights(model: Any, state: dict[str, Any]) -> tuple[int, list[str]]:
     """Copy into ``model`` every tensor of ``state`` whose name and shape match (fine-tuning from a
     checkpoint with another head, e.g. the one-class model into the four ripeness classes).
@@ -129,6 +146,7 @@ def train(opt: TrainOptions) -> Path:
     torch.manual_seed(opt.seed)
     device = opt.device or ("cuda" if torch.cuda.is_available() else "cpu")
     out = Path(opt.out)
+    init_ck = read_checkpoint(opt.init, device) if opt.init is not None and not opt.resume else None
     out.mkdir(parents=True, exist_ok=True)
     last_path, best_path = out / "last.pt", out / "best.pt"
 
@@ -137,7 +155,7 @@ def train(opt: TrainOptions) -> Path:
     optim = torch.optim.AdamW(model.parameters(), lr=opt.lr, weight_decay=opt.weight_decay)
     state = {"iter": 0, "elapsed": 0.0, "epoch": 0, "best_ap": -1.0}
     if opt.resume and last_path.exists():
-        ck = torch.load(last_path, map_location=device, weights_only=False)
+        ck = read_checkpoint(last_path, device)
         cfg = YolactConfig.from_dict(ck["config"])
         model = Yolact(cfg).to(device)
         model.load_state_dict(ck["model"])
@@ -147,9 +165,8 @@ def train(opt: TrainOptions) -> Path:
         console.log(f"resumed from {last_path} at iteration {state['iter']} ({state['elapsed'] / 60:.1f} min)")
     elif opt.resume:
         console.log(f"no checkpoint at {last_path}: starting afresh")
-    elif opt.init is not None:
-        ck = torch.load(opt.init, map_location=device, weights_only=False)
-        loaded, skipped = load_matching_weights(model, ck["model"])
+    elif init_ck is not None:
+        loaded, skipped = load_matching_weights(model, init_ck["model"])
         console.log(f"initialised from {opt.init}: {loaded} tensors loaded"
                     + (f", {len(skipped)} kept fresh (shape or name differs: {', '.join(skipped[:4])}"
                        f"{' ...' if len(skipped) > 4 else ''})" if skipped else ""))
