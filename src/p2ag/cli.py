@@ -56,6 +56,25 @@ def run(
                      classify=not no_classifier, threads=threads, overlays=overlays)
 
 
+# ----------------------------------------------------------------------------- plan
+@app.command()
+def plan(
+    frames: Path = typer.Option(..., "--frames", help="Frame folder of recorded views: camera.json with a T_base_cam per frame, rgb/NAME.png|jpg, depth/NAME.png (uint16 mm)."),
+    out: Path = typer.Option(..., "--out", help="Output folder: NAME.json + NAME_overlay.png per view (as p2ag run), map.json, map.png, plan.json, figure5.png."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact', 'classical', or 'auto' (yolact when its model is present, else classical)."),
+    pick_model: str = typer.Option("default", "--pick-model", help="Pick model: 'default' (the better shipped one), 'extended', 'paper', or a pick-model JSON file."),
+    views: Optional[str] = typer.Option(None, "--views", help="Comma-separated frame names to use as the views, in that order (default: every frame of the folder)."),
+    model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
+    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+) -> None:
+    """Map the plant from recorded views and decide which fruit to pick: one perception cycle of the paper, no arm."""
+    from p2ag.harvest.plan import parse_views, run_plan
+
+    run_plan(frames, out, segmenter=segmenter, pick_model=pick_model, views=parse_views(views), model_path=model,
+             classifier_path=classifier, threads=threads, log=_stderr)
+
+
 # ----------------------------------------------------------------------------- demo
 @app.command()
 def demo(
@@ -113,7 +132,7 @@ def train_pick(
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from p2ag.decision.train import run_train_pick
+    from p2ag.sim.survey import run_train_pick
 
     modes = _depth_modes(depth)
     kinds = [p.strip() for p in perception.split(",") if p.strip()]

@@ -76,6 +76,12 @@ class Pipeline:
         clf = load_classifier(classifier_path) if classify else None
         return cls(seg, clf)
 
+    @property
+    def description(self) -> str:
+        """``pipeline (Segmenter + Classifier)``: what perceives, in words."""
+        clf = type(self.classifier).__name__ if self.classifier is not None else "none"
+        return f"pipeline ({type(self.segmenter).__name__} + {clf})"
+
     def process(self, frame: Frame, view: str | None = None, keep_masks: bool = False) -> FrameResult:
         timings: dict[str, float] = {}
         t0 = time.perf_counter()

@@ -13,51 +13,75 @@ mujoco = pytest.importorskip("mujoco")
 
 from p2ag.decision.grasp import GraspPlanner  # noqa: E402
 from p2ag.decision.pick import default_pick_model  # noqa: E402
+from p2ag.evaluation.harvest import run_trial  # noqa: E402
+from p2ag.harvest.robot import Robot  # noqa: E402
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints  # noqa: E402
-from p2ag.sim.harvest import HarvestConfig, HarvestWorld, Perception, execute_pick, ground_truth, harvest_plant, sim_grasp_config  # noqa: E402
+from p2ag.sim.oracle import ground_truth, score_pick  # noqa: E402
 from p2ag.sim.plant import generate_plant  # noqa: E402
+from p2ag.sim.robot import HarvestConfig, SimRobot  # noqa: E402
 from p2ag.sim.scene import SimWorld  # noqa: E402
 from p2ag.types import Fruit  # noqa: E402
 
+EASY_SEED = 0  # plant 0 has a ripe, reachable fruit whose approach is well clear (asserted below)
 
-def easy_plant(max_seed: int = 12):
-    """The first plant seed with a ripe, reachable fruit whose approach is well clear."""
-    planner = GraspPlanner(sim_grasp_config())
-    for seed in range(max_seed):
-        world = SimWorld(generate_plant(seed), scene_seed=seed)
-        hw = HarvestWorld(world, HarvestConfig())
-        vps = {v.name: v.eye_base_m for v in quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=0.45)}
-        gt = ground_truth(hw, planner, vps)
-        easy = [g for g in gt if g.pickable and g.clearance_m > 0.005]
-        if easy:
-            return seed, world, hw, planner, vps, gt, max(easy, key=lambda g: g.clearance_m)
-        world.close()
-    pytest.skip(f"no plant with an easy ripe fruit among seeds 0..{max_seed - 1}")
+
+def easy_plant(seed: int = EASY_SEED):
+    world = SimWorld(generate_plant(seed), scene_seed=seed)
+    robot = SimRobot(world, HarvestConfig(), seed=seed)
+    planner = GraspPlanner(robot.grasp_config)
+    vps = {v.name: v.eye_base_m for v in quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=0.45)}
+    gt = ground_truth(robot, planner, vps)
+    easy = [g for g in gt if g.pickable and g.clearance_m > 0.005]
+    assert easy, f"plant {seed} no longer has an easy ripe fruit: pick another fixed seed"
+    return world, robot, planner, vps, gt, max(easy, key=lambda g: g.clearance_m)
+
+
+def test_sim_robot_is_a_robot():
+    with SimWorld(generate_plant(1), scene_seed=1, max_size=(320, 240)) as world:
+        assert isinstance(SimRobot(world), Robot)
 
 
 def test_grasp_of_an_easy_fruit_detaches_it_and_nothing_else():
-    seed, world, hw, planner, vps, gt, target = easy_plant()
+    world, robot, planner, vps, gt, target = easy_plant()
     try:
         fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
         plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
         assert plan.pick and plan.reachable
-        before = hw.fruit_center(target.id)
-        out = execute_pick(hw, plan, target.id)
-        assert out.success, out.reason
-        assert out.knocked_off == []
-        assert [d["fruit"] for d in out.detached] == [target.id]
-        assert np.linalg.norm(np.array(out.target_in_tool_m)) < 0.02  # between the pads after the retreat
-        assert not hw.attached(target.id) and all(hw.attached(g.id) for g in gt if g.id != target.id)
+        assert robot.can_reach([plan.T_base_pregrasp, plan.T_base_grasp])
+        before = robot.hw.fruit_center(target.id)
+        report = robot.execute(plan)
+        assert report.status == "picked", report.reason
+        out = score_pick(robot.last_pick, target.id)
+        assert out["success"], out["reason"]
+        assert out["knocked_off"] == []
+        assert [d["fruit"] for d in out["detached"]] == [target.id]
+        assert np.linalg.norm(np.array(out["target_in_tool_m"])) < 0.02  # between the pads after the retreat
+        assert target.id in robot.removed and all(robot.hw.attached(g.id) for g in gt if g.id != target.id)
         assert np.linalg.norm(before - target.center) < 1e-9
+    finally:
+        world.close()
+
+
+def test_an_unreachable_plan_is_refused_without_moving():
+    world, robot, planner, vps, gt, target = easy_plant()
+    try:
+        fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
+        plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+        far = plan.T_base_grasp.copy()
+        far[:3, 3] += [3.0, 0.0, 0.0]
+        assert not robot.can_reach([far])
+        plan.T_base_pregrasp = far
+        q = robot.world.arm_qpos()
+        report = robot.execute(plan)
+        assert report.status == "refused" and "out of reach" in report.reason
+        assert robot.last_pick is None and np.allclose(robot.world.arm_qpos(), q)
     finally:
         world.close()
 
 
 @pytest.mark.slow
 def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
-    seed, world, hw, *_ = easy_plant()
-    world.close()
-    rec = harvest_plant(seed, default_pick_model(), Perception("gt"), HarvestConfig(max_cycles=6))
+    rec = run_trial(EASY_SEED, default_pick_model(), "gt", HarvestConfig(max_cycles=6)).to_json()
     assert rec["ripe_reachable"] >= 1
     assert rec["successes"] >= 1 and rec["picked_ripe_reachable"] >= 1
     cls = {g["id"]: g["cls"] for g in rec["gt"]}

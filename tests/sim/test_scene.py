@@ -166,11 +166,11 @@ def test_stereo_depth_is_close_on_fruit(world):
 def test_one_pass_ids_equal_the_segmentation_pass(world, small_camera):
     vp = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=0.4)[0]
     assert world.move_camera_to(vp.T_base_cam).ok
-    world._set_fov(small_camera)
+    world.camera.set_fov(small_camera)
     mujoco.mj_forward(world.model, world.data)
-    r = world.renderer(small_camera.width, small_camera.height)
-    d1, ids1 = world._render_depth_and_ids(r)
-    d2, ids2 = world._render_depth_and_ids(r, separate_passes=True)
+    r = world.camera.renderer(small_camera.width, small_camera.height)
+    d1, ids1 = world.camera.depth_and_ids(r)
+    d2, ids2 = world.camera.depth_and_ids(r, separate_passes=True)
     assert np.array_equal(d1, d2)
     assert np.array_equal(ids1, ids2) and ids1.any()
 

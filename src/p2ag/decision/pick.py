@@ -209,6 +209,15 @@ def default_pick_model(kind: str | None = None) -> PickModel:
     return loaded[named[0]] if named else loaded.get("extended", next(iter(loaded.values())))
 
 
+def resolve_pick_model(choice: str | None) -> PickModel:
+    """A ``--pick-model`` option: ``default`` (or None), ``paper``, ``extended``, or a model file."""
+    if choice in (None, "", "default"):
+        return default_pick_model()
+    if choice in DEFAULT_MODEL_NAMES:
+        return default_pick_model(choice)
+    return PickModel.load(Path(choice))
+
+
 def fallback_model(kind: str = "extended") -> PickModel:
     """A hand-set prior (used only when the shipped JSON is missing): near, wide, clear fruit."""
     feats = PAPER_FEATURES if kind == "paper" else EXTENDED_FEATURES

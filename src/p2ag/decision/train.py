@@ -1,4 +1,5 @@
-"""``p2ag train pick``: fit the paper's and the extended pick model on simulated plants.
+"""Fitting the paper's and the extended pick model on labelled rows (``p2ag train pick``; the
+rows come from simulated plants, :mod:`p2ag.sim.survey`).
 
 Labels come from the simulator: a fruit of the map should be picked when the true fruit it
 stands for is ripe, within the arm's reach (IK) and not blocked for the gripper (the approach
@@ -11,34 +12,12 @@ metadata, and :func:`p2ag.decision.pick.default_pick_model` picks the better one
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickModel, binary_metrics
 from p2ag.errors import InputError
-
-
-def collect_rows(seeds: Sequence[int], perception: Any, depth_modes: Sequence[str] = ("ideal", "stereo"),
-                 progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
-    """Survey each plant once. ``perception`` is one :class:`~p2ag.sim.harvest.Perception` or a
-    sequence of them; plants take the depth modes in turn, then the next perception, so that
-    every (perception, depth) pair gets about the same number of plants."""
-    from p2ag.sim.harvest import HarvestConfig, survey_plant
-
-    percs = list(perception) if isinstance(perception, (list, tuple)) else [perception]
-    rows: list[dict[str, Any]] = []
-    for k, s in enumerate(seeds):
-        cfg = HarvestConfig(depth_mode=depth_modes[k % len(depth_modes)])
-        perc = percs[(k // len(depth_modes)) % len(percs)]
-        out = survey_plant(int(s), perc, cfg)
-        for r in out["rows"]:
-            r["depth_mode"] = cfg.depth_mode
-            r["perception"] = perc.kind
-        rows.extend(out["rows"])
-        if progress:
-            progress(k + 1)
-    return rows
 
 
 def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str, Any] | None = None) -> tuple[PickModel, PickModel, dict[str, Any]]:
@@ -131,33 +110,3 @@ these numbers noisy; `p2ag eval harvest` reports the pick model on fresh plants.
 Simulated plants only (the project's procedural greenhouse); "blocked" means blocked by other
 fruit (leaves and stems do not collide in the simulator). No real-robot data.
 """
-
-
-def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequence[str] = "gt",
-                   depth_modes: Sequence[str] = ("ideal", "stereo")) -> dict[str, Any]:
-    """``p2ag train pick``: survey ``plants`` simulated plants, fit both models, write them
-    (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``.
-    ``perception``: ``"gt"``, ``"pipeline"`` or several of them, taking turns across plants."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from p2ag.io.atomic import atomic_path
-    from p2ag.sim.harvest import Perception
-
-    if plants < 4:
-        raise InputError(f"--plants must be at least 4, got {plants}")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out must be a folder", out_dir)
-    kinds = [perception] if isinstance(perception, str) else list(perception)
-    percs = [Perception(kind) for kind in kinds]
-    description = " and ".join(p.description for p in percs)
-    seeds = list(range(seed, seed + plants))
-    with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
-        task = prog.add_task("", total=plants)
-        rows = collect_rows(seeds, percs, depth_modes, progress=lambda k: prog.update(task, completed=k))
-    meta = {"perception": description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
-    paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
-    write_models(paper, extended, report, out_dir)
-    with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
-        tmp.write_text(model_card(report, description, seeds, depth_modes, n_perceptions=len(percs)))
-    return report

@@ -1,49 +1,43 @@
-"""Harvest metrics: the map against the simulator's ground truth, the pick model, the harvest.
+"""Harvest trials in simulation, scored against the simulator's ground truth.
 
-Pure functions over plain arrays and the simulator's :class:`~p2ag.sim.plant.PlantSpec`;
-``evaluate_harvest`` (``p2ag eval harvest``) runs the simulated trials and aggregates them.
+:func:`run_trial` harvests one simulated plant: a :class:`~p2ag.sim.robot.SimRobot` driven by the
+robot-agnostic :class:`~p2ag.harvest.loop.HarvestLoop`, with a :class:`TrialScorer` listening to the
+loop and scoring each cycle with the oracle (:mod:`p2ag.sim.oracle`). :func:`evaluate_harvest`
+(``p2ag eval harvest``) runs trials over many plants and aggregates map, pick-model and harvest
+metrics; :func:`run_bench` (``p2ag bench``) times the perception cycle on saved frames.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Sequence
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.decision.pick import PickModel, binary_metrics, decide, default_pick_model, resolve_pick_model
+from p2ag.errors import InputError
+from p2ag.harvest.loop import HarvestLoop, LoopListener
+from p2ag.harvest.observe import Look, Perception, observe_views
+from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
+from p2ag.harvest.records import CycleRecord
+from p2ag.harvest.replay import ReplayRobot
+from p2ag.io.atomic import write_json
+from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
+from p2ag.pipeline import Pipeline
+from p2ag.sim.oracle import GTFruit, MapMatch, ground_truth, match_to_gt, nearest_gt_id, score_pick, visible_ids
+from p2ag.sim.plant import generate_plant
+from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot
+from p2ag.sim.scene import SimWorld
 from p2ag.types import Fruit
 
-
-def gt_radius(radii_m: np.ndarray) -> float:
-    """Radius of the sphere standing in for a (slightly flattened) ellipsoid: the mean semi-axis."""
-    return float(np.mean(np.asarray(radii_m, float)))
-
-
-@dataclass
-class MapMatch:
-    pairs: list[tuple[int, int, float]]  # (map index, gt index, centre distance m)
-    unmatched_map: list[int]
-    unmatched_gt: list[int]
-
-
-def match_to_gt(est_centers: Sequence[np.ndarray], gt_centers: Sequence[np.ndarray], gt_radii: Sequence[float],
-                gate_abs_m: float = 0.01) -> MapMatch:
-    """One-to-one (Hungarian) matching of map fruits to true fruits; a pair counts when the
-    estimated centre lies within the true radius + ``gate_abs_m`` of the true centre."""
-    E = np.asarray(est_centers, float).reshape(-1, 3)
-    G = np.asarray(gt_centers, float).reshape(-1, 3)
-    if len(E) == 0 or len(G) == 0:
-        return MapMatch([], list(range(len(E))), list(range(len(G))))
-    D = np.linalg.norm(E[:, None, :] - G[None, :, :], axis=2)
-    gate = np.asarray(gt_radii, float)[None, :] + gate_abs_m
-    cost = np.where(D < gate, D, 1e6)
-    rows, cols = linear_sum_assignment(cost)
-    pairs = [(int(i), int(j), float(D[i, j])) for i, j in zip(rows, cols) if cost[i, j] < 1e6]
-    mi = {p[0] for p in pairs}
-    gi = {p[1] for p in pairs}
-    return MapMatch(pairs, [i for i in range(len(E)) if i not in mi], [j for j in range(len(G)) if j not in gi])
+PERCEPTIONS = ("pipeline", "gt")
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:
@@ -122,26 +116,169 @@ def _median(values: Sequence[float]) -> float | None:
     return percentile(values, 50)
 
 
+# ----------------------------------------------------------------------------- one trial
+@dataclass
+class TrialRecord:
+    """One simulated plant harvested by the loop, scored by the oracle (keys: docs/FORMATS.md)."""
+
+    plant_seed: int
+    mode: str  # the policy: "map" or "direct"
+    gt: list[GTFruit]  # the plant at the start
+    cycles: list[CycleRecord] = field(default_factory=list)
+    attempts: int = 0
+    successes: int = 0
+    picked_ripe_reachable: int = 0
+    wrong_picks: int = 0
+    knocked_off_ids: list[int] = field(default_factory=list)
+    ripe_left: int = 0
+    map: dict[str, Any] | None = None  # the first look's map against the truth
+    pick_rows: list[dict[str, Any]] = field(default_factory=list)  # the first decision's rows, for pick-model metrics
+
+    @property
+    def ripe_reachable_ids(self) -> list[int]:
+        return [g.id for g in self.gt if g.ripe_reachable]
+
+    def to_json(self, with_pick_rows: bool = True) -> dict[str, Any]:
+        out = {"plant_seed": self.plant_seed, "mode": self.mode, "n_fruits": len(self.gt),
+               "ripe_reachable": len(self.ripe_reachable_ids), "pickable_at_start": sum(g.pickable for g in self.gt),
+               "ripe_reachable_ids": self.ripe_reachable_ids, "gt": [g.to_json() for g in self.gt],
+               "cycles": [c.to_json() for c in self.cycles], "attempts": self.attempts, "successes": self.successes,
+               "picked_ripe_reachable": self.picked_ripe_reachable, "wrong_picks": self.wrong_picks,
+               "knocked_off": len(self.knocked_off_ids), "knocked_off_ids": list(self.knocked_off_ids),
+               "ripe_left": self.ripe_left, "map": self.map}
+        if with_pick_rows:
+            out["pick_rows"] = self.pick_rows
+        return out
+
+
+class TrialScorer(LoopListener):
+    """Listens to the loop and scores it with the oracle: the truth at each cycle, the true
+    fruit behind each target, what each attempt really did."""
+
+    def __init__(self, robot: SimRobot, planner: GraspPlanner, view_positions: dict[str, np.ndarray], trial: TrialRecord,
+                 on_cycle: Callable[[CycleRecord], None] | None = None,
+                 on_look: Callable[[int, Look, Choice], None] | None = None):
+        self.robot, self.planner, self.view_positions, self.trial = robot, planner, view_positions, trial
+        self.gt: list[GTFruit] = trial.gt
+        self.reach0 = {g.id: g.reachable for g in trial.gt}
+        self.target_gt: int | None = None
+        self._on_cycle, self._on_look = on_cycle, on_look
+
+    def on_cycle_start(self, cycle: int) -> None:
+        if cycle == 0:
+            self.gt = self.trial.gt
+            return
+        # the reach of the remaining fruit does not change: reuse the first IK answers
+        self.gt = ground_truth(self.robot, self.planner, self.view_positions, check_ik=False)
+        for g in self.gt:
+            g.reachable = self.reach0.get(g.id, g.reachable)
+
+    def on_choice(self, cycle: int, look: Look, choice: Choice) -> None:
+        gt = self.gt
+        self.target_gt = nearest_gt_id(choice.target_point_base_m, gt) if choice.plan.pick else None
+        if self._on_look is not None:
+            self._on_look(cycle, look, choice)
+        if cycle != 0:
+            return
+        fruits = look.semantic_map.fruits()
+        seen = visible_ids(self.robot, look)
+        rec, match = map_record(fruits, [g.center for g in gt], [g.radius for g in gt], [g.cls for g in gt],
+                                [g.id in seen for g in gt])
+        self.trial.map = rec
+        dec = choice.decision
+        if dec is not None:
+            gt_by_idx = {i: gt[j] for i, j, _ in match.pairs}
+            for i, f in enumerate(fruits):
+                g = gt_by_idx.get(i)
+                self.trial.pick_rows.append({"features": dec.features[f.id], "label": f.label, "y": int(g.pickable) if g else 0,
+                                             "p": dec.probabilities[f.id], "gt_id": None if g is None else g.id})
+
+    def on_cycle(self, record: CycleRecord, look: Look, choice: Choice) -> None:
+        t = self.trial
+        if record.report is not None:
+            target = self.target_gt
+            physics = self.robot.last_pick if record.report.status != "refused" else None
+            out = score_pick(physics, target, record.report.reason)
+            out["wall_s"] = round(record.report.wall_s, 3)
+            record.outcome = out
+            t.attempts += 1
+            t.successes += int(out["success"])
+            t.picked_ripe_reachable += int(out["success"] and target in t.ripe_reachable_ids)
+            gtd = {g.id: g for g in self.gt}
+            if target is None or not gtd[target].ripe_reachable:
+                t.wrong_picks += 1
+            t.knocked_off_ids.extend(out["knocked_off"])
+        t.cycles.append(record)
+        if self._on_cycle is not None:
+            self._on_cycle(record)
+
+
+def make_perception(kind: str, robot: SimRobot, pipeline: Pipeline | None = None) -> Perception:
+    """``pipeline`` (the given or default :class:`~p2ag.pipeline.Pipeline`) or ``gt`` (the renderer's masks, true labels)."""
+    if kind == "gt":
+        return GroundTruthPerception(robot)
+    if kind == "pipeline":
+        return pipeline if pipeline is not None else Pipeline.default(threads=2)
+    raise InputError(f"perception must be one of {', '.join(PERCEPTIONS)}, got {kind!r}")
+
+
+def perception_description(kind: str, pipeline: Pipeline | None = None) -> str:
+    return GroundTruthPerception.description if kind == "gt" else (pipeline or Pipeline.default(threads=2)).description
+
+
+def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config: HarvestConfig | None = None,
+              mode: str = "map", pipeline: Pipeline | None = None, world: SimWorld | None = None,
+              on_cycle: Callable[[CycleRecord], None] | None = None,
+              on_look: Callable[[int, Look, Choice], None] | None = None) -> TrialRecord:
+    """Harvest one simulated plant until "no pick" (or the cycle limit) and score it.
+
+    ``mode`` ``map``: the paper's policy (four views, map, pick model). ``direct``: the baseline
+    (one look from the centre, nearest fruit labelled ripe).
+    """
+    cfg = config or HarvestConfig()
+    own_world = world is None
+    if world is None:
+        world = SimWorld(generate_plant(plant_seed), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
+    try:
+        robot = SimRobot(world, cfg, seed=plant_seed)
+        planner = GraspPlanner(robot.grasp_config)
+        vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
+        view_positions = {v.name: v.eye_base_m for v in vps}
+        trial = TrialRecord(int(plant_seed), mode, ground_truth(robot, planner, view_positions))
+        if mode == "map":
+            policy: Any = MapPolicy(model, planner, threshold=cfg.threshold)
+        elif mode == "direct":
+            policy = DirectPolicy(planner)
+        else:
+            raise ValueError(f"mode must be 'map' or 'direct', got {mode!r}")
+        scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
+        loop = HarvestLoop(robot, make_perception(perception, robot, pipeline), policy, vps, max_cycles=cfg.max_cycles,
+                           seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer)
+        loop.run()
+        rr = set(trial.ripe_reachable_ids)
+        trial.ripe_left = sum(g.id in rr for g in ground_truth(robot, planner, view_positions, check_ik=False))
+        return trial
+    finally:
+        if own_world:
+            world.close()
+
+
+# ----------------------------------------------------------------------------- many trials
 def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
-                     model_kind: str | None = None, baseline: bool = True, progress: Any | None = None,
-                     model_path: Any | None = None) -> dict[str, Any]:
+                     pick_model: str | PickModel | None = None, baseline: bool = True,
+                     progress: Any | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
-    import time as _time
-
-    from p2ag.decision.pick import PickModel, binary_metrics, default_pick_model
-    from p2ag.sim.harvest import HarvestConfig, Perception, harvest_plant
-
-    model = PickModel.load(model_path) if model_path is not None else default_pick_model(model_kind)
-    perc = Perception(perception)
+    model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
+    pipe = Pipeline.default(threads=2) if perception == "pipeline" else None
     cfg = HarvestConfig(depth_mode=depth_mode)
-    t0 = _time.perf_counter()
+    t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):
         s = seed + k
-        trials.append(harvest_plant(s, model, perc, cfg, mode="map"))
+        trials.append(run_trial(s, model, perception, cfg, mode="map", pipeline=pipe).to_json())
         if baseline:
-            base_trials.append(harvest_plant(s, model, perc, cfg, mode="direct"))
+            base_trials.append(run_trial(s, model, perception, cfg, mode="direct", pipeline=pipe).to_json())
         if progress is not None:
             progress(k + 1)
     rows = [r for t in trials for r in t["pick_rows"]]
@@ -155,7 +292,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "plants": plants,
         "seed": seed,
         "depth": depth_mode,
-        "perception": perc.description,
+        "perception": perception_description(perception, pipe),
         "pick_model_name": model.name,
         "fruits_gt": sum(t["n_fruits"] for t in trials),
         "ripe_reachable": sum(t["ripe_reachable"] for t in trials),
@@ -165,11 +302,11 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                        "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
         "cycle_s": {
-            "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles if c["n_map"] or True]),
+            "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles]),
             "total_median": _median([c["total_s"] for c in cycles]),
             "cycles": len(cycles),
         },
-        "wall_s": round(_time.perf_counter() - t0, 1),
+        "wall_s": round(time.perf_counter() - t0, 1),
         "per_plant": [{k: t[k] for k in ("plant_seed", "n_fruits", "ripe_reachable", "attempts", "successes", "picked_ripe_reachable",
                                          "wrong_picks", "knocked_off", "ripe_left")} for t in trials],
     }
@@ -180,37 +317,18 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
     return report
 
 
-def _resolve_model(pick_model: str):
-    from pathlib import Path
-
-    from p2ag.decision.pick import PickModel, default_pick_model
-
-    if pick_model in ("default", "", None):
-        return None, None
-    if pick_model in ("paper", "extended"):
-        return pick_model, None
-    p = Path(pick_model)
-    PickModel.load(p)  # validate before any work
-    return None, p
-
-
 def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
                      baseline: bool = True) -> dict[str, Any]:
     """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
-    from pathlib import Path
-
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from p2ag.errors import InputError
-    from p2ag.io.atomic import write_json
 
     out = Path(out)
     if out.is_dir():
         raise InputError("--out must be a file name, not a folder", out)
-    kind, path = _resolve_model(pick_model)
+    model = resolve_pick_model(pick_model)  # a bad file fails before any work
     with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
-        rep = evaluate_harvest(plants, seed, depth_mode, perception, model_kind=kind, model_path=path, baseline=baseline,
+        rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
                                progress=lambda k: prog.update(task, completed=k))
     write_json(out, rep)
     return rep
@@ -218,84 +336,55 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
 
 def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2) -> dict[str, Any]:
     """``p2ag bench``: render each plant's four views once, then time the per-view stages, the
-    fusion and the decision on those saved frames (no rendering or physics in the numbers)."""
-    import platform
-    import time as _time
-    from datetime import datetime, timezone
-    from pathlib import Path
-
-    import os
-
+    fusion and the decision on those saved frames (replayed through :func:`observe_views`; no
+    rendering or physics in the numbers)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-    from p2ag.decision.grasp import GraspPlanner
-    from p2ag.decision.pick import decide, default_pick_model
-    from p2ag.io.atomic import write_json
-    from p2ag.mapping.semantic_map import SemanticMap
-    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
-    from p2ag.pipeline import Pipeline
-    from p2ag.sim.harvest import VIEW_NAMES, HarvestConfig, HarvestWorld, sim_grasp_config
-    from p2ag.sim.plant import generate_plant
-    from p2ag.sim.scene import SimWorld
-    from p2ag.types import Frame
 
     cfg = HarvestConfig(depth_mode=depth_mode)
     pipe = Pipeline.default(threads=threads)
     model = default_pick_model()
-    planner = GraspPlanner(sim_grasp_config())
     saved = []
     for k in range(plants):
         s = seed + k
-        world = SimWorld(generate_plant(s), scene_seed=s)
-        hw = HarvestWorld(world, cfg)
-        rng = np.random.default_rng(s)
-        vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
-        frames = []
-        for v in vps:
-            res = world.move_camera_to(v.T_base_cam)
-            if not res.ok:
-                world.set_arm_qpos(res.qpos)
-            rr = world.render(cfg.camera, depth_mode, rng)
-            frames.append(Frame(rgb=rr.rgb, camera=rr.camera, depth_m=rr.depth_m, T_base_cam=rr.T_base_cam, name=v.name))
-        saved.append((frames, {v.name: v.eye_base_m for v in vps}))
-        del hw
-        world.close()
+        with SimWorld(generate_plant(s), scene_seed=s) as world:
+            robot = SimRobot(world, cfg, seed=s)
+            vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
+            frames = []
+            for v in vps:
+                robot.move_camera(v.T_base_cam)
+                fr = robot.capture()
+                fr.name = v.name
+                frames.append(fr)
+            replay = ReplayRobot(frames, robot.grasp_config, source=f"plant {s}")
+            saved.append((replay, {v.name: v.eye_base_m for v in vps}))
+    planner = GraspPlanner(saved[0][0].grasp_config)
     stages: dict[str, list[float]] = {k: [] for k in ("segmentation", "classification", "measurement", "fusion", "decision")}
     cycles: list[float] = []
     n_obs = []
     with Progress(TextColumn("timing cycles"), BarColumn(), MofNCompleteColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants * repeats)
-        for frames, vpos in saved:
+        for replay, vpos in saved:
+            views = replay.viewpoints()
             for r in range(repeats + 1):  # the first round warms up and is not counted
-                t0 = _time.perf_counter()
-                smap = SemanticMap()
-                per = {k: 0.0 for k in stages}
-                for fr in frames:
-                    res = pipe.process(fr, view=fr.name)
-                    for k in ("segmentation", "classification", "measurement"):
-                        per[k] += res.timings_s.get(k, 0.0)
-                    t1 = _time.perf_counter()
-                    smap.add(fr.name, res.observations, T_base_cam=fr.T_base_cam, camera=fr.camera)
-                    per["fusion"] += _time.perf_counter() - t1
-                t1 = _time.perf_counter()
-                fruits = smap.fruits()
-                per["fusion"] += _time.perf_counter() - t1
-                t2 = _time.perf_counter()
-                decide(fruits, model, planner, vpos)
-                per["decision"] = _time.perf_counter() - t2
-                total = _time.perf_counter() - t0
+                t0 = time.perf_counter()
+                look = observe_views(replay, pipe, views)
+                t1 = time.perf_counter()
+                decide(look.semantic_map.fruits(), model, planner, vpos)
+                t2 = time.perf_counter()
                 if r == 0:
                     continue
-                for k in stages:
-                    stages[k].append(per[k])
-                cycles.append(total)
-                n_obs.append(len(smap.observations))
+                for k in ("segmentation", "classification", "measurement"):
+                    stages[k].append(sum(c.timings_s.get(k, 0.0) for c in look.captures))
+                stages["fusion"].append(sum(c.timings_s.get("fusion_add", 0.0) + c.timings_s.get("fusion", 0.0) for c in look.captures))
+                stages["decision"].append(t2 - t1)
+                cycles.append(t2 - t0)
+                n_obs.append(len(look.semantic_map.observations))
                 prog.advance(task)
-    seg = type(pipe.segmenter).__name__
-    clf = type(pipe.classifier).__name__ if pipe.classifier is not None else "none"
     rep = {
         "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning), on saved simulated frames",
-        "segmenter": seg, "classifier": clf, "pick_model": model.name, "depth": depth_mode,
+        "segmenter": type(pipe.segmenter).__name__,
+        "classifier": type(pipe.classifier).__name__ if pipe.classifier is not None else "none",
+        "pick_model": model.name, "depth": depth_mode,
         "image_size": list(cfg.image_size), "plants": plants, "repeats": repeats, "threads": threads,
         "stage_ms_median": {k: round(1000 * float(np.median(v)), 2) for k, v in stages.items()},
         "cycle_ms_median": round(1000 * float(np.median(cycles)), 2),

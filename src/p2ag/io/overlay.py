@@ -7,6 +7,8 @@ coordinate (base frame when known, else camera frame).
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -92,3 +94,55 @@ def draw_overlay(
         for k, text in enumerate(lines):
             _put_text(out, text, (tx, min(h - 4, ty + k * line_h)), scale * 0.7, (255, 255, 255))
     return out
+
+
+def depth_picture(depth_m: np.ndarray | None, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """A colour picture of metric depth (near = warm), black where there is no reading."""
+    if depth_m is None:
+        return np.zeros(tuple(shape or (1, 1)) + (3,), np.uint8)
+    d = np.asarray(depth_m, np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    out = np.zeros(d.shape + (3,), np.uint8)
+    if valid.any():
+        lo, hi = np.percentile(d[valid], [2, 98])
+        norm = np.clip((d - lo) / max(hi - lo, 1e-6), 0, 1)
+        col = cv2.applyColorMap((255 * (1 - norm)).astype(np.uint8), cv2.COLORMAP_TURBO)
+        out = cv2.cvtColor(col, cv2.COLOR_BGR2RGB)
+        out[~valid] = 0
+    return out
+
+
+def figure5(captures: list[Any], fruits: list[Any], scale: float = 0.75) -> np.ndarray:
+    """The paper's Figure 5 as a grid: 3 rows (image, segmentation with labels, depth with 3D
+    coordinates and pick probability) x one column per view. ``captures``: objects with ``name``,
+    ``frame``, ``instances`` and ``observations`` (:class:`p2ag.harvest.observe.ViewCapture`)."""
+    fruit_of = {}
+    for f in fruits:
+        for o in f.observations:
+            fruit_of[id(o)] = f
+    rows: list[list[np.ndarray]] = [[], [], []]
+    for cap in captures:
+        rgb = cap.frame.rgb
+        masks = cap.instances.masks
+        rows[0].append(rgb)
+        rows[1].append(draw_overlay(rgb, cap.observations, masks=masks, show_text=False) if len(cap.observations) else rgb.copy())
+        extras = {}
+        for o in cap.observations:
+            f = fruit_of.get(id(o))
+            if f is not None:
+                p = f.pick_probability
+                extras[o.id] = f"fruit {f.id}" + ("" if p is None else f" pick {p:.2f}")
+        depth_obs = [o for o in cap.observations]
+        rows[2].append(draw_overlay(depth_picture(cap.frame.depth_m, rgb.shape[:2]), depth_obs, masks=None, extras=extras, alpha=0.0))
+    h, w = captures[0].frame.rgb.shape[:2]
+    tiles = []
+    for r, row in enumerate(rows):
+        line = []
+        for c, img in enumerate(row):
+            img = cv2.resize(img, (int(w * scale), int(h * scale)), interpolation=cv2.INTER_AREA)
+            label = f"{captures[c].name}" if r == 0 else ("segmentation + labels" if r == 1 else "depth, xyz (base) + pick p")
+            cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+            cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+            line.append(img)
+        tiles.append(np.concatenate(line, axis=1))
+    return np.concatenate(tiles, axis=0)

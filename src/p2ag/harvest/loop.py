@@ -1,0 +1,148 @@
+"""The harvest loop: look, decide, pick, and again, until "no pick".
+
+One cycle:
+
+1. the camera visits the policy's viewpoints (:func:`~p2ag.harvest.observe.observe_views`) and
+   the semantic map fuses what the perception found;
+2. the policy chooses a target and a grasp (or "no pick", which ends the plant);
+3. the robot has the last word on reach: a plan whose pre-grasp or grasp pose the arm cannot
+   reach is dropped and the policy decides again (up to ``max_refusals`` times);
+4. the robot executes the plan and reports; where an attempt did not pick, the grasp centre is
+   remembered, and a target that failed twice is not tried again.
+
+The loop never sees ground truth. An evaluation that has an oracle (the simulator) listens to
+the loop through :class:`LoopListener` and scores what it did.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from p2ag.harvest.observe import Look, Perception, observe_views
+from p2ag.harvest.policy import Choice, FailureMemory, Policy
+from p2ag.harvest.records import CycleRecord, PickReport
+from p2ag.harvest.robot import Robot
+from p2ag.mapping.viewpoints import Viewpoint
+
+
+class LoopListener:
+    """Hooks an evaluation (or a logger, a viewer) can override; each does nothing by default."""
+
+    def on_cycle_start(self, cycle: int) -> None:
+        """Before the look of ``cycle``."""
+
+    def on_choice(self, cycle: int, look: Look, choice: Choice) -> None:
+        """After the decision, before the robot executes it."""
+
+    def on_cycle(self, record: CycleRecord, look: Look, choice: Choice) -> None:
+        """After the cycle (``record.report`` is the robot's report, None for "no pick")."""
+
+
+@dataclass
+class CycleResult:
+    """A cycle's record plus its look and choice (for pictures and evaluation)."""
+
+    record: CycleRecord
+    look: Look
+    choice: Choice
+
+
+@dataclass
+class HarvestRun:
+    """Every cycle of a run, and why it ended."""
+
+    cycles: list[CycleRecord] = field(default_factory=list)
+    ended: str = ""  # "no pick" or "cycle limit"
+
+    @property
+    def attempts(self) -> int:
+        return sum(c.report is not None for c in self.cycles)
+
+    @property
+    def picked(self) -> int:
+        return sum(c.report is not None and c.report.picked for c in self.cycles)
+
+
+class HarvestLoop:
+    """``HarvestLoop(robot, perception, policy, viewpoints)``: harvest one plant until "no pick".
+
+    ``viewpoints``: where the camera looks from (:func:`p2ag.mapping.viewpoints.quarter_sphere_viewpoints`
+    around the plant, or the recorded views of a replay); the policy's ``views`` pick among them by name.
+    """
+
+    def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint],
+                 max_cycles: int = 12, max_refusals: int = 4, seed: int = 0, listener: LoopListener | None = None):
+        if max_cycles < 1:
+            raise ValueError("max_cycles must be at least 1")
+        self.robot = robot
+        self.perception = perception
+        self.policy = policy
+        self.viewpoints = list(viewpoints)
+        by_name = {v.name: v for v in self.viewpoints}
+        missing = [n for n in policy.views if n not in by_name]
+        if missing:
+            raise ValueError(f"the policy needs views {missing} that are not among the viewpoints {sorted(by_name)}")
+        self.looks = [by_name[n] for n in policy.views]
+        self.view_positions = {v.name: v.eye_base_m for v in self.viewpoints}
+        self.max_cycles = int(max_cycles)
+        self.max_refusals = int(max_refusals)
+        self.rng = np.random.default_rng(seed)
+        self.memory = FailureMemory()
+        self.listener = listener or LoopListener()
+
+    def look(self) -> Look:
+        return observe_views(self.robot, self.perception, self.looks, seed=int(self.rng.integers(1 << 31)))
+
+    def decide(self, look: Look) -> tuple[Choice, list[int]]:
+        """The policy's choice after ``look``, re-decided while the arm refuses the plan's poses;
+        returns the choice and the targets the arm refused."""
+        refused: set[int] = set()
+        order: list[int] = []
+        choice = self.policy.choose(look, self.view_positions, self.memory, refused)
+        while choice.plan.pick and len(order) < self.max_refusals and not self.reachable(choice):
+            refused.add(int(choice.plan.fruit_id))
+            order.append(int(choice.plan.fruit_id))
+            choice = self.policy.choose(look, self.view_positions, self.memory, refused)
+        return choice, order
+
+    def reachable(self, choice: Choice) -> bool:
+        p = choice.plan
+        return p.T_base_pregrasp is not None and p.T_base_grasp is not None and \
+            bool(self.robot.can_reach([p.T_base_pregrasp, p.T_base_grasp]))
+
+    def cycle(self, index: int) -> CycleResult:
+        """One look, one decision and, when there is a plan, one attempt."""
+        self.listener.on_cycle_start(index)
+        t0 = time.perf_counter()
+        look = self.look()
+        t1 = time.perf_counter()
+        choice, refused = self.decide(look)
+        t2 = time.perf_counter()
+        self.listener.on_choice(index, look, choice)
+        report: PickReport | None = None
+        if choice.plan.pick:
+            report = self.robot.execute(choice.plan)
+            if not report.picked:
+                self.memory.add(choice.plan.grasp_center_base_m)
+        t3 = time.perf_counter()
+        rec = CycleRecord(cycle=index, n_map=len(look.semantic_map.fruits()), plan=choice.plan, report=report,
+                          perception_s=look.perception_s, decision_s=t2 - t1, capture_s=look.capture_s,
+                          pick_s=t3 - t2, total_s=t3 - t0, refused=refused)
+        self.listener.on_cycle(rec, look, choice)
+        return CycleResult(rec, look, choice)
+
+    def run(self) -> HarvestRun:
+        run = HarvestRun()
+        for k in range(self.max_cycles):
+            res = self.cycle(k)
+            run.cycles.append(res.record)
+            if not res.record.plan.pick:
+                run.ended = "no pick"
+                break
+        else:
+            run.ended = "cycle limit"
+        return run

@@ -1,0 +1,86 @@
+"""One look at the plant: the camera visits the viewpoints, the per-view perception measures
+every fruit, and the semantic map fuses the observations.
+
+:func:`observe_views` is the one place that does this, for the harvest loop, ``p2ag plan``,
+``p2ag bench`` and the demo.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from p2ag.harvest.robot import Robot
+from p2ag.mapping.semantic_map import SemanticMap
+from p2ag.mapping.viewpoints import Viewpoint
+from p2ag.pipeline import FrameResult
+from p2ag.types import Frame, FruitObservation, Instances
+
+
+class Perception(Protocol):
+    """The per-view perception: :class:`p2ag.pipeline.Pipeline` or any object with the same
+    ``process(frame, view) -> FrameResult`` and a ``description`` in words."""
+
+    description: str
+
+    def process(self, frame: Frame, view: str | None = None) -> FrameResult: ...
+
+
+@dataclass
+class ViewCapture:
+    """One view of a look: the frame as captured and what the perception found in it."""
+
+    name: str
+    frame: Frame
+    instances: Instances
+    observations: list[FruitObservation]
+    timings_s: dict[str, float] = field(default_factory=dict)
+    reached: bool = True  # the camera got to the requested pose (else: its best attempt)
+
+
+@dataclass
+class Look:
+    """The views of one look and the semantic map built from them."""
+
+    captures: list[ViewCapture]
+    semantic_map: SemanticMap
+    perception_s: float  # perception + fusion (the robot's compute)
+    capture_s: float  # moving and capturing (rendering in simulation)
+
+    @property
+    def view_positions(self) -> dict[str, np.ndarray]:
+        """Where the camera was for each view (base frame)."""
+        return {c.name: np.asarray(c.frame.T_base_cam)[:3, 3].copy() for c in self.captures if c.frame.T_base_cam is not None}
+
+
+def observe_views(robot: Robot, perception: Perception, viewpoints: Sequence[Viewpoint], seed: int = 0) -> Look:
+    """Move the camera to each viewpoint in turn, capture, perceive, and add to a fresh map.
+
+    Every stage's time goes into the capture's ``timings_s`` (segmentation, classification,
+    measurement, ``fusion_add``); ``Look.perception_s`` adds the map's final fusion.
+    """
+    smap = SemanticMap(seed=int(seed))
+    captures: list[ViewCapture] = []
+    perception_s = capture_s = 0.0
+    for vp in viewpoints:
+        t0 = time.perf_counter()
+        reached = robot.move_camera(vp.T_base_cam)
+        frame = robot.capture()
+        t1 = time.perf_counter()
+        result = perception.process(frame, view=vp.name)
+        t2 = time.perf_counter()
+        smap.add(vp.name, result.observations, T_base_cam=frame.T_base_cam, camera=frame.camera)
+        t3 = time.perf_counter()
+        timings = {**result.timings_s, "fusion_add": t3 - t2}
+        captures.append(ViewCapture(vp.name, frame, result.instances, result.observations, timings, bool(reached)))
+        capture_s += t1 - t0
+        perception_s += t3 - t1
+    t0 = time.perf_counter()
+    smap.fruits()
+    fusion = time.perf_counter() - t0
+    if captures:
+        captures[-1].timings_s["fusion"] = fusion
+    return Look(captures, smap, perception_s + fusion, capture_s)

@@ -1,0 +1,71 @@
+"""``p2ag plan``: one perception cycle of the paper on recorded views, and the decision.
+
+The recorded frames (a frame folder whose camera.json has a ``T_base_cam`` per frame) are the
+views of a :class:`~p2ag.harvest.replay.ReplayRobot`; the loop's own look and decision run on
+them (:class:`~p2ag.harvest.loop.HarvestLoop` with the map policy), nothing is executed. Output:
+``NAME.json`` and ``NAME_overlay.png`` per view (as ``p2ag run``), then ``figure5.png``,
+``map.json``, ``map.png`` and ``plan.json`` (as ``p2ag demo``; see docs/FORMATS.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Sequence
+
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.decision.pick import resolve_pick_model
+from p2ag.errors import InputError
+from p2ag.harvest.loop import HarvestLoop
+from p2ag.harvest.outputs import write_cycle_outputs
+from p2ag.harvest.policy import MapPolicy
+from p2ag.harvest.replay import ReplayRobot
+from p2ag.io.atomic import write_image, write_json
+from p2ag.io.overlay import draw_overlay
+from p2ag.pipeline import FrameResult, Pipeline
+from p2ag.types import HarvestPlan
+
+
+def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, pick_model: str | None = None, seed: int = 0):
+    """The look and the decision of one cycle on a replayed recording: ``(CycleResult, model)``."""
+    model = resolve_pick_model(pick_model)
+    policy = MapPolicy(model, GraspPlanner(robot.grasp_config), views=robot.view_names)
+    loop = HarvestLoop(robot, pipeline, policy, robot.viewpoints(), max_cycles=1, seed=seed)
+    look = loop.look()
+    choice, refused = loop.decide(look)
+    return look, choice.plan, model
+
+
+def parse_views(text: str | None) -> list[str] | None:
+    """``--views left,centre,...`` -> names (None: every frame)."""
+    if text is None:
+        return None
+    names = [v.strip() for v in text.split(",") if v.strip()]
+    if not names:
+        raise InputError(f"--views must name at least one frame, got {text!r}")
+    return names
+
+
+def run_plan(frames_dir: Path, out_dir: Path, segmenter: str = "auto", pick_model: str | None = None,
+             views: Sequence[str] | None = None, model_path: Path | None = None, classifier_path: Path | None = None,
+             threads: int = 2, log: Callable[[str], None] | None = None) -> HarvestPlan:
+    """``p2ag plan``: every input is checked before anything is written."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("output path exists and is not a folder", out_dir)
+    robot = ReplayRobot.from_folder(frames_dir, views)
+    resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
+    pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
+    look, plan, model = plan_recorded(robot, pipeline, pick_model)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for cap in look.captures:
+        write_json(out_dir / f"{cap.name}.json", FrameResult(cap.frame, cap.instances, cap.observations).to_json())
+        write_image(out_dir / f"{cap.name}_overlay.png", draw_overlay(cap.frame.rgb, cap.observations, cap.instances.masks))
+    write_cycle_outputs(out_dir, look, plan, {"pick_model": model.name, "perception": pipeline.description,
+                                              "views": list(robot.view_names)})
+    say = log or print
+    fruits = look.semantic_map.fruits()
+    what = (f"pick fruit {plan.fruit_id} (p = {plan.probability:.2f}, approach from {plan.viewpoint or 'the base'})"
+            if plan.pick else f"no pick ({plan.reason})")
+    say(f"p2ag plan: {len(look.captures)} view(s), {sum(len(c.observations) for c in look.captures)} observation(s), "
+        f"{len(fruits)} fruit in the map -> {what}; results in {out_dir}")
+    return plan

@@ -1,0 +1,70 @@
+"""Typed records of a harvest run; ``to_json()`` gives the keys documented in docs/FORMATS.md."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from p2ag.types import HarvestPlan
+
+PICK_STATUSES = ("picked", "missed", "refused")
+
+
+@dataclass
+class PickReport:
+    """What the robot says happened to a plan: ``picked`` (a fruit is in the gripper after the
+    retreat), ``missed`` (the arm went but holds nothing) or ``refused`` (the arm did not go, e.g.
+    a pose out of reach), with a reason in words."""
+
+    status: str
+    reason: str
+    wall_s: float = 0.0
+    details: dict[str, Any] = field(default_factory=dict)  # robot-specific extras (JSON-ready)
+
+    def __post_init__(self) -> None:
+        if self.status not in PICK_STATUSES:
+            raise ValueError(f"pick status must be one of {PICK_STATUSES}, got {self.status!r}")
+
+    @property
+    def picked(self) -> bool:
+        return self.status == "picked"
+
+    def to_json(self) -> dict[str, Any]:
+        return {"status": self.status, "reason": self.reason, "wall_s": round(float(self.wall_s), 3), **self.details}
+
+
+def plan_summary(plan: HarvestPlan) -> dict[str, Any]:
+    """The short form of a plan in a cycle record (``plan.json`` has the full one)."""
+    return {"pick": plan.pick, "fruit_id": plan.fruit_id, "probability": round(float(plan.probability), 4),
+            "reason": plan.reason, "viewpoint": plan.viewpoint}
+
+
+@dataclass
+class CycleRecord:
+    """One cycle of the loop: the look, the decision, and what the robot reported.
+
+    ``outcome`` is the scored outcome an evaluation adds (ground truth: which fruit the target
+    was, what came off); a robot without an oracle leaves it None and ``report`` stands alone.
+    """
+
+    cycle: int
+    n_map: int
+    plan: HarvestPlan
+    report: PickReport | None
+    perception_s: float  # perception + fusion (the robot's compute)
+    decision_s: float
+    capture_s: float  # moving the camera and capturing (rendering in simulation)
+    pick_s: float
+    total_s: float
+    refused: list[int] = field(default_factory=list)  # targets dropped because the arm could not reach them
+    outcome: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out = self.outcome
+        if out is None and self.report is not None:
+            out = {"success": self.report.picked, "reason": self.report.reason}
+        if out is not None and self.report is not None:
+            out = {**out, "report": self.report.to_json()}
+        return {"cycle": self.cycle, "n_map": self.n_map, "plan": plan_summary(self.plan), "outcome": out,
+                "refused_targets": list(self.refused), "perception_s": self.perception_s, "decision_s": self.decision_s,
+                "render_s": self.capture_s, "pick_s": self.pick_s, "total_s": self.total_s}

@@ -1,0 +1,110 @@
+"""Inverse kinematics of the simulated arm: damped least squares on MuJoCo's site Jacobian."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from p2ag.sim.build import _ALT_QPOS, READY_QPOS
+from p2ag.sim.gl import mujoco
+
+if TYPE_CHECKING:
+    from p2ag.sim.scene import SimWorld
+
+
+@dataclass
+class IKResult:
+    """Outcome of :meth:`SimWorld.move_camera_to`. ``T_base_cam`` is the pose actually reached
+    (forward kinematics), whether or not ``ok``."""
+
+    ok: bool
+    position_error_m: float
+    rotation_error_rad: float
+    T_base_cam: np.ndarray
+    qpos: np.ndarray
+    iterations: int
+
+    @property
+    def error(self) -> float:
+        return self.position_error_m
+
+
+
+def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Axis-angle vector (base frame) that rotates R onto R_target."""
+    E = R_target @ R.T
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, E.reshape(9))
+    v = np.zeros(3)
+    mujoco.mju_quat2Vel(v, q, 1.0)
+    return v
+
+
+
+def solve_ik(world: "SimWorld", T_target: np.ndarray, site_id: int | None = None, q_start: np.ndarray | None = None,
+             tol_pos: float = 5e-4, tol_rot: float = math.radians(0.3), max_iter: int = 150, restarts: int = 6,
+             damping: float = 0.03) -> IKResult:
+    """Damped least squares on MuJoCo's site Jacobian, with deterministic restarts.
+
+    Does not leave the arm at the solution: it restores the arm's current pose (use
+    :meth:`~p2ag.sim.scene.SimWorld.move_camera_to` to move). Joint limits are respected by clamping.
+    """
+    model, d = world.model, world.data
+    site_id = world.camera_site_id if site_id is None else site_id
+    T_target = np.asarray(T_target, dtype=np.float64)
+    q_saved = world.arm_qpos()
+    starts = [q_saved if q_start is None else np.asarray(q_start, float), READY_QPOS, _ALT_QPOS]
+    rs = np.random.default_rng(1234)
+    for _ in range(restarts):
+        starts.append(READY_QPOS + rs.uniform(-1.0, 1.0, 6))
+    jacp = np.zeros((3, model.nv))
+    jacr = np.zeros((3, model.nv))
+    best: IKResult | None = None
+    lo, hi = world.arm_range[:, 0], world.arm_range[:, 1]
+    for qi in starts:
+        q = np.clip(np.array(qi, dtype=np.float64), lo, hi)
+        it = 0
+        for it in range(max_iter):
+            d.qpos[world.arm_qpos_adr] = q
+            mujoco.mj_kinematics(model, d)
+            mujoco.mj_comPos(model, d)
+            e_p = T_target[:3, 3] - d.site_xpos[site_id]
+            e_r = rotation_error(T_target[:3, :3], d.site_xmat[site_id].reshape(3, 3))
+            if np.linalg.norm(e_p) < tol_pos * 0.2 and np.linalg.norm(e_r) < tol_rot * 0.2:
+                break
+            mujoco.mj_jacSite(model, d, jacp, jacr, site_id)
+            J = np.vstack([jacp[:, world.arm_dof_adr], jacr[:, world.arm_dof_adr] * 0.3])
+            e = np.concatenate([e_p, e_r * 0.3])
+            dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), e)
+            n = np.linalg.norm(dq)
+            if n > 0.4:
+                dq *= 0.4 / n
+            q = np.clip(q + dq, lo, hi)
+        d.qpos[world.arm_qpos_adr] = q
+        mujoco.mj_kinematics(model, d)
+        T = world.site_pose(site_id)
+        ep = float(np.linalg.norm(T_target[:3, 3] - T[:3, 3]))
+        er = float(np.linalg.norm(rotation_error(T_target[:3, :3], T[:3, :3])))
+        res = IKResult(ep < tol_pos and er < tol_rot, ep, er, T, q.copy(), it + 1)
+        if best is None or (res.ok and not best.ok) or (res.ok == best.ok and ep + 0.1 * er < best.position_error_m + 0.1 * best.rotation_error_rad):
+            best = res
+        if res.ok and arm_clear(world, q):
+            best = res
+            break
+    world.set_arm_qpos(q_saved)
+    assert best is not None
+    return best
+
+
+def arm_clear(world: "SimWorld", q: np.ndarray) -> bool:
+    """The elbow and wrist stay above the mobile base's deck and the floor."""
+    world.data.qpos[world.arm_qpos_adr] = q
+    mujoco.mj_kinematics(world.model, world.data)
+    for name in ("elbow_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"):
+        bid = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if world.data.xpos[bid][2] < -0.05:
+            return False
+    return True
