@@ -121,7 +121,7 @@ def main() -> int:
               "success rate over ripe reachable fruit is bounded by the blocked share.",
               "- *wrong picks*: attempts on fruit that were not ripe reachable (some still succeed: a ripe fruit the IK check "
               "had called out of reach); *knocked off*: other fruit whose peduncle broke during the attempt.",
-              "- The peduncle is modelled in `p2ag.sim.harvest` (a spring-damper to the rest pose carrying the fruit's weight, "
+              "- The peduncle is modelled in `p2ag.sim.robot` (a spring-damper to the rest pose carrying the fruit's weight, "
               "breaking above 60 N per kg of fruit, 3 to 15 N); the fingers close with 15 N each. Leaves and stems do not "
               "collide in the simulator.",
               "- Map position error is between the fused sphere centre and the true ellipsoid centre; radius error against the "

@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from p2ag.errors import InputError
 from p2ag.geometry.transforms import make_transform
 from p2ag.types import Fruit, HarvestPlan
 
@@ -87,6 +88,36 @@ class GraspConfig:
     extra_azimuths_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)  # approaches turned from the radial one
     extra_elevations_deg: tuple[float, ...] = (-30.0, 30.0)  # tilted approaches (+ = from above), when level ones are blocked
     min_height_m: float = 0.05
+
+
+ARM_KEYS = ("shoulder_base_m", "reach_min_m", "reach_max_m", "standoff_m", "min_height_m")
+
+
+def grasp_config_from_json(data: Any, source: str) -> GraspConfig:
+    """A :class:`GraspConfig` from camera.json's ``"arm"`` block (keys ``ARM_KEYS``, all optional)."""
+    if data is None:
+        return GraspConfig()
+    if not isinstance(data, Mapping):
+        raise InputError('"arm" must be an object with ' + ", ".join(ARM_KEYS), source)
+    unknown = sorted(set(data) - set(ARM_KEYS))
+    if unknown:
+        raise InputError(f'"arm" has unknown key(s) {unknown}; known: {", ".join(ARM_KEYS)}', source)
+    values: dict[str, Any] = {}
+    for k, v in data.items():
+        vec = np.asarray(v, dtype=float) if isinstance(v, (list, int, float)) and not isinstance(v, bool) else None
+        want = (3,) if k == "shoulder_base_m" else ()
+        if vec is None or vec.shape != want or not np.all(np.isfinite(vec)):
+            raise InputError(f'"arm".{k} must be {"3 numbers" if want else "a number"}, got {v!r}', source)
+        values[k] = tuple(float(x) for x in vec) if want else float(vec)
+    cfg = GraspConfig(**values)
+    if not (0 <= cfg.reach_min_m < cfg.reach_max_m) or cfg.standoff_m <= 0:
+        raise InputError('"arm" needs 0 <= reach_min_m < reach_max_m and standoff_m > 0', source)
+    return cfg
+
+
+def grasp_config_to_json(cfg: GraspConfig) -> dict[str, Any]:
+    return {k: list(getattr(cfg, k)) if k == "shoulder_base_m" else getattr(cfg, k) for k in ARM_KEYS}
+
 
 
 @dataclass

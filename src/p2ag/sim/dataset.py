@@ -144,7 +144,9 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from p2ag.io.atomic import write_image, write_json
+    from p2ag.decision.grasp import grasp_config_to_json
     from p2ag.io.frames import FrameFolderWriter
+    from p2ag.sim.robot import sim_grasp_config
     from p2ag.mapping.viewpoints import QUARTER_SPHERE_NAMES, quarter_sphere_viewpoints, random_viewpoints
     from p2ag.sim.plant import generate_plant
     from p2ag.sim.scene import STEREO_BASELINE_M, SimWorld
@@ -240,7 +242,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                                   "peduncle_attach_base_m": _r(f.attach_base_m), "views": fruit_views[f.id]})
     extra = {"depth_mode": depth, "sensor": {"kind": depth, "stereo_baseline_m": STEREO_BASELINE_M if depth == "stereo" else None,
                                              "camera_effects": camera_effects},
-             "generator": "p2ag simulate"}
+             "generator": "p2ag simulate", "arm": grasp_config_to_json(sim_grasp_config())}
     writer.close(extra=extra)
     write_json(root / "ground_truth.json", {
         "format": "p2ag-sim-ground-truth/1", "seed": int(seed), "depth_mode": depth, "viewpoints": viewpoints,

@@ -1,0 +1,157 @@
+"""The harvest loop with a small pure-Python robot: no MuJoCo, no models."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from p2ag import LABELS
+from p2ag.decision.grasp import GraspConfig, GraspPlanner
+from p2ag.decision.pick import PickModel
+from p2ag.harvest.loop import HarvestLoop, LoopListener
+from p2ag.harvest.policy import DirectPolicy, FailureMemory, MapPolicy
+from p2ag.harvest.records import PickReport
+from p2ag.harvest.robot import Robot
+from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
+from p2ag.pipeline import FrameResult
+from p2ag.types import CameraIntrinsics, Frame, FruitObservation, Instances
+
+CAM = CameraIntrinsics(fx=100.0, fy=100.0, cx=31.5, cy=23.5, width=64, height=48)
+PLANT = np.array([0.6, 0.0, 0.3])
+
+
+class FakeRobot:
+    """A robot whose camera sees a list of ideal spheres; the perception reads them off the pose."""
+
+    def __init__(self, fruits, unreachable=(), fail_picks=()):
+        self.fruits = dict(fruits)  # id -> (centre, radius, label)
+        self.unreachable = set(unreachable)  # ids whose grasp the arm refuses
+        self.fail_picks = set(fail_picks)  # ids whose attempts always miss
+        self.grasp_config = GraspConfig()
+        self.T = np.eye(4)
+        self.executed: list[int] = []
+
+    def move_camera(self, T_base_cam):
+        self.T = np.asarray(T_base_cam, float).copy()
+        return True
+
+    def capture(self):
+        return Frame(rgb=np.zeros((48, 64, 3), np.uint8), camera=CAM, T_base_cam=self.T.copy(), name="fake")
+
+    def _at(self, T):
+        p = np.asarray(T)[:3, 3]
+        return min(self.fruits, key=lambda k: np.linalg.norm(self.fruits[k][0] - p))
+
+    def can_reach(self, poses):
+        return self._at(poses[-1]) not in self.unreachable
+
+    def execute(self, plan):
+        fid = self._at(plan.T_base_grasp)
+        self.executed.append(fid)
+        if fid in self.fail_picks:
+            return PickReport("missed", "nothing came off")
+        del self.fruits[fid]
+        return PickReport("picked", "a fruit is between the fingers")
+
+
+class FakePerception:
+    description = "fake (true spheres)"
+
+    def __init__(self, robot):
+        self.robot = robot
+
+    def process(self, frame, view=None):
+        T = frame.T_base_cam
+        obs = []
+        for k, (fid, (c, r, label)) in enumerate(sorted(self.robot.fruits.items())):
+            xyz_cam = (np.linalg.inv(T) @ np.r_[c, 1.0])[:3]
+            probs = {lab: float(lab == label) for lab in LABELS}
+            obs.append(FruitObservation(id=k, view=view, bbox_xyxy=np.array([0, 0, 10, 10], np.float32), score=1.0,
+                                        area_px=300.0, centroid_px=np.array([5.0, 5.0]), depth_m=float(xyz_cam[2]), depth_source="centroid",
+                                        xyz_camera_m=xyz_cam, xyz_base_m=np.asarray(c, float), width_m=2 * r,
+                                        label=label, label_probs=probs))
+        return FrameResult(frame, Instances.empty(48, 64), obs, {})
+
+
+def always_pick_ripe() -> PickModel:
+    """A pick model that says yes to every ripe fruit (the gate says no to the rest)."""
+    return PickModel("test", ["depth_m"], [0.0], 5.0, [0.0], [1.0])
+
+
+def sphere_fruits():
+    return {1: (PLANT + [0.0, 0.10, 0.0], 0.03, "ripe"), 2: (PLANT + [0.0, -0.10, 0.05], 0.03, "ripe"),
+            3: (PLANT + [0.02, 0.0, -0.12], 0.03, "unripe")}
+
+
+def make_loop(robot, policy=None, max_cycles=8, listener=None):
+    planner = GraspPlanner(robot.grasp_config)
+    vps = quarter_sphere_viewpoints(PLANT, radius=0.4)
+    policy = policy or MapPolicy(always_pick_ripe(), planner)
+    return HarvestLoop(robot, FakePerception(robot), policy, vps, max_cycles=max_cycles, listener=listener)
+
+
+def test_fake_robot_is_a_robot():
+    assert isinstance(FakeRobot(sphere_fruits()), Robot)
+
+
+def test_picks_every_ripe_fruit_then_no_pick_ends_the_plant():
+    robot = FakeRobot(sphere_fruits())
+    run = make_loop(robot).run()
+    assert sorted(robot.executed) == [1, 2]
+    assert run.picked == 2 and run.attempts == 2 and run.ended == "no pick"
+    last = run.cycles[-1]
+    assert not last.plan.pick and last.report is None and "ripe" in last.plan.reason
+    assert set(robot.fruits) == {3}  # the unripe fruit is never attempted
+    js = last.to_json()
+    assert js["plan"]["pick"] is False and js["outcome"] is None
+
+
+def test_a_refused_target_is_dropped_and_the_loop_decides_again():
+    robot = FakeRobot(sphere_fruits(), unreachable={1})
+    run = make_loop(robot).run()
+    assert robot.executed == [2]
+    assert len(run.cycles[0].refused) == 1 and run.cycles[0].report.picked  # one map fruit refused, then the other picked
+    assert run.ended == "no pick" and 1 in robot.fruits
+
+
+def test_a_target_that_failed_twice_is_not_tried_again():
+    robot = FakeRobot(sphere_fruits(), fail_picks={1})
+    run = make_loop(robot).run()
+    assert robot.executed.count(1) == 2 and robot.executed.count(2) == 1
+    statuses = [c.report.status for c in run.cycles if c.report]
+    assert statuses.count("missed") == 2 and run.ended == "no pick"
+
+
+def test_cycle_limit_ends_the_run():
+    robot = FakeRobot(sphere_fruits(), fail_picks={1, 2})
+    run = make_loop(robot, max_cycles=3).run()
+    assert run.ended == "cycle limit" and len(run.cycles) == 3
+
+
+def test_direct_policy_takes_the_nearest_ripe_fruit_from_the_centre():
+    robot = FakeRobot(sphere_fruits())
+    planner = GraspPlanner(robot.grasp_config)
+    seen = []
+
+    class Spy(LoopListener):
+        def on_choice(self, cycle, look, choice):
+            seen.append([c.name for c in look.captures])
+
+    run = make_loop(robot, DirectPolicy(planner), listener=Spy()).run()
+    assert seen and all(v == ["centre"] for v in seen)  # one look, from the centre
+    assert sorted(robot.executed) == [1, 2] and run.ended == "no pick"
+    assert "no ripe fruit" in run.cycles[-1].plan.reason
+
+
+def test_failure_memory():
+    m = FailureMemory()
+    p = np.array([0.5, 0.0, 0.2])
+    m.add(p)
+    assert not m.given_up(p)
+    m.add(p + 0.01)
+    assert m.given_up(p) and not m.given_up(p + 0.1)
+
+
+def test_pick_report_rejects_unknown_status():
+    with pytest.raises(ValueError):
+        PickReport("exploded", "?")

@@ -1,0 +1,85 @@
+"""``p2ag plan`` end to end on a small simulated folder of four recorded views."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from p2ag.cli import main  # noqa: E402
+from p2ag.harvest.replay import ReplayRobot  # noqa: E402
+from p2ag.sim.robot import sim_grasp_config  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    pytest.importorskip("mujoco")
+    from p2ag.sim.dataset import write_dataset
+
+    out = tmp_path_factory.mktemp("plan") / "plant0"
+    write_dataset(out, plants=1, seed=0, progress=False)  # plant with a ripe reachable fruit (asserted below)
+    return out
+
+
+def run(argv):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    return e.value.code
+
+
+def test_plan_maps_the_plant_and_picks_a_ripe_fruit(recorded, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run(["plan", "--frames", str(recorded), "--out", str(out)]) == 0
+    names = ["p000_centre", "p000_left", "p000_right", "p000_top"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [f"{n}.json" for n in names] + [f"{n}_overlay.png" for n in names] + ["figure5.png", "map.json", "map.png", "plan.json"])
+    truth = json.loads((recorded / "ground_truth.json").read_text())["fruits"]
+    centres = np.array([f["center_base_m"] for f in truth])
+    fruits = json.loads((out / "map.json").read_text())["fruits"]
+    assert fruits
+    errs = []
+    for f in fruits:
+        d = np.linalg.norm(centres - np.asarray(f["center_base_m"]), axis=1)
+        if d.min() < 0.03:
+            errs.append(d.min())
+    assert len(errs) >= 0.7 * len(fruits) and np.median(errs) < 0.006  # fused centres a few mm from the truth
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["pick"] is True and plan["views"] == names
+    target = next(f for f in fruits if f["id"] == plan["fruit_id"])
+    nearest = truth[int(np.argmin(np.linalg.norm(centres - np.asarray(target["center_base_m"]), axis=1)))]
+    assert nearest["class"] == "ripe"
+    assert "pick fruit" in capsys.readouterr().err
+
+
+def test_plan_views_option_picks_and_orders_frames(recorded, tmp_path):
+    robot = ReplayRobot.from_folder(recorded, ["p000_top", "p000_left"])
+    assert robot.view_names == ("p000_top", "p000_left")
+    assert robot.grasp_config.reach_max_m == sim_grasp_config().reach_max_m  # the arm block of camera.json
+    assert robot.execute(None).status == "refused"
+    out = tmp_path / "two"
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--views", "p000_left,p000_top", "--segmenter", "classical"]) == 0
+    assert json.loads((out / "plan.json").read_text())["views"] == ["p000_left", "p000_top"]
+    assert not (out / "p000_centre.json").exists()
+
+
+def test_plan_without_poses_or_with_unknown_views_fails_in_one_line_and_writes_nothing(recorded, tmp_path, capsys):
+    import shutil
+
+    bare = tmp_path / "bare"
+    shutil.copytree(recorded, bare)
+    cam = json.loads((bare / "camera.json").read_text())
+    cam.pop("frames")
+    (bare / "camera.json").write_text(json.dumps(cam))
+    out = tmp_path / "out"
+    assert run(["plan", "--frames", str(bare), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "camera.json" in err[0] and "T_base_cam" in err[0]
+    assert not out.exists()
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--views", "p000_left,nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope" in err[0]
+    assert not out.exists()

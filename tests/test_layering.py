@@ -1,0 +1,122 @@
+"""The dependency rule of docs/DESIGN.md, read from the source: imports run one way."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "p2ag"
+ROBOT_AGNOSTIC = ("harvest", "decision", "mapping")
+ABOVE_THEM = ("p2ag.sim", "p2ag.evaluation", "p2ag.batch", "p2ag.cli", "p2ag.demo")
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    t = node.test
+    return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
+
+
+def imports_of(path: Path, me: str | None = None) -> set[str]:
+    """Every p2ag module this file imports, anywhere in it (function bodies too), except under
+    ``if TYPE_CHECKING:``."""
+    tree = ast.parse(path.read_text(), str(path))
+    me = me or module_name(path)
+    package = me if path.name == "__init__.py" else me.rsplit(".", 1)[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child):
+                for sub in child.orelse:
+                    visit(sub)
+                continue
+            if isinstance(child, ast.Import):
+                found.update(a.name for a in child.names if a.name.startswith("p2ag"))
+            elif isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package.split(".")
+                    base = base[: len(base) - (child.level - 1)]
+                    mod = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    mod = child.module or ""
+                if mod.startswith("p2ag"):
+                    found.add(mod)
+                    found.update(f"{mod}.{a.name}" for a in child.names)
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    files = {module_name(p): p for p in SRC.rglob("*.py")}
+    g = {}
+    for name, path in files.items():
+        g[name] = {m for m in imports_of(path) if m in files and m != name}
+    return g
+
+
+def test_robot_agnostic_layers_do_not_import_the_simulator_or_evaluation():
+    g = graph()
+    bad = {m: sorted(d for d in deps if d.startswith(ABOVE_THEM)) for m, deps in g.items()
+           if m.split(".")[1:2] and m.split(".")[1] in ROBOT_AGNOSTIC}
+    bad = {m: d for m, d in bad.items() if d}
+    assert not bad, f"these modules reach up: {bad}"
+
+
+def test_the_simulator_does_not_import_evaluation():
+    g = graph()
+    bad = {m: sorted(d for d in deps if d.startswith("p2ag.evaluation")) for m, deps in g.items() if m.startswith("p2ag.sim")}
+    assert not {m: d for m, d in bad.items() if d}
+
+
+def test_no_import_cycle():
+    g = graph()
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    cycles: list[list[str]] = []
+    counter = [0]
+
+    def strong(v: str) -> None:  # Tarjan
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in g[v]:
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in sorted(g):
+        if v not in index:
+            strong(v)
+    assert not cycles, f"import cycles: {cycles}"
+
+
+def test_the_reader_sees_function_local_and_relative_imports_but_not_type_checking_ones(tmp_path):
+    f = tmp_path / "mod.py"
+    f.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from p2ag.evaluation import harvest\n"
+                 "def f():\n    from p2ag.sim.scene import SimWorld\n    from .policy import MapPolicy\n")
+    found = imports_of(f, me="p2ag.harvest.mod")
+    assert {"p2ag.sim.scene", "p2ag.harvest.policy"} <= found
+    assert not any(m.startswith("p2ag.evaluation") for m in found)
