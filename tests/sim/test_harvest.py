@@ -91,3 +91,16 @@ def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
     assert np.median(rec["map"]["pos_err_m"]) < 0.005
     last = rec["cycles"][-1]
     assert not last["plan"]["pick"] or len(rec["cycles"]) == 6  # the loop ends on "no pick"
+
+
+def test_losses_name_every_ripe_reachable_fruit_not_picked():
+    from p2ag.evaluation.harvest import LOSS_REASONS, harvest_summary
+
+    trial = run_trial(EASY_SEED, default_pick_model(), "gt", HarvestConfig(max_cycles=1)).to_json(with_pick_rows=False)
+    assert trial["ripe_reachable"] >= 2  # one cycle cannot pick them all: the rest are lost to the cycle limit
+    losses = trial["losses"]
+    assert set(losses) == set(LOSS_REASONS)
+    assert sum(losses.values()) == trial["ripe_reachable"] - trial["picked_ripe_reachable"]
+    assert losses["loop_ended"] >= 1
+    assert set(trial["loss_by_fruit"].values()) <= set(LOSS_REASONS)
+    assert harvest_summary([trial])["losses"] == losses

@@ -31,13 +31,18 @@ from p2ag.harvest.replay import ReplayRobot
 from p2ag.io.atomic import write_json
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline
-from p2ag.sim.oracle import GTFruit, MapMatch, ground_truth, match_to_gt, nearest_gt_id, score_pick, visible_ids
+from p2ag.sim.oracle import (GTFruit, MapMatch, detected_ids, ground_truth, match_to_gt, nearest_gt_id, score_pick,
+                             visible_ids)
 from p2ag.sim.plant import generate_plant
 from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot
 from p2ag.sim.scene import SimWorld
 from p2ag.types import Fruit
 
 PERCEPTIONS = ("pipeline", "gt")
+
+#: Why a ripe reachable fruit was not picked, in the order of the pipeline (``harvest.losses``).
+LOSS_REASONS = ("not_detected", "not_mapped", "labelled_not_ripe", "rejected_by_pick_model", "no_clear_approach",
+                "unreachable_plan", "grasp_failed", "knocked_off", "loop_ended")
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:
@@ -109,6 +114,7 @@ def harvest_summary(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "wrong_picks": sum(t["wrong_picks"] for t in trials),
         "knocked_off": sum(t.get("knocked_off", 0) for t in trials),
         "ripe_left": sum(t["ripe_left"] for t in trials),
+        "losses": {k: sum(t.get("losses", {}).get(k, 0) for t in trials) for k in LOSS_REASONS},
     }
 
 
@@ -133,6 +139,7 @@ class TrialRecord:
     ripe_left: int = 0
     map: dict[str, Any] | None = None  # the first look's map against the truth
     pick_rows: list[dict[str, Any]] = field(default_factory=list)  # the first decision's rows, for pick-model metrics
+    loss_by_fruit: dict[int, str] = field(default_factory=dict)  # ripe reachable fruit not picked -> why (LOSS_REASONS)
 
     @property
     def ripe_reachable_ids(self) -> list[int]:
@@ -145,7 +152,9 @@ class TrialRecord:
                "cycles": [c.to_json() for c in self.cycles], "attempts": self.attempts, "successes": self.successes,
                "picked_ripe_reachable": self.picked_ripe_reachable, "wrong_picks": self.wrong_picks,
                "knocked_off": len(self.knocked_off_ids), "knocked_off_ids": list(self.knocked_off_ids),
-               "ripe_left": self.ripe_left, "map": self.map}
+               "ripe_left": self.ripe_left, "map": self.map,
+               "losses": {k: sum(v == k for v in self.loss_by_fruit.values()) for k in LOSS_REASONS},
+               "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())}}
         if with_pick_rows:
             out["pick_rows"] = self.pick_rows
         return out
@@ -163,6 +172,10 @@ class TrialScorer(LoopListener):
         self.reach0 = {g.id: g.reachable for g in trial.gt}
         self.target_gt: int | None = None
         self._on_cycle, self._on_look = on_cycle, on_look
+        self.attempted: set[int] = set()  # true ids that were the target of an attempt
+        self.picked: set[int] = set()  # true ids picked successfully
+        self.came_off: dict[int, str] = {}  # true id -> "grasp_failed" (its own attempt) | "knocked_off" (another's)
+        self.last: tuple[Look, Choice, CycleRecord, list[GTFruit]] | None = None
 
     def on_cycle_start(self, cycle: int) -> None:
         if cycle == 0:
@@ -208,9 +221,69 @@ class TrialScorer(LoopListener):
             if target is None or not gtd[target].ripe_reachable:
                 t.wrong_picks += 1
             t.knocked_off_ids.extend(out["knocked_off"])
+            if target is not None:
+                self.attempted.add(target)
+                if out["success"]:
+                    self.picked.add(target)
+            if physics is not None:
+                for fid in physics.came_off:
+                    if fid not in self.picked:
+                        self.came_off.setdefault(fid, "grasp_failed" if fid == target else "knocked_off")
+        self.last = (look, choice, record, self.gt)
         t.cycles.append(record)
         if self._on_cycle is not None:
             self._on_cycle(record)
+
+
+    def losses(self, ended: str) -> dict[int, str]:
+        """For every ripe reachable fruit not picked, the first reason (:data:`LOSS_REASONS`).
+
+        A fruit that came off is ``grasp_failed`` (its own attempt) or ``knocked_off`` (another
+        fruit's); one still hanging after an attempt on it is ``grasp_failed``; after a cycle
+        limit ``loop_ended``; otherwise the earliest stage of the last look that lost it: not in
+        any view's segmentation, in no map fruit (for the baseline: no 3D point), labelled other
+        than ripe, no reachable approach, refused by the arm, or below the pick threshold.
+        """
+        out: dict[int, str] = {}
+        left = [i for i in self.trial.ripe_reachable_ids if i not in self.picked]
+        if not left:
+            return out
+        look, choice, record, gt = self.last
+        detected = detected_ids(self.robot, look)
+        fruits = look.semantic_map.fruits()
+        on_plant = {g.id: g for g in gt}
+        if choice.decision is not None:  # the map policy: which map fruit stands for each true one
+            match = match_to_gt([f.center_base_m for f in fruits], [g.center for g in gt], [g.radius for g in gt])
+            by_gt = {gt[j].id: fruits[i] for i, j, _ in match.pairs}
+        else:  # the baseline: the centre view's observations with a 3D point
+            obs = [o for o in look.captures[0].observations if o.xyz_base_m is not None]
+            match = match_to_gt([o.xyz_base_m for o in obs], [g.center for g in gt], [g.radius for g in gt])
+            by_gt = {gt[j].id: obs[i] for i, j, _ in match.pairs}
+        refused = set(record.refused)
+        for fid in left:
+            if fid in self.came_off:
+                out[fid] = self.came_off[fid]
+            elif fid in self.attempted:
+                out[fid] = "grasp_failed"
+            elif ended == "cycle limit" or fid not in on_plant:
+                out[fid] = "loop_ended"
+            elif fid not in detected:
+                out[fid] = "not_detected"
+            elif fid not in by_gt:
+                out[fid] = "not_mapped"
+            else:
+                f = by_gt[fid]
+                dec = choice.decision
+                grasp = dec.grasps.get(f.id) if dec is not None else True
+                if f.label != "ripe":
+                    out[fid] = "labelled_not_ripe"
+                elif f.id in refused:
+                    out[fid] = "unreachable_plan"
+                elif dec is not None and (grasp is None or not grasp.reachable):
+                    out[fid] = "no_clear_approach"
+                else:
+                    out[fid] = "rejected_by_pick_model"
+        return out
 
 
 def make_perception(kind: str, robot: SimRobot, pipeline: Pipeline | None = None) -> Perception:
@@ -254,7 +327,8 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
         loop = HarvestLoop(robot, make_perception(perception, robot, pipeline), policy, vps, max_cycles=cfg.max_cycles,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer)
-        loop.run()
+        run = loop.run()
+        trial.loss_by_fruit = scorer.losses(run.ended)
         rr = set(trial.ripe_reachable_ids)
         trial.ripe_left = sum(g.id in rr for g in ground_truth(robot, planner, view_positions, check_ik=False))
         return trial
@@ -308,11 +382,11 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         },
         "wall_s": round(time.perf_counter() - t0, 1),
         "per_plant": [{k: t[k] for k in ("plant_seed", "n_fruits", "ripe_reachable", "attempts", "successes", "picked_ripe_reachable",
-                                         "wrong_picks", "knocked_off", "ripe_left")} for t in trials],
+                                         "wrong_picks", "knocked_off", "ripe_left", "losses")} for t in trials],
     }
     if baseline:
         report["baseline_direct"] = harvest_summary(base_trials)
-        report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "picked_ripe_reachable", "wrong_picks", "knocked_off", "ripe_left")}
+        report["baseline_direct"]["per_plant"] = [{k: t[k] for k in ("plant_seed", "attempts", "successes", "picked_ripe_reachable", "wrong_picks", "knocked_off", "ripe_left", "losses")}
                                                   for t in base_trials]
     return report
 

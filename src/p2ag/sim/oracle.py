@@ -118,6 +118,23 @@ def visible_ids(robot: SimRobot, look: Look, min_px: int = VISIBLE_MIN_PX) -> se
     return seen
 
 
+def detected_ids(robot: SimRobot, look: Look) -> set[int]:
+    """True ids of the fruit that some view's segmentation found: a predicted mask whose pixels
+    lie mostly (at least half) on that fruit."""
+    found: set[int] = set()
+    for c in look.captures:
+        ids = robot.render_of(c.frame).instance_ids
+        for m in c.instances.masks:
+            vals = ids[m]
+            if vals.size == 0:
+                continue
+            cnt = np.bincount(vals.astype(np.int64))
+            best = int(np.argmax(cnt))
+            if best != 0 and cnt[best] >= 0.5 * vals.size:
+                found.add(best)
+    return found
+
+
 def score_pick(physics: PickPhysics | None, target_gt: int | None, refused_reason: str | None = None) -> dict[str, Any]:
     """The scored outcome of an attempt on true fruit ``target_gt``: a success when the target is
     between the fingers after the retreat and no other fruit came off."""
