@@ -40,7 +40,7 @@ def _stderr(message: str) -> None:
 # ----------------------------------------------------------------------------- run
 @app.command()
 def run(
-    frames: Path = typer.Option(..., "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm)."),
+    frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm). Give this or --bag."),
     out: Path = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame (created if needed)."),
     segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
@@ -48,12 +48,21 @@ def run(
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),
     threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write NAME_overlay.png beside each JSON."),
+    bag: Optional[Path] = typer.Option(None, "--bag", help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file: colour, aligned depth, CameraInfo and TF; frames are named 000000, 000001, ... Give this or --frames."),
+    rgb_topic: Optional[str] = typer.Option(None, "--rgb-topic", help="--bag: colour topic (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); default: the bag's only one."),
+    depth_topic: Optional[str] = typer.Option(None, "--depth-topic", help="--bag: depth topic (Image 16UC1 mm or 32FC1 m, aligned to colour); default: the bag's only one (aligned_depth_to_color preferred)."),
+    camera_info_topic: Optional[str] = typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
+    base_frame: Optional[str] = typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link); T_base_cam is the /tf + /tf_static chain to the image's frame_id."),
+    max_dt: Optional[float] = typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+    out_bag: Optional[Path] = typer.Option(None, "--out-bag", help="Also write the detections as a new ROS 2 bag folder (MCAP): /p2ag/detections_3d, /p2ag/detections_2d, /p2ag/markers, /p2ag/overlay."),
+    rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): images, depth, points under each camera pose, fruits. Open it with `rerun FILE.rrd`."),
 ) -> None:
-    """Segment, classify and measure every tomato in each frame of a frame folder."""
-    from p2ag.pipeline import run_frame_folder
+    """Segment, classify and measure every tomato in each frame of a frame folder or a ROS bag."""
+    from p2ag.pipeline import run_command
 
-    run_frame_folder(frames, out, segmenter=segmenter, model_path=model, classifier_path=classifier,
-                     classify=not no_classifier, threads=threads, overlays=overlays)
+    run_command(out, frames_dir=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
+                base_frame=base_frame, max_dt_s=max_dt, out_bag=out_bag, rerun_path=rerun, segmenter=segmenter, model_path=model,
+                classifier_path=classifier, classify=not no_classifier, threads=threads, overlays=overlays)
 
 
 # ----------------------------------------------------------------------------- demo

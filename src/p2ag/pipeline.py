@@ -4,7 +4,7 @@
 
 :class:`Pipeline` runs the per-view part (segmentation, ripeness, measurement);
 the map and the decision (``p2ag.mapping``, ``p2ag.decision``) consume its observations.
-:func:`run_frame_folder` is ``p2ag run``.
+:func:`run_frames` is ``p2ag run`` (a frame folder or a ROS bag: :func:`run_frame_folder`, :class:`p2ag.io.rosbag.BagFrames`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -109,45 +109,125 @@ def run_frame_folder(
     threads: int = 2,
     overlays: bool = True,
     log: Callable[[str], None] | None = None,
+    sinks: Sequence[Callable[[], Any]] = (),
 ) -> list[FrameResult]:
-    """``p2ag run``: every frame of a folder through the pipeline, one JSON (+ overlay) per frame.
+    """``p2ag run --frames``: every frame of a folder through the pipeline (see :func:`run_frames`)."""
+    from p2ag.io.frames import FrameFolder
 
-    The whole folder is checked before anything is written, so bad input leaves no output.
+    return run_frames(FrameFolder.open(frames_dir), out_dir, segmenter, model_path, classifier_path, classify, threads,
+                      overlays, log, sinks)
+
+
+def run_frames(
+    source: Any,
+    out_dir: Path,
+    segmenter: str = "auto",
+    model_path: Path | None = None,
+    classifier_path: Path | None = None,
+    classify: bool = True,
+    threads: int = 2,
+    overlays: bool = True,
+    log: Callable[[str], None] | None = None,
+    sinks: Sequence[Callable[[], Any]] = (),
+) -> list[FrameResult]:
+    """``p2ag run``: every frame of a source through the pipeline, one JSON (+ overlay) per frame.
+
+    ``source`` is a :class:`p2ag.io.frames.FrameFolder` or anything with its interface (``names``,
+    ``check_all()``, ``load(name)``, ``notes()``, ``extras(name)``), e.g. :class:`p2ag.io.rosbag.BagFrames`;
+    ``extras(name)`` is merged into the frame's JSON record. ``sinks`` are factories, called once the
+    input is checked, of writers (e.g. ``--out-bag``, ``--rerun``) that get ``add(frame, observations,
+    overlay_rgb, extras)`` per frame and ``close()`` at the end (``abort()`` on failure). The whole
+    source is checked before anything is written, so bad input leaves no output.
     """
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from p2ag.io.atomic import write_image, write_json
-    from p2ag.io.frames import FrameFolder
     from p2ag.io.overlay import draw_overlay
 
     console = Console(stderr=True)
     say = log or (lambda m: console.print(m, highlight=False))
-    folder = FrameFolder.open(frames_dir)
-    folder.check_all()
+    source.check_all()
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify, threads)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("output path exists and is not a folder", out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if not folder.has_depth:
-        say(f"note: {frames_dir} has no depth/ folder: 3D fields (depth_m, xyz_*, width_m) will be null")
-    elif not folder.poses:
-        say(f"note: {frames_dir / 'camera.json'} has no T_base_cam poses: xyz_base_m will be null")
+    for note in source.notes():
+        say(f"note: {note}")
     if classify and pipeline.classifier is None:
         say("note: no ripeness classifier available: fruits are not labelled")
     results = []
-    with Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                  TimeElapsedColumn(), console=console, transient=False) as progress:
-        task = progress.add_task("", total=len(folder.names))
-        for name in folder.names:
-            progress.update(task, description=name)
-            frame = folder.load(name)
-            result = pipeline.process(frame, view=name)
-            write_json(out_dir / f"{name}.json", result.to_json())
-            if overlays:
-                write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
-            results.append(result)
-            progress.advance(task)
+    writers: list[Any] = []
+    try:
+        for make in sinks:
+            writers.append(make())
+        with Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                      TimeElapsedColumn(), console=console, transient=False) as progress:
+            task = progress.add_task("", total=len(source.names))
+            for name in source.names:
+                progress.update(task, description=name)
+                frame = source.load(name)
+                result = pipeline.process(frame, view=name)
+                extras = source.extras(name)
+                write_json(out_dir / f"{name}.json", {**result.to_json(), **extras})
+                overlay = None
+                if overlays or writers:
+                    overlay = draw_overlay(frame.rgb, result.observations, result.instances.masks)
+                if overlays:
+                    write_image(out_dir / f"{name}_overlay.png", overlay)
+                for w in writers:
+                    w.add(frame, result.observations, overlay, extras)
+                results.append(result)
+                progress.advance(task)
+        for w in writers:
+            w.close()
+    except BaseException:
+        for w in writers:
+            w.abort()
+        raise
     n_fruit = sum(len(r.observations) for r in results)
     say(f"{len(results)} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
     return results
+
+
+def run_command(
+    out_dir: Path,
+    frames_dir: Path | None = None,
+    bag: Path | None = None,
+    rgb_topic: str | None = None,
+    depth_topic: str | None = None,
+    camera_info_topic: str | None = None,
+    base_frame: str | None = None,
+    max_dt_s: float | None = None,
+    out_bag: Path | None = None,
+    rerun_path: Path | None = None,
+    **run_kwargs: Any,
+) -> list[FrameResult]:
+    """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
+    ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
+    before anything is written."""
+    if (frames_dir is None) == (bag is None):
+        raise InputError("give exactly one input: --frames DIR or --bag BAG")
+    if frames_dir is not None:
+        given = [f for f, v in (("--rgb-topic", rgb_topic), ("--depth-topic", depth_topic), ("--camera-info-topic", camera_info_topic),
+                                ("--base-frame", base_frame), ("--max-dt", max_dt_s)) if v is not None]
+        if given:
+            raise InputError(f"{', '.join(given)}: only with --bag")
+    sinks: list[Callable[[], Any]] = []
+    if out_bag is not None:
+        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
+
+        check_new_bag_path(out_bag)
+        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame or "base_link"))
+    if rerun_path is not None:
+        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
+
+        check_rrd_path(rerun_path)
+        sinks.append(lambda: RerunRecording(rerun_path))
+    if frames_dir is not None:
+        return run_frame_folder(frames_dir, out_dir, sinks=sinks, **run_kwargs)
+    from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames
+
+    source = BagFrames.open(bag, rgb_topic, depth_topic, camera_info_topic, base_frame or "base_link",
+                            DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s)
+    return run_frames(source, out_dir, sinks=sinks, **run_kwargs)

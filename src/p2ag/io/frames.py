@@ -140,6 +140,18 @@ class FrameFolder:
                 raise InputError(f"depth is {depth.shape[1]}x{depth.shape[0]} but rgb is {w}x{h}", dpath)
         return Frame(rgb=rgb, camera=self.camera, depth_m=depth, T_base_cam=self.poses.get(name), name=name)
 
+    def notes(self) -> list[str]:
+        """What ``p2ag run`` says once about the folder (no depth, no poses)."""
+        if not self.has_depth:
+            return [f"{self.root} has no depth/ folder: 3D fields (depth_m, xyz_*, width_m) will be null"]
+        if not self.poses:
+            return [f"{self.root / 'camera.json'} has no T_base_cam poses: xyz_base_m will be null"]
+        return []
+
+    def extras(self, name: str) -> dict:
+        """Fields a frame source adds to a frame's JSON record (none for a folder)."""
+        return {}
+
     def check_all(self) -> None:
         """Load every frame once, so that a bad file fails before any output is written."""
         for name in self.names:
