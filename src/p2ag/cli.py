@@ -82,7 +82,7 @@ def demo(
 # ----------------------------------------------------------------------------- simulate
 @app.command()
 def simulate(
-    out: Path = typer.Option(..., "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite. Give this, --bag, or both."),
     plants: int = typer.Option(..., "--plants", help="Number of procedural plants (at least 1)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the whole dataset; the same seed gives the same bytes."),
     viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help="'quarter-sphere' (left, centre, right, top around the plant centroid, as in the paper) or 'random' (random poses and distances, for training data)."),
@@ -94,16 +94,22 @@ def simulate(
     radius: float = typer.Option(0.4, "--radius", help="Quarter-sphere radius: camera distance from the plant centroid, metres."),
     camera_effects: bool = typer.Option(True, "--camera-effects/--no-camera-effects", help="Add exposure and white-balance error, occasional blur and sensor noise to the RGB images (the ground truth is unaffected)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
+    bag: Optional[Path] = typer.Option(None, "--bag", help="Also (or instead of --out) write the views as a new ROS 2 bag folder (MCAP) with RealSense topics (/camera/color/image_raw, /camera/aligned_depth_to_color/image_raw, /camera/color/camera_info) and the arm's /tf, /tf_static; one view a second."),
 ) -> None:
-    """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth."""
+    """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from p2ag.sim.dataset import write_dataset
+    from p2ag.sim.dataset import write_dataset, write_dataset_bag
 
-    summary = write_dataset(out, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
-                            width=width, height=height, fov_deg=fov, radius=radius, camera_effects=camera_effects,
-                            overwrite=overwrite)
+    options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
+                   radius=radius, camera_effects=camera_effects, overwrite=overwrite)
+    if out is None and bag is None:
+        raise InputError("give --out DIR (a frame folder), --bag DIR (a ROS 2 bag) or both")
+    if bag is not None:
+        summary = write_dataset_bag(bag, plants, seed, out=out, **options)
+    else:
+        summary = write_dataset(out, plants, seed, **options)
     _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
-            f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
+            f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}" + (f", bag {bag}" if bag is not None and out is not None else ""))
 
 
 # ----------------------------------------------------------------------------- pick / harvest / bench

@@ -175,7 +175,8 @@ def log_plan(rec: Any, plan: HarvestPlan, entity: str = "world/plan", axis_m: fl
     """The plan's pre-grasp and grasp poses (axes: x red, y green, z blue = approach) and the approach line."""
     rr = _rr()
     if not plan.pick:
-        rec.log(entity, rr.Clear(recursive=True))
+        for part in ("pregrasp", "grasp", "approach"):
+            rec.log(f"{entity}/{part}", rr.Clear(recursive=False))
         return
     poses = [("pregrasp", plan.T_base_pregrasp), ("grasp", plan.T_base_grasp)]
     for name, T in poses:

@@ -279,9 +279,9 @@ def _colour_array(rgb: np.ndarray, encoding: str) -> np.ndarray:
     raise ValueError(f"unknown colour encoding {encoding!r}")
 
 
-def write_frame_folder_bag(frames_dir: str | Path, out: str | Path, **kwargs: Any) -> Path:
-    """A frame folder (``p2ag run --frames`` input) as a RealSense-style bag."""
+def write_frame_folder_bag(frames_dir: str | Path, out: str | Path, names: Sequence[str] | None = None, **kwargs: Any) -> Path:
+    """A frame folder (``p2ag run --frames`` input) as a RealSense-style bag; ``names`` sets the order (default: sorted)."""
     from p2ag.io.frames import FrameFolder
 
     folder = FrameFolder.open(frames_dir)
-    return write_frames_bag((folder.load(n) for n in folder.names), out, **kwargs)
+    return write_frames_bag((folder.load(n) for n in (names or folder.names)), out, **kwargs)

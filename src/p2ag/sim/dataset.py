@@ -132,6 +132,33 @@ def write_dataset(
     return summary
 
 
+def write_dataset_bag(bag: str | Path, plants: int, seed: int, out: str | Path | None = None, **kwargs) -> DatasetSummary:
+    """``p2ag simulate --bag``: the simulated plants as a ROS 2 bag (MCAP) recorded the RealSense way.
+
+    Views are in the order they were taken. The frames are rendered as by :func:`write_dataset` (into ``out`` when given, else a temporary
+    folder beside the bag) and written with :func:`p2ag.io.rosbag_write.write_frame_folder_bag`: one
+    view a second on ``/camera/color/image_raw`` (rgb8), ``/camera/aligned_depth_to_color/image_raw``
+    (16UC1 mm), ``/camera/color/camera_info``, and the arm's ``base_link -> camera_link`` on ``/tf``
+    with ``camera_link -> camera_color_optical_frame`` on ``/tf_static``.
+    """
+    from p2ag.io.rosbag_write import check_new_bag_path, write_frame_folder_bag
+
+    bag = Path(bag)
+    check_new_bag_path(bag, "--bag")
+    if out is not None:
+        summary = write_dataset(out, plants, seed, **kwargs)
+        write_frame_folder_bag(out, bag, names=list(load_ground_truth(out)["views"]))  # in the order they were taken
+        return summary
+    tmp = bag.absolute().parent / f".{bag.name}.frames-{uuid.uuid4().hex[:8]}"
+    try:
+        summary = write_dataset(tmp, plants, seed, **kwargs)
+        write_frame_folder_bag(tmp, bag, names=list(load_ground_truth(tmp)["views"]))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    summary.out = bag
+    return summary
+
+
 def plant_seeds(seed: int, index: int) -> tuple[int, int, int]:
     """(plant seed, scene seed, view seed) of plant ``index`` in a dataset of seed ``seed``."""
     s = np.random.SeedSequence([int(seed), int(index), 0xDA7A]).generate_state(3)
