@@ -12,7 +12,7 @@ import pytest
 from p2ag.errors import InputError
 from p2ag.geometry.transforms import apply_transform, invert_transform, make_transform, rot_z
 from p2ag.io.frames import FrameFolderWriter
-from p2ag.io.rosbag import BagFrames, TfBuffer, pair_by_stamp, quat_slerp, read_bag_frames
+from p2ag.io.rosbag import BagFrames, TfBuffer, matrix_to_quat_xyzw, pair_by_stamp, quat_slerp, read_bag_frames
 from p2ag.io.rosbag_write import (CAMERA_INFO_TOPIC, DEPTH_TOPIC, FIRST_STAMP_NS, OPTICAL_FRAME, RGB_TOPIC, BagWriter, Msgs,
                                   write_frames_bag)
 from p2ag.pipeline import run_command, run_frame_folder, run_frames
@@ -268,3 +268,46 @@ def test_cli_bad_bag_is_one_line_exit_2_and_no_output(tmp_path, run_cli, scene):
     assert len(lines) == 1 and DEPTH_TOPIC in lines[0] and "encoding" in lines[0], res.stderr
     assert not out.exists() and not (tmp_path / "ob").exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_ros1_bag_reads_like_a_ros2_bag(scene, tmp_path):
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    _, frames, _, _ = scene
+    ts = get_typestore(Stores.ROS1_NOETIC)  # has no tf2_msgs: a recorded bag carries its definition, as here
+    ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    T = ts.types
+    path = tmp_path / "robot.bag"
+    stamp = FIRST_STAMP_NS
+
+    def header(frame_id):
+        return T["std_msgs/msg/Header"](seq=0, stamp=T["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9),
+                                        frame_id=frame_id)
+
+    f = frames[1]
+    K = np.array([CAM.fx, 0, CAM.cx, 0, CAM.fy, CAM.cy, 0, 0, 1.0])
+    roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    info = T["sensor_msgs/msg/CameraInfo"](header=header("/cam"), height=CAM.height, width=CAM.width, distortion_model="plumb_bob",
+                                           D=np.zeros(5), K=K, R=np.eye(3).reshape(-1), P=np.zeros(12), binning_x=0, binning_y=0, roi=roi)
+    rgb = T["sensor_msgs/msg/Image"](header=header("/cam"), height=CAM.height, width=CAM.width, encoding="rgb8", is_bigendian=0,
+                                     step=CAM.width * 3, data=f.rgb.reshape(-1))
+    depth = T["sensor_msgs/msg/Image"](header=header("/cam"), height=CAM.height, width=CAM.width, encoding="32FC1", is_bigendian=0,
+                                       step=CAM.width * 4, data=f.depth_m.astype("<f4").view(np.uint8).reshape(-1))
+    q, t = matrix_to_quat_xyzw(f.T_base_cam[:3, :3]), f.T_base_cam[:3, 3]
+    tr = T["geometry_msgs/msg/TransformStamped"](
+        header=header("/base_link"), child_frame_id="/cam",
+        transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=t[0], y=t[1], z=t[2]),
+                                                   rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])))
+    with Writer(path) as w:
+        tf = T["tf2_msgs/msg/TFMessage"](transforms=[tr])
+        for topic, msg in (("/cam/camera_info", info), ("/cam/image", rgb), ("/cam/depth", depth), ("/tf_static", tf)):
+            conn = w.add_connection(topic, msg.__msgtype__, typestore=ts)
+            w.write(conn, stamp, ts.serialize_ros1(msg, msg.__msgtype__))
+    src = BagFrames.open(path)
+    assert (src.rgb_topic, src.depth_topic, src.camera_info_topic) == ("/cam/image", "/cam/depth", "/cam/camera_info")
+    got = src.load("000000")
+    np.testing.assert_array_equal(got.rgb, f.rgb)
+    np.testing.assert_array_equal(got.depth_m, f.depth_m)
+    np.testing.assert_allclose(got.T_base_cam, f.T_base_cam, atol=1e-9)
+    assert src.extras("000000") == {"stamp_ns": stamp, "frame_id": "cam"}

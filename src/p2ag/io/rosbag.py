@@ -19,6 +19,7 @@ Every fault is an :class:`~p2ag.errors.InputError` naming the bag and the topic.
 from __future__ import annotations
 
 import bisect
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -309,6 +310,8 @@ class BagFrames:
     poses: dict[str, np.ndarray] = field(default_factory=dict)
     has_depth: bool = False
     _notes: list[str] = field(default_factory=list)
+    _reader: Any = field(default=None, repr=False)
+    _finalizer: Any = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -422,12 +425,17 @@ class BagFrames:
         """Every message was decoded and checked by :meth:`open`."""
 
     def load(self, name: str) -> Frame:
+        """Read one frame (the bag stays open between calls; :meth:`close` or garbage collection closes it)."""
         i = self.names.index(name)
-        reader = _open_reader(self.path)
-        try:
-            return self._load(reader, i)
-        finally:
-            reader.close()
+        if self._reader is None:
+            self._reader = _open_reader(self.path)
+            self._finalizer = weakref.finalize(self, self._reader.close)
+        return self._load(self._reader, i)
+
+    def close(self) -> None:
+        if self._finalizer is not None:
+            self._finalizer()
+        self._reader = self._finalizer = None
 
     def frames(self) -> list[Frame]:
         """All frames, in order (one pass over the bag per frame's messages)."""
