@@ -99,23 +99,11 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
-def run_frame_folder(
-    frames_dir: Path,
-    out_dir: Path,
-    segmenter: str = "auto",
-    model_path: Path | None = None,
-    classifier_path: Path | None = None,
-    classify: bool = True,
-    threads: int = 2,
-    overlays: bool = True,
-    log: Callable[[str], None] | None = None,
-    sinks: Sequence[Callable[[], Any]] = (),
-) -> list[FrameResult]:
-    """``p2ag run --frames``: every frame of a folder through the pipeline (see :func:`run_frames`)."""
+def run_frame_folder(frames_dir: Path, out_dir: Path, **options: Any) -> list[FrameResult]:
+    """``p2ag run --frames``: every frame of a folder through the pipeline; ``options`` as :func:`run_frames`."""
     from p2ag.io.frames import FrameFolder
 
-    return run_frames(FrameFolder.open(frames_dir), out_dir, segmenter, model_path, classifier_path, classify, threads,
-                      overlays, log, sinks)
+    return run_frames(FrameFolder.open(frames_dir), out_dir, **options)
 
 
 def run_frames(

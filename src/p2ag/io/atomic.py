@@ -45,3 +45,23 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
         if not ok:
             raise OSError(f"{path}: could not encode image")
         tmp.write_bytes(buf.tobytes())
+
+
+class AtomicOutput:
+    """Base of writers that build their output under a temporary name: as a context manager,
+    :meth:`close` (rename into place) on success, :meth:`abort` (remove) on an exception."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def abort(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *_: Any) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

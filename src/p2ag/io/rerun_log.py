@@ -24,6 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.atomic import AtomicOutput
 from p2ag.geometry.camera import depth_to_points
 from p2ag.io.overlay import LABEL_COLOURS
 from p2ag.types import Frame, Fruit, FruitObservation, HarvestPlan
@@ -60,7 +61,7 @@ def check_rrd_path(path: Path, flag: str = "--rerun") -> None:
         raise InputError(f"{flag}: parent folder does not exist", path.absolute().parent)
 
 
-class RerunRecording:
+class RerunRecording(AtomicOutput):
     """A recording stream that writes to ``path`` only (via a temporary file renamed on :meth:`close`).
 
     ``rec`` is the ``rerun.RecordingStream``; the ``log_*`` functions of this module take it. As a
@@ -97,15 +98,6 @@ class RerunRecording:
         finally:
             if self._tmp.exists():
                 self._tmp.unlink()
-
-    def __enter__(self) -> "RerunRecording":
-        return self
-
-    def __exit__(self, exc_type, *_: Any) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def log_view(rec: Any, frame: Frame, observations: Sequence[FruitObservation] = (), entity: str = "world/camera",

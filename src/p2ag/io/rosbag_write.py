@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.atomic import AtomicOutput
 from p2ag.geometry.transforms import invert_transform
 from p2ag.io.overlay import LABEL_COLOURS
 from p2ag.io.ros_msgs import typestore
@@ -51,7 +52,7 @@ def check_new_bag_path(out: Path, flag: str = "--out-bag") -> None:
         raise InputError(f"{flag}: parent folder does not exist", out.absolute().parent)
 
 
-class BagWriter:
+class BagWriter(AtomicOutput):
     """An MCAP (or sqlite3) rosbag2 folder written atomically; use as a context manager."""
 
     def __init__(self, out: str | Path, storage: str = "mcap"):
@@ -85,15 +86,6 @@ class BagWriter:
         except Exception:  # noqa: BLE001 - the folder is removed anyway
             pass
         shutil.rmtree(self._tmp, ignore_errors=True)
-
-    def __enter__(self) -> "BagWriter":
-        return self
-
-    def __exit__(self, exc_type, *_: Any) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 # ----------------------------------------------------------------------------- message builders
@@ -169,7 +161,7 @@ class Msgs:
 
 
 # ----------------------------------------------------------------------------- detections
-class DetectionBagWriter:
+class DetectionBagWriter(AtomicOutput):
     """``--out-bag``: the four p2ag topics per frame (see the module docs and docs/FORMATS.md)."""
 
     def __init__(self, out: str | Path, base_frame: str = "base_link"):
