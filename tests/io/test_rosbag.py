@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosbags.highlevel import AnyReader
 
 from p2ag.errors import InputError
 from p2ag.geometry.transforms import apply_transform, invert_transform, make_transform, rot_z
@@ -86,8 +87,6 @@ def test_bag_gives_the_same_3d_positions_as_the_folder(scene, tmp_path, storage)
 
 
 def test_cli_out_bag_detections_sit_on_the_fruit(scene, tmp_path, run_cli):
-    from rosbags.highlevel import AnyReader
-
     _, frames, _, bag = scene
     out, out_bag, rrd = tmp_path / "out", tmp_path / "det_bag", tmp_path / "cycle.rrd"
     res = run_cli("run", "--bag", bag, "--out", out, "--segmenter", "classical", "--out-bag", out_bag, "--rerun", rrd)
@@ -239,6 +238,17 @@ def test_bad_inputs_name_the_topic_or_file(scene, tmp_path):
                             f"[{CAMERA_INFO_TOPIC}]: CameraInfo has zero"),
         "size": (_custom_bag(tmp_path / "size", f, image_size=(160, 120)), f"[{RGB_TOPIC}]: image is 160x120 but CameraInfo"),
     }
+    cases["unknown encoding"] = (_custom_bag(tmp_path / "yuv", f, image_encoding="yuv422"), f"[{RGB_TOPIC}]: unknown image encoding 'yuv422'")
+    two = write_frames_bag(f, tmp_path / "two")
+    with BagWriter(tmp_path / "two_colour") as w:  # a second colour topic beside the first
+        with AnyReader([two]) as r:
+            for conn, t, raw in r.messages():
+                msg = r.deserialize(raw, conn.msgtype)
+                w.write(conn.topic, msg, t)
+                if conn.topic == RGB_TOPIC:
+                    w.write("/camera/color/image_raw/compressed", Msgs(w.ts).compressed(t, OPTICAL_FRAME, f[0].rgb, "png"), t)
+    cases["two colour topics"] = (tmp_path / "two_colour", "2 colour image topics (/camera/color/image_raw, "
+                                  "/camera/color/image_raw/compressed) (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set --rgb-topic")
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"this is not a bag")
     cases["junk .bag"] = (junk, "cannot be read as a bag")

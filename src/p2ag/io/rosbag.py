@@ -498,12 +498,20 @@ def _pick_colour(reader, path: Path, topics: dict, chosen: str | None) -> tuple[
     if chosen:
         _check_named(path, topics, chosen, (IMAGE, COMPRESSED), "--rgb-topic")
         return chosen, topics[chosen].msgtype
-    cands = []
+    cands, unknown = [], []
     for t, info in sorted(topics.items()):
         if info.msgtype == COMPRESSED and "compresseddepth" not in t.lower() and "depth" not in t.lower():
             cands.append(t)
-        elif info.msgtype == IMAGE and _image_encoding(reader, path, t, info) in COLOUR_ENCODINGS:
-            cands.append(t)
+        elif info.msgtype == IMAGE:
+            enc = _image_encoding(reader, path, t, info)
+            if enc in COLOUR_ENCODINGS:
+                cands.append(t)
+            elif enc is not None and enc not in DEPTH_ENCODINGS:
+                unknown.append((t, enc))
+    if not cands and len(unknown) == 1:
+        t, enc = unknown[0]
+        raise InputError(f"unknown image encoding {enc!r} (colour must be Image {', '.join(COLOUR_ENCODINGS)} or a CompressedImage)",
+                         _where(path, t))
     if len(cands) != 1:
         what = "no colour image topic" if not cands else f"{len(cands)} colour image topics ({', '.join(cands)})"
         raise InputError(f"{what} (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set --rgb-topic. "
