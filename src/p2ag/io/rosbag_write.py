@@ -72,7 +72,8 @@ class BagWriter(AtomicOutput):
         msgtype = msg.__msgtype__
         conn = self._conns.get(topic)
         if conn is None:
-            conn = self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.ts)
+            qos = [_latched_qos()] if topic == "/tf_static" else []  # so that `ros2 bag play` serves it to late subscribers
+            conn = self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.ts, offered_qos_profiles=qos)
         self._writer.write(conn, int(stamp_ns), self.ts.serialize_cdr(msg, msgtype))
 
     def close(self) -> None:
@@ -86,6 +87,15 @@ class BagWriter(AtomicOutput):
         except Exception:  # noqa: BLE001 - the folder is removed anyway
             pass
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def _latched_qos():
+    """Reliable, transient-local, keep-last-1: the QoS of /tf_static publishers."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, zero, zero,
+               QosLiveliness.AUTOMATIC, zero, False)
 
 
 # ----------------------------------------------------------------------------- message builders
