@@ -40,7 +40,7 @@ def _stderr(message: str) -> None:
 # ----------------------------------------------------------------------------- run
 @app.command()
 def run(
-    frames: Path = typer.Option(..., "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm)."),
+    frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm). Give this or --bag."),
     out: Path = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame (created if needed)."),
     segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
@@ -48,12 +48,21 @@ def run(
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),
     threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write NAME_overlay.png beside each JSON."),
+    bag: Optional[Path] = typer.Option(None, "--bag", help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file: colour, aligned depth, CameraInfo and TF; frames are named 000000, 000001, ... Give this or --frames."),
+    rgb_topic: Optional[str] = typer.Option(None, "--rgb-topic", help="--bag: colour topic (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); default: the bag's only one."),
+    depth_topic: Optional[str] = typer.Option(None, "--depth-topic", help="--bag: depth topic (Image 16UC1 mm or 32FC1 m, aligned to colour); default: the bag's only one (aligned_depth_to_color preferred)."),
+    camera_info_topic: Optional[str] = typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
+    base_frame: Optional[str] = typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link); T_base_cam is the /tf + /tf_static chain to the image's frame_id."),
+    max_dt: Optional[float] = typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+    out_bag: Optional[Path] = typer.Option(None, "--out-bag", help="Also write the detections as a new ROS 2 bag folder (MCAP): /p2ag/detections_3d, /p2ag/detections_2d, /p2ag/markers, /p2ag/overlay."),
+    rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): images, depth, points under each camera pose, fruits. Open it with `rerun FILE.rrd`."),
 ) -> None:
-    """Segment, classify and measure every tomato in each frame of a frame folder."""
-    from p2ag.pipeline import run_frame_folder
+    """Segment, classify and measure every tomato in each frame of a frame folder or a ROS bag."""
+    from p2ag.pipeline import run_command
 
-    run_frame_folder(frames, out, segmenter=segmenter, model_path=model, classifier_path=classifier,
-                     classify=not no_classifier, threads=threads, overlays=overlays)
+    run_command(out, frames_dir=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
+                base_frame=base_frame, max_dt_s=max_dt, out_bag=out_bag, rerun_path=rerun, segmenter=segmenter, model_path=model,
+                classifier_path=classifier, classify=not no_classifier, threads=threads, overlays=overlays)
 
 
 # ----------------------------------------------------------------------------- plan
@@ -92,7 +101,7 @@ def demo(
 # ----------------------------------------------------------------------------- simulate
 @app.command()
 def simulate(
-    out: Path = typer.Option(..., "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite. Give this, --bag, or both."),
     plants: int = typer.Option(..., "--plants", help="Number of procedural plants (at least 1)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the whole dataset; the same seed gives the same bytes."),
     viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help="'quarter-sphere' (left, centre, right, top around the plant centroid, as in the paper) or 'random' (random poses and distances, for training data)."),
@@ -104,16 +113,22 @@ def simulate(
     radius: float = typer.Option(0.4, "--radius", help="Quarter-sphere radius: camera distance from the plant centroid, metres."),
     camera_effects: bool = typer.Option(True, "--camera-effects/--no-camera-effects", help="Add exposure and white-balance error, occasional blur and sensor noise to the RGB images (the ground truth is unaffected)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
+    bag: Optional[Path] = typer.Option(None, "--bag", help="Also (or instead of --out) write the views as a new ROS 2 bag folder (MCAP) with RealSense topics (/camera/color/image_raw, /camera/aligned_depth_to_color/image_raw, /camera/color/camera_info) and the arm's /tf, /tf_static; one view a second."),
 ) -> None:
-    """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth."""
+    """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from p2ag.sim.dataset import write_dataset
+    from p2ag.sim.dataset import write_dataset, write_dataset_bag
 
-    summary = write_dataset(out, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
-                            width=width, height=height, fov_deg=fov, radius=radius, camera_effects=camera_effects,
-                            overwrite=overwrite)
+    options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
+                   radius=radius, camera_effects=camera_effects, overwrite=overwrite)
+    if out is None and bag is None:
+        raise InputError("give --out DIR (a frame folder), --bag DIR (a ROS 2 bag) or both")
+    if bag is not None:
+        summary = write_dataset_bag(bag, plants, seed, out=out, **options)
+    else:
+        summary = write_dataset(out, plants, seed, **options)
     _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
-            f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
+            f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}" + (f", bag {bag}" if bag is not None and out is not None else ""))
 
 
 # ----------------------------------------------------------------------------- pick / harvest / bench
