@@ -68,20 +68,28 @@ def run(
 # ----------------------------------------------------------------------------- plan
 @app.command()
 def plan(
-    frames: Path = typer.Option(..., "--frames", help="Frame folder of recorded views: camera.json with a T_base_cam per frame, rgb/NAME.png|jpg, depth/NAME.png (uint16 mm)."),
+    frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder of recorded views: camera.json with a T_base_cam per frame, rgb/NAME.png|jpg, depth/NAME.png (uint16 mm). Give this or --bag."),
     out: Path = typer.Option(..., "--out", help="Output folder: NAME.json + NAME_overlay.png per view (as p2ag run), map.json, map.png, plan.json, figure5.png."),
     segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact', 'classical', or 'auto' (yolact when its model is present, else classical)."),
     pick_model: str = typer.Option("default", "--pick-model", help="Pick model: 'default' (the better shipped one), 'extended', 'paper', or a pick-model JSON file."),
-    views: Optional[str] = typer.Option(None, "--views", help="Comma-separated frame names to use as the views, in that order (default: every frame of the folder)."),
+    views: Optional[str] = typer.Option(None, "--views", help="Comma-separated frame names to use as the views, in that order (default: every frame; a bag's frames are 000000, 000001, ...)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+    bag: Optional[Path] = typer.Option(None, "--bag", help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file whose colour frames are the views (as p2ag run --bag). Give this or --frames."),
+    rgb_topic: Optional[str] = typer.Option(None, "--rgb-topic", help="--bag: colour topic; default: the bag's only one."),
+    depth_topic: Optional[str] = typer.Option(None, "--depth-topic", help="--bag: depth topic (aligned to colour); default: the bag's only one."),
+    camera_info_topic: Optional[str] = typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
+    base_frame: Optional[str] = typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link)."),
+    max_dt: Optional[float] = typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+    rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): each view under its camera pose, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
 ) -> None:
     """Map the plant from recorded views and decide which fruit to pick: one perception cycle of the paper, no arm."""
     from p2ag.harvest.plan import parse_views, run_plan
 
     run_plan(frames, out, segmenter=segmenter, pick_model=pick_model, views=parse_views(views), model_path=model,
-             classifier_path=classifier, threads=threads, log=_stderr)
+             classifier_path=classifier, threads=threads, log=_stderr, bag=bag, rerun_path=rerun, rgb_topic=rgb_topic,
+             depth_topic=depth_topic, camera_info_topic=camera_info_topic, base_frame=base_frame, max_dt_s=max_dt)
 
 
 # ----------------------------------------------------------------------------- demo
@@ -91,11 +99,12 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Seed of the built-in scene; the same seed gives the same output."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the simulated camera: ideal, noisy or stereo."),
     perception: str = typer.Option("auto", "--perception", help="'pipeline' (default segmenter + classifier), 'gt' (the renderer's masks and true labels) or 'auto' (pipeline once the YOLACT model and the classifier are shipped, else gt)."),
+    rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd) of every cycle: the views under their camera poses, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
 ) -> None:
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
     from p2ag.demo import run_demo
 
-    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception)
+    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun)
 
 
 # ----------------------------------------------------------------------------- simulate

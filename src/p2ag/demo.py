@@ -26,7 +26,7 @@ import numpy as np
 from p2ag.decision.pick import default_pick_model
 from p2ag.errors import InputError
 from p2ag.evaluation.harvest import perception_description, run_trial
-from p2ag.harvest.outputs import write_cycle_outputs
+from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.io.atomic import write_json
 from p2ag.pipeline import Pipeline, load_classifier, resolve_segmenter_name
 from p2ag.sim.plant import generate_plant
@@ -34,10 +34,12 @@ from p2ag.sim.robot import HarvestConfig
 from p2ag.sim.scene import SimWorld
 
 
-def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: str = "auto") -> dict[str, Any]:
+def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: str = "auto",
+             rerun_path: Path | None = None) -> dict[str, Any]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out must be a folder", out)
+    recording = CycleRecording(rerun_path) if rerun_path is not None else None
     t_start = time.perf_counter()
     note = ""
     if perception == "auto":
@@ -59,6 +61,8 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
     def on_look(cycle: int, look: Any, choice: Any) -> None:
         if cycle == 0:
             first["look"], first["plan"] = look, choice.plan
+        if recording is not None:
+            recording.log(cycle, look, choice.plan)
 
     lines: list[str] = []
 
@@ -71,9 +75,16 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
         else:
             lines.append(f"  cycle {rec.cycle}: map {rec.n_map} fruit -> no pick ({p.reason})")
 
-    with SimWorld(plant, scene_seed=seed) as world:
-        trial = run_trial(seed, model, perception, cfg, mode="map", pipeline=pipe, world=world, on_cycle=on_cycle,
-                          on_look=on_look)
+    try:
+        with SimWorld(plant, scene_seed=seed) as world:
+            trial = run_trial(seed, model, perception, cfg, mode="map", pipeline=pipe, world=world, on_cycle=on_cycle,
+                              on_look=on_look)
+    except BaseException:
+        if recording is not None:
+            recording.abort()
+        raise
+    if recording is not None:
+        recording.close()
     look, plan = first["look"], first["plan"]
     fruits = look.semantic_map.fruits()
     write_cycle_outputs(out, look, plan, {"pick_model": model.name, "perception": description},
@@ -92,7 +103,8 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
         *lines,
         f"  harvest: {rec['successes']} fruit picked in {rec['attempts']} attempt(s) ({rec['picked_ripe_reachable']} of the "
         f"{rec['ripe_reachable']} ripe reachable ones), {rec['knocked_off']} knocked off, {rec['ripe_left']} ripe reachable left",
-        f"  wrote {out / 'figure5.png'}, map.json, map.png, plan.json, harvest.json ({time.perf_counter() - t_start:.0f} s)",
+        f"  wrote {out / 'figure5.png'}, map.json, map.png, plan.json, harvest.json"
+        + (f", {rerun_path}" if rerun_path is not None else "") + f" ({time.perf_counter() - t_start:.0f} s)",
     ]
     print("\n".join(summary))
     return rec

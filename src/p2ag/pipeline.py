@@ -184,6 +184,19 @@ def run_frames(
     return results
 
 
+def check_input_options(frames_dir: Path | None, bag: Path | None, rgb_topic: str | None = None,
+                        depth_topic: str | None = None, camera_info_topic: str | None = None,
+                        base_frame: str | None = None, max_dt_s: float | None = None) -> None:
+    """Exactly one of ``--frames`` / ``--bag``; the bag's options only with ``--bag``."""
+    if (frames_dir is None) == (bag is None):
+        raise InputError("give exactly one input: --frames DIR or --bag BAG")
+    if frames_dir is not None:
+        given = [f for f, v in (("--rgb-topic", rgb_topic), ("--depth-topic", depth_topic), ("--camera-info-topic", camera_info_topic),
+                                ("--base-frame", base_frame), ("--max-dt", max_dt_s)) if v is not None]
+        if given:
+            raise InputError(f"{', '.join(given)}: only with --bag")
+
+
 def run_command(
     out_dir: Path,
     frames_dir: Path | None = None,
@@ -200,13 +213,7 @@ def run_command(
     """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
     ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
     before anything is written."""
-    if (frames_dir is None) == (bag is None):
-        raise InputError("give exactly one input: --frames DIR or --bag BAG")
-    if frames_dir is not None:
-        given = [f for f, v in (("--rgb-topic", rgb_topic), ("--depth-topic", depth_topic), ("--camera-info-topic", camera_info_topic),
-                                ("--base-frame", base_frame), ("--max-dt", max_dt_s)) if v is not None]
-        if given:
-            raise InputError(f"{', '.join(given)}: only with --bag")
+    check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
     sinks: list[Callable[[], Any]] = []
     if out_bag is not None:
         from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path

@@ -155,3 +155,41 @@ def test_failure_memory():
 def test_pick_report_rejects_unknown_status():
     with pytest.raises(ValueError):
         PickReport("exploded", "?")
+
+
+class OneWayBlockedRobot(FakeRobot):
+    """Refuses the first approach direction it is asked about for each fruit, reaches the others."""
+
+    def __init__(self, fruits):
+        super().__init__(fruits)
+        self.first_dir: dict[int, np.ndarray] = {}
+        self.asked: list[tuple[int, np.ndarray]] = []
+
+    def can_reach(self, poses):
+        fid = self._at(poses[-1])
+        d = np.asarray(poses[-1])[:3, 2]
+        self.asked.append((fid, d))
+        first = self.first_dir.setdefault(fid, d)
+        return not np.allclose(d, first)
+
+
+def test_another_approach_is_tried_before_the_target_is_dropped():
+    robot = OneWayBlockedRobot(sphere_fruits())
+    run = make_loop(robot).run()
+    assert sorted(robot.executed) == [1, 2]  # both ripe fruit picked, each from its second direction
+    assert all(c.refused == [] for c in run.cycles)
+    assert "another approach" in run.cycles[0].plan.reason
+
+
+def test_a_second_attempt_after_a_miss_comes_from_another_direction():
+    robot = FakeRobot(sphere_fruits(), fail_picks={1})
+    dirs = []
+
+    class Spy(LoopListener):
+        def on_choice(self, cycle, look, choice):
+            if choice.plan.pick:
+                dirs.append((robot._at(choice.plan.T_base_grasp), np.asarray(choice.plan.approach_dir_base)))
+
+    make_loop(robot, listener=Spy()).run()
+    tries = [d for fid, d in dirs if fid == 1]
+    assert len(tries) == 2 and not np.allclose(tries[0], tries[1])

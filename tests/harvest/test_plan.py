@@ -83,3 +83,32 @@ def test_plan_without_poses_or_with_unknown_views_fails_in_one_line_and_writes_n
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
     assert not out.exists()
+
+
+def test_plan_from_a_bag_maps_the_same_fruit_as_from_the_folder_and_records_rerun(tmp_path):
+    from p2ag.sim.dataset import write_dataset_bag
+
+    folder, bag = tmp_path / "frames", tmp_path / "plant_bag"
+    write_dataset_bag(bag, plants=1, seed=0, out=folder, width=320, height=240, progress=False)
+    a, b = tmp_path / "from_folder", tmp_path / "from_bag"
+    assert run(["plan", "--frames", str(folder), "--out", str(a), "--segmenter", "classical"]) == 0
+    rrd = tmp_path / "cycle.rrd"
+    assert run(["plan", "--bag", str(bag), "--out", str(b), "--segmenter", "classical", "--rerun", str(rrd)]) == 0
+    ma = json.loads((a / "map.json").read_text())["fruits"]
+    mb = json.loads((b / "map.json").read_text())["fruits"]
+    assert ma and len(ma) == len(mb)
+    ca = np.array(sorted(f["center_base_m"] for f in ma))
+    cb = np.array(sorted(f["center_base_m"] for f in mb))
+    np.testing.assert_allclose(ca, cb, atol=1e-3)  # the bag's TF gives the same camera poses
+    assert json.loads((b / "plan.json").read_text())["views"] == ["000000", "000001", "000002", "000003"]
+    data = rrd.read_bytes()
+    assert rrd.stat().st_size > 1000 and b"world/views/000000" in data and b"world/map/fruits" in data
+    assert not list(tmp_path.glob(".*.tmp-*"))
+
+
+def test_plan_needs_exactly_one_input(tmp_path, recorded, capsys):
+    assert run(["plan", "--out", str(tmp_path / "o")]) == 2
+    assert run(["plan", "--frames", str(recorded), "--bag", str(recorded), "--out", str(tmp_path / "o")]) == 2
+    assert run(["plan", "--frames", str(recorded), "--rgb-topic", "/x", "--out", str(tmp_path / "o")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 3 and not (tmp_path / "o").exists()

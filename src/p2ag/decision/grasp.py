@@ -223,19 +223,24 @@ class GraspPlanner:
             out.append(GraspCandidate(name, a, center, self.clearance(center, a, fruit.radius_m, obstacles), ok, T_g, T_p))
         return out
 
+    def ranked(self, fruit: Fruit, others: Sequence[Fruit],
+               view_positions: Mapping[str, np.ndarray] | None = None) -> list[GraspCandidate]:
+        """Every candidate, best first: reachable first, then a comfortable clearance (1 cm), then
+        the paper's horizontal approach, then more clearance; among near-equal ones the radial approach."""
+        return sorted(self.candidates(fruit, others, view_positions), reverse=True,
+                      key=lambda g: (g.reachable, round(min(g.clearance_m, 0.01), 3), abs(g.approach[2]) < 1e-9,
+                                     round(min(g.clearance_m, 0.05), 3), g.viewpoint is None))
+
     def best(self, fruit: Fruit, others: Sequence[Fruit],
              view_positions: Mapping[str, np.ndarray] | None = None) -> GraspCandidate | None:
-        cands = self.candidates(fruit, others, view_positions)
-        if not cands:
-            return None
-        # reachable first, then a comfortable clearance (1 cm), then the paper's horizontal approach,
-        # then more clearance; among near-equal ones the radial approach
-        return max(cands, key=lambda g: (g.reachable, round(min(g.clearance_m, 0.01), 3), abs(g.approach[2]) < 1e-9,
-                                         round(min(g.clearance_m, 0.05), 3), g.viewpoint is None))
+        cands = self.ranked(fruit, others, view_positions)
+        return cands[0] if cands else None
 
     def plan(self, fruit: Fruit, probability: float, others: Sequence[Fruit],
-             view_positions: Mapping[str, np.ndarray] | None = None, reason: str = "") -> HarvestPlan:
-        g = self.best(fruit, others, view_positions)
+             view_positions: Mapping[str, np.ndarray] | None = None, reason: str = "",
+             grasp: GraspCandidate | None = None) -> HarvestPlan:
+        """The plan for ``fruit`` by its best approach (or by ``grasp``, one of its candidates)."""
+        g = grasp if grasp is not None else self.best(fruit, others, view_positions)
         if g is None:
             return HarvestPlan(fruit_id=None, probability=probability, reason="no approach direction")
         return HarvestPlan(fruit_id=fruit.id, probability=float(probability), reason=reason, viewpoint=g.viewpoint,

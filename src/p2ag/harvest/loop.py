@@ -5,10 +5,12 @@ One cycle:
 1. the camera visits the policy's viewpoints (:func:`~p2ag.harvest.observe.observe_views`) and
    the semantic map fuses what the perception found;
 2. the policy chooses a target and a grasp (or "no pick", which ends the plant);
-3. the robot has the last word on reach: a plan whose pre-grasp or grasp pose the arm cannot
-   reach is dropped and the policy decides again (up to ``max_refusals`` times);
+3. the robot has the last word on reach: when the arm cannot reach a plan's pre-grasp or grasp
+   pose, the policy's other approach directions to the same fruit are tried, and when none is
+   reachable the target is dropped and the policy decides again (up to ``max_refusals`` times);
 4. the robot executes the plan and reports; where an attempt did not pick, the grasp centre is
-   remembered, and a target that failed twice is not tried again.
+   remembered: the next attempt on that fruit comes from another direction, and a target that
+   failed twice is not tried again.
 
 The loop never sees ground truth. An evaluation that has an oracle (the simulator) listens to
 the loop through :class:`LoopListener` and scores what it did.
@@ -75,7 +77,8 @@ class HarvestLoop:
     """
 
     def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint],
-                 max_cycles: int = 12, max_refusals: int = 4, seed: int = 0, listener: LoopListener | None = None):
+                 max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
+                 listener: LoopListener | None = None):
         if max_cycles < 1:
             raise ValueError("max_cycles must be at least 1")
         self.robot = robot
@@ -90,6 +93,7 @@ class HarvestLoop:
         self.view_positions = {v.name: v.eye_base_m for v in self.viewpoints}
         self.max_cycles = int(max_cycles)
         self.max_refusals = int(max_refusals)
+        self.max_alternatives = int(max_alternatives)
         self.rng = np.random.default_rng(seed)
         self.memory = FailureMemory()
         self.listener = listener or LoopListener()
@@ -104,10 +108,25 @@ class HarvestLoop:
         order: list[int] = []
         choice = self.policy.choose(look, self.view_positions, self.memory, refused)
         while choice.plan.pick and len(order) < self.max_refusals and not self.reachable(choice):
+            other = self.other_approach(look, choice)
+            if other is not None:
+                return other, order
             refused.add(int(choice.plan.fruit_id))
             order.append(int(choice.plan.fruit_id))
             choice = self.policy.choose(look, self.view_positions, self.memory, refused)
         return choice, order
+
+    def other_approach(self, look: Look, choice: Choice) -> Choice | None:
+        """The first of the policy's other approach directions to the same target that the arm
+        reaches (policies without ``alternatives`` have none)."""
+        alternatives = getattr(self.policy, "alternatives", None)
+        if alternatives is None:
+            return None
+        for plan in alternatives(look, choice, self.view_positions)[: self.max_alternatives]:
+            alt = Choice(plan, choice.decision, choice.target_point_base_m)
+            if self.reachable(alt):
+                return alt
+        return None
 
     def reachable(self, choice: Choice) -> bool:
         p = choice.plan

@@ -1,7 +1,7 @@
 """``p2ag plan``: one perception cycle of the paper on recorded views, and the decision.
 
-The recorded frames (a frame folder whose camera.json has a ``T_base_cam`` per frame) are the
-views of a :class:`~p2ag.harvest.replay.ReplayRobot`; the loop's own look and decision run on
+The recorded frames (a frame folder whose camera.json has a ``T_base_cam`` per frame, or a ROS
+bag whose TF gives each colour frame its pose) are the views of a :class:`~p2ag.harvest.replay.ReplayRobot`; the loop's own look and decision run on
 them (:class:`~p2ag.harvest.loop.HarvestLoop` with the map policy), nothing is executed. Output:
 ``NAME.json`` and ``NAME_overlay.png`` per view (as ``p2ag run``), then ``figure5.png``,
 ``map.json``, ``map.png`` and ``plan.json`` (as ``p2ag demo``; see docs/FORMATS.md).
@@ -16,12 +16,14 @@ from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import resolve_pick_model
 from p2ag.errors import InputError
 from p2ag.harvest.loop import HarvestLoop
-from p2ag.harvest.outputs import write_cycle_outputs
+from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.harvest.policy import MapPolicy
 from p2ag.harvest.replay import ReplayRobot
 from p2ag.io.atomic import write_image, write_json
 from p2ag.io.overlay import draw_overlay
-from p2ag.pipeline import FrameResult, Pipeline
+from p2ag.io.rerun_log import check_rrd_path
+from p2ag.io.rosbag import DEFAULT_MAX_DT_S, read_bag_frames
+from p2ag.pipeline import FrameResult, Pipeline, check_input_options
 from p2ag.types import HarvestPlan
 
 
@@ -45,14 +47,39 @@ def parse_views(text: str | None) -> list[str] | None:
     return names
 
 
-def run_plan(frames_dir: Path, out_dir: Path, segmenter: str = "auto", pick_model: str | None = None,
+def open_recording(frames_dir: Path | None = None, bag: Path | None = None, views: Sequence[str] | None = None,
+                   rgb_topic: str | None = None, depth_topic: str | None = None, camera_info_topic: str | None = None,
+                   base_frame: str | None = None, max_dt_s: float | None = None) -> ReplayRobot:
+    """The recorded views of a frame folder or a ROS bag as a :class:`ReplayRobot` (all checked)."""
+    check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
+    if frames_dir is not None:
+        return ReplayRobot.from_folder(frames_dir, views)
+    frames = read_bag_frames(bag, rgb_topic, depth_topic, camera_info_topic, base_frame or "base_link",
+                             DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s)
+    if views:
+        by_name = {f.name: f for f in frames}
+        unknown = [v for v in views if v not in by_name]
+        if unknown:
+            raise InputError(f"--views names frame(s) {unknown} that are not in the bag (frames: {', '.join(by_name)})", bag)
+        frames = [by_name[v] for v in views]
+    missing = [f.name for f in frames if f.T_base_cam is None]
+    if missing:
+        raise InputError(f"no T_base_cam for frame(s) {', '.join(missing[:5])} (no TF chain from --base-frame to the image's "
+                         "frame_id at their stamps): views without a camera pose cannot be mapped", bag)
+    return ReplayRobot(frames, source=str(bag))
+
+
+def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pick_model: str | None = None,
              views: Sequence[str] | None = None, model_path: Path | None = None, classifier_path: Path | None = None,
-             threads: int = 2, log: Callable[[str], None] | None = None) -> HarvestPlan:
+             threads: int = 2, log: Callable[[str], None] | None = None, bag: Path | None = None,
+             rerun_path: Path | None = None, **bag_options) -> HarvestPlan:
     """``p2ag plan``: every input is checked before anything is written."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("output path exists and is not a folder", out_dir)
-    robot = ReplayRobot.from_folder(frames_dir, views)
+    if rerun_path is not None:
+        check_rrd_path(Path(rerun_path))
+    robot = open_recording(frames_dir, bag, views, **bag_options)
     resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
     look, plan, model = plan_recorded(robot, pipeline, pick_model)
@@ -62,6 +89,9 @@ def run_plan(frames_dir: Path, out_dir: Path, segmenter: str = "auto", pick_mode
         write_image(out_dir / f"{cap.name}_overlay.png", draw_overlay(cap.frame.rgb, cap.observations, cap.instances.masks))
     write_cycle_outputs(out_dir, look, plan, {"pick_model": model.name, "perception": pipeline.description,
                                               "views": list(robot.view_names)})
+    if rerun_path is not None:
+        with CycleRecording(rerun_path) as rec:
+            rec.log(0, look, plan)
     say = log or print
     fruits = look.semantic_map.fruits()
     what = (f"pick fruit {plan.fruit_id} (p = {plan.probability:.2f}, approach from {plan.viewpoint or 'the base'})"

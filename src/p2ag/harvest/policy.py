@@ -78,7 +78,27 @@ class MapPolicy:
         exclude = {f.id for f in fruits if memory.given_up(f.center_base_m)} | set(refused)
         dec = decide(fruits, self.model, self.planner, view_positions, threshold=self.threshold, exclude=exclude)
         target = _fruit(fruits, dec.plan.fruit_id)
-        return Choice(dec.plan, dec, None if target is None else np.asarray(target.center_base_m, float))
+        choice = Choice(dec.plan, dec, None if target is None else np.asarray(target.center_base_m, float))
+        if target is not None and memory.failures_near(target.center_base_m) > 0:
+            # a second attempt after a miss comes from another direction, when a clear one exists
+            alts = self.alternatives(look, choice, view_positions)
+            if alts:
+                choice = Choice(alts[0], dec, choice.target_point_base_m)
+        return choice
+
+    def alternatives(self, look: Look, choice: Choice, view_positions: Mapping[str, np.ndarray]) -> list[HarvestPlan]:
+        """Other approach directions to the same target, best first, that the planner finds
+        reachable and not blocked (clearance at least that of the chosen one, or 0)."""
+        fruits = look.semantic_map.fruits()
+        target = _fruit(fruits, choice.plan.fruit_id)
+        if target is None or choice.plan.approach_dir_base is None:
+            return []
+        chosen = np.asarray(choice.plan.approach_dir_base, float)
+        cands = self.planner.ranked(target, fruits, view_positions)
+        floor = min(0.0, max((g.clearance_m for g in cands if np.allclose(g.approach, chosen)), default=0.0))
+        return [self.planner.plan(target, choice.plan.probability, fruits, view_positions, grasp=g,
+                                  reason=f"{choice.plan.reason}; another approach")
+                for g in cands if g.reachable and g.clearance_m >= floor and not np.allclose(g.approach, chosen, atol=1e-6)]
 
 
 class DirectPolicy:
