@@ -249,6 +249,8 @@ def eval_harvest(
     perception: str = typer.Option("pipeline", "--perception", help=_PERCEPTION_HELP),
     pick_model: str = typer.Option("default", "--pick-model", help="'default' (the better shipped model), 'paper', 'extended', or a pick-model JSON file."),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="Also run the direct baseline (one look from the centre, nearest fruit labelled ripe)."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the pipeline perception instead of the one calibrated for the simulated camera (models/ripeness_simcam_lr.npz, else the shipped default)."),
+    pick_threshold: Optional[float] = typer.Option(None, "--pick-threshold", help="Pick probability below which the answer is \"no pick\" (default: the pick model's own threshold)."),
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -259,7 +261,7 @@ def eval_harvest(
     mode = _depth_mode(depth)
     if perception not in ("pipeline", "gt"):
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
-    rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline)
+    rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline, classifier=classifier, threshold=pick_threshold)
     h = rep["harvest"]
     _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['picked_ripe_reachable']}/{rep['ripe_reachable']} ripe reachable fruit "
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")

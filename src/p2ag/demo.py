@@ -28,9 +28,9 @@ from p2ag.errors import InputError
 from p2ag.evaluation.harvest import perception_description, run_trial
 from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.io.atomic import write_json
-from p2ag.pipeline import Pipeline, load_classifier, resolve_segmenter_name
+from p2ag.pipeline import load_classifier, resolve_segmenter_name
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import HarvestConfig
+from p2ag.sim.robot import HarvestConfig, sim_pipeline
 from p2ag.sim.scene import SimWorld
 
 
@@ -51,7 +51,7 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
                     "simulated fruit, so the demo uses the renderer's masks and labels; --perception pipeline forces the pipeline)")
     if perception not in ("pipeline", "gt"):
         raise InputError(f"--perception must be auto, pipeline or gt, got {perception!r}")
-    pipe = Pipeline.default(threads=2) if perception == "pipeline" else None
+    pipe = sim_pipeline() if perception == "pipeline" else None
     description = perception_description(perception, pipe)
     model = default_pick_model()
     cfg = HarvestConfig(depth_mode=depth_mode, max_cycles=8)

@@ -20,6 +20,47 @@ from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickModel, bin
 from p2ag.errors import InputError
 
 
+def is_wrong_pick(row: dict[str, Any]) -> bool:
+    """An attempt on this row's fruit would be a wrong pick: its true fruit is not ripe reachable
+    (rows without that flag fall back to the label: not "should pick")."""
+    return not bool(row.get("ripe_reachable", row["y"]))
+
+
+def out_of_fold_probabilities(name: str, features: Sequence[str], rows: Sequence[dict[str, Any]], folds: int = 4,
+                              seed: int = 0) -> np.ndarray:
+    """Each row's pick probability from a model fitted without its plant (``folds`` folds by plant)."""
+    plants = sorted({r["plant"] for r in rows})
+    order = np.random.default_rng(seed + 1).permutation(len(plants))
+    fold_of = {plants[i]: k % folds for k, i in enumerate(order)}
+    p = np.full(len(rows), np.nan)
+    for k in range(folds):
+        train = [r for r in rows if fold_of[r["plant"]] != k]
+        idx = [i for i, r in enumerate(rows) if fold_of[r["plant"]] == k]
+        if not idx or len({r["y"] for r in train}) < 2:
+            continue
+        m = PickModel.fit(name, features, [r["features"] for r in train], [r["y"] for r in train])
+        p[idx] = m.predict_proba(m.matrix([rows[i]["features"] for i in idx]))
+    return p
+
+
+def threshold_for_zero_wrong_picks(p: np.ndarray, y: Sequence[int], wrong: Sequence[bool], floor: float = 0.2,
+                                   ceiling: float = 0.9, margin: float = 0.02) -> tuple[float, dict[str, Any]]:
+    """The lowest threshold in [floor, ceiling] above every wrong-pick row's probability (plus a
+    margin), and the recall of the "should pick" rows it keeps."""
+    p = np.asarray(p, float)
+    ok = np.isfinite(p)
+    y = np.asarray(y, int)[ok]
+    wrong = np.asarray(wrong, bool)[ok]
+    p = p[ok]
+    worst = float(p[wrong].max()) if wrong.any() else 0.0
+    thr = float(np.clip(worst + margin, floor, ceiling))
+    pos = y == 1
+    return round(thr, 3), {"value": round(thr, 3), "rule": "lowest above every wrong-pick row's out-of-fold probability (+0.02), in [0.2, 0.9]",
+                           "max_wrong_pick_p": round(worst, 3), "rows": int(ok.sum()), "wrong_pick_rows": int(wrong.sum()),
+                           "recall": None if not pos.any() else round(float((p[pos] >= thr).mean()), 3),
+                           "recall_at_0.5": None if not pos.any() else round(float((p[pos] >= 0.5).mean()), 3)}
+
+
 def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str, Any] | None = None) -> tuple[PickModel, PickModel, dict[str, Any]]:
     cand = [r for r in rows if r["label"] == "ripe"]
     plants = sorted({r["plant"] for r in cand})
@@ -36,14 +77,18 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
                               "plants": len({r["plant"] for r in rows})}
     models = {}
     for name, feats in (("paper", PAPER_FEATURES), ("extended", EXTENDED_FEATURES)):
-        m = PickModel.fit(name, feats, [r["features"] for r in train], [r["y"] for r in train])
+        # the threshold: the lowest that lets no wrong pick through, on out-of-fold probabilities
+        p_oof = out_of_fold_probabilities(name, feats, cand, seed=seed)
+        thr, thr_report = threshold_for_zero_wrong_picks(p_oof, [r["y"] for r in cand], [is_wrong_pick(r) for r in cand])
+        m = PickModel.fit(name, feats, [r["features"] for r in train], [r["y"] for r in train], threshold=thr)
         p_test = m.predict_proba(m.matrix([r["features"] for r in test])) if test else np.zeros(0)
         held = binary_metrics([r["y"] for r in test], (p_test >= m.threshold).astype(int))
         # refit on all candidate rows for the shipped model; keep the held-out score
-        m = PickModel.fit(name, feats, [r["features"] for r in cand], [r["y"] for r in cand],
-                          metadata={**(metadata or {}), "held_out": held, "training": report})
+        m = PickModel.fit(name, feats, [r["features"] for r in cand], [r["y"] for r in cand], threshold=thr,
+                          metadata={**(metadata or {}), "held_out": held, "training": report, "threshold": thr_report})
         models[name] = m
         report[name] = held
+        report[f"{name}_threshold"] = thr_report
     best = max(models, key=lambda k: (report[k]["accuracy"] if report[k]["accuracy"] is not None else -1.0, k == "extended"))
     report["default"] = best
     for m in models.values():

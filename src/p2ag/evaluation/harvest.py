@@ -30,11 +30,11 @@ from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.replay import ReplayRobot
 from p2ag.io.atomic import write_json
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
-from p2ag.pipeline import Pipeline
+from p2ag.pipeline import Pipeline, load_classifier
 from p2ag.sim.oracle import (GTFruit, MapMatch, detected_ids, ground_truth, match_to_gt, nearest_gt_id, score_pick,
                              visible_ids)
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot
+from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot, sim_pipeline
 from p2ag.sim.scene import SimWorld
 from p2ag.types import Fruit
 
@@ -291,12 +291,12 @@ def make_perception(kind: str, robot: SimRobot, pipeline: Pipeline | None = None
     if kind == "gt":
         return GroundTruthPerception(robot)
     if kind == "pipeline":
-        return pipeline if pipeline is not None else Pipeline.default(threads=2)
+        return pipeline if pipeline is not None else sim_pipeline()
     raise InputError(f"perception must be one of {', '.join(PERCEPTIONS)}, got {kind!r}")
 
 
 def perception_description(kind: str, pipeline: Pipeline | None = None) -> str:
-    return GroundTruthPerception.description if kind == "gt" else (pipeline or Pipeline.default(threads=2)).description
+    return GroundTruthPerception.description if kind == "gt" else (pipeline or sim_pipeline()).description
 
 
 def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config: HarvestConfig | None = None,
@@ -340,12 +340,13 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
 # ----------------------------------------------------------------------------- many trials
 def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
                      pick_model: str | PickModel | None = None, baseline: bool = True,
-                     progress: Any | None = None) -> dict[str, Any]:
+                     progress: Any | None = None, classifier: Path | None = None,
+                     threshold: float | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
-    pipe = Pipeline.default(threads=2) if perception == "pipeline" else None
-    cfg = HarvestConfig(depth_mode=depth_mode)
+    pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
+    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold)
     t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):
@@ -357,9 +358,10 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
             progress(k + 1)
     rows = [r for t in trials for r in t["pick_rows"]]
     y = [r["y"] for r in rows]
-    yp = [int(r["p"] >= model.threshold) for r in rows]
+    thr = model.threshold if threshold is None else float(threshold)
+    yp = [int(r["p"] >= thr) for r in rows]
     pm = binary_metrics(y, yp)
-    cand = [(r["y"], int(r["p"] >= model.threshold)) for r in rows if r["label"] == "ripe"]
+    cand = [(r["y"], int(r["p"] >= thr)) for r in rows if r["label"] == "ripe"]
     pc = binary_metrics([a for a, _ in cand], [b for _, b in cand])
     cycles = [c for t in trials for c in t["cycles"]]
     report: dict[str, Any] = {
@@ -368,6 +370,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "depth": depth_mode,
         "perception": perception_description(perception, pipe),
         "pick_model_name": model.name,
+        "pick_threshold": thr,
         "fruits_gt": sum(t["n_fruits"] for t in trials),
         "ripe_reachable": sum(t["ripe_reachable"] for t in trials),
         "map": map_metrics([t["map"] for t in trials]),
@@ -392,7 +395,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
 
 
 def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
-                     baseline: bool = True) -> dict[str, Any]:
+                     baseline: bool = True, classifier: Path | None = None, threshold: float | None = None) -> dict[str, Any]:
     """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -400,10 +403,14 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
     if out.is_dir():
         raise InputError("--out must be a file name, not a folder", out)
     model = resolve_pick_model(pick_model)  # a bad file fails before any work
+    if threshold is not None and not (0.0 <= threshold <= 1.0):
+        raise InputError(f"--pick-threshold must be between 0 and 1, got {threshold}")
+    if classifier is not None:
+        load_classifier(Path(classifier))  # likewise a bad classifier file
     with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
         rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
-                               progress=lambda k: prog.update(task, completed=k))
+                               progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold)
     write_json(out, rep)
     return rep
 
@@ -415,7 +422,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     cfg = HarvestConfig(depth_mode=depth_mode)
-    pipe = Pipeline.default(threads=threads)
+    pipe = sim_pipeline(threads)
     model = default_pick_model()
     saved = []
     for k in range(plants):

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -31,7 +32,8 @@ from p2ag import LABELS
 from p2ag.decision.grasp import GraspConfig
 from p2ag.geometry.measure import measure
 from p2ag.harvest.records import PickReport
-from p2ag.pipeline import FrameResult
+from p2ag.classification.model import MODELS_DIR
+from p2ag.pipeline import FrameResult, Pipeline
 from p2ag.sim.build import GRIPPER_OPEN_M
 from p2ag.sim.gl import mujoco
 from p2ag.sim.render import RenderResult
@@ -39,6 +41,10 @@ from p2ag.sim.scene import SimWorld
 from p2ag.types import CameraIntrinsics, Frame, HarvestPlan, Instances
 
 CRATE_Z = -5.0
+#: The ripeness classifier calibrated for the simulated robot's camera and light (trained on its own
+#: quarter-sphere views of plants that no evaluation uses; models/ripeness_MODEL_CARD.md). The
+#: pipeline on this robot uses it when it is shipped, as a harvester team would calibrate theirs.
+CAMERA_CLASSIFIER = MODELS_DIR / "ripeness_simcam_lr.npz"
 
 
 @dataclass
@@ -64,6 +70,14 @@ class HarvestConfig:
     @property
     def camera(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_fov(self.image_size[0], self.image_size[1], math.radians(self.fov_y_deg))
+
+
+def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
+    """The per-view pipeline of the simulated robot: the default segmenter and the classifier
+    calibrated for its camera (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
+    if classifier is None and CAMERA_CLASSIFIER.is_file():
+        classifier = CAMERA_CLASSIFIER
+    return Pipeline.default(threads=threads, classifier_path=classifier)
 
 
 def sim_grasp_config() -> GraspConfig:

@@ -24,7 +24,7 @@ from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline
 from p2ag.sim.oracle import ground_truth, match_to_gt
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot
+from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot, sim_pipeline
 from p2ag.sim.scene import SimWorld
 
 PERCEPTION_DESCRIPTIONS = {"gt": GroundTruthPerception.description}
@@ -41,7 +41,7 @@ def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None 
         vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
         view_positions = {v.name: v.eye_base_m for v in vps}
         gt = ground_truth(robot, planner, view_positions)
-        perc = GroundTruthPerception(robot) if perception == "gt" else (pipeline or Pipeline.default(threads=2))
+        perc = GroundTruthPerception(robot) if perception == "gt" else (pipeline or sim_pipeline())
         look = observe_views(robot, perc, vps, seed=int(plant_seed))
         fruits = look.semantic_map.fruits()
         dec = decide(fruits, fallback_model("extended"), planner, view_positions)
@@ -51,7 +51,8 @@ def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None 
         for i, f in enumerate(fruits):
             g = gt_by_idx.get(i)
             rows.append({"plant": int(plant_seed), "features": dec.features[f.id], "label": f.label,
-                         "y": int(g.pickable) if g else 0, "gt_id": None if g is None else g.id})
+                         "y": int(g.pickable) if g else 0, "ripe_reachable": int(g.ripe_reachable) if g else 0,
+                         "gt_id": None if g is None else g.id})
         return {"rows": rows, "gt": [g.to_json() for g in gt]}
 
 
@@ -86,7 +87,7 @@ def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequ
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("--out must be a folder", out_dir)
     kinds = [perception] if isinstance(perception, str) else list(perception)
-    pipe = Pipeline.default(threads=2) if "pipeline" in kinds else None
+    pipe = sim_pipeline() if "pipeline" in kinds else None
     description = " and ".join(PERCEPTION_DESCRIPTIONS.get(k) or pipe.description for k in kinds)
     seeds = list(range(seed, seed + plants))
     with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
