@@ -37,30 +37,46 @@ def _stderr(message: str) -> None:
     sys.stderr.flush()
 
 
+MAX_THREADS = (os.cpu_count() or 1) * 4
+"""The most --threads any command takes: four per CPU core."""
+
+
+def _positive_finite(value: Optional[float]) -> Optional[float]:
+    """Option callback: a number > 0 that is neither NaN nor infinite (None passes)."""
+    import math
+
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise typer.BadParameter(f"must be a positive finite number, got {value}")
+    return value
+
+
 # ----------------------------------------------------------------------------- run
 @app.command()
 def run(
     frames: Path = typer.Option(..., "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm)."),
-    out: Path = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame (created if needed)."),
+    out: str = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame, and run.json (created if needed; not inside --frames)."),
     segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),
-    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+    threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write NAME_overlay.png beside each JSON."),
+    allow_corrupt_jpeg: bool = typer.Option(False, "--allow-corrupt-jpeg", help="Accept JPEGs whose decoder reports corrupt data (the damaged part decodes grey); by default such a file stops the run."),
 ) -> None:
     """Segment, classify and measure every tomato in each frame of a frame folder."""
     from p2ag.pipeline import run_frame_folder
 
-    run_frame_folder(frames, out, segmenter=segmenter, model_path=model, classifier_path=classifier,
-                     classify=not no_classifier, threads=threads, overlays=overlays)
+    if not out.strip():
+        raise InputError("--out must name a folder, got ''")
+    run_frame_folder(frames, Path(out), segmenter=segmenter, model_path=model, classifier_path=classifier,
+                     classify=not no_classifier, threads=threads, overlays=overlays, allow_corrupt_jpeg=allow_corrupt_jpeg)
 
 
 # ----------------------------------------------------------------------------- demo
 @app.command()
 def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder for the demo's frames, results and pictures."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the built-in scene; the same seed gives the same output."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="Seed of the built-in scene; the same seed gives the same output."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the simulated camera: ideal, noisy or stereo."),
     perception: str = typer.Option("auto", "--perception", help="'pipeline' (default segmenter + classifier), 'gt' (the renderer's masks and true labels) or 'auto' (pipeline once the YOLACT model and the classifier are shipped, else gt)."),
 ) -> None:
@@ -75,7 +91,7 @@ def demo(
 def simulate(
     out: Path = typer.Option(..., "--out", help="Output frame folder (camera.json, rgb/, depth/, masks/, ground_truth.json, annotations.json); must be new or empty unless --overwrite."),
     plants: int = typer.Option(..., "--plants", help="Number of procedural plants (at least 1)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the whole dataset; the same seed gives the same bytes."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="Seed of the whole dataset; the same seed gives the same bytes."),
     viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help="'quarter-sphere' (left, centre, right, top around the plant centroid, as in the paper) or 'random' (random poses and distances, for training data)."),
     views_per_plant: Optional[int] = typer.Option(None, "--views-per-plant", help="Views per plant (default 4 for quarter-sphere, at most 4; 8 for random)."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor: 'ideal' (exact), 'noisy' (ToF/structured-light model: noise ~ depth^2, holes at edges and dark surfaces) or 'stereo' (StereoSGBM on a 5 cm stereo pair)."),
@@ -105,8 +121,8 @@ _PERCEPTION_HELP = ("'pipeline' (the default segmenter + ripeness classifier, as
 @train_app.command("pick")
 def train_pick(
     out: Path = typer.Option(Path("models"), "--out", help="Folder for pick_paper.json, pick_extended.json and pick_MODEL_CARD.md."),
-    plants: int = typer.Option(60, "--plants", help="Number of simulated training plants (at least 4)."),
-    seed: int = typer.Option(1000, "--seed", help="First plant seed (keep it away from the evaluation seeds 0..)."),
+    plants: int = typer.Option(60, "--plants", max=100000, help="Number of simulated training plants (at least 4)."),
+    seed: int = typer.Option(1000, "--seed", min=0, max=2**31 - 1, help="First plant seed (keep it away from the evaluation seeds 0..)."),
     perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP + " Comma-separated to mix them: "
                                    "'pipeline,gt' gives each a full round of depth modes in turn, so one model serves both."),
     depth: str = typer.Option("ideal,stereo", "--depth", help="Comma-separated depth modes, used in turn across plants: ideal, noisy, stereo."),
@@ -131,19 +147,19 @@ def train_segmenter(
     train: list[str] = typer.Option(..., "--train", help="Training data COCO_JSON:IMAGE_DIR, repeatable; append ':train' or ':val' to keep only that split of the Laboro photos (p2ag.io.splits.laboro_split), and '*N' to repeat a set N times per epoch."),
     val: Optional[str] = typer.Option(None, "--val", help="Validation data COCO_JSON:IMAGE_DIR[:train|:val]; its mask AP is logged as training goes."),
     backbone: str = typer.Option("slim", "--backbone", help="Backbone: 'slim' (CPU-sized, slim heads), 'resnet18', or 'resnet50' (the paper's, meant for 550 px)."),
-    size: int = typer.Option(384, "--size", help="Network input size in pixels (square; images are stretched to it)."),
+    size: int = typer.Option(384, "--size", min=128, max=1024, help="Network input size in pixels (square; images are stretched to it)."),
     out: Path = typer.Option(..., "--out", help="Run folder: last.pt, best.pt (best validation mask AP) and log.jsonl."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/last.pt (model, optimiser, schedule and time spent)."),
     init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) with a fresh schedule."),
     classes: str = typer.Option("tomato", "--classes", help="'tomato' (one class-agnostic class) or 'ripeness' (ripe, half_ripe, unripe, rotten)."),
-    iters: int = typer.Option(20000, "--iters", help="Maximum number of iterations."),
-    minutes: Optional[float] = typer.Option(None, "--minutes", help="Time budget in minutes: the learning-rate schedule ends when it is spent."),
-    batch: int = typer.Option(8, "--batch", help="Images per iteration."),
-    lr: float = typer.Option(2e-3, "--lr", help="Peak learning rate (AdamW), after a linear warm-up."),
-    seed: int = typer.Option(0, "--seed", help="Seed of initialisation, shuffling and augmentation."),
-    threads: int = typer.Option(2, "--threads", min=1, help="Torch CPU threads."),
-    eval_minutes: float = typer.Option(10.0, "--eval-minutes", help="Minutes between validation runs."),
-    checkpoint_minutes: float = typer.Option(4.0, "--checkpoint-minutes", help="Minutes between checkpoints (OUT/last.pt)."),
+    iters: int = typer.Option(20000, "--iters", min=1, help="Maximum number of iterations."),
+    minutes: Optional[float] = typer.Option(None, "--minutes", callback=_positive_finite, help="Time budget in minutes: the learning-rate schedule ends when it is spent."),
+    batch: int = typer.Option(8, "--batch", min=1, max=4096, help="Images per iteration."),
+    lr: float = typer.Option(2e-3, "--lr", callback=_positive_finite, help="Peak learning rate (AdamW), after a linear warm-up."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="Seed of initialisation, shuffling and augmentation."),
+    threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="Torch CPU threads."),
+    eval_minutes: float = typer.Option(10.0, "--eval-minutes", callback=_positive_finite, help="Minutes between validation runs."),
+    checkpoint_minutes: float = typer.Option(4.0, "--checkpoint-minutes", callback=_positive_finite, help="Minutes between checkpoints (OUT/last.pt)."),
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
     from p2ag.segmentation.yolact.train import run_train_cli
@@ -169,9 +185,9 @@ def train_classifier(
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz)."),
-    seed: int = typer.Option(0, "--seed", help="Seed (SVM's Platt folds, kNN's sample)."),
-    c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 1, svm 10; see p2ag.classification.train)."),
-    k: Optional[int] = typer.Option(None, "--k", help="Neighbours for knn (default 7)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="Seed (SVM's Platt folds, kNN's sample)."),
+    c: Optional[float] = typer.Option(None, "--C", callback=_positive_finite, help="Inverse regularisation strength for lr/svm (defaults: lr 1, svm 10; see p2ag.classification.train)."),
+    k: Optional[int] = typer.Option(None, "--k", min=1, help="Neighbours for knn (default 7)."),
     two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos."""
@@ -200,8 +216,8 @@ def _depth_mode(text: str) -> str:
 @eval_app.command("harvest")
 def eval_harvest(
     out: Path = typer.Option(..., "--out", help="Report file (JSON): map, pick-model, harvest and cycle-time metrics, and the direct baseline."),
-    plants: int = typer.Option(20, "--plants", help="Number of simulated plants (at least 1)."),
-    seed: int = typer.Option(0, "--seed", help="First plant seed; plants are seed, seed+1, ..."),
+    plants: int = typer.Option(20, "--plants", min=1, max=100000, help="Number of simulated plants (at least 1)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="First plant seed; plants are seed, seed+1, ..."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor: ideal, noisy or stereo."),
     perception: str = typer.Option("pipeline", "--perception", help=_PERCEPTION_HELP),
     pick_model: str = typer.Option("default", "--pick-model", help="'default' (the better shipped model), 'paper', 'extended', or a pick-model JSON file."),
@@ -231,7 +247,7 @@ def eval_segmentation(
     model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped models/yolact_tomato.onnx."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),
-    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+    threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default (a YOLACT model with the ripeness classes is otherwise scored on its own labels)."),
     max_images: Optional[int] = typer.Option(None, "--max-images", min=1, help="Evaluate only the first N (selected) images."),
 ) -> None:
@@ -267,11 +283,11 @@ def eval_classification(
 @app.command()
 def bench(
     out: Path = typer.Option(Path("out/bench_cycle.json"), "--out", help="Report file (JSON): median milliseconds per stage and per four-view cycle."),
-    plants: int = typer.Option(3, "--plants", help="Simulated plants whose four views are rendered once and saved, then timed."),
-    repeats: int = typer.Option(5, "--repeats", help="Timed repetitions of each plant's four-view cycle."),
-    seed: int = typer.Option(0, "--seed", help="First plant seed."),
+    plants: int = typer.Option(3, "--plants", min=1, max=100000, help="Simulated plants whose four views are rendered once and saved, then timed."),
+    repeats: int = typer.Option(5, "--repeats", min=1, max=100000, help="Timed repetitions of each plant's four-view cycle."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="First plant seed."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the saved frames: ideal, noisy or stereo."),
-    threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
+    threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision) on saved simulated frames."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -284,12 +300,48 @@ def bench(
     _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median ({rep['segmenter']}) -> {out}")
 
 
+def _usage_line(exc: Exception) -> str:
+    """A click/typer usage error as one line (its message without the usage box)."""
+    text = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    ctx = getattr(exc, "ctx", None)
+    where = f"p2ag {ctx.command_path.split(' ', 1)[1]}: " if ctx is not None and " " in ctx.command_path else ""
+    return where + "; ".join(" ".join(line.split()) for line in text.splitlines() if line.strip())
+
+
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM: unwind like Ctrl-C, so that the commands' cleanup (temporary folders, partial outputs) runs."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``p2ag`` command."""
+    import signal
+
     try:
-        app(args=argv, prog_name="p2ag")
+        from typer._click import exceptions as click_exceptions  # typer's own copy of click
+    except ImportError:  # pragma: no cover - typer releases that use click itself
+        from click import exceptions as click_exceptions  # type: ignore[no-redef]
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (main() called from a thread): keep the default
+        previous = None
+    try:
+        rc = app(args=argv, prog_name="p2ag", standalone_mode=False)
+    except click_exceptions.NoArgsIsHelpError as exc:  # `p2ag` or `p2ag train` alone: the help
+        _stderr(exc.format_message())
+        sys.exit(2)
+    except click_exceptions.UsageError as exc:
+        _stderr(f"p2ag: error: {_usage_line(exc)}")
+        sys.exit(2)
+    except click_exceptions.ClickException as exc:
+        _stderr(f"p2ag: error: {_usage_line(exc)}")
+        sys.exit(exc.exit_code or 2)
+    except typer.Abort:
+        _stderr("p2ag: interrupted")
+        sys.exit(130)
     except InputError as exc:
-        _stderr(f"p2ag: error: {exc}")
+        _stderr(f"p2ag: error: {' '.join(str(exc).split())}")
         sys.exit(2)
     except OSError as exc:  # unwritable output folder, full disk, ...
         _stderr(f"p2ag: error: {exc.filename or ''}: {exc.strerror or exc}".replace(": : ", ": "))
@@ -300,8 +352,15 @@ def main(argv: list[str] | None = None) -> None:
     except Exception as exc:  # noqa: BLE001 - the user gets one line, developers set P2AG_DEBUG
         if os.environ.get("P2AG_DEBUG"):
             raise
-        _stderr(f"p2ag: internal error: {type(exc).__name__}: {exc} (set P2AG_DEBUG=1 for a traceback)")
+        _stderr(f"p2ag: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} (set P2AG_DEBUG=1 for a traceback)")
         sys.exit(1)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    if rc == 130:
+        _stderr("p2ag: interrupted")
+    if isinstance(rc, int) and rc:
+        sys.exit(rc)
 
 
 if __name__ == "__main__":

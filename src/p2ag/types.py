@@ -92,11 +92,15 @@ class CameraIntrinsics:
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": int(self.width), "height": int(self.height)}
 
 
+MAX_TRANSLATION_M = 1e4
+"""Largest translation of a pose accepted anywhere (metres): a robot cell is metres wide."""
+
+
 def validate_rigid_transform(T: Any, source: str = "T") -> np.ndarray:
     """Return ``T`` as a float64 4x4 rigid transform, or raise InputError."""
     try:
         arr = np.asarray(T, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError("transform must be a 4x4 list of numbers", source) from None
     if arr.shape != (4, 4):
         raise InputError(f"transform must be 4x4, got shape {arr.shape}", source)
@@ -107,6 +111,8 @@ def validate_rigid_transform(T: Any, source: str = "T") -> np.ndarray:
     R = arr[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise InputError("transform's rotation part is not a rotation matrix", source)
+    if not np.all(np.abs(arr[:3, 3]) <= MAX_TRANSLATION_M):
+        raise InputError(f"transform's translation is more than {MAX_TRANSLATION_M:g} m", source)
     return arr
 
 

@@ -44,6 +44,7 @@ import numpy as np
 from p2ag import LABELS
 from p2ag.classification.features import feature_dim, instance_features
 from p2ag.errors import InputError
+from p2ag.io.jsonfile import check_regular_file, loads_strict
 from p2ag.types import Instances
 
 FORMAT = "p2ag-ripeness-v1"
@@ -63,6 +64,34 @@ _REQUIRED = {
     "svm": ("support_vectors", "dual_coef", "intercept", "n_support", "gamma", "prob_a", "prob_b"),
     "knn": ("points", "point_classes", "k"),
 }
+_COMMON = ("p2ag_format", "kind", "feature_set", "classes", "scaler_mean", "scaler_scale")
+KNOWN_ARRAYS = frozenset(_COMMON + ("meta",) + sum(_REQUIRED.values(), ())) | frozenset(
+    GATE_PREFIX + k for k in _COMMON[1:] + sum(_REQUIRED.values(), ()))
+"""Every array name a model file may hold; a file with any other is refused unread."""
+MAX_ARRAY_BYTES = 64 << 20  # one array of a model file: far above the shipped ones (< 2 MB)
+
+
+def check_npz_members(path: Path) -> None:
+    """Refuse a model file with unknown or oversized arrays, reading only the zip directory and
+    each array's .npy header (no array is loaded)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+                if name not in KNOWN_ARRAYS:
+                    raise InputError(f"not a p2ag ripeness model: unexpected array {name[:60]!r} (not loaded)", path)
+                with zf.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                    shape, _, dtype = read_header(f)  # the header only
+                nbytes = int(np.prod(shape, dtype=np.float64)) * dtype.itemsize
+                if dtype.hasobject or nbytes > MAX_ARRAY_BYTES:
+                    raise InputError(f"corrupt ripeness model: array {name!r} is {dtype} {shape} "
+                                     f"({'objects' if dtype.hasobject else f'{nbytes} bytes'}; refused unread)", path)
+    except InputError:
+        raise
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, TypeError, RuntimeError) as exc:
+        raise InputError(f"not a p2ag ripeness model (cannot be read as .npz: {type(exc).__name__})", path) from None
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:
@@ -153,6 +182,8 @@ class RipenessClassifier:
         self.scaler_scale = np.asarray(self.scaler_scale, np.float32).reshape(-1)
         if self.scaler_mean.shape != (d,) or self.scaler_scale.shape != (d,):
             raise bad(f"scaler must have {d} numbers for feature set {self.feature_set}")
+        if not (np.all(np.isfinite(self.scaler_mean)) and np.all(np.isfinite(self.scaler_scale))):
+            raise bad("scaler holds non-finite values")
         if not np.all(self.scaler_scale > 0):
             raise bad("scaler scale must be positive")
         missing = [k for k in _REQUIRED[self.kind] if k not in self.params]
@@ -313,9 +344,9 @@ class RipenessClassifier:
     def load(cls, path: str | Path | None = None) -> "RipenessClassifier":
         """Read a model file (``None``: the shipped default, models/ripeness_lr.npz)."""
         path = DEFAULT_MODEL if path is None else Path(path)
-        if not path.is_file():
-            hint = " (the shipped default; train one with `p2ag train classifier`)" if path == DEFAULT_MODEL else ""
-            raise InputError(f"ripeness model file not found{hint}", path)
+        hint = " (the shipped default; train one with `p2ag train classifier`)" if path == DEFAULT_MODEL else ""
+        check_regular_file(path, f"ripeness model file not found{hint}", "ripeness model")
+        check_npz_members(path)
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
@@ -327,8 +358,8 @@ class RipenessClassifier:
         if fmt != FORMAT:
             raise InputError(f"not a p2ag ripeness model (format {fmt!r}, expected {FORMAT!r})", path)
         try:
-            meta = json.loads(str(arrays.get("meta", "{}")))
-        except json.JSONDecodeError:
+            meta = loads_strict(str(arrays.get("meta", "{}")))
+        except InputError:
             raise InputError("corrupt ripeness model: 'meta' is not JSON", path) from None
         gate_arrays = {k[len(GATE_PREFIX):]: v for k, v in arrays.items() if k.startswith(GATE_PREFIX)}
         main_arrays = {k: v for k, v in arrays.items() if not k.startswith(GATE_PREFIX)}

@@ -109,6 +109,8 @@ class PickModel:
                 raise ValueError(f"{nm} must hold {n} finite numbers")
         if np.any(self.scale <= 0):
             raise ValueError("scale must be positive")
+        if not (math.isfinite(float(self.intercept)) and math.isfinite(float(self.threshold))):
+            raise ValueError("intercept and threshold must be finite numbers")
         unknown = [f for f in self.features if f not in ALL_FEATURES]
         if unknown:
             raise ValueError(f"unknown feature(s): {', '.join(unknown)}")
@@ -170,6 +172,16 @@ class PickModel:
             feats = data["features"]
             if not isinstance(feats, list) or not all(isinstance(f, str) for f in feats):
                 raise ValueError("features must be a list of names")
+            for key in ("coef", "mean", "scale"):
+                if key not in data:
+                    raise KeyError(key)
+                if not isinstance(data.get(key), list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in data[key]):
+                    raise ValueError(f"{key} must be a list of numbers")
+            for key in ("intercept", "threshold"):
+                if key in data and (isinstance(data[key], bool) or not isinstance(data[key], (int, float))):
+                    raise ValueError(f"{key} must be a number")
+            if not isinstance(data.get("metadata", {}) or {}, dict):
+                raise ValueError("metadata must be an object")
             thr = float(data.get("threshold", 0.5))
             if not 0.0 <= thr <= 1.0:
                 raise ValueError("threshold must lie in [0, 1]")

@@ -100,6 +100,132 @@ def load_class_map(path: str | Path | None) -> dict[str, str | None] | None:
     return out
 
 
+MAX_COORD = 1e6
+"""Largest absolute polygon or box coordinate accepted (pixels); beyond it pycocotools misbehaves."""
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _finite_numbers(values: Any, limit: float = MAX_COORD) -> bool:
+    if not isinstance(values, list):
+        return False
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not abs(v) <= limit:  # NaN fails too
+            return False
+    return True
+
+
+def rle_string_counts(counts: str) -> list[int]:
+    """The run lengths of a compressed COCO RLE string (pycocotools' ``rleFrString``, in Python)."""
+    out: list[int] = []
+    p, n = 0, len(counts)
+    while p < n:
+        x, k, more = 0, 0, True
+        while more:
+            if p >= n or k > 12:
+                raise ValueError("truncated RLE string")
+            c = ord(counts[p]) - 48
+            if not 0 <= c < 64:
+                raise ValueError("bad character in RLE string")
+            x |= (c & 0x1F) << (5 * k)
+            more = bool(c & 0x20)
+            p += 1
+            k += 1
+            if not more and (c & 0x10):
+                x |= -1 << (5 * k)
+        if len(out) > 2:
+            x += out[-2]
+        out.append(x)
+    return out
+
+
+def check_segmentation(seg: Any, height: int, width: int) -> str | None:
+    """What is wrong with a COCO segmentation of an image of ``height`` x ``width``, or None.
+
+    Polygons: lists of an even number of finite coordinates, none further than twice the
+    image's longer side from its origin. RLE: ``size`` equal to the image's, ``counts`` non-negative run lengths
+    (a list, or the compressed string) adding up to height x width.
+    """
+    if seg is None or seg == []:
+        return None
+    if isinstance(seg, list):
+        limit = 2.0 * max(height, width) + 16
+        for poly in seg:
+            if not _finite_numbers(poly, limit):
+                return f"a polygon that is not a list of finite coordinates within the image (|x| <= {limit:g})"
+            if len(poly) % 2:
+                return "a polygon with an odd number of coordinates"
+        return None
+    if isinstance(seg, dict):
+        size, counts = seg.get("size"), seg.get("counts")
+        if not (isinstance(size, list) and len(size) == 2 and all(_is_int(v) for v in size)):
+            return "an RLE without an integer 'size' [height, width]"
+        if list(size) != [height, width]:
+            return f"an RLE of size {size}, but the image is [{height}, {width}]"
+        if isinstance(counts, str):
+            try:
+                runs = rle_string_counts(counts)
+            except ValueError as exc:
+                return f"an RLE string that cannot be decoded ({exc})"
+        elif isinstance(counts, list) and all(_is_int(v) for v in counts):
+            runs = counts
+        else:
+            return "an RLE whose 'counts' is neither a string nor a list of integers"
+        if any(r < 0 for r in runs) or sum(runs) != height * width:
+            return f"an RLE whose runs do not add up to the image's {height * width} pixels"
+        return None
+    return "a segmentation that is neither polygons nor RLE"
+
+
+def check_coco(data: Any, path: str | Path) -> None:
+    """Check the structure of a COCO annotation dict; every fault is one InputError naming ``path``.
+
+    Checked: the three lists; integer ids (no duplicates among images and categories); image
+    file names and positive integer sizes; every annotation's image and category exist; ``bbox``
+    four finite numbers with non-negative size; segmentations (see :func:`check_segmentation`).
+    """
+    if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("images", "annotations", "categories")):
+        raise InputError('not a COCO annotation file (needs lists "images", "annotations" and "categories")', path)
+    cats: set[int] = set()
+    for i, c in enumerate(data["categories"]):
+        if not isinstance(c, dict) or not _is_int(c.get("id")) or not isinstance(c.get("name"), str):
+            raise InputError(f"categories[{i}] needs an integer 'id' and a string 'name'", path)
+        if c["id"] in cats:
+            raise InputError(f"category id {c['id']} appears twice", path)
+        cats.add(c["id"])
+    sizes: dict[int, tuple[int, int]] = {}
+    for i, im in enumerate(data["images"]):
+        if not isinstance(im, dict) or not _is_int(im.get("id")) or not isinstance(im.get("file_name"), str) \
+                or not _is_int(im.get("width")) or not _is_int(im.get("height")):
+            raise InputError(f"images[{i}] needs an integer 'id', a string 'file_name' and integer 'width' and 'height'", path)
+        if not (0 < im["width"] <= 1 << 20 and 0 < im["height"] <= 1 << 20):
+            raise InputError(f"images[{i}] ({im['file_name']}) has size {im['width']}x{im['height']}", path)
+        if im["id"] in sizes:
+            raise InputError(f"image id {im['id']} appears twice", path)
+        sizes[im["id"]] = (im["height"], im["width"])
+    for i, a in enumerate(data["annotations"]):
+        if not isinstance(a, dict) or not _is_int(a.get("image_id")) or not _is_int(a.get("category_id")):
+            raise InputError(f"annotations[{i}] needs an integer 'image_id' and 'category_id'", path)
+        if "id" in a and not _is_int(a["id"]):
+            raise InputError(f"annotations[{i}] has a non-integer id {a['id']!r}", path)
+        if a["category_id"] not in cats:
+            raise InputError(f"annotations[{i}] has category_id {a['category_id']}, which is not in 'categories'", path)
+        if a["image_id"] not in sizes:
+            raise InputError(f"annotations[{i}] refers to image_id {a['image_id']}, which is not in 'images'", path)
+        bbox = a.get("bbox")
+        if bbox is not None and not (_finite_numbers(bbox) and len(bbox) == 4 and bbox[2] >= 0 and bbox[3] >= 0):
+            raise InputError(f"annotations[{i}] has a bad bbox (needs [x, y, w, h], finite, w and h >= 0)", path)
+        if a.get("iscrowd", 0) not in (0, 1, None, False, True):
+            raise InputError(f"annotations[{i}] has iscrowd {a['iscrowd']!r} (0 or 1)", path)
+        if "area" in a and a["area"] is not None and not _finite_numbers([a["area"]], float("inf")):
+            raise InputError(f"annotations[{i}] has a non-finite area", path)
+        fault = check_segmentation(a.get("segmentation"), *sizes[a["image_id"]])
+        if fault:
+            raise InputError(f"annotations[{i}] has {fault}", path)
+
+
 @dataclass(frozen=True)
 class CocoImage:
     id: int
@@ -173,8 +299,7 @@ class CocoDataset:
         """Read and check ``path``; every fault is an InputError naming the file."""
         path = Path(path)
         data = read_json(path, missing="annotation file not found")
-        if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("images", "annotations", "categories")):
-            raise InputError('not a COCO annotation file (needs lists "images", "annotations" and "categories")', path)
+        check_coco(data, path)
 
         category_names: dict[int, str] = {}
         for i, c in enumerate(data["categories"]):

@@ -89,5 +89,23 @@ class YolactConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "YolactConfig":
+        if not isinstance(d, dict):
+            raise TypeError("config must be an object")
         known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        for k, v in known.items():
+            default = getattr(cls, k, None) if k not in ("class_names", "aspect_ratios") else None
+            if isinstance(default, bool) or isinstance(v, bool):
+                continue
+            if isinstance(default, int) and not (isinstance(v, int) and 0 <= v <= 4096):
+                raise ValueError(f"'{k}' must be an integer in 0..4096, got {v!r}")
+            if isinstance(default, float) and not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+                raise ValueError(f"'{k}' must be a number in [0, 1], got {v!r}")
+        names = known.get("class_names", ["tomato"])
+        if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            raise ValueError("'class_names' must be a non-empty list of names")
+        ratios = known.get("aspect_ratios", ASPECT_RATIOS)
+        if not (isinstance(ratios, (list, tuple)) and ratios and all(isinstance(r, (int, float)) and 0.05 <= r <= 20 for r in ratios)):
+            raise ValueError("'aspect_ratios' must be a list of numbers in [0.05, 20]")
+        if not 32 <= known.get("size", 384) <= 2048:
+            raise ValueError("'size' must be 32..2048 pixels")
         return cls(**known)

@@ -6,7 +6,6 @@ keeps only the photos :func:`p2ag.io.splits.laboro_split` puts in that split.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,9 @@ import cv2
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.coco import check_coco
+from p2ag.io.frames import read_rgb  # noqa: F401 - the one image reader (re-exported for train/eval)
+from p2ag.io.jsonfile import read_json
 from p2ag.io.splits import laboro_split
 from p2ag.segmentation.yolact import boxes as bx
 from p2ag.segmentation.yolact.config import YolactConfig
@@ -64,20 +66,10 @@ def category_to_class(name: str, class_names: list[str]) -> int | None:
 
 
 def read_coco(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"not a readable COCO JSON file ({type(exc).__name__})", path) from None
-    if not isinstance(data, dict) or not isinstance(data.get("images"), list) or not isinstance(data.get("annotations"), list):
-        raise InputError("not a COCO annotation file (needs 'images' and 'annotations' lists)", path)
+    """The raw COCO dict of ``path``, read strictly and checked (:func:`p2ag.io.coco.check_coco`)."""
+    data = read_json(path, missing="annotation file not found")
+    check_coco(data, path)
     return data
-
-
-def read_rgb(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError("not a readable image", path)
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def ann_to_mask(ann: dict[str, Any], h: int, w: int) -> np.ndarray | None:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.jsonfile import check_regular_file, loads_strict
 from p2ag.types import Instances
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[4] / "models" / "yolact_tomato.onnx"
@@ -37,9 +37,8 @@ class YolactOnnxSegmenter:
         from p2ag.segmentation.yolact.config import YolactConfig
 
         path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-        if not path.is_file():
-            hint = " (the shipped default model is missing: train one, or use --segmenter classical)" if model_path is None else ""
-            raise InputError(f"model file not found{hint}", path)
+        hint = " (the shipped default model is missing: train one, or use --segmenter classical)" if model_path is None else ""
+        check_regular_file(path, f"model file not found{hint}", "model")
         so = ort.SessionOptions()
         if threads is not None:
             if threads < 1:
@@ -55,17 +54,27 @@ class YolactOnnxSegmenter:
         if METADATA_KEY not in meta_map:
             raise InputError(f"not a p2ag YOLACT model (no '{METADATA_KEY}' metadata)", path)
         try:
-            self.meta: dict[str, Any] = json.loads(meta_map[METADATA_KEY])
+            self.meta: dict[str, Any] = loads_strict(meta_map[METADATA_KEY])
             self.cfg = YolactConfig.from_dict(self.meta["config"])
-        except (ValueError, KeyError, TypeError, InputError) as exc:
-            raise InputError(f"corrupt YOLACT metadata ({exc})", path) from None
+        except InputError as exc:
+            raise InputError(f"corrupt YOLACT metadata ({exc.fault})", path) from None
+        except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
+            raise InputError(f"corrupt YOLACT metadata ({type(exc).__name__}: {exc})", path) from None
         self.path = path
         self.size = self.cfg.size
         self.class_names = list(self.cfg.class_names)
         self.anchors = make_anchors(self.cfg)
-        self.score_threshold = float(self.meta.get("score_threshold", 0.3) if score_threshold is None else score_threshold)
-        self.nms_iou = float(self.meta.get("nms_iou", 0.5))
-        self.mask_threshold = float(self.meta.get("mask_threshold", 0.5))
+        if not isinstance(self.meta, dict):
+            raise InputError("corrupt YOLACT metadata (not a JSON object)", path)
+        thresholds = {}
+        for key, default in (("score_threshold", 0.3), ("nms_iou", 0.5), ("mask_threshold", 0.5)):
+            value = self.meta.get(key, default)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise InputError(f"corrupt YOLACT metadata: '{key}' must be a number in [0, 1], got {value!r}", path)
+            thresholds[key] = float(value)
+        self.score_threshold = thresholds["score_threshold"] if score_threshold is None else float(score_threshold)
+        self.nms_iou = thresholds["nms_iou"]
+        self.mask_threshold = thresholds["mask_threshold"]
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         if list(inp.shape[1:]) != [3, self.size, self.size]:
