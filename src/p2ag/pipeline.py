@@ -79,7 +79,7 @@ class Pipeline:
     def process(self, frame: Frame, view: str | None = None, keep_masks: bool = False) -> FrameResult:
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        instances = self.segmenter.segment(frame.rgb)
+        instances = self.segmenter.segment(frame.rgb).non_empty()  # no area-0 fruit (NaN centroids)
         t1 = time.perf_counter()
         timings["segmentation"] = t1 - t0
         labels: list[str] | None = None
@@ -99,6 +99,16 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
+@dataclass
+class RunSummary:
+    """What ``p2ag run`` did: counts only (results are written and dropped frame by frame)."""
+
+    frames: int
+    fruit: int
+    segmenter: str
+    out_dir: Path
+
+
 def run_frame_folder(
     frames_dir: Path,
     out_dir: Path,
@@ -109,45 +119,53 @@ def run_frame_folder(
     threads: int = 2,
     overlays: bool = True,
     log: Callable[[str], None] | None = None,
-) -> list[FrameResult]:
+    allow_corrupt_jpeg: bool = False,
+) -> RunSummary:
     """``p2ag run``: every frame of a folder through the pipeline, one JSON (+ overlay) per frame.
 
-    The whole folder is checked before anything is written, so bad input leaves no output.
+    The whole folder is checked before anything is written, so bad input leaves no output. The
+    output folder is locked for the run, and an error or interruption removes what the run wrote
+    (:class:`p2ag.io.run_output.RunOutput`). Memory is flat in the number of frames: each
+    frame's result is written and dropped.
     """
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from p2ag.io.atomic import write_image, write_json
     from p2ag.io.frames import FrameFolder
     from p2ag.io.overlay import draw_overlay
+    from p2ag.io.run_output import RunOutput
 
     console = Console(stderr=True)
-    say = log or (lambda m: console.print(m, highlight=False))
-    folder = FrameFolder.open(frames_dir)
+    say = log or (lambda m: console.print(m, highlight=False, markup=False))
+    folder = FrameFolder.open(frames_dir, allow_corrupt_jpeg=allow_corrupt_jpeg)
+    suffixes = (".json", "_overlay.png") if overlays else (".json",)
+    RunOutput(out_dir, frames_dir, folder.names, suffixes)  # cheap output checks before the long input check
     folder.check_all()
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify, threads)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("output path exists and is not a folder", out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     if not folder.has_depth:
         say(f"note: {frames_dir} has no depth/ folder: 3D fields (depth_m, xyz_*, width_m) will be null")
     elif not folder.poses:
         say(f"note: {frames_dir / 'camera.json'} has no T_base_cam poses: xyz_base_m will be null")
     if classify and pipeline.classifier is None:
         say("note: no ripeness classifier available: fruits are not labelled")
-    results = []
-    with Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                  TimeElapsedColumn(), console=console, transient=False) as progress:
+    n_frames = n_fruit = 0
+    meta = {"input": str(frames_dir), "segmenter": pipeline.segmenter.name}
+    with RunOutput(out_dir, frames_dir, folder.names, suffixes, meta) as output, \
+            Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                     TimeElapsedColumn(), console=console, transient=False) as progress:
         task = progress.add_task("", total=len(folder.names))
         for name in folder.names:
-            progress.update(task, description=name)
+            progress.update(task, description=escape(name))
             frame = folder.load(name)
             result = pipeline.process(frame, view=name)
-            write_json(out_dir / f"{name}.json", result.to_json())
+            output.write_json(f"{name}.json", result.to_json())
             if overlays:
-                write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
-            results.append(result)
+                output.write_image(f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
+            n_frames += 1
+            n_fruit += len(result.observations)
+            del frame, result
             progress.advance(task)
-    n_fruit = sum(len(r.observations) for r in results)
-    say(f"{len(results)} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
-    return results
+        output.finish(fruit=n_fruit)
+    say(f"{n_frames} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
+    return RunSummary(n_frames, n_fruit, pipeline.segmenter.name, out_dir)

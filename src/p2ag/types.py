@@ -189,6 +189,11 @@ class Instances:
             index = [int(index)]
         return Instances(self.masks[index], self.boxes[index], self.scores[index], self.class_ids[index])
 
+    def non_empty(self) -> "Instances":
+        """The instances whose mask has at least one pixel (a segmenter never returns an empty one)."""
+        keep = self.masks.reshape(len(self), -1).any(axis=1) if len(self) else np.zeros(0, bool)
+        return self if keep.all() else self[np.flatnonzero(keep)]
+
     @property
     def image_size(self) -> tuple[int, int]:
         """(height, width) of the masks."""

@@ -17,10 +17,11 @@ def _progress(label: str):
     """A rich progress callback (to stderr) for long crop extraction, or None when not a terminal."""
     if not sys.stderr.isatty():
         return None, None
+    from rich.markup import escape
     from rich.progress import Progress
 
     prog = Progress(transient=True)
-    task = prog.add_task(label, total=None)
+    task = prog.add_task(escape(label), total=None)  # the label names a file: no markup
 
     def cb(done: int, total: int) -> None:
         prog.update(task, completed=done, total=total)

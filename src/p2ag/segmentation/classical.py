@@ -155,4 +155,4 @@ class ClassicalSegmenter:
             if scale != 1.0:
                 inst = cv2.resize(inst, (W, H), interpolation=cv2.INTER_NEAREST)
             masks[i] = inst.astype(bool)
-        return Instances.from_masks(masks, np.array([s for s, _ in found], np.float32))
+        return Instances.from_masks(masks, np.array([s for s, _ in found], np.float32)).non_empty()

@@ -110,7 +110,8 @@ def write_dataset(
     parent = out.absolute().parent
     if not parent.is_dir():
         raise InputError("parent folder does not exist", parent)
-    tmp = parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    remove_stale_temporaries(parent, out.name)
+    tmp = parent / f"{_temp_prefix(out.name, 'tmp')}{os.getpid()}-{uuid.uuid4().hex[:6]}"
     try:
         tmp.mkdir()
     except OSError as exc:
@@ -119,7 +120,7 @@ def write_dataset(
         summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
                          camera_effects, progress)
         if out.exists():
-            old = parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
+            old = parent / f"{_temp_prefix(out.name, 'old')}{os.getpid()}-{uuid.uuid4().hex[:6]}"
             os.replace(out, old)
             os.replace(tmp, out)
             shutil.rmtree(old, ignore_errors=True)
@@ -130,6 +131,39 @@ def write_dataset(
             shutil.rmtree(tmp, ignore_errors=True)
     summary.out = out
     return summary
+
+
+def _temp_prefix(name: str, kind: str) -> str:
+    """Hidden name of the temporary folder beside OUT (kept short whatever OUT's name)."""
+    return f".{name[:64]}.{kind}-"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True
+    return True
+
+
+def remove_stale_temporaries(parent: Path, name: str) -> list[Path]:
+    """Remove the temporary folders of earlier ``simulate`` runs into ``parent/name`` whose process
+    is gone (killed with SIGKILL, or the machine stopped); returns what was removed."""
+    removed = []
+    for kind in ("tmp", "old"):
+        prefix = _temp_prefix(name, kind)
+        try:
+            entries = [p for p in parent.iterdir() if p.name.startswith(prefix)]
+        except OSError:
+            return removed
+        for p in entries:
+            pid_text = p.name[len(prefix):].split("-", 1)[0]
+            if pid_text.isdigit() and not _pid_alive(int(pid_text)) and p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+                removed.append(p)
+    return removed
 
 
 def plant_seeds(seed: int, index: int) -> tuple[int, int, int]:

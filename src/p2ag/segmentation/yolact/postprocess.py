@@ -73,7 +73,7 @@ def postprocess(loc: np.ndarray, conf: np.ndarray, coef: np.ndarray, proto: np.n
     scale = np.array([width, height, width, height], np.float32)
     boxes_px = np.clip(boxes_rel[idx] * scale, 0, scale).astype(np.float32)
     masks = assemble_masks(proto, coef[idx], boxes_px, height, width, mask_threshold)
-    keep = (boxes_px[:, 2] > boxes_px[:, 0]) & (boxes_px[:, 3] > boxes_px[:, 1])
+    keep = (boxes_px[:, 2] > boxes_px[:, 0]) & (boxes_px[:, 3] > boxes_px[:, 1]) & masks.reshape(len(masks), -1).any(axis=1)
     return Instances(masks[keep], boxes_px[keep], scores[keep].astype(np.float32), cls[keep])
 
 

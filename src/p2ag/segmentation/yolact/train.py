@@ -141,7 +141,7 @@ def train(opt: TrainOptions) -> Path:
     from p2ag.segmentation.yolact.loss import yolact_loss
     from p2ag.segmentation.yolact.model import Yolact, count_parameters
 
-    console = Console()
+    console = Console(markup=False)  # log lines name paths: never parse them as markup
     torch.set_num_threads(opt.threads)
     torch.manual_seed(opt.seed)
     device = opt.device or ("cuda" if torch.cuda.is_available() else "cpu")

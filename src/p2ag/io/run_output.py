@@ -1,0 +1,195 @@
+"""The output folder of one ``p2ag run``: checked first, locked, and never left half-written.
+
+::
+
+    with RunOutput(out_dir, input_dir, names, suffixes=(".json", "_overlay.png")) as out:
+        out.write_json("NAME.json", record)
+        out.write_image("NAME_overlay.png", image)
+        out.finish(summary)          # run.json says "complete"
+
+- :meth:`RunOutput.check` (run by the constructor, before anything is written): the folder is
+  not inside the input folder, is not a file, every output name fits the file system's name
+  limit and no output name is taken by a folder;
+- a lock (``OUT/.p2ag-run.lock``, ``flock``: released by the kernel even after SIGKILL) makes a
+  second run into the same folder fail with one line while the first one writes;
+- ``OUT/run.json`` says ``"status": "incomplete"`` from the first write until :meth:`finish`
+  makes it ``"complete"``, so a run killed half-way is never mistaken for a finished one;
+- on an error or an interruption (Ctrl-C, SIGTERM) every file this run wrote is removed again,
+  and so is the folder when this run created it; otherwise run.json says ``"failed"``.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from p2ag.errors import InputError
+from p2ag.io.atomic import write_image, write_json
+
+MANIFEST = "run.json"
+LOCK = ".p2ag-run.lock"
+FORMAT = "p2ag-run-v1"
+
+
+def name_max(folder: Path) -> int:
+    """The longest file name (bytes) the file system of ``folder`` (or its nearest existing parent) takes."""
+    p = folder
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return int(os.pathconf(p, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def is_inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` is ``folder`` or lies under it (symlinks resolved)."""
+    p, f = path.resolve(), folder.resolve()
+    return p == f or f in p.parents
+
+
+class RunOutput:
+    """See the module documentation."""
+
+    def __init__(self, out_dir: Path, input_dir: Path | None, names: Sequence[str], suffixes: Iterable[str],
+                 meta: dict[str, Any] | None = None):
+        self.out_dir = Path(out_dir)
+        self.input_dir = input_dir
+        self.names = list(names)
+        self.suffixes = tuple(suffixes)
+        self.meta = dict(meta or {})
+        self.written: list[Path] = []
+        self._created = False
+        self._lock_fd: int | None = None
+        self.check()
+
+    # ------------------------------------------------------------------ before anything is written
+    def check(self) -> None:
+        out = self.out_dir
+        if self.input_dir is not None and is_inside(out, self.input_dir):
+            raise InputError(f"--out may not be inside the input folder {self.input_dir}", out)
+        if out.exists() and not out.is_dir():
+            raise InputError("output path exists and is not a folder", out)
+        limit = name_max(out)
+        for name in self.names:
+            for suffix in self.suffixes + (".p2ag-XXXXXXXX.tmp",):
+                if len(f"{name}{suffix}".encode("utf-8", "surrogateescape")) > limit:
+                    raise InputError(f"frame name '{name[:40]}...' ({len(name)} characters) is too long for an "
+                                     f"output file name here (at most {limit} bytes with '{suffix}')", out)
+            for suffix in self.suffixes:
+                target = out / f"{name}{suffix}"
+                if target.is_dir() or (target.exists() and not target.is_file()):
+                    raise InputError("an output file name is taken by a folder or a special file", target)
+        for reserved in (MANIFEST, LOCK):
+            target = out / reserved
+            if target.exists() and not target.is_file():
+                raise InputError("an output file name is taken by a folder or a special file", target)
+
+    # ------------------------------------------------------------------ lock
+    def _acquire(self) -> None:
+        path = self.out_dir / LOCK
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            st, now = os.fstat(fd), os.stat(path)  # the file may have been replaced since we opened it
+            if (st.st_ino, st.st_dev) != (now.st_ino, now.st_dev):
+                raise BlockingIOError(errno.EAGAIN, "lock file replaced")
+        except (BlockingIOError, FileNotFoundError):
+            os.close(fd)
+            try:
+                holder = path.read_text().strip() or "?"
+            except OSError:
+                holder = "?"
+            raise InputError(f"another p2ag run (pid {holder}) is writing into this folder; wait for it or choose "
+                             "another --out", self.out_dir) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._lock_fd = fd
+
+    def _release(self) -> None:
+        if self._lock_fd is None:
+            return
+        try:
+            (self.out_dir / LOCK).unlink()
+        except OSError:
+            pass
+        os.close(self._lock_fd)  # closing releases the flock
+        self._lock_fd = None
+
+    # ------------------------------------------------------------------ context
+    def __enter__(self) -> "RunOutput":
+        try:
+            if not self.out_dir.is_dir():
+                self.out_dir.mkdir(parents=True)
+                self._created = True
+            self._acquire()
+            self._manifest("incomplete")
+        except InputError:
+            self._undo_folder()
+            raise
+        except OSError as exc:
+            self._undo_folder()
+            raise OSError(exc.errno, exc.strerror or str(exc), exc.filename or str(self.out_dir)) from None
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is not None:
+                self.rollback(exc)
+        finally:
+            self._release()
+            if exc_type is not None:
+                self._undo_folder()
+
+    def _undo_folder(self) -> None:
+        if self._created and self.out_dir.is_dir():
+            leftovers = [p for p in self.out_dir.iterdir() if p.name not in (LOCK, MANIFEST)]
+            if not leftovers:
+                shutil.rmtree(self.out_dir, ignore_errors=True)
+
+    # ------------------------------------------------------------------ writing
+    def _manifest(self, status: str, **extra: Any) -> None:
+        data = {"format": FORMAT, "status": status, "frames": len(self.names), **self.meta,
+                "written": len(self.written), "time_unix": round(time.time(), 3), **extra}
+        write_json(self.out_dir / MANIFEST, data)
+
+    def write_json(self, name: str, data: Any) -> None:
+        path = self.out_dir / name
+        write_json(path, data)
+        self.written.append(path)
+
+    def write_image(self, name: str, image: np.ndarray) -> None:
+        path = self.out_dir / name
+        write_image(path, image)
+        self.written.append(path)
+
+    def finish(self, **summary: Any) -> None:
+        """Mark the run complete in run.json (the last write of a run)."""
+        self._manifest("complete", **summary)
+
+    def rollback(self, exc: BaseException | None = None) -> None:
+        """Remove every file this run wrote; run.json then says "failed" (or goes with the folder)."""
+        for path in self.written:
+            try:
+                path.unlink()
+            except OSError:
+                pass
+        self.written = []
+        if self._created:
+            try:
+                (self.out_dir / MANIFEST).unlink()
+            except OSError:
+                pass
+            return
+        reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else " ".join(str(exc).split())[:300]
+        try:
+            self._manifest("failed", error=reason)
+        except (OSError, ValueError):
+            pass
