@@ -153,7 +153,7 @@ def run_frame_folder(
     meta = {"input": str(frames_dir), "segmenter": pipeline.segmenter.name}
     with RunOutput(out_dir, frames_dir, folder.names, suffixes, meta) as output, \
             Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                     TimeElapsedColumn(), console=console, transient=False) as progress:
+                     TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal) as progress:
         task = progress.add_task("", total=len(folder.names))
         for name in folder.names:
             progress.update(task, description=escape(name))

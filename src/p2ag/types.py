@@ -23,6 +23,10 @@ from p2ag.errors import InputError
 
 
 # --------------------------------------------------------------------------- camera
+MAX_IMAGE_SIDE = 1 << 20
+"""The longest image side (pixels) a camera may declare."""
+
+
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Pinhole intrinsics of an undistorted image (pixels)."""
@@ -70,6 +74,10 @@ class CameraIntrinsics:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise InputError(f"camera intrinsic '{k}' must be a number, got {v!r}", source)
             values[k] = v
+        for k in ("width", "height"):
+            if not 0 < values[k] <= MAX_IMAGE_SIDE:
+                raise InputError(f"camera intrinsic '{k}' must be a positive number of at most {MAX_IMAGE_SIDE} pixels, "
+                                 f"got {values[k]:g}", source)
         try:
             return cls(
                 fx=float(values["fx"]),

@@ -68,9 +68,17 @@ def captured_stderr_fd() -> Iterator[list[str]]:
             captured.append(tmp.read(4096).decode("utf-8", "replace"))
 
 
+def _article(what: str) -> str:
+    return ("an " if what[0] in "aeiou" else "a ") + (what if what != "depth" else "depth image")
+
+
 def _first_line(text: str) -> str:
+    """The first non-empty line a codec printed, without its own "libpng error:" prefix."""
     for line in text.splitlines():
         line = " ".join(line.split())
+        for prefix in ("libpng error:", "libpng warning:"):
+            if line.startswith(prefix):
+                line = line[len(prefix):].strip()
         if line:
             return line[:100]
     return ""
@@ -90,7 +98,7 @@ def image_header(path: Path, what: str = "image", max_pixels: int = MAX_PIXELS) 
         with Image.open(path) as im:  # lazy: reads the header only
             fmt, (w, h) = str(im.format), im.size
     except Exception:  # noqa: BLE001 - Pillow raises many types for bad headers
-        raise InputError(f"cannot be read as an {what} (corrupt or not a PNG/JPEG)", path) from None
+        raise InputError(f"cannot be read as {_article(what)} (corrupt or not a PNG/JPEG)", path) from None
     finally:
         Image.MAX_IMAGE_PIXELS = limit
     if fmt not in IMAGE_FORMATS:
@@ -118,7 +126,7 @@ def _decode(path: Path, what: str, allow_corrupt_jpeg: bool, expect_size: tuple[
     codec = "libjpeg" if fmt != "PNG" else "libpng"
     if img is None:
         detail = f" ({codec}: {said})" if said else ""
-        raise InputError(f"cannot be read as an {what} (corrupt or not an image){detail}", path)
+        raise InputError(f"cannot be read as {_article(what)} (corrupt or not an image){detail}", path)
     if said and fmt != "PNG" and not allow_corrupt_jpeg:
         raise InputError(f"corrupt JPEG data ({codec}: {said}); pass --allow-corrupt-jpeg to accept it", path)
     if img.shape[1] != w or img.shape[0] != h:
@@ -224,6 +232,8 @@ class FrameFolder:
             raise InputError("frame folder not found", root)
         camera, poses = read_camera_json(root / "camera.json")
         rgb_dir = root / "rgb"
+        if (rgb_dir.exists() or rgb_dir.is_symlink()) and not rgb_dir.is_dir():
+            raise InputError("rgb/ exists but is not a folder", rgb_dir)
         if not rgb_dir.is_dir():
             raise InputError("no rgb/ folder (a frame folder holds rgb/NAME.png|jpg)", root)
         rgb_paths: dict[str, Path] = {}
@@ -239,7 +249,10 @@ class FrameFolder:
                 rgb_paths[p.stem] = p
         if not rgb_paths:
             raise InputError("empty folder: no .png or .jpg images", rgb_dir)
-        has_depth = (root / "depth").is_dir()
+        depth_dir = root / "depth"
+        if (depth_dir.exists() or depth_dir.is_symlink()) and not depth_dir.is_dir():
+            raise InputError("depth/ exists but is not a folder", depth_dir)
+        has_depth = depth_dir.is_dir()
         return cls(root, camera, sorted(rgb_paths), rgb_paths, poses, has_depth, allow_corrupt_jpeg)
 
     def depth_path(self, name: str) -> Path:
