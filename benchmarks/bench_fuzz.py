@@ -40,6 +40,9 @@ CLASS_TEXT = {
     "output_folder": "--out '', inside the input, a file, names taken by folders, 245-char names, markup in paths, a held lock",
     "pose": "T_base_cam with 10^400, NaN, 1e300, scale, reflection, wrong shapes",
     "tiny_frame": "frames of 1x1 to 40x1 pixels (fine: no NaN in the output)",
+    "coco_file": "COCO files for eval segmentation: NaN/1e30/string polygons, ids 'x'/1.5/null, missing keys, bad RLE",
+    "onnx_metadata": "YOLACT models whose metadata says score_threshold 'abc'/NaN, nms_iou 7, size 10^400, not JSON",
+    "pick_model": "pick models with NaN/10^400/string intercept, threshold 2, zero scale, short or null coef",
 }
 
 
@@ -50,12 +53,15 @@ def run_suite(slow: bool) -> dict:
         env.setdefault("MUJOCO_GL", "egl")
         marker = [] if slow else ["-m", "not slow"]
         t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *marker, "tests/fuzz"],
+        res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider", *marker, "tests/fuzz"],
                              cwd=REPO, env=env, capture_output=True, text=True)
         seconds = time.perf_counter() - t0
         summary = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr[-300:]
+        failed = [line.split(" ", 1)[1].split(" - ")[0] for line in res.stdout.splitlines() if line.startswith("FAILED ")]
+        if failed:
+            print(res.stdout[-6000:], file=sys.stderr)
         data = json.loads(report.read_text()) if report.exists() else {"cases": 0, "classes": {}}
-    data.update(seconds=seconds, summary=re.sub(r"\x1b\[[0-9;]*m", "", summary), returncode=res.returncode)
+    data.update(seconds=seconds, summary=re.sub(r"\x1b\[[0-9;]*m", "", summary), returncode=res.returncode, failed=failed)
     return data
 
 
@@ -78,7 +84,8 @@ def main() -> None:
     part = "quick and slow parts" if args.slow else "the quick part (`-m \"not slow\"`, what `make test` runs)"
     body = "\n".join([
         f"`python benchmarks/bench_fuzz.py{' --slow' if args.slow else ''}`: {part} of `tests/fuzz`, "
-        f"pytest said: `{data['summary']}` ({data['seconds']:.0f} s wall clock, exit {data['returncode']}).",
+        f"pytest said: `{data['summary']}` ({data['seconds']:.0f} s wall clock, exit {data['returncode']})"
+        + (f"; failed: {', '.join(f'`{t}`' for t in data['failed'])}." if data["failed"] else "."),
         "",
         *rows,
         "",

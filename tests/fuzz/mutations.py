@@ -402,6 +402,15 @@ def _cases() -> list[Case]:
         return ["run", "--frames", new_root, "--out", out.parent / "out[" / "bold]", "--segmenter", "classical"]
     add("markup_in_paths", "output_folder", markup_names, "fine")
 
+    def rename_f0(new_name):
+        def fn(root, out):
+            for sub in ("rgb", "depth"):
+                os.rename(os.path.join(os.fsencode(root / sub), b"f0.png"), os.path.join(os.fsencode(root / sub), new_name))
+        return fn
+    add("frame_name_newline", "output_folder", rename_f0(b"a\nb.png"), "fine")
+    add("frame_name_not_utf8", "output_folder", rename_f0(b"caf\xe9.png"), "reject")
+    add("frame_name_unicode", "output_folder", rename_f0("tomate_rouge_\u756a\u8304.png".encode()), "fine")
+
     def existing_results(root, out):
         out.mkdir()
         (out / "old_result.json").write_text('{"frame": "old"}\n')
@@ -491,6 +500,101 @@ def _cases() -> list[Case]:
     ):
         add(cid, "model_file", classifier_case(damage), "reject")
     add("classifier_is_fifo", "model_file", classifier_case(lambda p: replace_with(p, "fifo")), "reject")
+
+    # --- pick model files (eval harvest refuses them before simulating anything)
+    def pick_case(change):
+        def fn(root, out):
+            from p2ag.decision.pick import MODELS_DIR
+
+            data = json.loads((MODELS_DIR / "pick_paper.json").read_text())
+            text = change(data)
+            p = root.parent / "pick.json"
+            p.write_text(text if isinstance(text, str) else json.dumps(data))
+            return ["eval", "harvest", "--plants", "1", "--no-baseline", "--pick-model", p, "--out", out / "report.json"]
+        return fn
+
+    for cid, change in (
+        ("intercept_nan", lambda d: json.dumps(d).replace(f'"intercept": {json.dumps(d["intercept"])}', '"intercept": NaN')),
+        ("intercept_huge_int", lambda d: json.dumps(d).replace(f'"intercept": {json.dumps(d["intercept"])}', '"intercept": 1' + "0" * 400)),
+        ("intercept_string", lambda d: d.__setitem__("intercept", "abc")),
+        ("threshold_nan", lambda d: json.dumps(d).replace('"threshold": ', '"threshold": NaN, "x": ', 1)),
+        ("threshold_2", lambda d: d.__setitem__("threshold", 2)),
+        ("scale_zero", lambda d: d["scale"].__setitem__(0, 0)),
+        ("coef_short", lambda d: d["coef"].pop()),
+        ("coef_null", lambda d: d["coef"].__setitem__(0, None)),
+        ("no_coef", lambda d: d.pop("coef")),
+        ("features_unknown", lambda d: d["features"].__setitem__(0, "colour_of_the_sky")),
+        ("metadata_list", lambda d: d.__setitem__("metadata", [1, 2])),
+        ("format", lambda d: d.__setitem__("format", "other")),
+    ):
+        add(cid, "pick_model", pick_case(change), "reject")
+
+    # --- YOLACT ONNX metadata (needs the onnx package of requirements-dev.txt)
+    def onnx_case(change):
+        def fn(root, out):
+            import onnx
+
+            from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL, METADATA_KEY
+
+            model = onnx.load(str(DEFAULT_MODEL))
+            entry = next(e for e in model.metadata_props if e.key == METADATA_KEY)
+            entry.value = change(entry.value)
+            p = root.parent / "model.onnx"
+            onnx.save(model, str(p))
+            return ["run", "--frames", root, "--out", out, "--segmenter", "yolact", "--model", p, "--no-overlays"]
+        return fn
+
+    def set_meta(key, raw):
+        def change(text):
+            meta = json.loads(text)
+            meta[key] = "__RAW__"
+            return json.dumps(meta).replace('"__RAW__"', raw)
+        return change
+
+    for cid, change in (
+        ("score_threshold_abc", set_meta("score_threshold", '"abc"')), ("score_threshold_nan", set_meta("score_threshold", "NaN")),
+        ("nms_iou_7", set_meta("nms_iou", "7")), ("mask_threshold_null", set_meta("mask_threshold", "null")),
+        ("config_size_huge", lambda t: t.replace('"size": ', '"size": 1' + "0" * 400 + ', "_": ', 1)),
+        ("not_json", lambda t: t[: len(t) // 2]), ("config_list", set_meta("config", "[]")),
+    ):
+        add(cid, "onnx_metadata", onnx_case(change), "reject")
+
+    # --- COCO files given to eval segmentation (the classical segmenter)
+    def coco_case(change):
+        def fn(root, out):
+            from p2ag.io.coco import rle_string_counts  # noqa: F401 - the reader under test
+
+            data = {"images": [{"id": 1, "file_name": "f0.png", "width": 96, "height": 72}],
+                    "annotations": [{"id": 1, "image_id": 1, "category_id": 1, "bbox": [10, 10, 20, 20], "iscrowd": 0,
+                                     "area": 300.0, "segmentation": [[10, 10, 30, 10, 30, 30, 10, 30]]}],
+                    "categories": [{"id": 1, "name": "ripe"}]}
+            text = change(data)
+            p = root.parent / "coco.json"
+            p.write_text(text if isinstance(text, str) else json.dumps(data))
+            return ["eval", "segmentation", "--images", root / "rgb", "--annotations", p, "--segmenter", "classical",
+                    "--out", out / "report.json"]
+        return fn
+
+    ann = lambda d: d["annotations"][0]  # noqa: E731
+    for cid, change, expect in (
+        ("valid", lambda d: None, "fine"),
+        ("polygon_nan", lambda d: json.dumps(d).replace("[[10, 10, 30", "[[NaN, 10, 30"), "reject"),
+        ("polygon_1e30", lambda d: ann(d).__setitem__("segmentation", [[1e30, 10, 30, 10, 30, 1e30]]), "reject"),
+        ("polygon_-1e30", lambda d: ann(d).__setitem__("segmentation", [[-1e30, -1e30, 30, 10, 30, 30]]), "reject"),
+        ("polygon_strings", lambda d: ann(d).__setitem__("segmentation", [["a", "b", "c", "d", "e", "f"]]), "reject"),
+        ("image_id_x", lambda d: ann(d).__setitem__("image_id", "x"), "reject"),
+        ("image_id_float", lambda d: ann(d).__setitem__("image_id", 1.5), "reject"),
+        ("category_id_null", lambda d: ann(d).__setitem__("category_id", None), "reject"),
+        ("no_bbox_no_segmentation", lambda d: (ann(d).pop("bbox"), ann(d).pop("segmentation")) and None, "reject"),
+        ("no_height", lambda d: d["images"][0].pop("height"), "reject"),
+        ("rle_counts_too_long", lambda d: ann(d).__setitem__("segmentation", {"size": [72, 96], "counts": [0, 999999]}), "reject"),
+        ("rle_size_wrong", lambda d: ann(d).__setitem__("segmentation", {"size": [720, 960], "counts": [0, 72 * 96]}), "reject"),
+        ("rle_string_garbage", lambda d: ann(d).__setitem__("segmentation", {"size": [72, 96], "counts": "\u00ff\u00fe~~"}), "reject"),
+        ("bbox_negative", lambda d: ann(d).__setitem__("bbox", [10, 10, -5, 20]), "reject"),
+        ("images_not_list", lambda d: d.__setitem__("images", {"id": 1}), "reject"),
+        ("category_id_unknown", lambda d: ann(d).__setitem__("category_id", 7), "reject"),
+    ):
+        add(cid, "coco_file", coco_case(change), expect)
     return cases
 
 

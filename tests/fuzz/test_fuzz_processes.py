@@ -133,7 +133,7 @@ def test_sigkill_leaves_only_complete_files_and_an_incomplete_manifest(tmp_path)
 
 @pytest.mark.slow
 def test_a_second_concurrent_run_into_the_same_folder_fails_with_one_line(tmp_path):
-    frames = make_folder(tmp_path / "frames", names=[f"n{i:03d}" for i in range(60)], jpeg=None, size=(320, 240))
+    frames = make_folder(tmp_path / "frames", names=[f"n{i:03d}" for i in range(200)], jpeg=None, size=(320, 240))
     out = tmp_path / "out"
     first = subprocess.Popen([*CLI, "run", "--frames", frames, "--out", out, "--segmenter", "classical"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

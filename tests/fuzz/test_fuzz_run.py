@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import assert_fine, assert_rejected, run_main, snapshot
-from .mutations import CASES, FRAME_NAMES, default_args, release_held
+from .conftest import assert_fine, assert_rejected, run_main, snapshot, strict_json
+from .mutations import CASES, default_args, release_held
 
 TALLY: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
 LINES: dict[str, list[str]] = defaultdict(list)  # every error line, for the report
@@ -41,6 +41,8 @@ def _frame_names(args: list) -> list[str]:
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_fuzz_case(case, folder, tmp_path, capfd):
+    if case.fault_class == "onnx_metadata":
+        pytest.importorskip("onnx", reason="the ONNX cases edit a model with the onnx package (requirements-dev.txt)")
     out = tmp_path / "out"
     try:
         args = case.mutate(folder, out) or default_args(folder, out)
@@ -59,14 +61,17 @@ def test_fuzz_case(case, folder, tmp_path, capfd):
         assert_rejected(rc, err, before, out_arg, case.id)
         if cwd_before is not None:
             assert sorted(os.listdir()) == cwd_before, "something was written into the current folder"
+    elif args[0] != "run":  # another command's report: strict JSON
+        assert rc == 0 and "Traceback" not in err, f"{case.id}: exit {rc}, {err!r}"
+        assert strict_json(Path(args[args.index("--out") + 1]))
     else:
-        names = FRAME_NAMES if args[0] != "run" else _frame_names(args)
-        assert_fine(rc, err, out_arg, names, case.id)
+        assert_fine(rc, err, out_arg, _frame_names(args), case.id)
 
 
 def test_the_suite_covers_every_fault_class_with_a_few_hundred_cases():
     classes = {c.fault_class for c in CASES}
     assert {"image_truncated", "image_bitflip", "decompression_bomb", "camera_numbers", "pose", "json_structure",
-            "not_a_file", "tiny_frame", "output_folder", "options", "model_file", "depth"} <= classes
+            "not_a_file", "tiny_frame", "output_folder", "options", "model_file", "depth", "pick_model", "onnx_metadata",
+            "coco_file"} <= classes
     assert 250 <= len(CASES) <= 600
     assert len({c.id for c in CASES}) == len(CASES)

@@ -244,6 +244,11 @@ class FrameFolder:
         for p in entries:
             if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."):
                 check_regular_file(p, "image file not found", "image")
+                try:
+                    p.stem.encode("utf-8")
+                except UnicodeEncodeError:
+                    raise InputError(f"file name {p.name!r} is not valid UTF-8 (its frame name could not be written to JSON)",
+                                     rgb_dir) from None
                 if p.stem in rgb_paths:
                     raise InputError(f"two images named '{p.stem}' ({rgb_paths[p.stem].name}, {p.name})", rgb_dir)
                 rgb_paths[p.stem] = p

@@ -91,6 +91,30 @@ class RunOutput:
             target = out / reserved
             if target.exists() and not target.is_file():
                 raise InputError("an output file name is taken by a folder or a special file", target)
+        self._refuse_if_locked()
+
+    def _refuse_if_locked(self) -> None:
+        """Fail early (before the long input check) when another run holds the lock; takes nothing."""
+        path = self.out_dir / LOCK
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        except BlockingIOError:
+            self._busy(path)
+        finally:
+            os.close(fd)
+
+    def _busy(self, path: Path) -> None:
+        try:
+            holder = path.read_text().strip() or "?"
+        except OSError:
+            holder = "?"
+        raise InputError(f"another p2ag run (pid {holder}) is writing into this folder; wait for it or choose "
+                         "another --out", self.out_dir) from None
 
     # ------------------------------------------------------------------ lock
     def _acquire(self) -> None:
@@ -103,12 +127,7 @@ class RunOutput:
                 raise BlockingIOError(errno.EAGAIN, "lock file replaced")
         except (BlockingIOError, FileNotFoundError):
             os.close(fd)
-            try:
-                holder = path.read_text().strip() or "?"
-            except OSError:
-                holder = "?"
-            raise InputError(f"another p2ag run (pid {holder}) is writing into this folder; wait for it or choose "
-                             "another --out", self.out_dir) from None
+            self._busy(path)
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._lock_fd = fd

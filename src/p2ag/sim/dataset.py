@@ -119,6 +119,8 @@ def write_dataset(
     try:
         summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
                          camera_effects, progress)
+        if out.is_dir() and any(out.iterdir()) and not overwrite:  # another simulate finished meanwhile
+            raise InputError("was written by another run while this one rendered; choose a new folder or pass --overwrite", out)
         if out.exists():
             old = parent / f"{_temp_prefix(out.name, 'old')}{os.getpid()}-{uuid.uuid4().hex[:6]}"
             os.replace(out, old)
