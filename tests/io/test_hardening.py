@@ -163,7 +163,7 @@ def test_run_output_refuses_a_folder_inside_the_input_and_names_that_do_not_fit(
     with pytest.raises(InputError, match="inside the input folder"):
         RunOutput(tmp_path / "in" / "rgb", tmp_path / "in", ["a"], (".json",))
     with pytest.raises(InputError, match="too long"):
-        RunOutput(tmp_path / "out", tmp_path / "in", ["x" * 250], (".json",))
+        RunOutput(tmp_path / "out", tmp_path / "in", ["x" * 252], (".json",))
     assert not (tmp_path / "out").exists()
 
 

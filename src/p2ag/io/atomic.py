@@ -1,6 +1,6 @@
 """Write files so that a reader never sees half of one: write to a temporary name, then rename.
 
-The temporary file sits beside the target under a short hidden name (``.p2ag-XXXXXXXX.tmp``,
+The temporary file sits beside the target under a short hidden name (``.p2ag-XXXXXXXX.tmp.EXT``,
 whatever the length of the target's name), is flushed to disk (``fsync``) before the rename and
 is created with mode 0644. A failure (a full disk, a target that is a folder) removes the
 temporary file and raises an ``OSError`` that names the target file.
@@ -39,7 +39,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():
             raise IsADirectoryError(21, "is a folder, cannot be replaced by a file", str(path))
-        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix=TMP_SUFFIX, dir=path.parent)
+        # short whatever the target's name; the target's extension kept for writers that look at it
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix=TMP_SUFFIX + path.suffix[:16], dir=path.parent)
         os.fchmod(fd, FILE_MODE)
         os.close(fd)
     except OSError as exc:

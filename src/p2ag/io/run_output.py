@@ -79,7 +79,7 @@ class RunOutput:
             raise InputError("output path exists and is not a folder", out)
         limit = name_max(out)
         for name in self.names:
-            for suffix in self.suffixes + (".p2ag-XXXXXXXX.tmp",):
+            for suffix in self.suffixes:
                 if len(f"{name}{suffix}".encode("utf-8", "surrogateescape")) > limit:
                     raise InputError(f"frame name '{name[:40]}...' ({len(name)} characters) is too long for an "
                                      f"output file name here (at most {limit} bytes with '{suffix}')", out)

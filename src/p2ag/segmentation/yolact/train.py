@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.io.atomic import atomic_path
 from p2ag.segmentation.yolact.config import YolactConfig
 from p2ag.segmentation.yolact.data import DatasetSpec, TrainDataset, collate, load_samples, read_coco, read_rgb
 
@@ -186,10 +187,9 @@ def train(opt: TrainOptions) -> Path:
         console.log(f"val data {opt.val}: {len(val[1])} images")
 
     def save(path: Path, extra: dict | None = None) -> None:
-        tmp = path.with_suffix(".tmp")
-        torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "state": state,
-                    **(extra or {})}, tmp)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "state": state,
+                        **(extra or {})}, tmp)
 
     log_f = (out / "log.jsonl").open("a")
 
