@@ -174,6 +174,8 @@ class RipenessClassifier:
             d = feature_dim(self.feature_set)
         except ValueError:
             raise bad(f"unknown feature set {self.feature_set!r}") from None
+        if np.asarray(self.classes).dtype.kind not in "iu":
+            raise bad("classes must be integer indices")
         self.classes = np.asarray(self.classes, dtype=np.int64).reshape(-1)
         c = self.classes.size
         if c < 2 or len(set(self.classes.tolist())) != c or self.classes.min() < 0 or self.classes.max() >= len(LABELS):
