@@ -85,7 +85,7 @@ class Pipeline:
     def process(self, frame: Frame, view: str | None = None, keep_masks: bool = False) -> FrameResult:
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        instances = self.segmenter.segment(frame.rgb)
+        instances = self.segmenter.segment(frame.rgb).non_empty()  # no area-0 fruit (NaN centroids)
         t1 = time.perf_counter()
         timings["segmentation"] = t1 - t0
         labels: list[str] | None = None
@@ -105,11 +105,22 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
-def run_frame_folder(frames_dir: Path, out_dir: Path, **options: Any) -> list[FrameResult]:
+@dataclass
+class RunSummary:
+    """What ``p2ag run`` did: counts only (results are written and dropped frame by frame)."""
+
+    frames: int
+    fruit: int
+    segmenter: str
+    out_dir: Path
+
+
+def run_frame_folder(frames_dir: Path, out_dir: Path, allow_corrupt_jpeg: bool = False, **options: Any) -> RunSummary:
     """``p2ag run --frames``: every frame of a folder through the pipeline; ``options`` as :func:`run_frames`."""
     from p2ag.io.frames import FrameFolder
 
-    return run_frames(FrameFolder.open(frames_dir), out_dir, **options)
+    return run_frames(FrameFolder.open(frames_dir, allow_corrupt_jpeg=allow_corrupt_jpeg), out_dir, input_path=frames_dir,
+                      **options)
 
 
 def run_frames(
@@ -123,65 +134,75 @@ def run_frames(
     overlays: bool = True,
     log: Callable[[str], None] | None = None,
     sinks: Sequence[Callable[[], Any]] = (),
-) -> list[FrameResult]:
+    input_path: Path | None = None,
+) -> RunSummary:
     """``p2ag run``: every frame of a source through the pipeline, one JSON (+ overlay) per frame.
 
     ``source`` is a :class:`p2ag.io.frames.FrameFolder` or anything with its interface (``names``,
     ``check_all()``, ``load(name)``, ``notes()``, ``extras(name)``), e.g. :class:`p2ag.io.rosbag.BagFrames`;
     ``extras(name)`` is merged into the frame's JSON record. ``sinks`` are factories, called once the
     input is checked, of writers (e.g. ``--out-bag``, ``--rerun``) that get ``add(frame, observations,
-    overlay_rgb, extras)`` per frame and ``close()`` at the end (``abort()`` on failure). The whole
-    source is checked before anything is written, so bad input leaves no output.
+    overlay_rgb, extras)`` per frame and ``close()`` at the end (``abort()`` on failure).
+
+    The whole source is checked before anything is written, so bad input leaves no output. The
+    output folder is locked for the run, and an error or interruption removes what the run wrote
+    (:class:`p2ag.io.run_output.RunOutput`); ``input_path`` (the input folder or bag) may not
+    contain it. Memory is flat in the number of frames: each frame's result is written and dropped.
     """
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from p2ag.io.atomic import write_image, write_json
     from p2ag.io.overlay import draw_overlay
+    from p2ag.io.run_output import RunOutput
 
     console = Console(stderr=True)
-    say = log or (lambda m: console.print(m, highlight=False))
+    say = log or (lambda m: console.print(m, highlight=False, markup=False))
+    suffixes = (".json", "_overlay.png") if overlays else (".json",)
+    RunOutput(out_dir, input_path, source.names, suffixes)  # cheap output checks before the long input check
     source.check_all()
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify, threads)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("output path exists and is not a folder", out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     for note in source.notes():
         say(f"note: {note}")
     if classify and pipeline.classifier is None:
         say("note: no ripeness classifier available: fruits are not labelled")
-    results = []
+    n_frames = n_fruit = 0
+    meta = {"input": str(input_path) if input_path is not None else None, "segmenter": pipeline.segmenter.name}
     writers: list[Any] = []
     try:
-        for make in sinks:
-            writers.append(make())
-        with Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                      TimeElapsedColumn(), console=console, transient=False) as progress:
+        with RunOutput(out_dir, input_path, source.names, suffixes, meta) as output, \
+                Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                         TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal) as progress:
+            for make in sinks:
+                writers.append(make())
             task = progress.add_task("", total=len(source.names))
             for name in source.names:
-                progress.update(task, description=name)
+                progress.update(task, description=escape(name))
                 frame = source.load(name)
                 result = pipeline.process(frame, view=name)
                 extras = source.extras(name)
-                write_json(out_dir / f"{name}.json", {**result.to_json(), **extras})
+                output.write_json(f"{name}.json", {**result.to_json(), **extras})
                 overlay = None
                 if overlays or writers:
                     overlay = draw_overlay(frame.rgb, result.observations, result.instances.masks)
                 if overlays:
-                    write_image(out_dir / f"{name}_overlay.png", overlay)
+                    output.write_image(f"{name}_overlay.png", overlay)
                 for w in writers:
                     w.add(frame, result.observations, overlay, extras)
-                results.append(result)
+                n_frames += 1
+                n_fruit += len(result.observations)
+                del frame, result, overlay
                 progress.advance(task)
-        for w in writers:
-            w.close()
+            while writers:
+                writers[0].close()
+                writers.pop(0)
+            output.finish(fruit=n_fruit)
     except BaseException:
         for w in writers:
             w.abort()
         raise
-    n_fruit = sum(len(r.observations) for r in results)
-    say(f"{len(results)} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
-    return results
+    say(f"{n_frames} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
+    return RunSummary(n_frames, n_fruit, pipeline.segmenter.name, out_dir)
 
 
 def check_input_options(frames_dir: Path | None, bag: Path | None, rgb_topic: str | None = None,
@@ -208,8 +229,9 @@ def run_command(
     max_dt_s: float | None = None,
     out_bag: Path | None = None,
     rerun_path: Path | None = None,
+    allow_corrupt_jpeg: bool = False,
     **run_kwargs: Any,
-) -> list[FrameResult]:
+) -> RunSummary:
     """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
     ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
     before anything is written."""
@@ -226,9 +248,9 @@ def run_command(
         check_rrd_path(rerun_path)
         sinks.append(lambda: RerunRecording(rerun_path))
     if frames_dir is not None:
-        return run_frame_folder(frames_dir, out_dir, sinks=sinks, **run_kwargs)
+        return run_frame_folder(frames_dir, out_dir, allow_corrupt_jpeg=allow_corrupt_jpeg, sinks=sinks, **run_kwargs)
     from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames
 
     source = BagFrames.open(bag, rgb_topic, depth_topic, camera_info_topic, base_frame or "base_link",
                             DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s)
-    return run_frames(source, out_dir, sinks=sinks, **run_kwargs)
+    return run_frames(source, out_dir, sinks=sinks, input_path=Path(bag), **run_kwargs)

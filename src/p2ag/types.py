@@ -23,6 +23,10 @@ from p2ag.errors import InputError
 
 
 # --------------------------------------------------------------------------- camera
+MAX_IMAGE_SIDE = 1 << 20
+"""The longest image side (pixels) a camera may declare."""
+
+
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Pinhole intrinsics of an undistorted image (pixels)."""
@@ -70,6 +74,10 @@ class CameraIntrinsics:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise InputError(f"camera intrinsic '{k}' must be a number, got {v!r}", source)
             values[k] = v
+        for k in ("width", "height"):
+            if not 0 < values[k] <= MAX_IMAGE_SIDE:
+                raise InputError(f"camera intrinsic '{k}' must be a positive number of at most {MAX_IMAGE_SIDE} pixels, "
+                                 f"got {values[k]:g}", source)
         try:
             return cls(
                 fx=float(values["fx"]),
@@ -92,11 +100,15 @@ class CameraIntrinsics:
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": int(self.width), "height": int(self.height)}
 
 
+MAX_TRANSLATION_M = 1e4
+"""Largest translation of a pose accepted anywhere (metres): a robot cell is metres wide."""
+
+
 def validate_rigid_transform(T: Any, source: str = "T") -> np.ndarray:
     """Return ``T`` as a float64 4x4 rigid transform, or raise InputError."""
     try:
         arr = np.asarray(T, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError("transform must be a 4x4 list of numbers", source) from None
     if arr.shape != (4, 4):
         raise InputError(f"transform must be 4x4, got shape {arr.shape}", source)
@@ -107,6 +119,8 @@ def validate_rigid_transform(T: Any, source: str = "T") -> np.ndarray:
     R = arr[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise InputError("transform's rotation part is not a rotation matrix", source)
+    if not np.all(np.abs(arr[:3, 3]) <= MAX_TRANSLATION_M):
+        raise InputError(f"transform's translation is more than {MAX_TRANSLATION_M:g} m", source)
     return arr
 
 
@@ -182,6 +196,11 @@ class Instances:
         if isinstance(index, (int, np.integer)):
             index = [int(index)]
         return Instances(self.masks[index], self.boxes[index], self.scores[index], self.class_ids[index])
+
+    def non_empty(self) -> "Instances":
+        """The instances whose mask has at least one pixel (a segmenter never returns an empty one)."""
+        keep = self.masks.reshape(len(self), -1).any(axis=1) if len(self) else np.zeros(0, bool)
+        return self if keep.all() else self[np.flatnonzero(keep)]
 
     @property
     def image_size(self) -> tuple[int, int]:

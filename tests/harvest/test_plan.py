@@ -26,9 +26,12 @@ def recorded(tmp_path_factory):
 
 
 def run(argv):
-    with pytest.raises(SystemExit) as e:
+    """p2ag's exit status for ``argv`` (0 when main returns)."""
+    try:
         main(argv)
-    return e.value.code
+    except SystemExit as e:
+        return e.code
+    return 0
 
 
 def test_plan_maps_the_plant_and_picks_a_ripe_fruit(recorded, tmp_path, capsys):
