@@ -6,7 +6,6 @@ import math
 
 import mujoco
 import numpy as np
-import pytest
 
 from p2ag.geometry.transforms import apply_transform, invert_transform
 from p2ag.mapping.viewpoints import look_from, quarter_sphere_viewpoints
@@ -114,8 +113,7 @@ def test_visible_fraction_of_a_lone_fruit_is_about_one(small_camera):
         f = max(plant.fruits, key=lambda f: f.center_base_m[0] * -1)
         eye = f.center_base_m + np.array([-0.12, 0.0, 0.0])
         res = w.move_camera_to(look_from(eye, f.center_base_m))
-        if not res.ok:
-            pytest.skip("pose out of reach for this plant")
+        assert res.ok, "plant 4's nearest fruit is no longer in reach: pick another fixed seed"
         rr = w.render(small_camera)
         t = view_truth(plant.fruits, rr.instance_ids, rr.T_base_cam, small_camera)[f.id]
         assert 0.85 < t["visible_fraction"] <= 1.0
