@@ -56,6 +56,34 @@ def run(
                      classify=not no_classifier, threads=threads, overlays=overlays)
 
 
+# ----------------------------------------------------------------------------- batch
+@app.command(context_settings={"allow_extra_args": True})
+def batch(
+    ctx: typer.Context,
+    inputs: list[str] = typer.Option(..., "--inputs", help="Frame folders (or ROS 2 bags): --inputs A B C (the paths after it up to the next option) or repeated; a quoted glob is expanded by p2ag."),
+    out: Path = typer.Option(..., "--out", help="Output folder: OUT/NAME/ per input as 'p2ag run' writes it, summary.json/csv/png and batch_manifest.json."),
+    engine: str = typer.Option("local", "--engine", help="'local' (a pool of worker processes on this machine) or 'ray' (Ray actors, local or on a cluster)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes / Ray actors, each with one pipeline (default: the CPU cores here)."),
+    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Join this Ray cluster (HOST:PORT or 'auto') instead of starting a local one of --workers CPUs."),
+    force: bool = typer.Option(False, "--force", help="Redo inputs the manifest says are finished."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="As for 'p2ag run': yolact, classical or auto."),
+    model: Optional[Path] = typer.Option(None, "--model", help="As for 'p2ag run': segmenter model file (ONNX)."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="As for 'p2ag run': ripeness classifier model file."),
+    no_classifier: bool = typer.Option(False, "--no-classifier", help="As for 'p2ag run': skip ripeness classification."),
+    overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="As for 'p2ag run': write NAME_overlay.png beside each JSON."),
+) -> None:
+    """Run many recordings through the pipeline at once, resumably, with a per-input yield summary; exit 1 if any input failed."""
+    from p2ag.batch.runner import run_batch
+    from p2ag.batch.worker import RunSettings
+
+    settings = RunSettings(segmenter, None if model is None else str(model), None if classifier is None else str(classifier),
+                           not no_classifier, overlays)
+    summary = run_batch([*inputs, *ctx.args], out, engine=engine, workers=workers, ray_address=ray_address, force=force,
+                        settings=settings)
+    if summary["totals"]["error"]:
+        raise typer.Exit(1)
+
+
 # ----------------------------------------------------------------------------- demo
 @app.command()
 def demo(

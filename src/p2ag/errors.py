@@ -16,3 +16,12 @@ class InputError(Exception):
         self.path = None if path is None else Path(path)
         self.fault = message
         super().__init__(f"{path}: {message}" if path is not None else message)
+
+
+def error_line(exc: BaseException) -> str:
+    """The one line ``p2ag.cli.main`` prints for ``exc`` (bad input, an OS fault, or an internal error)."""
+    if isinstance(exc, InputError):
+        return f"p2ag: error: {exc}"
+    if isinstance(exc, OSError):
+        return f"p2ag: error: {exc.filename or ''}: {exc.strerror or exc}".replace(": : ", ": ")
+    return f"p2ag: internal error: {type(exc).__name__}: {exc} (set P2AG_DEBUG=1 for a traceback)"

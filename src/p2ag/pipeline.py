@@ -99,6 +99,20 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
+def process_and_write(pipeline: Pipeline, folder: Any, name: str, out_dir: Path, overlays: bool = True) -> FrameResult:
+    """One frame of ``p2ag run``: load it from ``folder`` (a FrameFolder or a source like it), run the
+    pipeline, write ``out_dir/NAME.json`` (and ``NAME_overlay.png``), each file atomically."""
+    from p2ag.io.atomic import write_image, write_json
+    from p2ag.io.overlay import draw_overlay
+
+    frame = folder.load(name)
+    result = pipeline.process(frame, view=name)
+    write_json(out_dir / f"{name}.json", result.to_json())
+    if overlays:
+        write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
+    return result
+
+
 def run_frame_folder(
     frames_dir: Path,
     out_dir: Path,
@@ -117,9 +131,7 @@ def run_frame_folder(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from p2ag.io.atomic import write_image, write_json
     from p2ag.io.frames import FrameFolder
-    from p2ag.io.overlay import draw_overlay
 
     console = Console(stderr=True)
     say = log or (lambda m: console.print(m, highlight=False))
@@ -141,12 +153,7 @@ def run_frame_folder(
         task = progress.add_task("", total=len(folder.names))
         for name in folder.names:
             progress.update(task, description=name)
-            frame = folder.load(name)
-            result = pipeline.process(frame, view=name)
-            write_json(out_dir / f"{name}.json", result.to_json())
-            if overlays:
-                write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
-            results.append(result)
+            results.append(process_and_write(pipeline, folder, name, out_dir, overlays))
             progress.advance(task)
     n_fruit = sum(len(r.observations) for r in results)
     say(f"{len(results)} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")

@@ -1,0 +1,85 @@
+"""``--engine local``: a pool of worker processes on this machine, one InputWorker (one Pipeline) each.
+
+Each task is one input. Workers report progress (input checked, frame written) through a queue;
+the pool runs in ``spawn`` processes so that no thread or ONNX session of the driver is forked.
+A worker that dies (killed, out of memory) fails the input it held; inputs it had not started
+go to a fresh pool.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue as queue_mod
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record
+
+WORKER_DIED = "p2ag: error: the worker process died (killed or out of memory) while on this input"
+
+_worker: InputWorker | None = None
+_queue: Any = None
+
+
+def _init(settings: RunSettings, threads: int, progress_queue: Any) -> None:
+    global _worker, _queue
+    _worker = InputWorker(settings, threads)
+    _queue = progress_queue
+
+
+def _run(job: InputJob) -> dict[str, Any]:
+    assert _worker is not None
+    _queue.put(("start", job.index, 0))
+    return _worker.run(job, on_open=lambda n: _queue.put(("open", job.index, n)),
+                       on_frame=lambda: _queue.put(("frame", job.index, 1)))
+
+
+def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any) -> None:
+    """Run ``jobs`` on ``workers`` processes, telling ``events`` (opened, frame_done, finished) as they go."""
+    ctx = mp.get_context("spawn")
+    progress_queue = ctx.Queue()
+    started: set[int] = set()
+    tries: dict[int, int] = {}
+
+    def drain() -> None:
+        while True:
+            try:
+                kind, index, n = progress_queue.get_nowait()
+            except queue_mod.Empty:
+                return
+            if kind == "start":
+                started.add(index)
+            elif kind == "open":
+                events.opened(index, n)
+            else:
+                events.frame_done(index)
+
+    pending = list(jobs)
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx, initializer=_init,
+                                   initargs=(settings, threads, progress_queue))
+        try:
+            futures = {pool.submit(_run, job): job for job in pending}
+            pending = []
+            not_done = set(futures)
+            while not_done:
+                done, not_done = wait(not_done, timeout=0.1, return_when=FIRST_COMPLETED)
+                drain()
+                for fut in done:
+                    job = futures[fut]
+                    try:
+                        events.finished(fut.result())
+                    except BrokenProcessPool:
+                        tries[job.index] = tries.get(job.index, 0) + 1
+                        if job.index in started or tries[job.index] > 1:
+                            events.finished(result_record(job, "error", WORKER_DIED))
+                        else:
+                            pending.append(job)
+            drain()
+        except BaseException:  # Ctrl-C: stop the workers now; what they wrote is whole (atomic writes)
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            raise
+        pool.shutdown(wait=True)

@@ -1,0 +1,110 @@
+"""``--engine ray``: Ray actors, each holding one InputWorker (one Pipeline, one ONNX session).
+
+The driver hands each idle actor an input and then steps it frame by frame
+(``open`` -> ``frame(i)`` x n -> ``finish``), so the progress bar moves per frame without a
+queue actor, and a frame's bytes never travel: an actor reads the input from storage every node
+sees and writes the per-frame files there; only small counts come back. Why actors and not Ray
+Data: see docs/SCALING.md.
+
+Usage stats are off (``RAY_USAGE_STATS_ENABLED=0``, set before ray is imported), the dashboard
+is off and workers' logs are not copied to the driver: nothing tries to leave the machine.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections import deque
+from typing import Any
+
+os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+
+import ray  # noqa: E402
+from ray.exceptions import RayActorError  # noqa: E402
+
+from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record  # noqa: E402
+
+ACTOR_DIED = "p2ag: error: the Ray worker died (killed, out of memory or its node left) while on this input"
+
+
+@ray.remote(num_cpus=1)
+class RayInputWorker:
+    """An InputWorker in a Ray actor; the methods are its three steps."""
+
+    def __init__(self, settings: RunSettings, threads: int):
+        self.worker = InputWorker(settings, threads)
+
+    def open(self, job: InputJob) -> int | dict[str, Any]:
+        return self.worker.open(job)
+
+    def frame(self, i: int) -> dict[str, Any] | None:
+        return self.worker.frame(i)
+
+    def finish(self) -> dict[str, Any]:
+        return self.worker.finish()
+
+
+def start_ray(workers: int, address: str | None) -> float:
+    """Join the cluster at ``address`` (``auto`` or HOST:PORT), or start a local one of ``workers`` CPUs.
+
+    Returns the seconds it took."""
+    t0 = time.perf_counter()
+    kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR,
+                                  configure_logging=True)
+    if address:
+        ray.init(address=address, **kwargs)
+    else:
+        ray.init(num_cpus=workers, **kwargs)
+    return time.perf_counter() - t0
+
+
+def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any,
+            address: str | None = None) -> float:
+    """Run ``jobs`` on ``workers`` actors; returns Ray's start-up time (init and actors ready), in seconds."""
+    t0 = time.perf_counter()
+    start_ray(workers, address)
+    try:
+        actors = [RayInputWorker.remote(settings, threads) for _ in range(min(workers, len(jobs)))]
+        ray.get([a.__ray_ready__.remote() for a in actors])
+        startup = time.perf_counter() - t0
+        todo = deque(jobs)
+        idle = list(actors)
+        # ref -> (actor, job, step, next frame index, frame count)
+        inflight: dict[Any, tuple[Any, InputJob, str, int, int]] = {}
+
+        def give(actor: Any) -> None:
+            if todo:
+                job = todo.popleft()
+                inflight[actor.open.remote(job)] = (actor, job, "open", 0, 0)
+            else:
+                idle.append(actor)
+
+        while idle and todo:
+            give(idle.pop())
+        while inflight:
+            ready, _ = ray.wait(list(inflight), num_returns=1)
+            actor, job, step, i, n = inflight.pop(ready[0])
+            try:
+                value = ray.get(ready[0])
+            except RayActorError:
+                events.finished(result_record(job, "error", ACTOR_DIED))
+                give(RayInputWorker.remote(settings, threads))
+                continue
+            if isinstance(value, dict):
+                events.finished(value)  # the input's result (ok after finish, or its error)
+                give(actor)
+                continue
+            if step == "open":
+                n = int(value)
+                events.opened(job.index, n)
+            else:
+                events.frame_done(job.index)
+                i += 1
+            if i < n:
+                inflight[actor.frame.remote(i)] = (actor, job, "frame", i, n)
+            else:
+                inflight[actor.finish.remote()] = (actor, job, "finish", i, n)
+        return startup
+    finally:
+        ray.shutdown()
