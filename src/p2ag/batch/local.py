@@ -1,6 +1,6 @@
 """``--engine local``: a pool of worker processes on this machine, one InputWorker (one Pipeline) each.
 
-Each task is one input. Workers report progress (input checked, frame written) through a queue;
+Each task is one input (with ``--workers 1`` the one worker runs in the driver's process). Workers report progress (input checked, frame written) through a queue;
 the pool runs in ``spawn`` processes so that no thread or ONNX session of the driver is forked.
 A worker that dies (killed, out of memory) fails the input it held; inputs it had not started
 go to a fresh pool.
@@ -36,7 +36,15 @@ def _run(job: InputJob) -> dict[str, Any]:
 
 
 def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any) -> None:
-    """Run ``jobs`` on ``workers`` processes, telling ``events`` (opened, frame_done, finished) as they go."""
+    """Run ``jobs`` on ``workers`` processes, telling ``events`` (opened, frame_done, finished) as they go.
+
+    One worker runs in this process: a pool of one would only add its start-up (about 2 s)."""
+    if workers == 1:
+        worker = InputWorker(settings, threads)
+        for job in jobs:
+            events.finished(worker.run(job, on_open=lambda n, i=job.index: events.opened(i, n),
+                                       on_frame=lambda i=job.index: events.frame_done(i)))
+        return
     ctx = mp.get_context("spawn")
     progress_queue = ctx.Queue()
     started: set[int] = set()

@@ -55,7 +55,7 @@ def start_ray(workers: int, address: str | None) -> float:
     if address:
         ray.init(address=address, **kwargs)
     else:
-        ray.init(num_cpus=workers, **kwargs)
+        ray.init(address="local", num_cpus=workers, **kwargs)  # "local": a new cluster, never one found on the machine
     return time.perf_counter() - t0
 
 

@@ -106,7 +106,7 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
 
     settings = settings or RunSettings()
     cores = available_cores()
-    workers = workers or cores
+    workers = cores if workers is None else workers
     check_settings(engine, workers, settings.segmenter, settings)
     # one thread per CPU slot on a cluster; on this machine workers x threads = cores
     threads = 1 if (engine == "ray" and ray_address) else max(1, cores // workers)
