@@ -51,6 +51,7 @@ def main() -> None:
     inputs = []
     for i in range(args.inputs):
         d = work / "inputs" / f"row{i:02d}"
+        d.parent.mkdir(parents=True, exist_ok=True)
         if not (d / "camera.json").is_file():
             write_dataset(d, plants=1, seed=300 + i, width=args.width, height=args.height, progress=False, overwrite=True)
         inputs.append(str(d))
@@ -102,16 +103,16 @@ def main() -> None:
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
-        startup = "-" if r["startup"] is None else format(r["startup"], ".1f")
         lines.append(f"| {r['engine']} | {r['workers']} x {r['threads']} | {r['frames']} | {r['wall']:.1f} | {r['fps']:.2f} | "
-                     f"{r['fps_run']:.2f} | {startup} | {r['per_frame_ms'] / 1000:.3f} |")
+                     f"{r['fps_run']:.2f} | {r['startup']:.1f} | {r['per_frame_ms'] / 1000:.3f} |")
     l1, l2, r1, r2 = (base[c] for c in CONFIGS)
     lines += [
         "",
-        f"Ray's start-up (a local cluster of N CPUs and N actors ready) is {r1['startup']:.1f} s for 1 worker and "
-        f"{r2['startup']:.1f} s for 2; the local pool's (spawned processes, one pipeline each) is inside its wall time. "
-        f"Two workers against one: local x{l2['fps'] / l1['fps']:.2f}, Ray x{r2['fps_run'] / r1['fps_run']:.2f} after start-up "
-        "(on 2 cores a worker with 1 thread against 1 worker with 2 threads; the other engineers' jobs share the cores).",
+        "Start-up is the time until the first worker has its pipeline loaded: for Ray that includes starting a local "
+        f"cluster of N CPUs, {r1['startup']:.1f} s for 1 worker and {r2['startup']:.1f} s for 2, against "
+        f"{l1['startup']:.1f} s (in the command's process) and {l2['startup']:.1f} s (a pool of spawned processes) for local. "
+        f"Two workers against one, after start-up: local x{l2['fps_run'] / l1['fps_run']:.2f}, Ray x{r2['fps_run'] / r1['fps_run']:.2f} "
+        "(on 2 cores, 2 workers of 1 thread against 1 worker of 2 threads; other jobs shared the cores, so these ratios are rough).",
         "",
         f"Bytes per frame: {read / 1e3:.0f} kB read from storage (RGB PNG, 16-bit depth PNG, camera.json share), "
         f"{written / 1e3:.0f} kB written (NAME.json and NAME_overlay.png), and about {control:.0f} bytes between driver and "

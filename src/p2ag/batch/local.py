@@ -25,7 +25,9 @@ _queue: Any = None
 def _init(settings: RunSettings, threads: int, progress_queue: Any) -> None:
     global _worker, _queue
     _worker = InputWorker(settings, threads)
+    _worker.prepare()
     _queue = progress_queue
+    _queue.put(("ready", -1, 0))
 
 
 def _run(job: InputJob) -> dict[str, Any]:
@@ -36,11 +38,13 @@ def _run(job: InputJob) -> dict[str, Any]:
 
 
 def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any) -> None:
-    """Run ``jobs`` on ``workers`` processes, telling ``events`` (opened, frame_done, finished) as they go.
+    """Run ``jobs`` on ``workers`` processes, telling ``events`` (ready, opened, frame_done, finished) as they go.
 
     One worker runs in this process: a pool of one would only add its start-up (about 2 s)."""
     if workers == 1:
         worker = InputWorker(settings, threads)
+        worker.prepare()
+        events.ready()
         for job in jobs:
             events.finished(worker.run(job, on_open=lambda n, i=job.index: events.opened(i, n),
                                        on_frame=lambda i=job.index: events.frame_done(i)))
@@ -56,7 +60,9 @@ def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads
                 kind, index, n = progress_queue.get_nowait()
             except queue_mod.Empty:
                 return
-            if kind == "start":
+            if kind == "ready":
+                events.ready()
+            elif kind == "start":
                 started.add(index)
             elif kind == "open":
                 events.opened(index, n)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import logging
 import os
-import time
 from collections import deque
 from typing import Any
 
@@ -34,6 +33,7 @@ class RayInputWorker:
 
     def __init__(self, settings: RunSettings, threads: int):
         self.worker = InputWorker(settings, threads)
+        self.worker.prepare()
 
     def open(self, job: InputJob) -> int | dict[str, Any]:
         return self.worker.open(job)
@@ -45,29 +45,24 @@ class RayInputWorker:
         return self.worker.finish()
 
 
-def start_ray(workers: int, address: str | None) -> float:
-    """Join the cluster at ``address`` (``auto`` or HOST:PORT), or start a local one of ``workers`` CPUs.
-
-    Returns the seconds it took."""
-    t0 = time.perf_counter()
+def start_ray(workers: int, address: str | None) -> None:
+    """Join the cluster at ``address`` (``auto`` or HOST:PORT), or start a local one of ``workers`` CPUs."""
     kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR,
                                   configure_logging=True)
     if address:
         ray.init(address=address, **kwargs)
     else:
         ray.init(address="local", num_cpus=workers, **kwargs)  # "local": a new cluster, never one found on the machine
-    return time.perf_counter() - t0
 
 
 def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any,
-            address: str | None = None) -> float:
-    """Run ``jobs`` on ``workers`` actors; returns Ray's start-up time (init and actors ready), in seconds."""
-    t0 = time.perf_counter()
+            address: str | None = None) -> None:
+    """Run ``jobs`` on ``workers`` actors, telling ``events`` (ready, opened, frame_done, finished) as they go."""
     start_ray(workers, address)
     try:
         actors = [RayInputWorker.remote(settings, threads) for _ in range(min(workers, len(jobs)))]
-        ray.get([a.__ray_ready__.remote() for a in actors])
-        startup = time.perf_counter() - t0
+        ray.wait([a.__ray_ready__.remote() for a in actors], num_returns=1)
+        events.ready()
         todo = deque(jobs)
         idle = list(actors)
         # ref -> (actor, job, step, next frame index, frame count)
@@ -105,6 +100,5 @@ def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: 
                 inflight[actor.frame.remote(i)] = (actor, job, "frame", i, n)
             else:
                 inflight[actor.finish.remote()] = (actor, job, "finish", i, n)
-        return startup
     finally:
         ray.shutdown()

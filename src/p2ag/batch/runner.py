@@ -54,6 +54,11 @@ class _Tracker:
         self.done: dict[int, int] = {j.index: 0 for j in jobs}
         self.results: dict[int, dict[str, Any]] = {}
         self.total = sum(expected.values())
+        self.ready_at: float | None = None  # when the first worker had its pipeline loaded
+
+    def ready(self) -> None:
+        if self.ready_at is None:
+            self.ready_at = time.perf_counter()
 
     def _describe(self) -> None:
         self.progress.update(self.task, total=self.total, description=f"{len(self.results)}/{len(self.jobs)} inputs")
@@ -134,7 +139,6 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
     expected = {j.index: count_frames(Path(j.input)) for j in jobs}
 
     t0 = time.perf_counter()
-    startup: float | None = None
     with Progress(TextColumn(f"[bold]p2ag batch[/] {engine} x{workers}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("frames {task.description}"), TimeElapsedColumn(), console=console, transient=False) as progress:
         task = progress.add_task(f"0/{len(jobs)} inputs", total=sum(expected.values()))
@@ -147,11 +151,11 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
             from p2ag.batch.ray_engine import run_ray
 
             progress.update(task, description=f"0/{len(jobs)} inputs (starting Ray)")
-            startup = run_ray(jobs, settings, workers, threads, tracker, address=ray_address)
+            run_ray(jobs, settings, workers, threads, tracker, address=ray_address)
     records.update(tracker.results)
     inputs_out = [records[i] for i in sorted(records)]
     summary = {"engine": engine, "workers": workers, "threads_per_worker": threads, "seconds": round(time.perf_counter() - t0, 3),
-               "startup_s": None if startup is None else round(startup, 3), "inputs": inputs_out, "totals": totals(inputs_out)}
+               "startup_s": None if tracker.ready_at is None else round(tracker.ready_at - t0, 3), "inputs": inputs_out, "totals": totals(inputs_out)}
     write_summary(out, summary)
     for r in inputs_out:
         if r["status"] == "error":

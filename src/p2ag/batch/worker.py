@@ -90,6 +90,14 @@ class InputWorker:
                                              None if s.classifier_path is None else Path(s.classifier_path), s.classify, self.threads)
         return self.pipeline
 
+    def prepare(self) -> None:
+        """Load the pipeline now, so that a worker is ready before its first input; a fault here is
+        raised again, and reported, by that input's ``open``."""
+        try:
+            self._make_pipeline()
+        except Exception:  # noqa: BLE001
+            pass
+
     def _fail(self, exc: BaseException) -> dict[str, Any]:
         assert self.job is not None
         rec = result_record(self.job, "error", error_line(exc), frames=self.done, seconds=time.perf_counter() - self.t0)
