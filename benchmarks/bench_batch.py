@@ -3,7 +3,7 @@
     python benchmarks/bench_batch.py [--inputs 6] [--segmenter auto] [--width 640 --height 480] [--work DIR]
 
 Simulates the inputs once (one plant, four quarter-sphere views each), then runs
-``run_batch(..., force=True)`` for local x1, local x2, ray x1, ray x2 into fresh output folders,
+``run_batch(..., force=True)`` for local x1, ray x1, local x2, ray x2 (twice) into fresh output folders,
 checks that every engine wrote the same per-frame bytes, and writes the section
 "Batch: local process pool and Ray" of docs/RESULTS.md (machine and date included).
 """
@@ -25,6 +25,8 @@ from results_md import machine_line, update_section  # noqa: E402
 
 HEADING = "Batch: local process pool and Ray"
 CONFIGS = (("local", 1), ("local", 2), ("ray", 1), ("ray", 2))
+ORDER = (("local", 1), ("ray", 1), ("local", 2), ("ray", 2))  # interleaved: a load change hits both engines
+ROUNDS = 2  # each configuration runs twice; the table keeps its faster run (the machine is shared)
 
 
 def _files(out: Path) -> dict[str, bytes]:
@@ -57,7 +59,7 @@ def main() -> None:
         inputs.append(str(d))
     settings = RunSettings(segmenter=args.segmenter)
     rows, reference, summaries = [], None, {}
-    for engine, workers in CONFIGS:
+    for engine, workers in [c for _ in range(ROUNDS) for c in ORDER]:
         out = work / f"out_{engine}{workers}"
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
@@ -90,14 +92,21 @@ def main() -> None:
     control = len(pickle.dumps(1)) + len(pickle.dumps(None)) + (len(pickle.dumps(job)) + len(pickle.dumps(4)) + len(pickle.dumps(rec))) / n0
 
     seg = resolve_segmenter_name(args.segmenter)
-    base = {(r["engine"], r["workers"]): r for r in rows}
+    base = {}
+    for r in rows:
+        key = (r["engine"], r["workers"])
+        if key not in base or r["fps_run"] > base[key]["fps_run"]:
+            base[key] = r
+    same_all = all(r["same"] for r in rows)
+    rows = [base[c] for c in CONFIGS]
     lines = [
         machine_line() + f" Load average when it started: {load:.1f} (the machine is shared; figures are noisy).",
         "",
         f"`python benchmarks/bench_batch.py`: {args.inputs} simulated inputs of 4 frames ({args.width}x{args.height}, one plant "
         f"each, ideal depth), segmenter {seg}, classifier on, overlays on; every configuration redoes all inputs (`--force`) "
-        "into a fresh folder and writes the same per-frame bytes "
-        f"({'checked: identical' if all(r['same'] for r in rows) else 'NOT identical: see the script'}).",
+        f"into a fresh folder, {ROUNDS} rounds with the engines interleaved (the table keeps each configuration's faster "
+        "run), and writes the same per-frame bytes "
+        f"({'checked: identical' if same_all else 'NOT identical: see the script'}).",
         "",
         "| engine | workers x threads | frames | wall s | frames/s | frames/s after start-up | start-up s | worker s per frame |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
