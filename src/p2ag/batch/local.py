@@ -2,17 +2,20 @@
 
 Each task is one input (with ``--workers 1`` the one worker runs in the driver's process). Workers report progress (input checked, frame written) through a queue;
 the pool runs in ``spawn`` processes so that no thread or ONNX session of the driver is forked.
-A worker that dies (killed, out of memory) fails the input it held; inputs it had not started
-go to a fresh pool.
+A worker that dies (killed, out of memory) breaks the pool: its unfinished inputs go to a fresh
+pool once more, and an input that breaks a second pool fails with WORKER_DIED.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import queue as queue_mod
+import signal
+import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record
 
@@ -24,6 +27,7 @@ _queue: Any = None
 
 def _init(settings: RunSettings, threads: int, progress_queue: Any) -> None:
     global _worker, _queue
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the driver, which stops the workers
     _worker = InputWorker(settings, threads)
     _worker.prepare()
     _queue = progress_queue
@@ -32,9 +36,20 @@ def _init(settings: RunSettings, threads: int, progress_queue: Any) -> None:
 
 def _run(job: InputJob) -> dict[str, Any]:
     assert _worker is not None
-    _queue.put(("start", job.index, 0))
     return _worker.run(job, on_open=lambda n: _queue.put(("open", job.index, n)),
                        on_frame=lambda: _queue.put(("frame", job.index, 1)))
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any) -> None:
@@ -51,7 +66,6 @@ def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads
         return
     ctx = mp.get_context("spawn")
     progress_queue = ctx.Queue()
-    started: set[int] = set()
     tries: dict[int, int] = {}
 
     def drain() -> None:
@@ -62,8 +76,6 @@ def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads
                 return
             if kind == "ready":
                 events.ready()
-            elif kind == "start":
-                started.add(index)
             elif kind == "open":
                 events.opened(index, n)
             else:
@@ -74,7 +86,8 @@ def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads
         pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx, initializer=_init,
                                    initargs=(settings, threads, progress_queue))
         try:
-            futures = {pool.submit(_run, job): job for job in pending}
+            with _sigint_ignored():  # the workers start (in submit) ignoring Ctrl-C, from their first import on
+                futures = {pool.submit(_run, job): job for job in pending}
             pending = []
             not_done = set(futures)
             while not_done:
@@ -84,16 +97,17 @@ def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads
                     job = futures[fut]
                     try:
                         events.finished(fut.result())
-                    except BrokenProcessPool:
+                    except BrokenProcessPool:  # every unfinished input of the pool: try it once more
                         tries[job.index] = tries.get(job.index, 0) + 1
-                        if job.index in started or tries[job.index] > 1:
+                        if tries[job.index] > 1:
                             events.finished(result_record(job, "error", WORKER_DIED))
                         else:
                             pending.append(job)
             drain()
         except BaseException:  # Ctrl-C: stop the workers now; what they wrote is whole (atomic writes)
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list(getattr(pool, "_processes", {}).values()):
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            for proc in procs:
                 proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown(wait=True)

@@ -69,14 +69,18 @@ class _Tracker:
         self._describe()
 
     def frame_done(self, index: int) -> None:
+        if index in self.results:  # a late message (the local pool's queue may trail its results)
+            return
         self.done[index] += 1
         self.progress.advance(self.task)
 
     def finished(self, result: dict[str, Any]) -> None:
         index = next(i for i, j in self.jobs.items() if j.name == result["name"])
         self.results[index] = result
-        self.total -= self.expected[index] - self.done[index]  # frames an error left undone
-        self.expected[index] = self.done[index]
+        frames = result["frames"]
+        self.progress.advance(self.task, max(0, frames - self.done[index]))
+        self.total -= self.expected[index] - frames  # frames an error left undone
+        self.expected[index] = self.done[index] = frames
         name = result["name"]
         if result["status"] == "ok":
             self.manifest[name] = {**self.entries[index], "result": result}
