@@ -123,6 +123,10 @@ def main() -> None:
         f"Two workers against one, after start-up: local x{l2['fps_run'] / l1['fps_run']:.2f}, Ray x{r2['fps_run'] / r1['fps_run']:.2f} "
         "(on 2 cores, 2 workers of 1 thread against 1 worker of 2 threads; other jobs shared the cores, so these ratios are rough).",
         "",
+        "Worker seconds per frame (an input's time from its check to its map fusion, over its frames) moved by up to "
+        "40% between runs of the same configuration on this shared machine: the engines' per-frame costs are the same "
+        "code and do not differ beyond that.",
+        "",
         f"Bytes per frame: {read / 1e3:.0f} kB read from storage (RGB PNG, 16-bit depth PNG, camera.json share), "
         f"{written / 1e3:.0f} kB written (NAME.json and NAME_overlay.png), and about {control:.0f} bytes between driver and "
         "worker (the frame index, the step's reply and the input's job and result, pickled, spread over its frames): frames "
