@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from collections import deque
 from typing import Any
 
@@ -25,6 +26,12 @@ from ray.exceptions import RayActorError  # noqa: E402
 from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record  # noqa: E402
 
 ACTOR_DIED = "p2ag: error: the Ray worker died (killed, out of memory or its node left) while on this input"
+
+
+def actor_error_line(exc: BaseException) -> str:
+    """ACTOR_DIED, with the Python error that killed the actor when Ray reports one (say, p2ag missing on a node)."""
+    causes = [ln.strip() for ln in str(exc).splitlines() if re.match(r"^\s*[A-Za-z_.]*(Error|Exception): ", ln)]
+    return ACTOR_DIED if not causes else f"{ACTOR_DIED}: {causes[-1]} (is the same p2ag installed on every node?)"
 
 
 @ray.remote(num_cpus=1)
@@ -56,10 +63,14 @@ def start_ray(workers: int, address: str | None) -> None:
 
 
 def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any,
-            address: str | None = None) -> None:
-    """Run ``jobs`` on ``workers`` actors, telling ``events`` (ready, opened, frame_done, finished) as they go."""
+            address: str | None = None) -> int:
+    """Run ``jobs`` on ``workers`` actors, telling ``events`` (ready, opened, frame_done, finished) as they go.
+
+    Returns the number of actors (fewer than ``workers`` when the cluster has fewer CPUs)."""
     start_ray(workers, address)
     try:
+        if address:  # an actor that no CPU slot can hold would wait for ever, and its inputs with it
+            workers = max(1, min(workers, int(ray.cluster_resources().get("CPU", 1))))
         actors = [RayInputWorker.remote(settings, threads) for _ in range(min(workers, len(jobs)))]
         ray.wait([a.__ray_ready__.remote() for a in actors], num_returns=1)
         events.ready()
@@ -82,8 +93,8 @@ def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: 
             actor, job, step, i, n = inflight.pop(ready[0])
             try:
                 value = ray.get(ready[0])
-            except RayActorError:
-                events.finished(result_record(job, "error", ACTOR_DIED))
+            except RayActorError as exc:
+                events.finished(result_record(job, "error", actor_error_line(exc)))
                 give(RayInputWorker.remote(settings, threads))
                 continue
             if isinstance(value, dict):
@@ -100,5 +111,6 @@ def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: 
                 inflight[actor.frame.remote(i)] = (actor, job, "frame", i, n)
             else:
                 inflight[actor.finish.remote()] = (actor, job, "finish", i, n)
+        return workers
     finally:
         ray.shutdown()

@@ -155,7 +155,7 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
             from p2ag.batch.ray_engine import run_ray
 
             progress.update(task, description=f"0/{len(jobs)} inputs (starting Ray)")
-            run_ray(jobs, settings, workers, threads, tracker, address=ray_address)
+            workers = run_ray(jobs, settings, workers, threads, tracker, address=ray_address)
     records.update(tracker.results)
     inputs_out = [records[i] for i in sorted(records)]
     summary = {"engine": engine, "workers": workers, "threads_per_worker": threads, "seconds": round(time.perf_counter() - t0, 3),
