@@ -117,8 +117,6 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
     cores = available_cores()
     workers = cores if workers is None else workers
     check_settings(engine, workers, settings.segmenter, settings)
-    # one thread per CPU slot on a cluster; on this machine workers x threads = cores
-    threads = 1 if (engine == "ray" and ray_address) else max(1, cores // workers)
     console = Console(stderr=True)
     say = log or (lambda m: console.print(m, highlight=False, soft_wrap=True))
     if out.exists() and not out.is_dir():
@@ -141,6 +139,8 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
         else:
             jobs.append(InputJob(i, str(path), name, str(out / name)))
     expected = {j.index: count_frames(Path(j.input)) for j in jobs}
+    # one thread per CPU slot on a cluster; on this machine (busy workers) x threads = cores
+    threads = 1 if (engine == "ray" and ray_address) else max(1, cores // max(1, min(workers, len(jobs))))
 
     t0 = time.perf_counter()
     with Progress(TextColumn(f"[bold]p2ag batch[/] {engine} x{workers}"), BarColumn(), MofNCompleteColumn(),
