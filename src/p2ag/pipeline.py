@@ -105,6 +105,21 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
+def process_and_write(pipeline: Pipeline, source: Any, name: str, out_dir: Path, overlays: bool = True) -> FrameResult:
+    """One frame of ``p2ag run`` outside :func:`run_frames` (``p2ag batch``'s workers): load it from
+    ``source`` (a FrameFolder or a source like it), run the pipeline, write ``out_dir/NAME.json``
+    (the same record as ``p2ag run``) and ``NAME_overlay.png``, each file atomically."""
+    from p2ag.io.atomic import write_image, write_json
+    from p2ag.io.overlay import draw_overlay
+
+    frame = source.load(name)
+    result = pipeline.process(frame, view=name)
+    write_json(out_dir / f"{name}.json", {**result.to_json(), **source.extras(name)})
+    if overlays:
+        write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
+    return result
+
+
 @dataclass
 class RunSummary:
     """What ``p2ag run`` did: counts only (results are written and dropped frame by frame)."""

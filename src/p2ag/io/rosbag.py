@@ -550,6 +550,19 @@ def _pick_camera_info(path: Path, topics: dict, rgb_topic: str, chosen: str | No
 
 
 # ----------------------------------------------------------------------------- plain functions
+def count_bag_frames(path: str | Path) -> int:
+    """The number of colour frames of a bag from its index alone (no message is decoded): the
+    messages of its one colour topic (0 when it has none or several)."""
+    reader = _open_reader(Path(path))
+    try:
+        colour = [c for c in reader.connections if c.msgtype in ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+                  and "depth" not in c.topic]
+        topics = {c.topic for c in colour}
+        return sum(c.msgcount for c in colour) if len(topics) == 1 else 0
+    finally:
+        reader.close()
+
+
 def read_bag_frames(path: str | Path, rgb_topic: str | None = None, depth_topic: str | None = None,
                     camera_info_topic: str | None = None, base_frame: str = "base_link",
                     max_dt_s: float = DEFAULT_MAX_DT_S) -> list[Frame]:
