@@ -77,3 +77,18 @@ def test_best_fruit_is_the_highest_probability_ripe_one():
     assert d.plan.pick and d.plan.fruit_id == 1  # fruit 2 is out of reach
     assert d.probabilities[2] == 0.0
     assert d.plan.T_base_grasp is not None and np.allclose(d.plan.grasp_center_base_m, fruits[1].center_base_m)
+
+
+def test_a_blocked_fruit_waits_for_its_neighbours():
+    # fruit 1 sits in a ring of touching fruit: no approach corridor is clear
+    centre = np.array([0.55, 0.0, 0.6])
+    ring = [fruit(k + 2, centre + 0.055 * np.array([np.cos(a), np.sin(a), 0.0]), "unripe")
+            for k, a in enumerate(np.linspace(0, 2 * np.pi, 10, endpoint=False))]
+    ring += [fruit(20, centre + [0, 0, 0.055], "unripe"), fruit(21, centre - [0, 0, 0.055], "unripe")]
+    fruits = [fruit(1, centre, "ripe"), *ring]
+    planner = GraspPlanner()
+    free = decide(fruits, fallback_model("extended"), planner, threshold=0.01)
+    assert free.plan.fruit_id == 1 and free.grasps[1].clearance_m < 0  # without the rule it would push through
+    d = decide(fruits, fallback_model("extended"), planner, threshold=0.01, min_clearance_m=0.0)
+    assert 1 in d.blocked and not d.plan.pick and "blocked" in d.plan.reason
+    assert d.probabilities[1] == 0.0

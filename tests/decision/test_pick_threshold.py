@@ -24,7 +24,11 @@ def test_threshold_is_clipped():
     assert thr == 0.2 and rep["wrong_pick_rows"] == 0
 
 
-def test_a_blocked_ripe_fruit_is_not_a_wrong_pick():
-    assert not is_wrong_pick({"y": 0, "ripe_reachable": 1})
-    assert is_wrong_pick({"y": 0, "ripe_reachable": 0})
-    assert is_wrong_pick({"y": 0})  # old rows without the flag: the label decides
+def test_what_counts_as_a_wrong_pick():
+    ripe = {"y": 0, "gt_id": 3, "gt_cls": "ripe", "graspable": True, "ripe_reachable": 0}
+    assert not is_wrong_pick(ripe)  # blocked or out of reach: the arm's IK and the clearance decide, not a wrong pick
+    assert is_wrong_pick({**ripe, "gt_cls": "half_ripe"})
+    assert is_wrong_pick({**ripe, "graspable": False})
+    assert is_wrong_pick({**ripe, "gt_id": None, "gt_cls": None})  # a map fruit that is no real fruit
+    assert not is_wrong_pick({"y": 0, "ripe_reachable": 1})  # older rows: ripe_reachable, then the label
+    assert is_wrong_pick({"y": 0})

@@ -249,12 +249,17 @@ class Decision:
     probabilities: dict[int, float]
     features: dict[int, dict[str, float]]
     grasps: dict[int, GraspCandidate | None]
+    blocked: set[int] = field(default_factory=set)  # fruit whose best approach is not clear (``min_clearance_m``)
 
 
 def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
            view_positions: Mapping[str, np.ndarray] | None = None, threshold: float | None = None,
-           exclude: set[int] | None = None) -> Decision:
-    """Score every fruit, set ``Fruit.pick_probability``, and plan the best one (or "no pick")."""
+           exclude: set[int] | None = None, min_clearance_m: float | None = None) -> Decision:
+    """Score every fruit, set ``Fruit.pick_probability``, and plan the best one (or "no pick").
+
+    With ``min_clearance_m``, a fruit whose best approach corridor has less clearance (another
+    fruit in the way) is not picked now: picking its neighbours first may free it, where pushing
+    through would knock them off."""
     thr = model.threshold if threshold is None else float(threshold)
     exclude = exclude or set()
     feats: dict[int, dict[str, float]] = {}
@@ -265,21 +270,25 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
         feats[f.id] = fruit_features(f, g, planner)
     probs_arr = model.score_rows([feats[f.id] for f in fruits], [f.label for f in fruits])
     probs: dict[int, float] = {}
+    blocked = {f.id for f in fruits if min_clearance_m is not None and grasps[f.id] is not None
+               and grasps[f.id].clearance_m < min_clearance_m}
     for f, p in zip(fruits, probs_arr):
         g = grasps[f.id]
-        if g is None or not g.reachable or f.id in exclude:
-            p = 0.0  # no reachable approach: the arm cannot try, whatever the model says
+        if g is None or not g.reachable or f.id in exclude or f.id in blocked:
+            p = 0.0  # no reachable (or clear) approach: the arm does not try, whatever the model says
         f.pick_probability = float(p)
         probs[f.id] = float(p)
     if not fruits:
-        return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps)
+        return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps, blocked)
     best = max(fruits, key=lambda f: probs[f.id])
     if probs[best.id] < thr:
         n_ripe = sum(f.label == "ripe" for f in fruits)
         why = "no fruit is ripe" if n_ripe == 0 else f"best pick probability {probs[best.id]:.2f} < threshold {thr:.2f}"
-        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps)
+        if n_ripe and blocked and all(f.id in blocked or f.id in exclude for f in fruits if f.label == "ripe"):
+            why = "every fruit labelled ripe is blocked by other fruit or was given up"
+        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps, blocked)
     plan = planner.plan(best, probs[best.id], fruits, view_positions, reason=f"highest pick probability ({model.name})")
-    return Decision(plan, probs, feats, grasps)
+    return Decision(plan, probs, feats, grasps, blocked)
 
 
 def binary_metrics(y_true: Sequence[int], y_pred: Sequence[int]) -> dict[str, float]:

@@ -21,8 +21,12 @@ from p2ag.errors import InputError
 
 
 def is_wrong_pick(row: dict[str, Any]) -> bool:
-    """An attempt on this row's fruit would be a wrong pick: its true fruit is not ripe reachable
-    (rows without that flag fall back to the label: not "should pick")."""
+    """An attempt on this row's fruit would be a wrong pick that the arm cannot catch by itself:
+    the map fruit stands for no true fruit, for one that is not ripe, or for one the gripper cannot
+    hold. (Reach is left out: the loop asks the arm's IK before every attempt and re-decides.) Rows
+    without these fields fall back to ``ripe_reachable``, then to the label."""
+    if "gt_cls" in row:
+        return row.get("gt_id") is None or row["gt_cls"] != "ripe" or not row.get("graspable", True)
     return not bool(row.get("ripe_reachable", row["y"]))
 
 
@@ -89,7 +93,8 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
         models[name] = m
         report[name] = held
         report[f"{name}_threshold"] = thr_report
-    best = max(models, key=lambda k: (report[k]["accuracy"] if report[k]["accuracy"] is not None else -1.0, k == "extended"))
+    # the default: the model that keeps more of the fruit to pick at its no-wrong-pick threshold
+    best = max(models, key=lambda k: (report[f"{k}_threshold"]["recall"] or 0.0, k == "extended"))
     report["default"] = best
     for m in models.values():
         m.metadata["default"] = best

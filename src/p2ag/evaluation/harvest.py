@@ -242,7 +242,7 @@ class TrialScorer(LoopListener):
         fruit's); one still hanging after an attempt on it is ``grasp_failed``; after a cycle
         limit ``loop_ended``; otherwise the earliest stage of the last look that lost it: not in
         any view's segmentation, in no map fruit (for the baseline: no 3D point), labelled other
-        than ripe, no reachable approach, refused by the arm, or below the pick threshold.
+        than ripe, refused by the arm, no reachable and clear approach, or below the pick threshold.
         """
         out: dict[int, str] = {}
         left = [i for i in self.trial.ripe_reachable_ids if i not in self.picked]
@@ -279,7 +279,7 @@ class TrialScorer(LoopListener):
                     out[fid] = "labelled_not_ripe"
                 elif f.id in refused:
                     out[fid] = "unreachable_plan"
-                elif dec is not None and (grasp is None or not grasp.reachable):
+                elif dec is not None and (grasp is None or not grasp.reachable or f.id in dec.blocked):
                     out[fid] = "no_clear_approach"
                 else:
                     out[fid] = "rejected_by_pick_model"

@@ -65,10 +65,11 @@ class MapPolicy:
     views: tuple[str, ...] = QUARTER_SPHERE_NAMES
 
     def __init__(self, model: PickModel, planner: GraspPlanner, threshold: float | None = None,
-                 views: Sequence[str] | None = None):
+                 views: Sequence[str] | None = None, min_clearance_m: float | None = 0.0):
         self.model = model
         self.planner = planner
         self.threshold = threshold
+        self.min_clearance_m = min_clearance_m  # blocked fruit wait until their neighbours are picked
         if views is not None:
             self.views = tuple(views)
 
@@ -76,7 +77,8 @@ class MapPolicy:
                refused: set[int]) -> Choice:
         fruits = look.semantic_map.fruits()
         exclude = {f.id for f in fruits if memory.given_up(f.center_base_m)} | set(refused)
-        dec = decide(fruits, self.model, self.planner, view_positions, threshold=self.threshold, exclude=exclude)
+        dec = decide(fruits, self.model, self.planner, view_positions, threshold=self.threshold, exclude=exclude,
+                     min_clearance_m=self.min_clearance_m)
         target = _fruit(fruits, dec.plan.fruit_id)
         choice = Choice(dec.plan, dec, None if target is None else np.asarray(target.center_base_m, float))
         if target is not None and memory.failures_near(target.center_base_m) > 0:

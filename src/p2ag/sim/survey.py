@@ -52,6 +52,7 @@ def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None 
             g = gt_by_idx.get(i)
             rows.append({"plant": int(plant_seed), "features": dec.features[f.id], "label": f.label,
                          "y": int(g.pickable) if g else 0, "ripe_reachable": int(g.ripe_reachable) if g else 0,
+                         "gt_cls": None if g is None else g.cls, "graspable": bool(g.graspable) if g else False,
                          "gt_id": None if g is None else g.id})
         return {"rows": rows, "gt": [g.to_json() for g in gt]}
 
