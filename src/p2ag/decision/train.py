@@ -20,6 +20,9 @@ from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickModel, bin
 from p2ag.errors import InputError
 
 
+SHIPPED_THRESHOLD = 0.5
+
+
 def is_wrong_pick(row: dict[str, Any]) -> bool:
     """An attempt on this row's fruit would be a wrong pick that the arm cannot catch by itself:
     the map fruit stands for no true fruit, for one that is not ripe, or for one the gripper cannot
@@ -81,9 +84,11 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
                               "plants": len({r["plant"] for r in rows})}
     models = {}
     for name, feats in (("paper", PAPER_FEATURES), ("extended", EXTENDED_FEATURES)):
-        # the threshold: the lowest that lets no wrong pick through, on out-of-fold probabilities
+        # what a threshold that lets no wrong pick through would cost, on out-of-fold probabilities
+        # (reported; the shipped threshold stays 0.5, see the model card)
         p_oof = out_of_fold_probabilities(name, feats, cand, seed=seed)
-        thr, thr_report = threshold_for_zero_wrong_picks(p_oof, [r["y"] for r in cand], [is_wrong_pick(r) for r in cand])
+        _, thr_report = threshold_for_zero_wrong_picks(p_oof, [r["y"] for r in cand], [is_wrong_pick(r) for r in cand])
+        thr = SHIPPED_THRESHOLD
         m = PickModel.fit(name, feats, [r["features"] for r in train], [r["y"] for r in train], threshold=thr)
         p_test = m.predict_proba(m.matrix([r["features"] for r in test])) if test else np.zeros(0)
         held = binary_metrics([r["y"] for r in test], (p_test >= m.threshold).astype(int))
@@ -93,8 +98,7 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
         models[name] = m
         report[name] = held
         report[f"{name}_threshold"] = thr_report
-    # the default: the model that keeps more of the fruit to pick at its no-wrong-pick threshold
-    best = max(models, key=lambda k: (report[f"{k}_threshold"]["recall"] or 0.0, k == "extended"))
+    best = max(models, key=lambda k: (report[k]["accuracy"] if report[k]["accuracy"] is not None else -1.0, k == "extended"))
     report["default"] = best
     for m in models.values():
         m.metadata["default"] = best
@@ -133,8 +137,27 @@ scale, threshold), loaded and validated by `p2ag.decision.pick.PickModel.load`.
   margins and of the radius's margin to what the gripper holds (`margin_m`).
 
 As in the paper the classifier comes first: only fruits the map labels `ripe` are candidates
-(`ripe_gate`), so both models are fitted on those rows. Probabilities below `threshold` (0.5)
-mean "no pick".
+(`ripe_gate`), so both models are fitted on those rows. Probabilities below the model's
+`threshold` (0.5) mean "no pick". A threshold chosen for zero wrong picks was measured and not
+shipped: the lowest one above the out-of-fold probability (4 folds by plant) of every candidate that
+would be a wrong pick the arm cannot catch by itself (a map fruit standing for no fruit, for one not
+ripe, or for one the gripper cannot hold; reach is left to the arm's IK before each attempt), plus
+0.02, within [0.2, 0.9], would be
+
+- paper: {report['paper_threshold']['value']} (highest wrong-pick probability {report['paper_threshold']['max_wrong_pick_p']},
+  {report['paper_threshold']['wrong_pick_rows']} wrong-pick rows of {report['paper_threshold']['rows']}), keeping {report['paper_threshold']['recall']}
+  of the fruit to pick against {report['paper_threshold']['recall_at_0.5']} at 0.5;
+- extended: {report['extended_threshold']['value']} (highest wrong-pick probability {report['extended_threshold']['max_wrong_pick_p']},
+  {report['extended_threshold']['wrong_pick_rows']} wrong-pick rows), keeping {report['extended_threshold']['recall']} against {report['extended_threshold']['recall_at_0.5']} at 0.5.
+
+The wrong-pick rows are mostly half-ripe fruit that the classifier calls ripe with high confidence
+(their colours overlap the ripe ones in the simulator, as on Laboro photos): no threshold on the
+pick model separates them, and in the harvest (20 tuning plants, docs/RESULTS.md) a 0.9 threshold
+picked 7 of 20 ripe reachable fruit against 14 at 0.5, for 2 wrong picks against 3. `p2ag eval
+harvest --pick-threshold` measures any other value.
+
+A fruit whose best approach is blocked by other fruit is not attempted at all (the harvest loop's
+map policy waits until its neighbours are picked).
 
 ## Training data
 

@@ -54,19 +54,28 @@ class GTFruit:
 def ground_truth(robot: SimRobot, planner: GraspPlanner, view_positions: dict[str, np.ndarray],
                  check_ik: bool = True) -> list[GTFruit]:
     """The true state of every fruit still on the plant, with the planner's reach and
-    clearance evaluated on the true geometry (IK for the best true approach)."""
+    clearance evaluated on the true geometry: IK for the best true approach and, for a ripe fruit
+    the gripper can hold whose best approach the arm cannot reach, for the others in turn (as the
+    loop does); the clearance is that of the approach that was reached."""
     hw = robot.hw
     live = [f for f in hw.world.plant.fruits if f.id not in hw.removed and hw.attached(f.id)]
     as_fruits = [Fruit(id=f.id, center_base_m=hw.fruit_center(f.id), radius_m=gt_radius(f.radii_m), label=f.cls, label_probs={})
                  for f in live]
     out = []
     for f, ff in zip(live, as_fruits):
-        g = planner.best(ff, as_fruits, view_positions)
+        ranked = planner.ranked(ff, as_fruits, view_positions)
+        g = ranked[0] if ranked else None
         reach = g is not None and g.reachable
-        if reach and check_ik:
-            reach = robot.can_reach([g.T_base_pregrasp, g.T_base_grasp])
         r_open = 0.057  # inner faces of the open pads
         graspable = 0.0125 <= float(min(f.radii_m[:2])) and float(max(f.radii_m)) < r_open - 0.004
+        if reach and check_ik:
+            reach = robot.can_reach([g.T_base_pregrasp, g.T_base_grasp])
+            if not reach and f.cls == "ripe" and graspable:
+                # the loop tries the other approach directions when the arm refuses one: so does the truth
+                for alt in ranked[1:]:
+                    if alt.reachable and robot.can_reach([alt.T_base_pregrasp, alt.T_base_grasp]):
+                        g, reach = alt, True
+                        break
         out.append(GTFruit(f.id, f.cls, ff.center_base_m, ff.radius_m, bool(reach),
                            float(g.clearance_m) if g is not None else -1.0, graspable))
     return out
