@@ -265,7 +265,8 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
     feats: dict[int, dict[str, float]] = {}
     grasps: dict[int, GraspCandidate | None] = {}
     for f in fruits:
-        g = planner.best(f, fruits, view_positions)
+        # with the ripeness gate a fruit not labelled ripe scores 0 whatever its approach: skip planning it
+        g = planner.best(f, fruits, view_positions) if (not model.ripe_gate or f.label == "ripe") else None
         grasps[f.id] = g
         feats[f.id] = fruit_features(f, g, planner)
     probs_arr = model.score_rows([feats[f.id] for f in fruits], [f.label for f in fruits])
