@@ -85,6 +85,7 @@ def simulate(
     radius: float = typer.Option(0.4, "--radius", help="Quarter-sphere radius: camera distance from the plant centroid, metres."),
     camera_effects: bool = typer.Option(True, "--camera-effects/--no-camera-effects", help="Add exposure and white-balance error, occasional blur and sensor noise to the RGB images (the ground truth is unaffected)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
+    light_colours: bool = typer.Option(False, "--light-colours", help="Light each plant's scene with a random colour and intensity (white, warm, cool, LED magenta or pink grow light; recorded in ground_truth.json plants[].lighting), for robustness training data."),
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -92,7 +93,7 @@ def simulate(
 
     summary = write_dataset(out, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
                             width=width, height=height, fov_deg=fov, radius=radius, camera_effects=camera_effects,
-                            overwrite=overwrite)
+                            overwrite=overwrite, light_colours=light_colours)
     _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
             f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}")
 
@@ -134,7 +135,7 @@ def train_segmenter(
     size: int = typer.Option(384, "--size", help="Network input size in pixels (square; images are stretched to it)."),
     out: Path = typer.Option(..., "--out", help="Run folder: last.pt, best.pt (best validation mask AP) and log.jsonl."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/last.pt (model, optimiser, schedule and time spent)."),
-    init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) with a fresh schedule."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) or of an exported YOLACT .onnx (e.g. models/yolact_tomato.onnx; its BatchNorm statistics are re-measured on training images) with a fresh schedule."),
     classes: str = typer.Option("tomato", "--classes", help="'tomato' (one class-agnostic class) or 'ripeness' (ripe, half_ripe, unripe, rotten)."),
     iters: int = typer.Option(20000, "--iters", help="Maximum number of iterations."),
     minutes: Optional[float] = typer.Option(None, "--minutes", help="Time budget in minutes: the learning-rate schedule ends when it is spent."),
@@ -144,13 +145,18 @@ def train_segmenter(
     threads: int = typer.Option(2, "--threads", min=1, help="Torch CPU threads."),
     eval_minutes: float = typer.Option(10.0, "--eval-minutes", help="Minutes between validation runs."),
     checkpoint_minutes: float = typer.Option(4.0, "--checkpoint-minutes", help="Minutes between checkpoints (OUT/last.pt)."),
+    colour_aug: str = typer.Option("strong", "--colour-aug", help="'strong' (random lights: white-balance shifts, red+blue LED casts, gains, gamma; saturation 0.5-1.5, hue +-10, +-5 with --classes ripeness) or 'basic' (brightness/contrast, saturation 0.7-1.3, hue +-5: the shipped model's first stages)."),
+    scale_aug: str = typer.Option("strong", "--scale-aug", help="'strong' (crops of 30-100% of the side and zoom-out to 2x, padded) or 'basic' (crops of 45-100%)."),
+    copy_paste: float = typer.Option(0.5, "--copy-paste", min=0.0, max=1.0, help="Probability of pasting 1-6 fruit cut from other images of the same data set (0: off)."),
+    workers: int = typer.Option(1, "--workers", min=0, help="Data-loading worker processes (0: load in the training process, one core in all with --threads 1)."),
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
     from p2ag.segmentation.yolact.train import run_train_cli
 
     run_train_cli(train, val, backbone=backbone, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
                   minutes=minutes, batch=batch, lr=lr, seed=seed, threads=threads, eval_minutes=eval_minutes,
-                  checkpoint_minutes=checkpoint_minutes)
+                  checkpoint_minutes=checkpoint_minutes, colour_aug=colour_aug, scale_aug=scale_aug, copy_paste=copy_paste,
+                  workers=workers)
 
 
 

@@ -101,8 +101,11 @@ def write_dataset(
     camera_effects: bool = True,
     overwrite: bool = False,
     progress: bool = True,
+    light_colours: bool = False,
 ) -> DatasetSummary:
-    """Simulate ``plants`` plants from ``seed`` and write them as a frame folder at ``out``."""
+    """Simulate ``plants`` plants from ``seed`` and write them as a frame folder at ``out``.
+    ``light_colours`` lights each plant's scene with a random colour and intensity (see
+    :data:`p2ag.sim.scene.LIGHT_COLOURS`); off, the output is as without the option."""
     out = Path(out)
     check_arguments(out, plants, views_per_plant, viewpoints, depth, width, height, fov_deg, radius)
     if out.is_dir() and any(out.iterdir()) and not overwrite:
@@ -117,7 +120,7 @@ def write_dataset(
         raise InputError(f"cannot create the output folder here: {exc.strerror or exc}", parent) from None
     try:
         summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
-                         camera_effects, progress)
+                         camera_effects, progress, light_colours)
         if out.exists():
             old = parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(out, old)
@@ -140,7 +143,7 @@ def plant_seeds(seed: int, index: int) -> tuple[int, int, int]:
 
 def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plant: int | None, depth: str,
            width: int, height: int, fov_deg: float, radius: float, neighbours: bool, camera_effects: bool,
-           progress: bool) -> DatasetSummary:
+           progress: bool, light_colours: bool = False) -> DatasetSummary:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from p2ag.io.atomic import write_image, write_json
@@ -176,7 +179,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                 raise InputError(f"--plants {n_plants}: more than 65535 fruit do not fit the uint16 masks; write fewer plants per folder")
             next_fruit_id += len(plant.fruits)
             view_rng = np.random.default_rng(view_seed)
-            world = SimWorld(plant, scene_seed, neighbours=neighbours, max_size=(width, height))
+            world = SimWorld(plant, scene_seed, neighbours=neighbours, max_size=(width, height), light_colours=light_colours)
             try:
                 centroid = plant.centroid_base_m
                 if viewpoints == "quarter-sphere":
@@ -233,7 +236,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
                 world.close()
             gt_plants.append({"index": pi, "seed": plant_seed, "scene_seed": scene_seed, "variety": plant.variety,
                               "base_m": _r(plant.base_m), "centroid_base_m": _r(plant.centroid_base_m),
-                              "n_fruit": len(plant.fruits), "lighting": {kk: _r(v) for kk, v in world.lighting.items()}})
+                              "n_fruit": len(plant.fruits), "lighting": {kk: v if isinstance(v, str) else _r(v) for kk, v in world.lighting.items()}})
             for f in plant.fruits:
                 gt_fruits.append({"id": f.id, "plant": pi, "class": f.cls, "variety": f.variety, "center_base_m": _r(f.center_base_m),
                                   "radii_m": _r(f.radii_m), "R_base_fruit": _r(f.R_base_fruit), "truss": f.truss,

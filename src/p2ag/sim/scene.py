@@ -576,8 +576,32 @@ def _add_plant(spec, plant: PlantSpec) -> None:
         eq.solref = [0.005, 1.0]
 
 
-def _add_lights(spec, rng: np.random.Generator) -> dict:
-    """Sun through the roof (direction, colour and strength vary), plus sky fill and headlight."""
+#: Light colours of ``light_colours=True`` (``p2ag simulate --light-colours``): per-channel gains on
+#: every light of the scene (sun, sky fill, headlight ambient). The LED ones are the magenta / pink
+#: of red+blue grow lights; each gain set is jittered and scaled by a random intensity per plant.
+LIGHT_COLOURS: dict[str, tuple[float, float, float]] = {
+    "white": (1.0, 1.0, 1.0),
+    "warm": (1.0, 0.8, 0.55),
+    "cool": (0.8, 0.92, 1.0),
+    "led_magenta": (1.0, 0.35, 0.95),
+    "led_pink": (1.0, 0.6, 0.8),
+}
+
+
+def draw_light_colour(scene_seed: int) -> tuple[str, np.ndarray, float]:
+    """The light colour of a scene under ``light_colours``: (name, RGB gains, intensity), from its
+    own stream of ``scene_seed`` (so the scene's other draws stay as without the option)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(scene_seed), 0x11647]))
+    names = list(LIGHT_COLOURS)
+    name = names[int(rng.choice(len(names), p=[0.2, 0.15, 0.15, 0.3, 0.2]))]
+    gains = np.asarray(LIGHT_COLOURS[name]) * rng.uniform(0.9, 1.1, 3)
+    gains = gains / gains.max()
+    return name, gains, float(rng.uniform(0.55, 1.4))
+
+
+def _add_lights(spec, rng: np.random.Generator, colour_of: tuple[str, np.ndarray, float] | None = None) -> dict:
+    """Sun through the roof (direction, colour and strength vary), plus sky fill and headlight;
+    ``colour_of`` (from :func:`draw_light_colour`) tints and scales all of them."""
     az = rng.uniform(0, 2 * math.pi)
     el = rng.uniform(math.radians(35), math.radians(80))
     d = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
@@ -606,11 +630,23 @@ def _add_lights(spec, rng: np.random.Generator) -> dict:
     spec.visual.headlight.ambient = [amb, amb, amb * rng.uniform(0.95, 1.05)]
     spec.visual.headlight.diffuse = [0.12, 0.12, 0.12]
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
-    return {"sun_dir": d.tolist(), "sun_rgb": colour.tolist(), "ambient": amb, "fill": f}
+    out = {"sun_dir": d.tolist(), "sun_rgb": colour.tolist(), "ambient": amb, "fill": f}
+    if colour_of is not None:
+        name, gains, intensity = colour_of
+        g = np.asarray(gains, float) * intensity
+        sun.diffuse = np.clip(colour * g, 0, 1)
+        sun.specular = np.clip(colour * g * 0.6, 0, 1)
+        fill.diffuse = np.clip(np.array([f * 0.95, f, f * 1.05]) * g, 0, 1)
+        spec.visual.headlight.ambient = np.clip(np.asarray(spec.visual.headlight.ambient) * g, 0, 1)
+        spec.visual.headlight.diffuse = np.clip(0.12 * g, 0, 1)
+        out.update({"light_colour": name, "light_gains": [float(x) for x in gains], "light_intensity": intensity})
+    return out
 
 
-def build_spec(plant: PlantSpec, scene_seed: int, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960)) -> tuple["mujoco.MjSpec", dict]:
-    """The MjSpec of greenhouse + robot + plant; ``scene_seed`` draws light and background."""
+def build_spec(plant: PlantSpec, scene_seed: int, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960),
+               light_colours: bool = False) -> tuple["mujoco.MjSpec", dict]:
+    """The MjSpec of greenhouse + robot + plant; ``scene_seed`` draws light and background;
+    ``light_colours`` also draws a coloured light (white, warm, cool, LED magenta / pink) and intensity."""
     rng = np.random.default_rng(np.random.SeedSequence([int(scene_seed), 0x5CE7E]))
     spec = mujoco.MjSpec()
     spec.modelname = f"greenhouse_plant_{plant.seed}"
@@ -633,7 +669,7 @@ def build_spec(plant: PlantSpec, scene_seed: int, neighbours: bool = True, max_s
         _add_texture(spec, f"fruit_tex_smooth{i}", fruit_texture(rng, rotten=False))
     for i in range(3):
         _add_texture(spec, f"fruit_tex_rotten{i}", fruit_texture(rng, rotten=True))
-    lights = _add_lights(spec, rng)
+    lights = _add_lights(spec, rng, draw_light_colour(scene_seed) if light_colours else None)
     _add_greenhouse(spec, rng, plant, neighbours)
     _add_robot(spec)
     _add_plant(spec, plant)
@@ -693,9 +729,10 @@ class SimWorld:
     ``SimWorld(plant, scene_seed)``; ``world.model`` / ``world.data`` are the MuJoCo objects.
     """
 
-    def __init__(self, plant: PlantSpec, scene_seed: int = 0, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960)):
+    def __init__(self, plant: PlantSpec, scene_seed: int = 0, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960),
+                 light_colours: bool = False):
         self.plant = plant
-        self.spec, self.lighting = build_spec(plant, scene_seed, neighbours, max_size)
+        self.spec, self.lighting = build_spec(plant, scene_seed, neighbours, max_size, light_colours)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model

@@ -135,52 +135,192 @@ def load_samples(spec: DatasetSpec, class_names: list[str], max_side: int = 640)
 
 
 # ----------------------------------------------------------------------------- augmentation
+@dataclass(frozen=True)
+class AugmentOptions:
+    """Training augmentation (``p2ag train segmenter --colour-aug / --scale-aug / --copy-paste``).
+
+    ``colour``: 'basic' (brightness/contrast, saturation 0.7-1.3, hue +-5 on the photo, as the
+    shipped model's first three stages) or 'strong' (on the network-size image: 60% of the time a
+    random light from :func:`p2ag.colour.random_illuminant` (white-balance shift or red+blue LED
+    cast, exposure gain, gamma), then brightness/contrast, saturation 0.5-1.5 and hue +-``hue_deg``).
+    ``scale``: 'basic' (70% of the time a crop of 45-100% of the side, aspect jitter) or 'strong'
+    (80%: crops of 30-100% and, a quarter of those, zoom-out to a window up to 2x the photo, padded
+    with its mean colour, so fruit appear smaller). ``copy_paste``: probability of pasting 1-6
+    fruit (image pixels under their masks) cut from other training images of the same data set,
+    rescaled 0.6-1.4x at random places; the fruit they cover lose those pixels.
+    """
+
+    colour: str = "strong"
+    scale: str = "strong"
+    copy_paste: float = 0.5
+    hue_deg: float = 10.0  # OpenCV hue units (0..180) in 'strong'; keep small for ripeness classes
+    led_share: float = 0.35
+
+    def __post_init__(self) -> None:
+        if self.colour not in ("basic", "strong"):
+            raise InputError(f"colour augmentation must be 'basic' or 'strong', got '{self.colour}'")
+        if self.scale not in ("basic", "strong"):
+            raise InputError(f"scale augmentation must be 'basic' or 'strong', got '{self.scale}'")
+        if not 0.0 <= self.copy_paste <= 1.0:
+            raise InputError(f"copy-paste probability must be in [0, 1], got {self.copy_paste}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"colour": self.colour, "scale": self.scale, "copy_paste": self.copy_paste, "hue_deg": self.hue_deg,
+                "led_share": self.led_share}
+
+
+#: The augmentation of the shipped model's first three training stages.
+BASIC_AUGMENT = AugmentOptions(colour="basic", scale="basic", copy_paste=0.0)
+
+
+def _jitter_hsv(x: np.ndarray, rng: np.random.Generator, sat: tuple[float, float], hue: float) -> np.ndarray:
+    hsv = cv2.cvtColor(x, cv2.COLOR_RGB2HSV).astype(np.float32)
+    hsv[..., 1] *= rng.uniform(*sat)
+    hsv[..., 0] = (hsv[..., 0] + rng.uniform(-hue, hue)) % 180.0
+    hsv[..., 1:] = np.clip(hsv[..., 1:], 0, 255)
+    return cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB)
+
+
 def photometric(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     x = img.astype(np.float32)
     if rng.random() < 0.8:  # brightness / contrast
         x = (x - 128.0) * rng.uniform(0.7, 1.3) + 128.0 + rng.uniform(-25, 25)
     x = np.clip(x, 0, 255).astype(np.uint8)
     if rng.random() < 0.8:  # saturation / hue
-        hsv = cv2.cvtColor(x, cv2.COLOR_RGB2HSV).astype(np.float32)
-        hsv[..., 1] *= rng.uniform(0.7, 1.3)
-        hsv[..., 0] = (hsv[..., 0] + rng.uniform(-5, 5)) % 180.0  # small: hue is what ripeness is
-        hsv[..., 1:] = np.clip(hsv[..., 1:], 0, 255)
-        x = cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB)
+        x = _jitter_hsv(x, rng, (0.7, 1.3), 5.0)  # small: hue is what ripeness is
     return x
 
 
-def augment(sample: dict[str, Any], size: int, rng: np.random.Generator, train: bool = True,
-            min_pixels: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return (image size x size x 3, masks (G, size, size) bool, labels (G,)), stretched to a square."""
-    img, masks, labels = sample["image"], sample["masks"], sample["labels"]
+def photometric_strong(img: np.ndarray, rng: np.random.Generator, hue_deg: float = 10.0,
+                       led_share: float = 0.35) -> np.ndarray:
+    """Other lights and cameras: a random illuminant (white balance, LED cast, gain, gamma), then
+    brightness/contrast, saturation and hue jitter."""
+    from p2ag.colour import apply_illuminant, random_illuminant
+
+    x = img
+    if rng.random() < 0.6:
+        x = apply_illuminant(x, random_illuminant(rng, led_share))
+    if rng.random() < 0.5:
+        x = np.clip((x.astype(np.float32) - 128.0) * rng.uniform(0.75, 1.25) + 128.0 + rng.uniform(-20, 20),
+                    0, 255).astype(np.uint8)
+    if rng.random() < 0.8:
+        x = _jitter_hsv(x, rng, (0.5, 1.5), hue_deg)
+    return x
+
+
+def _paste_fruit(img: np.ndarray, masks: np.ndarray, labels: np.ndarray, donors: list[dict[str, Any]],
+                 rng: np.random.Generator, min_pixels: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copy-paste: fruit of ``donors`` pasted into ``img`` (masks of covered fruit lose those pixels)."""
     h, w = img.shape[:2]
-    x0, y0, x1, y1 = 0, 0, w, h
-    if train:
-        if rng.random() < 0.7:  # scale and crop
+    img = img.copy()
+    masks = list(masks)
+    labels = list(labels)
+    budget = int(rng.integers(1, 7))
+    for d in donors:
+        n = d["masks"].shape[0]
+        if n == 0 or budget <= 0:
+            continue
+        for j in rng.permutation(n)[:min(budget, 3)]:
+            m = d["masks"][j]
+            rows, cols = np.flatnonzero(m.any(1)), np.flatnonzero(m.any(0))
+            y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            s = rng.uniform(0.6, 1.4) * min(1.0, 0.5 * h / (y1 - y0), 0.5 * w / (x1 - x0))
+            pw, ph = max(2, round((x1 - x0) * s)), max(2, round((y1 - y0) * s))
+            patch = cv2.resize(d["image"][y0:y1, x0:x1], (pw, ph), interpolation=cv2.INTER_LINEAR)
+            pm = cv2.resize(m[y0:y1, x0:x1].astype(np.uint8), (pw, ph), interpolation=cv2.INTER_LINEAR) > 0
+            if rng.random() < 0.5:
+                patch, pm = patch[:, ::-1], pm[:, ::-1]
+            if pm.sum() < min_pixels or ph > h or pw > w:
+                continue
+            py, px = int(rng.integers(0, h - ph + 1)), int(rng.integers(0, w - pw + 1))
+            full = np.zeros((h, w), bool)
+            full[py:py + ph, px:px + pw] = pm
+            region = img[py:py + ph, px:px + pw]
+            region[pm] = patch[pm]
+            masks = [mm & ~full for mm in masks]
+            masks.append(full)
+            labels.append(d["labels"][j])
+            budget -= 1
+    keep = [i for i, mm in enumerate(masks) if mm.sum() >= min_pixels]
+    mk = np.stack([masks[i] for i in keep]) if keep else np.zeros((0, h, w), bool)
+    return img, mk, np.array([labels[i] for i in keep], np.int64)
+
+
+def _resize_masks(masks: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(G, h, w) bool -> (G, height, width) bool by bilinear resize of 0/1 (cv2 takes 512 channels at most)."""
+    g = masks.shape[0]
+    out = np.zeros((g, height, width), bool)
+    mc = masks.astype(np.uint8)
+    for s in range(0, g, 256):
+        chunk = np.ascontiguousarray(mc[s:s + 256].transpose(1, 2, 0))
+        r = cv2.resize(chunk, (width, height), interpolation=cv2.INTER_LINEAR)
+        if r.ndim == 2:
+            r = r[..., None]
+        out[s:s + 256] = r.transpose(2, 0, 1) > 0
+    return out
+
+
+def _window(w: int, h: int, rng: np.random.Generator, scale: str) -> tuple[int, int, int, int]:
+    """The part of the photo (x0, y0, x1, y1; may reach outside it in 'strong' zoom-out) that fills the input."""
+    if scale == "basic":
+        if rng.random() < 0.7:
             fw = rng.uniform(0.45, 1.0)
             fh = float(np.clip(fw * rng.uniform(0.8, 1.25), 0.3, 1.0))
             cw, ch = max(16, int(w * fw)), max(16, int(h * fh))
             x0 = int(rng.integers(0, w - cw + 1))
             y0 = int(rng.integers(0, h - ch + 1))
-            x1, y1 = x0 + cw, y0 + ch
-        img = photometric(img, rng)
-    crop = img[y0:y1, x0:x1]
-    out_img = cv2.resize(crop, (size, size), interpolation=cv2.INTER_LINEAR)
+            return x0, y0, x0 + cw, y0 + ch
+        return 0, 0, w, h
+    if rng.random() >= 0.8:
+        return 0, 0, w, h
+    if rng.random() < 0.25:
+        fw = rng.uniform(1.0, 2.0)
+        fh = float(np.clip(fw * rng.uniform(0.85, 1.15), 1.0, 2.0))
+    else:
+        fw = rng.uniform(0.3, 1.0)
+        fh = float(np.clip(fw * rng.uniform(0.8, 1.25), 0.25, 1.0))
+    cw, ch = max(16, int(w * fw)), max(16, int(h * fh))
+    x0 = int(rng.integers(min(0, w - cw), max(0, w - cw) + 1))
+    y0 = int(rng.integers(min(0, h - ch), max(0, h - ch) + 1))
+    return x0, y0, x0 + cw, y0 + ch
+
+
+def augment(sample: dict[str, Any], size: int, rng: np.random.Generator, train: bool = True,
+            min_pixels: int = 12, options: AugmentOptions = BASIC_AUGMENT,
+            donors: list[dict[str, Any]] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (image size x size x 3, masks (G, size, size) bool, labels (G,)), stretched to a square.
+    ``donors``: samples to cut fruit from for copy-paste (used with ``options.copy_paste``)."""
+    img, masks, labels = sample["image"], sample["masks"], sample["labels"]
+    h, w = img.shape[:2]
+    x0, y0, x1, y1 = 0, 0, w, h
+    if train:
+        if donors and options.copy_paste > 0 and rng.random() < options.copy_paste:
+            img, masks, labels = _paste_fruit(img, masks, labels, donors, rng, min_pixels)
+        x0, y0, x1, y1 = _window(w, h, rng, options.scale)
+        if options.colour == "basic":
+            img = photometric(img, rng)
+    # the window's part inside the photo, and where it goes in the output
+    ix0, iy0, ix1, iy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    sx, sy = size / (x1 - x0), size / (y1 - y0)
+    ox0, oy0 = round((ix0 - x0) * sx), round((iy0 - y0) * sy)
+    ox1, oy1 = max(ox0 + 1, round((ix1 - x0) * sx)), max(oy0 + 1, round((iy1 - y0) * sy))
+    inner = cv2.resize(img[iy0:iy1, ix0:ix1], (ox1 - ox0, oy1 - oy0), interpolation=cv2.INTER_LINEAR)
+    if (ox0, oy0, ox1, oy1) == (0, 0, size, size):
+        out_img = inner
+    else:
+        out_img = np.empty((size, size, 3), np.uint8)
+        out_img[:] = np.round(img.reshape(-1, 3).mean(0)).astype(np.uint8)
+        out_img[oy0:oy1, ox0:ox1] = inner
     if masks.shape[0]:
-        mc = masks[:, y0:y1, x0:x1].astype(np.uint8)
-        # cv2.resize handles up to 512 channels: (h, w, G)
-        g = mc.shape[0]
+        g = masks.shape[0]
         out_m = np.zeros((g, size, size), bool)
-        for s in range(0, g, 256):
-            chunk = np.ascontiguousarray(mc[s:s + 256].transpose(1, 2, 0))
-            r = cv2.resize(chunk, (size, size), interpolation=cv2.INTER_LINEAR)
-            if r.ndim == 2:
-                r = r[..., None]
-            out_m[s:s + 256] = r.transpose(2, 0, 1) > 0
+        out_m[:, oy0:oy1, ox0:ox1] = _resize_masks(masks[:, iy0:iy1, ix0:ix1], ox1 - ox0, oy1 - oy0)
         keep = out_m.reshape(g, -1).sum(1) >= min_pixels
         out_m, labs = out_m[keep], labels[keep]
     else:
         out_m, labs = np.zeros((0, size, size), bool), labels[:0]
+    if train and options.colour == "strong":
+        out_img = photometric_strong(out_img, rng, options.hue_deg, options.led_share)
     if train and rng.random() < 0.5:
         out_img = out_img[:, ::-1].copy()
         out_m = out_m[:, :, ::-1].copy()
@@ -225,17 +365,34 @@ def make_targets(masks: np.ndarray, labels: np.ndarray, cfg: YolactConfig, ancho
 class TrainDataset:
     """A torch-style map dataset (index -> tensors) over cached samples with augmentation."""
 
-    def __init__(self, samples: list[dict[str, Any]], cfg: YolactConfig, seed: int, train: bool = True):
+    def __init__(self, samples: list[dict[str, Any]], cfg: YolactConfig, seed: int, train: bool = True,
+                 augment_options: AugmentOptions = BASIC_AUGMENT):
         self.samples, self.cfg, self.seed, self.train = samples, cfg, seed, train
+        self.augment_options = augment_options
         self.anchors = bx.make_anchors(cfg)
         self.epoch = 0
+        # copy-paste donors: the samples of the same data set (``source``; all one set when unmarked)
+        self._by_source: dict[Any, list[int]] = {}
+        for k, smp in enumerate(samples):
+            self._by_source.setdefault(smp.get("source"), []).append(k)
 
     def __len__(self) -> int:
         return len(self.samples)
 
+    def donors(self, i: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+        """One or two other samples of the same data set as sample ``i`` (copy-paste sources)."""
+        pool = self._by_source[self.samples[i].get("source")]
+        if len(pool) < 2:
+            return []
+        picks = rng.choice(len(pool), size=min(len(pool), 3), replace=False)
+        out = [self.samples[pool[int(p)]] for p in picks if self.samples[pool[int(p)]] is not self.samples[i]]
+        return out[:int(rng.integers(1, 3))]
+
     def __getitem__(self, i: int) -> dict[str, Any]:
         rng = np.random.default_rng([self.seed, self.epoch, i])
-        img, masks, labels = augment(self.samples[i], self.cfg.size, rng, self.train)
+        opts = self.augment_options
+        donors = self.donors(i, np.random.default_rng([self.seed, self.epoch, i, 1])) if self.train and opts.copy_paste > 0 else None
+        img, masks, labels = augment(self.samples[i], self.cfg.size, rng, self.train, options=opts, donors=donors)
         t = make_targets(masks, labels, self.cfg, self.anchors)
         t["image"] = np.ascontiguousarray(img.transpose(2, 0, 1)).astype(np.float32)
         return t

@@ -14,7 +14,8 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.segmentation.yolact.config import YolactConfig
-from p2ag.segmentation.yolact.data import DatasetSpec, TrainDataset, collate, load_samples, read_coco, read_rgb
+from p2ag.segmentation.yolact.data import (BASIC_AUGMENT, AugmentOptions, DatasetSpec, TrainDataset, collate, load_samples,
+                                            read_coco, read_rgb)
 
 
 @dataclass
@@ -34,7 +35,7 @@ class TrainOptions:
     seed: int = 0
     threads: int = 2
     resume: bool = False
-    init: Path | None = None  # start from these weights (fine-tuning), not a resume
+    init: Path | None = None  # start from these weights (a checkpoint or an exported .onnx), not a resume
     checkpoint_minutes: float = 4.0
     eval_minutes: float = 10.0
     max_val_images: int | None = None
@@ -42,6 +43,8 @@ class TrainOptions:
     workers: int = 1
     device: str | None = None
     repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
+    augment: AugmentOptions = BASIC_AUGMENT
+    calibration_images: int = 32  # --init from ONNX: images to measure the BatchNorm statistics on
 
 
 def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
@@ -143,10 +146,21 @@ def train(opt: TrainOptions) -> Path:
 
     console = Console()
     torch.set_num_threads(opt.threads)
+    import cv2
+
+    cv2.setNumThreads(opt.threads)
     torch.manual_seed(opt.seed)
     device = opt.device or ("cuda" if torch.cuda.is_available() else "cpu")
     out = Path(opt.out)
-    init_ck = read_checkpoint(opt.init, device) if opt.init is not None and not opt.resume else None
+    init_ck = None
+    if opt.init is not None and not opt.resume:
+        if Path(opt.init).suffix.lower() == ".onnx":
+            from p2ag.segmentation.yolact.from_onnx import read_onnx_weights
+
+            init_cfg, init_state = read_onnx_weights(opt.init)
+            init_ck = {"config": init_cfg, "model": init_state, "onnx": True}
+        else:
+            init_ck = read_checkpoint(opt.init, device)
     out.mkdir(parents=True, exist_ok=True)
     last_path, best_path = out / "last.pt", out / "best.pt"
 
@@ -175,12 +189,25 @@ def train(opt: TrainOptions) -> Path:
     samples = []
     for k, spec in enumerate(opt.train):
         s = load_samples(spec, cfg.class_names, opt.cache_side)
+        for smp in s:
+            smp["source"] = k  # copy-paste takes fruit from the same data set
         rep = opt.repeat[k] if opt.repeat and k < len(opt.repeat) else 1
         console.log(f"train data {spec}: {len(s)} images, {sum(len(x['labels']) for x in s)} instances (x{rep})")
         samples += s * rep
     if not samples:
         raise InputError("no training images (check the dataset specs and their split)")
-    ds = TrainDataset(samples, cfg, opt.seed, train=True)
+    ds = TrainDataset(samples, cfg, opt.seed, train=True, augment_options=opt.augment)
+    console.log(f"augmentation: {opt.augment.to_dict()}")
+    if init_ck is not None and init_ck.get("onnx"):
+        from p2ag.segmentation.yolact.from_onnx import calibrate_batchnorm
+
+        plain = TrainDataset(samples, cfg, opt.seed, train=False)
+        pick = np.linspace(0, len(samples) - 1, min(len(samples), opt.calibration_images)).round().astype(int)
+        batches = [torch.from_numpy(np.stack([plain[int(i)]["image"] for i in pick[j:j + opt.batch]])).to(device)
+                   for j in range(0, len(pick), opt.batch)]
+        n = calibrate_batchnorm(model, batches)
+        model.train()
+        console.log(f"BatchNorm statistics measured on {n} training images (the ONNX graph has them folded)")
     val = load_val(opt.val, opt.max_val_images) if opt.val is not None else None
     if val is not None:
         console.log(f"val data {opt.val}: {len(val[1])} images")
@@ -188,6 +215,7 @@ def train(opt: TrainOptions) -> Path:
     def save(path: Path, extra: dict | None = None) -> None:
         tmp = path.with_suffix(".tmp")
         torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "state": state,
+                    "augment": opt.augment.to_dict(), "init": str(opt.init) if opt.init is not None else None,
                     **(extra or {})}, tmp)
         tmp.replace(path)
 
@@ -266,7 +294,8 @@ def train(opt: TrainOptions) -> Path:
     return best_path if best_path.exists() else last_path
 
 
-def run_train_cli(train_specs: list[str], val_spec: str | None, *, classes: str = "tomato", **kw: Any) -> Path:
+def run_train_cli(train_specs: list[str], val_spec: str | None, *, classes: str = "tomato", colour_aug: str = "strong",
+                  scale_aug: str = "strong", copy_paste: float = 0.5, **kw: Any) -> Path:
     """``p2ag train segmenter``: parse the dataset specs (``...*N`` repeats a set) and train."""
     from p2ag.segmentation.yolact.data import RIPENESS, parse_spec
 
@@ -286,5 +315,9 @@ def run_train_cli(train_specs: list[str], val_spec: str | None, *, classes: str 
         names = list(RIPENESS)
     else:
         raise InputError(f"--classes must be 'tomato' or 'ripeness', got '{classes}'")
-    opt = TrainOptions(train=specs, val=parse_spec(val_spec) if val_spec else None, classes=names, repeat=repeat, **kw)
+    # ripeness classes are colours: keep the hue jitter as small as the basic augmentation's
+    augment = AugmentOptions(colour=colour_aug, scale=scale_aug, copy_paste=copy_paste,
+                             hue_deg=10.0 if len(names) == 1 else 5.0)
+    opt = TrainOptions(train=specs, val=parse_spec(val_spec) if val_spec else None, classes=names, repeat=repeat,
+                       augment=augment, **kw)
     return train(opt)
