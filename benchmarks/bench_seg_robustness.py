@@ -12,6 +12,10 @@ in out/bench_seg_robustness.json, so a rerun only scores new files.
 speed: the network of each model and, with ``--yolo-python`` (a Python with ultralytics), a
 yolov8n-seg network at the same size (random weights), timed round-robin in the same run
 (``bench_segmentation_models.open_session`` / ``time_interleaved``).
+The 2026-12-15 run used ``--yolo-python`` = a small wrapper running the shared venv's Python with
+``PYTHONPATH`` on ultralytics 8.4.190, ultralytics-thop 2.2.3, torchvision 0.28.0 and polars 2.1.0
+installed by ``pip install --target DIR --no-deps`` (the yolov8n-seg network is built from its yaml,
+nothing is downloaded).
 
 The "Segmentation under other lights (YOLACT)" section of docs/RESULTS.md is rendered from the
 cache; ``--ship NAME`` marks the model shipped as models/yolact_tomato.onnx.
