@@ -40,7 +40,8 @@ import numpy as np
 
 from p2ag.geometry.transforms import make_transform
 from p2ag.sim.build import (ARM_ACTUATORS, ARM_JOINTS, CAMERA_OFFSET_TOOL, DEPTH_MODES, FLOOR_Z, FRUIT_GROUP,  # noqa: F401
-                            GRIPPER_ACTUATORS, GRIPPER_JOINTS, GRIPPER_OPEN_M, READY_QPOS, STEREO_BASELINE_M, build_spec)
+                            GRIPPER_ACTUATORS, GRIPPER_JOINTS, GRIPPER_OPEN_M, LIGHT_COLOURS, READY_QPOS, STEREO_BASELINE_M, build_spec,
+                            draw_light_colour)
 from p2ag.sim.gl import GLContextError, mujoco  # noqa: F401
 from p2ag.sim.ik import IKResult, rotation_error, solve_ik  # noqa: F401
 from p2ag.sim.plant import PlantSpec
@@ -58,9 +59,10 @@ class SimWorld:
     ``SimWorld(plant, scene_seed)``; ``world.model`` / ``world.data`` are the MuJoCo objects.
     """
 
-    def __init__(self, plant: PlantSpec, scene_seed: int = 0, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960)):
+    def __init__(self, plant: PlantSpec, scene_seed: int = 0, neighbours: bool = True, max_size: tuple[int, int] = (1280, 960),
+                 light_colours: bool = False):
         self.plant = plant
-        self.spec, self.lighting = build_spec(plant, scene_seed, neighbours, max_size)
+        self.spec, self.lighting = build_spec(plant, scene_seed, neighbours, max_size, light_colours)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model

@@ -109,3 +109,6 @@ class YolactConfig:
         if not 32 <= known.get("size", 384) <= 2048:
             raise ValueError("'size' must be 32..2048 pixels")
         return cls(**known)
+
+#: The ONNX metadata entry that holds a p2ag YOLACT model's config and thresholds.
+METADATA_KEY = "p2ag.yolact"

@@ -18,7 +18,7 @@ import numpy as np
 
 from p2ag.errors import InputError
 
-METADATA_KEY = "p2ag.yolact"
+from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 OUTPUT_NAMES = ["loc", "conf", "coef", "proto"]
 
 

@@ -12,7 +12,7 @@ from p2ag.io.jsonfile import check_regular_file, loads_strict
 from p2ag.types import Instances
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[4] / "models" / "yolact_tomato.onnx"
-METADATA_KEY = "p2ag.yolact"
+from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 
 
 def default_model_path() -> Path:
