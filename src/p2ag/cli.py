@@ -222,6 +222,10 @@ def eval_harvest(
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")
 
 
+_ILLUMINANT_HELP = ("Colour cast applied to every image before inference (robustness check): none, warm_3000k, cool_7500k, "
+                    "green_canopy, dim, led_pink or led_purple (p2ag.colour.ILLUMINANTS).")
+
+
 @eval_app.command("segmentation")
 def eval_segmentation(
     images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
@@ -234,13 +238,14 @@ def eval_segmentation(
     threads: int = typer.Option(2, "--threads", min=1, help="CPU threads for the neural segmenter."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default (a YOLACT model with the ripeness classes is otherwise scored on its own labels)."),
     max_images: Optional[int] = typer.Option(None, "--max-images", min=1, help="Evaluate only the first N (selected) images."),
+    illuminant: str = typer.Option("none", "--illuminant", help=_ILLUMINANT_HELP),
 ) -> None:
     """COCO mask and box AP of a segmenter on annotated images (class-agnostic, and by ripeness)."""
     from p2ag.evaluation.segmentation_eval import evaluate_segmentation
 
     rep = evaluate_segmentation(images, annotations, out, segmenter=segmenter, model=model, class_map=class_map,
                                 split=None if split == "all" else split, threads=threads, classifier=classifier,
-                                max_images=max_images)
+                                max_images=max_images, illuminant=illuminant)
     a = rep["agnostic"]
     _stderr(f"p2ag eval segmentation: {rep['segmenter']} on {rep['images']} images: mask AP {a['mask_ap']} AP50 {a['mask_ap50']}, "
             f"box AP50 {a['box_ap50']}, {rep['ms_per_image']} ms/image -> {out}")
@@ -256,11 +261,13 @@ def eval_classification(
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps that split of the photos (laboro_split, or okng_split for OK/NG files); 'all' keeps every image."),
+    illuminant: str = typer.Option("none", "--illuminant", help=_ILLUMINANT_HELP),
 ) -> None:
     """Accuracy of ripeness classifiers on ground-truth crops of annotated images."""
     from p2ag.classification.commands import run_eval_classification
 
-    rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng)
+    rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng,
+                                  illuminant=illuminant)
     accs = ", ".join(f"{k} {v['accuracy']}" for k, v in rep["models"].items())
     _stderr(f"p2ag eval classification: {rep['crops']} crops ({rep['skipped']} skipped), accuracy {accs} -> {out}")
 

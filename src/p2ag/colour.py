@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2ag.errors import InputError
+
 
 @dataclass(frozen=True)
 class Illuminant:
@@ -40,6 +42,14 @@ ILLUMINANTS: dict[str, Illuminant] = {
 }
 
 _LUT_TO_LINEAR = None
+
+
+def illuminant_named(name: str) -> Illuminant:
+    """The fixed illuminant called ``name`` (an :class:`InputError` naming the known ones otherwise)."""
+    try:
+        return ILLUMINANTS[name]
+    except KeyError:
+        raise InputError(f"unknown illuminant {name!r}; known: {', '.join(ILLUMINANTS)}") from None
 
 
 def _to_linear(rgb: np.ndarray) -> np.ndarray:

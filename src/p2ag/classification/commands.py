@@ -28,7 +28,8 @@ def _progress(label: str):
     return prog, cb
 
 
-def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, class_map_path: Path | None, ok_ng: bool) -> CropSet:
+def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, class_map_path: Path | None, ok_ng: bool,
+           transform=None) -> CropSet:  # noqa: ANN001
     cmap = load_class_map(class_map_path)
     sets = []
     for src in sources:
@@ -36,7 +37,7 @@ def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, c
         if prog is not None:
             prog.start()
         try:
-            sets.append(load_crops(src, feature_sets, split=split, class_map=cmap, ok_ng=ok_ng, progress=cb))
+            sets.append(load_crops(src, feature_sets, split=split, class_map=cmap, ok_ng=ok_ng, progress=cb, transform=transform))
         finally:
             if prog is not None:
                 prog.stop()
@@ -95,18 +96,25 @@ def run_eval_classification(
     split: str = "all",
     class_map: Path | None = None,
     ok_ng: bool = False,
+    illuminant: str = "none",
 ) -> dict[str, Any]:
-    """Evaluate shipped or given models on ground-truth crops; writes the JSON report atomically."""
+    """Evaluate shipped or given models on ground-truth crops; writes the JSON report atomically.
+
+    ``illuminant`` names a fixed cast of :data:`p2ag.colour.ILLUMINANTS` applied to every photo first."""
     from p2ag.classification.evaluate import report, resolve_models
+    from p2ag.colour import apply_illuminant, illuminant_named
     from p2ag.io.atomic import write_json
 
     if split not in SPLITS:
         raise InputError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+    light = illuminant_named(illuminant)
     models = resolve_models(model)  # bad model files fail before any work
     if not Path(images).is_dir():
         raise InputError("image folder not found", images)
     src = Source(Path(annotations), Path(images))
-    crops = gather([src], sorted({m.feature_set for m in models.values()}), split, class_map, ok_ng)
-    rep = report(models, crops, {"annotations": str(annotations), "images": str(images), "split": split})
+    cast = None if light.name == "none" else (lambda rgb: apply_illuminant(rgb, light))
+    crops = gather([src], sorted({m.feature_set for m in models.values()}), split, class_map, ok_ng, transform=cast)
+    rep = report(models, crops, {"annotations": str(annotations), "images": str(images), "split": split,
+                                 "illuminant": light.name})
     write_json(out, rep)
     return rep

@@ -102,8 +102,12 @@ def load_crops(
     class_map: Mapping[str, str | None] | None = None,
     ok_ng: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    transform: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> CropSet:
-    """Feature vectors of every mapped annotation of ``source`` on ``split`` (train|val|all)."""
+    """Feature vectors of every mapped annotation of ``source`` on ``split`` (train|val|all).
+
+    ``transform`` (RGB uint8 -> RGB uint8 of the same size, e.g. a colour cast) is applied to every
+    photo before its crops are cut."""
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
     feature_sets = list(feature_sets)
@@ -119,7 +123,7 @@ def load_crops(
     if split != "all" and not source.whole:
         images = [im for im in images if rule(im.file_name) == split]
     with single_threaded_cv():
-        _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress)
+        _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform)
     from p2ag.classification.features import feature_dim
 
     return CropSet(
@@ -136,13 +140,15 @@ def load_crops(
     )
 
 
-def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress) -> None:  # noqa: ANN001
+def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform=None) -> None:  # noqa: ANN001
     """The body of :func:`load_crops`: read each photo, crop every annotation, time the features."""
     for n, im in enumerate(images):
         path = ds.image_path(im, source.images)
         rgb = read_rgb(path)
         if rgb.shape[:2] != (im.height, im.width):
             raise InputError(f"image is {rgb.shape[1]}x{rgb.shape[0]} but {source.annotations.name} says {im.width}x{im.height}", path)
+        if transform is not None:
+            rgb = transform(rgb)
         for ann in ds.annotations(im.id):
             mask = ds.mask(ann)
             for k in feature_sets:

@@ -61,7 +61,11 @@ def _ripeness_classifier(path: Path | None):
 
 def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter: str = "yolact", model: Path | None = None,
                           class_map: Path | None = None, split: str | None = None, threads: int | None = 2,
-                          classifier: Path | None = None, max_images: int | None = None, progress: bool = True) -> dict[str, Any]:
+                          classifier: Path | None = None, max_images: int | None = None, progress: bool = True,
+                          illuminant: str = "none") -> dict[str, Any]:
+    """Score a segmenter (and classifier) on ``annotations``; ``illuminant`` names a fixed cast of
+    :data:`p2ag.colour.ILLUMINANTS` applied to every image before inference."""
+    from p2ag.colour import apply_illuminant, illuminant_named
     from p2ag.io.atomic import write_json
     from p2ag.io.splits import laboro_split
     from p2ag.segmentation import make_segmenter
@@ -74,6 +78,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
         raise InputError("annotation file not found", annotations)
     if split not in (None, "train", "val", "all"):
         raise InputError(f"--split must be train, val or all, got '{split}'")
+    light = illuminant_named(illuminant)
     gt = read_coco(annotations)
     _check_gt(gt, annotations)
     cmap = None
@@ -105,6 +110,8 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             if ("width" in im and im["width"] != rgb.shape[1]) or ("height" in im and im["height"] != rgb.shape[0]):
                 raise InputError(f"image is {rgb.shape[1]}x{rgb.shape[0]} but the annotations say "
                                  f"{im.get('width')}x{im.get('height')}", images / im["file_name"])
+            if light.name != "none":
+                rgb = apply_illuminant(rgb, light)
             t0 = time.perf_counter()
             inst = seg.segment(rgb)
             times.append(time.perf_counter() - t0)
@@ -142,6 +149,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
         "model": str(getattr(seg, "path", "")) or None,
         "classifier": "segmenter's ripeness head" if head else getattr(clf, "name", None),
         "split": split or "all",
+        "illuminant": light.name,
         "masks_in_annotations": has_masks({"annotations": [a for a in gt["annotations"] if a["image_id"] in wanted]}),
         "score_threshold": getattr(seg, "score_threshold", None),
         "threads": threads,
