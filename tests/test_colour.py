@@ -28,3 +28,48 @@ def test_random_illuminant_is_seeded():
 def test_rejects_non_rgb():
     with pytest.raises(ValueError):
         apply_illuminant(np.zeros((4, 4), np.uint8), ILLUMINANTS["dim"])
+
+
+def _scene(seed: int = 0) -> np.ndarray:
+    """A leafy background with some texture, and a red fruit disc in the middle."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((120, 160, 3), np.uint8)
+    img[...] = np.clip(np.array([70, 120, 50]) + rng.normal(0, 18, (120, 160, 3)), 0, 255).astype(np.uint8)
+    img[:20] = np.clip(np.array([170, 170, 160]) + rng.normal(0, 10, (20, 160, 3)), 0, 249).astype(np.uint8)
+    yy, xx = np.mgrid[:120, :160]
+    fruit = (yy - 70) ** 2 + (xx - 80) ** 2 < 25**2
+    img[fruit] = (190, 40, 30)
+    return img, fruit
+
+
+@pytest.mark.parametrize("method", ["grey_world", "shades_of_grey", "white_patch", "leaf"])
+def test_white_balance_undoes_a_cast(method):
+    from p2ag.colour import white_balance
+
+    img, fruit = _scene()
+    plain = white_balance(img, method, fruit).astype(int)
+    for name in ("led_purple", "warm_3000k", "dim"):
+        cast = apply_illuminant(img, ILLUMINANTS[name])
+        before = np.abs(cast.astype(int) - plain)[fruit].mean()
+        after = np.abs(white_balance(cast, method, fruit).astype(int) - plain)[fruit].mean()
+        assert after < 0.35 * before, (name, before, after)
+
+
+def test_white_balance_edge_cases():
+    from p2ag.colour import CANONICAL_LIGHT, WHITE_BALANCES, apply_gains, estimate_light, white_balance
+
+    img, fruit = _scene(1)
+    assert white_balance(img, "none") is img
+    assert set(CANONICAL_LIGHT) == set(WHITE_BALANCES) - {"none"}
+    # all pixels excluded: too few to estimate, the image comes back unchanged
+    assert estimate_light(img, "grey_world", np.ones(img.shape[:2], bool)) is None
+    assert np.array_equal(white_balance(img, "grey_world", np.ones(img.shape[:2], bool)), img)
+    # the estimate ignores the excluded fruit: painting the fruit another colour changes nothing
+    other = img.copy()
+    other[fruit] = (20, 20, 220)
+    assert np.allclose(estimate_light(img, "leaf", fruit), estimate_light(other, "leaf", fruit))
+    assert np.array_equal(apply_gains(img, np.ones(3)), img)
+    with pytest.raises(ValueError):
+        estimate_light(img, "retinex")
+    with pytest.raises(ValueError):
+        estimate_light(img, "grey_world", np.zeros((3, 3), bool))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from p2ag.errors import InputError
@@ -93,3 +94,99 @@ def random_illuminant(rng: np.random.Generator, led_share: float = 0.3) -> Illum
     exposure = float(np.exp(rng.uniform(np.log(0.45), np.log(1.5))))
     gamma = float(rng.uniform(0.85, 1.2))
     return Illuminant("random", tuple(float(exposure * x) for x in gains), gamma)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------- colour constancy
+#
+# A white balance estimates the scene's light from the pixels that are not fruit (leaves, stems,
+# greenhouse) and divides it out (von Kries, in linear RGB), mapping the estimate onto the value
+# the same estimator gives on a typical Laboro greenhouse photo under its own light
+# (:data:`CANONICAL_LIGHT`): a photo taken in that light is left nearly as it is, one under a
+# cast is brought back towards it.  Brightness is normalised too (the estimate's level), so a dim
+# photo is brightened.  Methods:
+#
+# - ``grey_world``: the mean of the non-fruit pixels;
+# - ``shades_of_grey``: their Minkowski p-norm mean (p = 6; Finlayson and Trezzi 2004), between the
+#   mean and the maximum;
+# - ``white_patch``: the mean of the brightest 2 % of them (clipped pixels left out);
+# - ``leaf``: the median of the non-fruit pixels of middle brightness (the foliage that fills most
+#   of a greenhouse photo): colour relative to the leaves' colour.
+#
+# Pixels are sampled on a grid (every 4th row and column); those too dark (linear luminance
+# < 0.004) or clipped (a channel >= 250) are left out.  With fewer than 64 pixels left the image
+# is returned unchanged.
+
+WHITE_BALANCES = ("none", "grey_world", "shades_of_grey", "white_patch", "leaf")
+_STRIDE = 4
+_MIN_PIXELS = 64
+
+#: The estimate of each method on the Laboro ``train`` photos (median over the photos, linear RGB,
+#: fruit masks left out; 120 photos); ``benchmarks/bench_robustness.py --canonical`` measures them.
+CANONICAL_LIGHT: dict[str, tuple[float, float, float]] = {
+    "grey_world": (0.2258, 0.2561, 0.1507),
+    "shades_of_grey": (0.4679, 0.4861, 0.4023),
+    "white_patch": (0.7744, 0.7832, 0.6714),
+    "leaf": (0.1981, 0.2384, 0.1011),
+}
+
+
+def _sample(rgb: np.ndarray, exclude: np.ndarray | None) -> np.ndarray:
+    """Linear RGB (M, 3) of the usable non-excluded pixels on the sampling grid."""
+    sub = rgb[::_STRIDE, ::_STRIDE]
+    keep = sub.max(axis=2) < 250
+    if exclude is not None:
+        ex = np.asarray(exclude, bool)
+        if ex.shape != rgb.shape[:2]:
+            raise ValueError(f"exclude mask is {ex.shape} but the image is {rgb.shape[:2]}")
+        keep &= ~ex[::_STRIDE, ::_STRIDE]
+    lin = _to_linear(sub[keep])
+    lum = lin @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    return lin[lum > 0.004]
+
+
+def estimate_light(rgb: np.ndarray, method: str, exclude: np.ndarray | None = None) -> np.ndarray | None:
+    """The scene light (linear RGB, 3 numbers) as ``method`` estimates it from the pixels of ``rgb``
+    outside ``exclude`` (bool (H, W), e.g. the fruit); None when too few pixels are usable."""
+    if method not in WHITE_BALANCES or method == "none":
+        raise ValueError(f"unknown white balance {method!r}; known: {', '.join(WHITE_BALANCES[1:])}")
+    px = _sample(np.asarray(rgb), exclude)
+    if px.shape[0] < _MIN_PIXELS:
+        return None
+    if method == "grey_world":
+        est = px.mean(axis=0)
+    elif method == "shades_of_grey":
+        est = np.power(np.power(px.astype(np.float64), 6).mean(axis=0), 1 / 6)
+    elif method == "white_patch":
+        lum = px.sum(axis=1)
+        top = px[lum >= np.quantile(lum, 0.98)]
+        est = top.mean(axis=0)
+    else:
+        lum = px.sum(axis=1)
+        lo, hi = np.quantile(lum, (0.2, 0.9))
+        mid = px[(lum >= lo) & (lum <= hi)]
+        est = np.median(mid if mid.shape[0] >= _MIN_PIXELS else px, axis=0)
+    est = np.asarray(est, np.float64)
+    return est if np.all(est > 1e-4) else None
+
+
+def apply_gains(rgb: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """``rgb`` (uint8) with every channel multiplied by ``gains`` in linear light (a per-channel
+    look-up table: fast), clipped to white."""
+    c = np.arange(256, dtype=np.float64) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    lut = np.stack([_to_srgb(lin * float(g)) for g in np.asarray(gains, np.float64).reshape(3)], axis=1)  # (256, 3)
+    return cv2.LUT(np.ascontiguousarray(rgb, np.uint8), np.ascontiguousarray(lut.reshape(256, 1, 3)))
+
+
+def white_balance(rgb: np.ndarray, method: str, exclude: np.ndarray | None = None) -> np.ndarray:
+    """``rgb`` (RGB uint8) corrected for its scene light by ``method`` (see :data:`WHITE_BALANCES`),
+    the light estimated outside ``exclude``; ``none`` (or too few usable pixels) returns it as it is."""
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    if method == "none":
+        return rgb
+    est = estimate_light(rgb, method, exclude)
+    if est is None:
+        return rgb
+    return apply_gains(rgb, np.asarray(CANONICAL_LIGHT[method]) / est)

@@ -9,6 +9,7 @@ from typing import Any, Sequence
 from p2ag.classification.data import SPLITS, CropSet, Source, load_crops
 from p2ag.classification.features import FEATURE_SETS
 from p2ag.classification.model import KINDS
+from p2ag.colour import WHITE_BALANCES
 from p2ag.errors import InputError
 from p2ag.io.coco import load_class_map
 
@@ -29,7 +30,7 @@ def _progress(label: str):
 
 
 def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, class_map_path: Path | None, ok_ng: bool,
-           transform=None) -> CropSet:  # noqa: ANN001
+           transform=None, white_balance: str = "none", copies: int = 0, seed: int = 0) -> CropSet:  # noqa: ANN001
     cmap = load_class_map(class_map_path)
     sets = []
     for src in sources:
@@ -37,7 +38,8 @@ def gather(sources: Sequence[Source], feature_sets: Sequence[str], split: str, c
         if prog is not None:
             prog.start()
         try:
-            sets.append(load_crops(src, feature_sets, split=split, class_map=cmap, ok_ng=ok_ng, progress=cb, transform=transform))
+            sets.append(load_crops(src, feature_sets, split=split, class_map=cmap, ok_ng=ok_ng, progress=cb, transform=transform,
+                                   white_balance=white_balance, illuminant_copies=copies, seed=seed))
         finally:
             if prog is not None:
                 prog.stop()
@@ -57,8 +59,23 @@ def run_train_classifier(
     C: float | None = None,
     k: int | None = None,
     two_stage: bool = False,
+    white_balance: str = "none",
+    illuminant_copies: int = 0,
+    calibrate: Sequence[str] = (),
+    init: Path | None = None,
+    strength: float = 1.0,
 ) -> dict[str, Any]:
-    """Train one model and write it to ``out`` (.npz); returns a summary."""
+    """Train one model and write it to ``out`` (.npz); returns a summary.
+
+    With ``calibrate`` (COCO_JSON:IMAGE_DIR of a user's own labelled crops, every photo used) the
+    LR model ``init`` (None: the shipped default) is adapted to those crops instead
+    (:func:`p2ag.classification.train.calibrate`)."""
+    if calibrate:
+        return _run_calibrate(calibrate, data, data_whole, out, init, strength, class_map, ok_ng)
+    if white_balance not in WHITE_BALANCES:
+        raise InputError(f"--white-balance must be one of {', '.join(WHITE_BALANCES)}, got {white_balance!r}")
+    if illuminant_copies < 0:
+        raise InputError(f"--illuminant-copies must be 0 or more, got {illuminant_copies}")
     if kind not in KINDS:
         raise InputError(f"--model must be one of {', '.join(KINDS)}, got {kind!r}")
     if feature_set not in FEATURE_SETS:
@@ -70,7 +87,7 @@ def run_train_classifier(
     sources = [Source.parse(s) for s in data] + [Source.parse(s, whole=True) for s in data_whole]
     if not sources:
         raise InputError("give at least one --data COCO_JSON:IMAGE_DIR")
-    crops = gather(sources, [feature_set], split, class_map, ok_ng)
+    crops = gather(sources, [feature_set], split, class_map, ok_ng, white_balance=white_balance, copies=illuminant_copies, seed=seed)
     if len(crops) == 0:
         raise InputError("no training crops: no annotation maps to a ripeness label on this split")
     from p2ag.classification.train import fit_classifier
@@ -81,11 +98,36 @@ def run_train_classifier(
     if k is not None:
         opts["k"] = k
     meta = {"sources": crops.sources, "split": split, "class_map": str(class_map) if class_map else None, "ok_ng": ok_ng,
-            "licences": sorted({s["licence"] or "unknown" for s in crops.sources})}
+            "licences": sorted({s["licence"] or "unknown" for s in crops.sources}), "illuminant_copies": illuminant_copies}
     clf = fit_classifier(kind, crops.features[feature_set], crops.y, feature_set, damage_only=crops.damage_only,
-                         two_stage=two_stage, seed=seed, meta=meta, **opts)
+                         two_stage=two_stage, seed=seed, meta=meta, white_balance=white_balance, **opts)
     nbytes = clf.save(out)
     return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out)}
+
+
+def _run_calibrate(calibrate: Sequence[str], data: Sequence[str], data_whole: Sequence[str], out: Path, init: Path | None,
+                   strength: float, class_map: Path | None, ok_ng: bool) -> dict[str, Any]:
+    """``p2ag train classifier --calibrate``: adapt an LR model to a user's own crops."""
+    from p2ag.classification.model import RipenessClassifier
+    from p2ag.classification.train import calibrate as fit_calibration
+
+    if data or data_whole:
+        raise InputError("--calibrate adapts an existing model (--init, default the shipped LR); leave out --data/--data-whole")
+    if Path(out).suffix != ".npz":
+        raise InputError("the model file must end in .npz", out)
+    base = RipenessClassifier.load(init)
+    if base.kind != "lr":
+        raise InputError(f"--calibrate adapts an LR model; this one is {base.kind}", base.path)
+    sources = [Source.parse(s, whole=True) for s in calibrate]
+    crops = gather(sources, [base.feature_set], "all", class_map, ok_ng, white_balance=base.white_balance)
+    if len(crops) == 0:
+        raise InputError("no calibration crops: no annotation maps to a ripeness label")
+    meta = {"sources": crops.sources, "licences": sorted({s["licence"] or "unknown" for s in crops.sources}),
+            "base_model": str(base.path)}
+    clf = fit_calibration(base, crops.features[base.feature_set], crops.y, strength=strength, meta=meta)
+    nbytes = clf.save(out)
+    return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out),
+            "calibrated_from": str(base.path)}
 
 
 def run_eval_classification(

@@ -11,6 +11,7 @@ marked ``whole`` (e.g. Laboro extra-640, which is train-only) is used entire wha
 from __future__ import annotations
 
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
@@ -18,7 +19,8 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from p2ag import LABELS
-from p2ag.classification.features import fruit_features, single_threaded_cv
+from p2ag.classification.features import balanced_image, fruit_features, single_threaded_cv
+from p2ag.colour import Illuminant, apply_illuminant, random_illuminant
 from p2ag.errors import InputError
 from p2ag.io.coco import OK_NG_MAP, CocoDataset
 from p2ag.io.frames import read_rgb
@@ -103,11 +105,17 @@ def load_crops(
     ok_ng: bool = False,
     progress: Callable[[int, int], None] | None = None,
     transform: Callable[[np.ndarray], np.ndarray] | None = None,
+    white_balance: str = "none",
+    illuminant_copies: int = 0,
+    seed: int = 0,
 ) -> CropSet:
     """Feature vectors of every mapped annotation of ``source`` on ``split`` (train|val|all).
 
     ``transform`` (RGB uint8 -> RGB uint8 of the same size, e.g. a colour cast) is applied to every
-    photo before its crops are cut."""
+    photo before its crops are cut.  ``illuminant_copies`` adds that many copies of every crop, each
+    photo seen under a random light (:func:`augmentation_lights`: training augmentation); then the
+    per-image ``white_balance`` (see :mod:`p2ag.classification.features`) comes before the features.
+    ``feature_seconds`` includes the white balance's share."""
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
     feature_sets = list(feature_sets)
@@ -123,7 +131,8 @@ def load_crops(
     if split != "all" and not source.whole:
         images = [im for im in images if rule(im.file_name) == split]
     with single_threaded_cv():
-        _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform)
+        _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform,
+                   white_balance, illuminant_copies, seed)
     from p2ag.classification.features import feature_dim
 
     return CropSet(
@@ -140,7 +149,8 @@ def load_crops(
     )
 
 
-def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform=None) -> None:  # noqa: ANN001
+def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform=None,  # noqa: ANN001
+               white_balance: str = "none", copies: int = 0, seed: int = 0) -> None:
     """The body of :func:`load_crops`: read each photo, crop every annotation, time the features."""
     for n, im in enumerate(images):
         path = ds.image_path(im, source.images)
@@ -149,14 +159,29 @@ def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, s
             raise InputError(f"image is {rgb.shape[1]}x{rgb.shape[0]} but {source.annotations.name} says {im.width}x{im.height}", path)
         if transform is not None:
             rgb = transform(rgb)
-        for ann in ds.annotations(im.id):
-            mask = ds.mask(ann)
-            for k in feature_sets:
-                t = time.perf_counter()
-                feats[k].append(fruit_features(rgb, mask, ann.bbox_xyxy, k))
-                seconds[k] += time.perf_counter() - t
-            ys.append(LABELS.index(ann.label))
-            groups.append(im.file_name)
-            from_mask.append(mask is not None)
+        anns = ds.annotations(im.id)
+        masks = [ds.mask(ann) for ann in anns]
+        boxes = np.array([ann.bbox_xyxy for ann in anns], np.float64).reshape(-1, 4)
+        for variant in [rgb] + [apply_illuminant(rgb, light) for light in augmentation_lights(im.file_name, copies, seed)]:
+            t = time.perf_counter()
+            variant = balanced_image(variant, white_balance, masks, boxes)
+            balance_s = (time.perf_counter() - t) / max(len(anns), 1)
+            for ann, mask in zip(anns, masks):
+                for k in feature_sets:
+                    t = time.perf_counter()
+                    feats[k].append(fruit_features(variant, mask, ann.bbox_xyxy, k))
+                    seconds[k] += time.perf_counter() - t + balance_s
+                ys.append(LABELS.index(ann.label))
+                groups.append(im.file_name)
+                from_mask.append(mask is not None)
         if progress is not None:
             progress(n + 1, len(images))
+
+
+def augmentation_lights(name: str, copies: int, seed: int = 0) -> list[Illuminant]:
+    """The ``copies`` random lights (:func:`p2ag.colour.random_illuminant`) of the photo ``name``:
+    the same for a given name and seed whatever order the photos are read in."""
+    if copies <= 0:
+        return []
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    return [random_illuminant(rng) for _ in range(copies)]

@@ -25,6 +25,12 @@ mask (or, when there is no mask, its box):
      gradient magnitude and of the absolute Laplacian, the share of dark (V < 0.35) and of pale
      (S < 0.35) pixels, the standard deviations of L, a, b and the mean absolute step of a along
      the rows (125 numbers).
+
+3. **White balance (optional, per image).**  A model may name a white balance of
+   :data:`p2ag.colour.WHITE_BALANCES`: before any crop is cut, the whole image is corrected for
+   its scene light, estimated from the pixels outside every fruit of the image (the instance
+   masks, or the boxes of mask-less fruit), so that the colour features read the fruit's colour
+   relative to its surroundings and hold under another light (:func:`balanced_image`).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
+from p2ag.colour import WHITE_BALANCES, white_balance
 from p2ag.types import Instances
 
 BACKGROUND = 128
@@ -253,8 +260,33 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
     return raw_features(crop)
 
 
-def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str) -> np.ndarray:
-    """Feature vectors (N, D) float32 of every instance of an image (N may be 0)."""
+def fruit_region(shape: tuple[int, int], masks: list[np.ndarray | None] | np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
+    """bool (H, W): the pixels of any fruit: its mask, or (no or empty mask) its box."""
+    region = np.zeros(shape, bool)
+    boxes = None if boxes is None else np.asarray(boxes, np.float64).reshape(-1, 4)
+    for i, m in enumerate(masks):
+        if m is not None and m.any():
+            region |= m
+        elif boxes is not None and np.all(np.isfinite(boxes[i])):
+            x1, y1, x2, y2 = boxes[i]
+            region[max(int(y1), 0) : max(int(np.ceil(y2)), 0), max(int(x1), 0) : max(int(np.ceil(x2)), 0)] = True
+    return region
+
+
+def balanced_image(rgb: np.ndarray, method: str, masks: list[np.ndarray | None] | np.ndarray,
+                   boxes: np.ndarray | None = None) -> np.ndarray:
+    """``rgb`` white-balanced by ``method`` (:data:`p2ag.colour.WHITE_BALANCES`), the light
+    estimated outside the fruit (``masks``, or ``boxes`` where a mask is missing)."""
+    if method not in WHITE_BALANCES:
+        raise ValueError(f"unknown white balance {method!r}; known: {', '.join(WHITE_BALANCES)}")
+    if method == "none":
+        return rgb
+    return white_balance(rgb, method, fruit_region(rgb.shape[:2], masks, boxes))
+
+
+def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str, white_balance: str = "none") -> np.ndarray:
+    """Feature vectors (N, D) float32 of every instance of an image (N may be 0), after the
+    per-image ``white_balance`` (see the module docs)."""
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
@@ -262,6 +294,8 @@ def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str) -
     out = np.zeros((n, feature_dim(feature_set)), np.float32)
     if n and instances.masks.shape[1:] != rgb.shape[:2]:
         raise ValueError(f"masks are {instances.masks.shape[1:]} but the image is {rgb.shape[:2]}")
+    if n:
+        rgb = balanced_image(rgb, white_balance, instances.masks, instances.boxes)
     with single_threaded_cv():
         for i in range(n):
             out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)

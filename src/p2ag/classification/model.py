@@ -4,7 +4,10 @@ A model file is a ``.npz`` of plain arrays (``numpy.load(..., allow_pickle=False
 objects), written by :meth:`RipenessClassifier.save`:
 
 =================  ==========================================================================
-``p2ag_format``    ``"p2ag-ripeness-v1"`` (anything else is not a model)
+``p2ag_format``    ``"p2ag-ripeness-v1"``, or ``"p2ag-ripeness-v2"`` when the model white-balances
+                   (anything else is not a model)
+``white_balance``  v2 only: the per-image white balance applied before the features, one of
+                   :data:`p2ag.colour.WHITE_BALANCES` (a v1 file means ``"none"``)
 ``kind``           ``"lr"``, ``"svm"`` or ``"knn"``
 ``feature_set``    ``"raw16"``, ``"raw24"``, ``"raw32"`` or ``"colour"`` (see features.py)
 ``classes``        int (C,): indices into :data:`p2ag.LABELS` of the classes the model knows
@@ -43,10 +46,13 @@ import numpy as np
 
 from p2ag import LABELS
 from p2ag.classification.features import feature_dim, instance_features
+from p2ag.colour import WHITE_BALANCES
 from p2ag.errors import InputError
 from p2ag.types import Instances
 
 FORMAT = "p2ag-ripeness-v1"
+FORMAT_V2 = "p2ag-ripeness-v2"  # v1 + ``white_balance``; written only when it is not "none"
+FORMATS = (FORMAT, FORMAT_V2)
 GATE_PREFIX = "gate__"
 KINDS = ("lr", "svm", "knn")
 MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
@@ -120,9 +126,13 @@ class RipenessClassifier:
     meta: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
     gate: "RipenessClassifier | None" = None  # rotten-vs-sound model of a two-stage classifier
+    white_balance: str = "none"  # per-image white balance before the features (p2ag.colour.WHITE_BALANCES)
 
     def __post_init__(self) -> None:
         self.check()
+        if self.white_balance not in WHITE_BALANCES:
+            raise InputError(f"corrupt ripeness model: unknown white balance {self.white_balance!r} "
+                             f"(known: {', '.join(WHITE_BALANCES)})", self.path)
         if self.gate is not None:
             rot = LABELS.index("rotten")
             if self.gate.gate is not None or sorted(self.gate.classes.tolist()) != [0, rot] or rot in self.classes.tolist():
@@ -187,8 +197,10 @@ class RipenessClassifier:
     # ------------------------------------------------------------------ identity
     @property
     def name(self) -> str:
-        """Short name for reports, e.g. ``lr-raw16`` (``-2stage`` when a rotten gate is present)."""
-        return f"{self.kind}-{self.feature_set}" + ("-2stage" if self.gate is not None else "")
+        """Short name for reports, e.g. ``lr-raw16`` (``-2stage`` when a rotten gate is present,
+        ``-METHOD`` when the model white-balances, e.g. ``lr-colour_texture-grey_world``)."""
+        return (f"{self.kind}-{self.feature_set}" + ("-2stage" if self.gate is not None else "")
+                + ("" if self.white_balance == "none" else f"-{self.white_balance}"))
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -259,7 +271,7 @@ class RipenessClassifier:
 
     def features(self, rgb: np.ndarray, instances: Instances) -> np.ndarray:
         """This model's feature vectors (N, D) for the instances of one image."""
-        return instance_features(rgb, instances, self.feature_set)
+        return instance_features(rgb, instances, self.feature_set, self.white_balance)
 
     def predict_proba(self, rgb: np.ndarray, instances: Instances) -> np.ndarray:
         return self.predict_proba_features(self.features(rgb, instances))
@@ -276,7 +288,7 @@ class RipenessClassifier:
     # ------------------------------------------------------------------ files
     def to_arrays(self) -> dict[str, np.ndarray]:
         arrays: dict[str, np.ndarray] = {
-            "p2ag_format": np.array(FORMAT),
+            "p2ag_format": np.array(FORMAT if self.white_balance == "none" else FORMAT_V2),
             "kind": np.array(self.kind),
             "feature_set": np.array(self.feature_set),
             "classes": self.classes.astype(np.int64),
@@ -284,11 +296,13 @@ class RipenessClassifier:
             "scaler_scale": self.scaler_scale,
             "meta": np.array(json.dumps(self.meta, sort_keys=True)),
         }
+        if self.white_balance != "none":
+            arrays["white_balance"] = np.array(self.white_balance)
         for k, v in self.params.items():
             arrays[k] = np.asarray(v)
         if self.gate is not None:
             for k, v in self.gate.to_arrays().items():
-                if k not in ("p2ag_format", "meta"):
+                if k not in ("p2ag_format", "meta", "white_balance"):
                     arrays[GATE_PREFIX + k] = v
         return arrays
 
@@ -324,8 +338,12 @@ class RipenessClassifier:
         if not isinstance(arrays, dict) or "p2ag_format" not in arrays:
             raise InputError("not a p2ag ripeness model (no 'p2ag_format' entry)", path)
         fmt = str(arrays["p2ag_format"])
-        if fmt != FORMAT:
-            raise InputError(f"not a p2ag ripeness model (format {fmt!r}, expected {FORMAT!r})", path)
+        if fmt not in FORMATS:
+            raise InputError(f"not a p2ag ripeness model (format {fmt!r}, expected {' or '.join(map(repr, FORMATS))})", path)
+        if (fmt == FORMAT_V2) != ("white_balance" in arrays):
+            raise InputError(f"corrupt ripeness model: format {fmt!r} " + ("needs" if fmt == FORMAT_V2 else "has no") +
+                             " 'white_balance' entry", path)
+        wb = str(arrays.pop("white_balance", "none"))
         try:
             meta = json.loads(str(arrays.get("meta", "{}")))
         except json.JSONDecodeError:
@@ -333,10 +351,11 @@ class RipenessClassifier:
         gate_arrays = {k[len(GATE_PREFIX):]: v for k, v in arrays.items() if k.startswith(GATE_PREFIX)}
         main_arrays = {k: v for k, v in arrays.items() if not k.startswith(GATE_PREFIX)}
         gate = cls._from_arrays(gate_arrays, path, {}, None) if gate_arrays else None
-        return cls._from_arrays(main_arrays, path, meta if isinstance(meta, dict) else {}, gate)
+        return cls._from_arrays(main_arrays, path, meta if isinstance(meta, dict) else {}, gate, wb)
 
     @classmethod
-    def _from_arrays(cls, arrays: dict[str, np.ndarray], path: Path, meta: dict, gate: "RipenessClassifier | None") -> "RipenessClassifier":
+    def _from_arrays(cls, arrays: dict[str, np.ndarray], path: Path, meta: dict, gate: "RipenessClassifier | None",
+                     white_balance: str = "none") -> "RipenessClassifier":
         for key in ("kind", "feature_set", "classes", "scaler_mean", "scaler_scale"):
             if key not in arrays:
                 raise InputError(f"corrupt ripeness model: no '{key}' entry", path)
@@ -347,7 +366,7 @@ class RipenessClassifier:
                 raise InputError(f"corrupt ripeness model: '{k}' is not numeric", path)
         try:
             return cls(str(arrays["kind"]), str(arrays["feature_set"]), arrays["classes"], arrays["scaler_mean"],
-                       arrays["scaler_scale"], params, meta, path, gate)
+                       arrays["scaler_scale"], params, meta, path, gate, white_balance)
         except InputError as exc:
             raise InputError(exc.fault, path) from None
         except (TypeError, ValueError) as exc:

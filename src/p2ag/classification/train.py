@@ -61,9 +61,15 @@ def fit_model(
     meta: dict[str, Any] | None = None,
     quantize: bool = True,
     groups: np.ndarray | None = None,
+    white_balance: str = "none",
+    sample_weight: np.ndarray | None = None,
     **options: Any,
 ) -> RipenessClassifier:
     """Fit an ``lr``, ``svm`` or ``knn`` model on features X (N, D) and labels y (indices into LABELS).
+
+    ``white_balance`` is recorded in the model: the per-image white balance the features X were
+    computed after (the model applies it at predict time).  ``sample_weight`` (N,) multiplies the
+    balanced weights (e.g. to up-weight a user's own calibration crops).
 
     ``groups`` (one source id per crop) balances sources within each class as well as the classes
     (see :func:`balanced_weights`); without it only the classes are balanced.
@@ -82,8 +88,10 @@ def fit_model(
     Z = (X.astype(np.float64) - mean) / scale
     yi = np.searchsorted(classes, y)  # 0..C-1
     weights = balanced_weights(yi, groups)
+    if sample_weight is not None:
+        weights = weights * np.asarray(sample_weight, np.float64).reshape(-1)
     info = dict(meta or {})
-    info.update({"kind": kind, "feature_set": feature_set, "options": opts, "seed": seed,
+    info.update({"kind": kind, "feature_set": feature_set, "white_balance": white_balance, "options": opts, "seed": seed,
                  "trained_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
                  "train_counts": {LABELS[c]: int((y == c).sum()) for c in classes}})
     if kind == "lr":
@@ -132,7 +140,7 @@ def fit_model(
             "k": np.array(k),
         }
         info["knn_points"] = int(keep.size)
-    return RipenessClassifier(kind, feature_set, classes, mean, scale, params, info)
+    return RipenessClassifier(kind, feature_set, classes, mean, scale, params, info, white_balance=white_balance)
 
 
 def fit_classifier(
@@ -145,10 +153,13 @@ def fit_classifier(
     two_stage: bool = False,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    white_balance: str = "none",
+    sample_weight: np.ndarray | None = None,
     **options: Any,
 ) -> RipenessClassifier:
     """Fit the ripeness classifier: one four-class model, or (``two_stage``, when there are
-    rotten crops) a rotten gate and a ripeness model.
+    rotten crops) a rotten gate and a ripeness model (``white_balance``, ``sample_weight``: see
+    :func:`fit_model`).
 
     Two-stage (see :mod:`p2ag.classification.model`): the main model learns ripe / half_ripe /
     unripe from the crops that speak of ripeness (not ``damage_only``, not rotten); the gate
@@ -162,11 +173,78 @@ def fit_classifier(
     main_sel = ~damage_only & (y != rot)
     if two_stage and (y == rot).any() and (y != rot).any() and np.unique(y[main_sel]).size >= 2:
         g = None if groups is None else np.asarray(groups)
+        sw = None if sample_weight is None else np.asarray(sample_weight, np.float64)
         main = fit_model(kind, X[main_sel], y[main_sel], feature_set, seed=seed, meta=meta,
-                         groups=None if g is None else g[main_sel], **options)
-        gate = fit_model(kind, X, np.where(y == rot, rot, 0), feature_set, seed=seed, groups=g, **options)
+                         groups=None if g is None else g[main_sel], white_balance=white_balance,
+                         sample_weight=None if sw is None else sw[main_sel], **options)
+        gate = fit_model(kind, X, np.where(y == rot, rot, 0), feature_set, seed=seed, groups=g, sample_weight=sw, **options)
         info = dict(main.meta)
         info["two_stage"] = True
         info["gate_train_counts"] = {"sound": int((y != rot).sum()), "rotten": int((y == rot).sum())}
         return dataclasses.replace(main, gate=gate, meta=info)
-    return fit_model(kind, X, y, feature_set, seed=seed, meta=meta, groups=groups, **options)
+    return fit_model(kind, X, y, feature_set, seed=seed, meta=meta, groups=groups, white_balance=white_balance,
+                     sample_weight=sample_weight, **options)
+
+
+def calibrate(
+    base: RipenessClassifier,
+    X: np.ndarray,
+    y: np.ndarray,
+    strength: float = 1.0,
+    meta: dict[str, Any] | None = None,
+) -> RipenessClassifier:
+    """Adapt a trained LR model to a few labelled crops from a new camera or light (X (N, D) computed
+    with ``base``'s feature set and white balance, y indices into LABELS).
+
+    The new coefficients minimise the class-balanced cross-entropy on the crops plus a pull back
+    towards the base model's: ``strength / 2 * (|W - W0|^2 + |b - b0|^2)``.  The base model's
+    standardiser, classes and white balance are kept, so a class missing from the crops stays
+    close to what the base model knew; a small ``strength`` trusts the crops more.  A two-stage
+    model's rotten gate is kept as it is (the crops adapt the ripeness part).
+    """
+    from scipy.optimize import minimize
+
+    if base.kind != "lr":
+        raise InputError(f"calibration adapts an LR model; {base.name} is {base.kind}")
+    if not strength > 0:
+        raise InputError(f"the calibration strength must be positive, got {strength}")
+    X = np.asarray(X, np.float64).reshape(-1, base.scaler_mean.size)
+    y = np.asarray(y, np.int64).reshape(-1)
+    known = base.classes.tolist()
+    if base.gate is not None:  # rotten crops speak to the gate, which stays as it is
+        sel = y != LABELS.index("rotten")
+        X, y = X[sel], y[sel]
+    unknown = sorted({LABELS[c] for c in y.tolist()} - {LABELS[c] for c in known})
+    if unknown:
+        raise InputError(f"calibration crops hold classes the model does not know: {', '.join(unknown)}")
+    if y.size == 0:
+        raise InputError("no calibration crops")
+    Z = (X - base.scaler_mean.astype(np.float64)) / base.scaler_scale.astype(np.float64)
+    yi = np.searchsorted(np.asarray(known), y)
+    w = balanced_weights(yi)  # sums to the number of crops: more crops, more trust
+    W0 = base.params["coef"].astype(np.float64)
+    b0 = base.params["intercept"].astype(np.float64)
+    c, d = W0.shape
+    onehot = np.eye(c)[yi]
+
+    def loss(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        W, b = theta[: c * d].reshape(c, d), theta[c * d :]
+        z = Z @ W.T + b
+        z = z - z.max(axis=1, keepdims=True)
+        logp = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+        p = np.exp(logp)
+        ce = -float((w * (onehot * logp).sum(axis=1)).sum())
+        g = (p - onehot) * w[:, None]
+        dW, db = g.T @ Z + strength * (W - W0), g.sum(axis=0) + strength * (b - b0)
+        reg = 0.5 * strength * (float(((W - W0) ** 2).sum()) + float(((b - b0) ** 2).sum()))
+        return ce + reg, np.concatenate([dW.reshape(-1), db])
+
+    res = minimize(loss, np.concatenate([W0.reshape(-1), b0]), jac=True, method="L-BFGS-B", options={"maxiter": 500})
+    W, b = res.x[: c * d].reshape(c, d), res.x[c * d :]
+    info = dict(base.meta)
+    info["calibration"] = {**dict(meta or {}), "crops": int(y.size), "strength": float(strength),
+                           "counts": {LABELS[k]: int((y == k).sum()) for k in np.unique(y)},
+                           "base_trained_utc": base.meta.get("trained_utc"),
+                           "calibrated_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    params = {"coef": W.astype(np.float32), "intercept": b.astype(np.float32)}
+    return dataclasses.replace(base, params=params, meta=info, path=None)

@@ -1,0 +1,90 @@
+"""Calibration: adapting an LR model to a few crops of a new camera / light (`p2ag train classifier --calibrate`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from p2ag.classification import RipenessClassifier
+from p2ag.classification.features import feature_dim
+from p2ag.classification.train import calibrate, fit_model
+from p2ag.errors import InputError
+
+D = feature_dim("colour")
+
+
+def _domain(n_per: int, shift: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    centres = np.random.default_rng(99).normal(0, 1.0, (3, D))
+    X = np.concatenate([centres[c] + shift + rng.normal(0, 2.0, (n_per, D)) for c in range(3)]).astype(np.float32)
+    return X, np.repeat([0, 1, 2], n_per)
+
+
+def test_a_few_crops_adapt_the_model_and_strength_holds_it_back() -> None:
+    base = fit_model("lr", *_domain(200, np.zeros(D), 0), "colour", white_balance="leaf")
+    centres = np.random.default_rng(99).normal(0, 1.0, (3, D))
+    shift = 0.6 * (centres[1] - centres[0])  # a cast: every fruit looks a step riper
+    Xt, yt = _domain(200, shift, 1)
+    acc = lambda clf: float((clf.predict_proba_features(Xt).argmax(1) == yt).mean())  # noqa: E731
+    Xc, yc = _domain(8, shift, 2)  # 24 calibration crops
+    cal = calibrate(base, Xc, yc, strength=1.0)
+    assert acc(base) < 0.85 and acc(cal) > acc(base) + 0.1, (acc(base), acc(cal))
+    assert cal.white_balance == "leaf" and cal.meta["calibration"]["crops"] == 24
+    stiff = calibrate(base, Xc, yc, strength=1e6)
+    assert np.allclose(stiff.params["coef"], base.params["coef"], atol=1e-3)
+
+
+def test_calibration_errors() -> None:
+    X, y = _domain(10, np.zeros(D), 0)
+    lr = fit_model("lr", X, y, "colour")
+    with pytest.raises(InputError, match="does not know"):
+        calibrate(lr, X[:3], np.array([3, 3, 3]))
+    with pytest.raises(InputError, match="positive"):
+        calibrate(lr, X, y, strength=0)
+    with pytest.raises(InputError, match="LR"):
+        calibrate(fit_model("knn", X, y, "colour"), X, y)
+
+
+def _photos(root: Path, tint: tuple[int, int, int], n: int = 3) -> Path:
+    (root / "img").mkdir(parents=True)
+    colours = {"b_fully_ripened": (200, 30, 30), "b_half_ripened": (220, 140, 40), "b_green": (60, 170, 50)}
+    images, anns = [], []
+    for i in range(n):
+        img = np.full((80, 120, 3), (60, 110, 50), np.uint8)
+        for j, col in enumerate(colours.values()):
+            cv2.circle(img, (20 + 40 * j, 40), 12, tuple(int(min(255, c * t / 255)) for c, t in zip(col, tint)), -1)
+            poly = [float(v) for a in np.linspace(0, 2 * np.pi, 16, endpoint=False) for v in (20 + 40 * j + 12 * np.cos(a), 40 + 12 * np.sin(a))]
+            anns.append({"id": len(anns) + 1, "image_id": i + 1, "category_id": j + 1, "segmentation": [poly],
+                         "bbox": [8 + 40 * j, 28, 24, 24], "iscrowd": 0})
+        cv2.imwrite(str(root / "img" / f"p{i}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        images.append({"id": i + 1, "file_name": f"p{i}.png", "width": 120, "height": 80})
+    cats = [{"id": k + 1, "name": name} for k, name in enumerate(colours)]
+    (root / "a.json").write_text(json.dumps({"images": images, "annotations": anns, "categories": cats}))
+    return root / "a.json"
+
+
+def test_calibrate_command(tmp_path: Path, run_cli) -> None:
+    base_ann = _photos(tmp_path / "base", (255, 255, 255), 6)
+    base = tmp_path / "base.npz"
+    r = run_cli("train", "classifier", "--data", f"{base_ann}:{tmp_path / 'base' / 'img'}", "--split", "all",
+                "--features", "colour", "--white-balance", "grey_world", "--illuminant-copies", "1", "--out", base)
+    assert r.returncode == 0, r.stderr
+    clf = RipenessClassifier.load(base)
+    assert clf.white_balance == "grey_world" and clf.meta["illuminant_copies"] == 1
+    assert sum(clf.meta["train_counts"].values()) == 6 * 3 * 2  # every crop twice: as it is and under a random light
+    mine = _photos(tmp_path / "mine", (255, 120, 230))
+    out = tmp_path / "mine.npz"
+    r = run_cli("train", "classifier", "--calibrate", f"{mine}:{tmp_path / 'mine' / 'img'}", "--init", base, "--out", out)
+    assert r.returncode == 0, r.stderr
+    cal = RipenessClassifier.load(out)
+    assert cal.white_balance == "grey_world" and cal.meta["calibration"]["crops"] == 9
+    r = run_cli("train", "classifier", "--calibrate", f"{mine}:{tmp_path / 'mine' / 'img'}", "--data",
+                f"{base_ann}:{tmp_path / 'base' / 'img'}", "--out", tmp_path / "x.npz")
+    assert r.returncode == 2 and "leave out --data" in r.stderr and not (tmp_path / "x.npz").exists()
+    r = run_cli("train", "classifier", "--data", f"{base_ann}:{tmp_path / 'base' / 'img'}", "--white-balance", "retinex",
+                "--out", tmp_path / "y.npz")
+    assert r.returncode == 2 and "--white-balance" in r.stderr
