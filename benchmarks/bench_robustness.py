@@ -140,20 +140,24 @@ def canonical() -> None:
 
 
 def extract(white_balances: list[str], copies: int, refresh: bool = False) -> None:
-    """Fill the cache: val sets under every fixed light, train sets with ``copies`` random lights."""
+    """Fill the cache: val sets under every fixed light, train sets with ``copies`` random lights
+    (one white balance after another)."""
     for wb in white_balances:
         for name, spec in val_specs().items():
             for light in ILLUMINANTS:
                 crops(name, spec, wb, light, 0, refresh)
-    for wb in white_balances:
         for name, spec in train_specs().items():
             crops(name, spec, wb, "none", copies, refresh)
 
 
-def training_data(white_balance: str, copies: int, cached_copies: int, refresh: bool = False) -> tuple[np.ndarray, ...]:
-    """Features, labels and OK/NG flags of the training sets with their first ``copies`` random lights."""
+def training_data(white_balance: str, copies: int, cached_copies: int, refresh: bool = False,
+                  leave_out: tuple[str, ...] = ()) -> tuple[np.ndarray, ...]:
+    """Features, labels and OK/NG flags of the training sets (but ``leave_out``) with their first
+    ``copies`` random lights."""
     Xs, ys, ds = [], [], []
     for name, spec in train_specs().items():
+        if name in leave_out:
+            continue
         cs = crops(name, spec, white_balance, "none", cached_copies, refresh)
         keep = cs.sources[0]["copy"] <= copies
         Xs.append(cs.features[FEATURES][keep])
@@ -214,24 +218,256 @@ def summary(res: dict) -> dict:
             "okng_none": ov["none"]["accuracy"], "okng_worst": min(ov[k]["accuracy"] for k in casts)}
 
 
-def compare(white_balances: list[str], copies: int, kinds: list[str], refresh: bool = False) -> list[dict]:
+def compare(pairs: list[tuple[str, int]], copies: int, kinds: list[str], refresh: bool = False) -> list[dict]:
+    """LR (or ``kinds``) trained with each (white balance, random-light copies) pair, scored per light."""
     runs = []
     for kind in kinds:
-        for wb in white_balances:
-            for c in sorted({0, copies}):
+        for wb, c in pairs:
+            saved = CACHE / f"run__{kind}__{wb}__c{c}__of{copies}__v{CACHE_VERSION}.json"
+            if saved.is_file() and not refresh:  # the scores of a fit made before on the same cached features
+                run = json.loads(saved.read_text())
+            else:
                 t = time.time()
                 clf, n = fit(kind, wb, c, copies, refresh)
                 res = score(clf, wb, refresh)
                 run = {"model": kind, "white_balance": wb, "copies": c, "train_crops": n, "fit_s": round(time.time() - t, 1),
                        "model_bytes": len(clf.to_bytes()), "val": res, "summary": summary(res)}
-                runs.append(run)
-                s = run["summary"]
-                print(f"{kind} wb={wb:15s} copies={c}: laboro {s['laboro_none']:.3f} worst cast {s['laboro_worst']:.3f} "
-                      f"mean cast {s['laboro_mean_cast']:.3f} | red/green {s['rg_none']:.3f} worst {s['rg_worst']:.3f} | "
-                      f"okng {s['okng_none']:.3f} worst {s['okng_worst']:.3f} ({run['fit_s']} s)", flush=True)
+                saved.write_text(json.dumps(run))
+            runs.append(run)
+            s = run["summary"]
+            print(f"{kind} wb={wb:15s} copies={c}: laboro {s['laboro_none']:.3f} worst cast {s['laboro_worst']:.3f} "
+                  f"mean cast {s['laboro_mean_cast']:.3f} | red/green {s['rg_none']:.3f} worst {s['rg_worst']:.3f} | "
+                  f"okng {s['okng_none']:.3f} worst {s['okng_worst']:.3f} ({run['fit_s']} s)", flush=True)
     return runs
+
+
+def segmentation(threads: int = 2) -> dict:
+    """Agnostic mask AP50 (and the shipped classifier's ripeness AP50) of the shipped segmenter on
+    the Laboro val split under each light."""
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    src = _src("laboro-tomato/train")
+    out = {}
+    for light in ILLUMINANTS:
+        rep = evaluate_segmentation(src.images, src.annotations, RUNS / f"robustness_seg_{light}.json", split="val",
+                                    threads=threads, progress=False, illuminant=light)
+        out[light] = {"mask_ap50": rep["agnostic"]["mask_ap50"], "mask_ap": rep["agnostic"]["mask_ap"],
+                      "ripeness_mask_ap50": (rep["ripeness"] or {}).get("mask_ap50"), "segmenter": rep["segmenter"],
+                      "classifier": rep["classifier"]}
+        print(f"segmentation {light}: mask AP50 {out[light]['mask_ap50']}", flush=True)
+    return out
+
+
+def ship(kinds: list[str], white_balance: str, copies: int, cached_copies: int, refresh: bool = False) -> list[dict]:
+    """Train the shipped models with the chosen recipe and write models/ripeness_{kind}.npz."""
+    from p2ag.classification.evaluate import time_model
+
+    part = CACHE / "part_shipped.json"
+    shipped = [r for r in (json.loads(part.read_text()) if part.is_file() and not refresh else []) if r["model"] not in kinds]
+    for kind in kinds:
+        # SVM: without the random-light copies (a 50k-crop RBF SVM with Platt scaling is too slow to fit here)
+        kind_copies = 0 if kind == "svm" else copies
+        clf, n = fit(kind, white_balance, kind_copies, cached_copies, refresh)
+        res = score(clf, white_balance, refresh)
+        clf.meta["validation"] = {"laboro_val": res["laboro_val"]["none"]["accuracy"], "okng_val": res["okng_val"]["none"]["accuracy"],
+                                  "laboro_val_per_illuminant": {k: v["accuracy"] for k, v in res["laboro_val"].items()},
+                                  "note": "the white balance and augmentation were chosen on these val splits"}
+        path = ROOT / "models" / f"ripeness_{kind}.npz"
+        nbytes = clf.save(path)
+        cs = crops("laboro_val", val_specs()["laboro_val"], white_balance, "none", 0, refresh)
+        us = 1e6 * (cs.feature_seconds[FEATURES] / len(cs) + time_model(clf, cs.features[FEATURES]))
+        shipped.append({"model": kind, "bytes": nbytes, "us_per_crop": round(us, 1), "train_crops": n, "val": res,
+                        "summary": summary(res), "white_balance": white_balance, "copies": kind_copies})
+        part.write_text(json.dumps(shipped))  # after each model (and with earlier runs' other models): a cut-short run keeps what it made
+        print(f"shipped {path} ({nbytes} bytes, {us:.0f} us/crop): {summary(res)}", flush=True)
+    return shipped
+
+
+def calibration(white_balance: str, copies: int, cached_copies: int, sizes: tuple[int, ...] = (24, 48),
+                draws: int = 5, strengths: tuple[float, ...] = (0.3, 1.0, 3.0), refresh: bool = False) -> dict:
+    """The calibration recipe (`p2ag train classifier --calibrate`): a few labelled crops of a new
+    camera or light adapt the LR model.  Crops are drawn class-balanced from photos outside the
+    evaluation set, ``draws`` times, and the mean (min) accuracy reported:
+
+    - LED: the model trained as shipped; crops of Laboro *train*-split photos under ``led_purple``
+      / ``led_pink``; scored on the Laboro val split under the same light;
+    - OK/NG as a new camera: the model trained without any OK/NG photo (Laboro + simulated crops);
+      crops of OK/NG *train*-split photos; scored on the OK/NG val split.
+    """
+    from p2ag.classification.evaluate import metrics
+    from p2ag.classification.train import calibrate as fit_calibration, fit_classifier
+
+    def draw(cs: CropSet, n: int, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        classes = np.unique(cs.y)
+        per = [np.flatnonzero(cs.y == c) for c in classes]
+        take = [rng.choice(ix, min(len(ix), n // len(classes)), replace=False) for ix in per]
+        return np.concatenate(take)
+
+    out: dict = {}
+    base, _ = fit("lr", white_balance, copies, cached_copies, refresh)
+    cases = []
+    for light in ("led_purple", "led_pink"):
+        cal_set = crops("laboro_train", train_specs()["laboro_train"], white_balance, light, 0, refresh)
+        val = crops("laboro_val", val_specs()["laboro_val"], white_balance, light, 0, refresh)
+        cases.append((f"laboro_val_{light}", base, cal_set, val))
+    X, y, damage = training_data(white_balance, copies, cached_copies, refresh, leave_out=("okng_train",))
+    no_okng = fit_classifier("lr", X, y, FEATURES, damage_only=damage, seed=0, white_balance=white_balance,
+                             meta={"training": "laboro+sim, no OK/NG"})
+    okng = crops("okng_train", train_specs()["okng_train"], white_balance, "none", cached_copies, refresh)
+    first = okng.sources[0]["copy"] == 0
+    okng_train = CropSet({FEATURES: okng.features[FEATURES][first]}, okng.y[first])
+    okng_val = crops("okng_val", val_specs()["okng_val"], white_balance, "none", 0, refresh)
+    cases.append(("okng_val_new_camera", no_okng, okng_train, okng_val))
+    for name, model, cal_set, val in cases:
+        acc0 = metrics(val.y, model.predict_proba_features(val.features[FEATURES]).argmax(1))["accuracy"]
+        row: dict = {"before": acc0}
+        for n in sizes:
+            for st in strengths:
+                accs = []
+                for d in range(draws):
+                    idx = draw(cal_set, n, d)
+                    cal = fit_calibration(model, cal_set.features[FEATURES][idx], cal_set.y[idx], strength=st)
+                    accs.append(metrics(val.y, cal.predict_proba_features(val.features[FEATURES]).argmax(1))["accuracy"])
+                row[f"{n}@{st}"] = {"mean": round(float(np.mean(accs)), 4), "min": round(float(np.min(accs)), 4)}
+        out[name] = row
+        print(f"calibration {name}: {row}", flush=True)
+    return out
+
+
+def previous(folder: Path) -> dict:
+    """The per-light scores of earlier models (FOLDER/ripeness_{lr,knn,svm}.npz, e.g. the models shipped
+    before this benchmark: ``git show e7a9d24:models/ripeness_lr.npz``)."""
+    from p2ag.classification import RipenessClassifier
+
+    out = {}
+    for kind in ("lr", "knn", "svm"):
+        path = folder / f"ripeness_{kind}.npz"
+        if path.is_file():
+            clf = RipenessClassifier.load(path)
+            res = score(clf, clf.white_balance)
+            out[kind] = {"name": clf.name, "val": res, "summary": summary(res)}
+    return out
+
+
+def markdown(res: dict) -> str:
+    casts = list(ILLUMINANTS)
+    lines = [
+        "## Robustness to the light (colour casts)",
+        "",
+        f"Measured by `benchmarks/bench_robustness.py` on {res['machine']}, {res['date_utc']} UTC.",
+        "Every photo of the Laboro val split (`laboro_split`, 405 crops from the ground-truth masks) and of the OK/NG val",
+        "split (`okng_split`, 1001 crops from boxes; OK -> ripe, NG -> rotten) is seen under each fixed light of",
+        "`p2ag.colour.ILLUMINANTS` (von Kries gains in linear RGB; `none` is the untouched photo). LR models, trained",
+        "like the shipped ones (Laboro train split + extra-640 + OK/NG train split + 4285 simulated crops), with a",
+        "per-image white balance before the features (the light estimated outside the fruit: `p2ag.colour`) and/or",
+        f"{res['copies']} extra copies of every training photo under random lights (`random_illuminant`). The method",
+        "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",
+        "Red/green: red = ripe or half_ripe, green = unripe (a fruit called rotten agrees with neither).",
+        "",
+        "Laboro val ripeness accuracy per light:",
+        "",
+        "| white balance | random-light copies | " + " | ".join(casts) + " | worst cast - none | OK/NG none | OK/NG worst |",
+        "|---|---|" + "---|" * (len(casts) + 3),
+    ]
+    for r in res["runs"]:
+        lv, s = r["val"]["laboro_val"], r["summary"]
+        lines.append(f"| {r['white_balance']} | {r['copies']} | " + " | ".join(f"{lv[k]['accuracy']:.3f}" for k in casts)
+                     + f" | {s['laboro_worst'] - s['laboro_none']:+.3f} | {s['okng_none']:.3f} | {s['okng_worst']:.3f} |")
+    for kind, r in res.get("previous", {}).items():
+        lv, s = r["val"]["laboro_val"], r["summary"]
+        lines.append(f"| previous shipped {kind} (none) | 0 | " + " | ".join(f"{lv[k]['accuracy']:.3f}" for k in casts)
+                     + f" | {s['laboro_worst'] - s['laboro_none']:+.3f} | {s['okng_none']:.3f} | {s['okng_worst']:.3f} |")
+    lines += ["", "Laboro val red/green agreement per light:", "",
+              "| white balance | random-light copies | " + " | ".join(casts) + " |", "|---|---|" + "---|" * len(casts)]
+    for r in res["runs"]:
+        lv = r["val"]["laboro_val"]
+        lines.append(f"| {r['white_balance']} | {r['copies']} | " + " | ".join(f"{lv[k]['red_green']:.3f}" for k in casts) + " |")
+    lines.append("")
+    for sh in res.get("shipped", []):
+        lv, ov = sh["val"]["laboro_val"], sh["val"]["okng_val"]
+        lines.append(f"Shipped `ripeness_{sh['model']}.npz` (white balance {sh['white_balance']}, {sh['copies']} random-light copies; "
+                     f"{sh['bytes']} bytes, {sh['us_per_crop']:.0f} us/crop features + model): "
+                     "Laboro val accuracy " + ", ".join(f"{k} {lv[k]['accuracy']:.3f}" for k in casts)
+                     + "; red/green " + ", ".join(f"{k} {lv[k]['red_green']:.3f}" for k in casts)
+                     + "; OK/NG " + ", ".join(f"{k} {ov[k]['accuracy']:.3f}" for k in casts) + ".")
+        lines.append("")
+    if res.get("calibration"):
+        cal = res["calibration"]
+        keys = [k for k in next(iter(cal.values())) if k != "before"]
+        lines += ["Calibration (`p2ag train classifier --calibrate`, LR; N class-balanced crops @ strength; mean (min) of 5 draws;"
+                  " crops from photos outside the scored split):", "",
+                  "| scored on | before | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
+        for name, row in cal.items():
+            lines.append(f"| {name} | {row['before']:.3f} | " + " | ".join(f"{row[k]['mean']:.3f} ({row[k]['min']:.3f})" for k in keys) + " |")
+        lines.append("")
+    if res.get("segmentation"):
+        seg = res["segmentation"]
+        name = next(iter(seg.values()))["segmenter"]
+        lines += [f"Segmentation on the same photos (`p2ag eval segmentation --split val --illuminant NAME`, {name}, "
+                  "the shipped classifier for the ripeness AP):", "",
+                  "| | " + " | ".join(casts) + " |", "|---|" + "---|" * len(casts),
+                  "| agnostic mask AP50 | " + " | ".join(f"{seg[k]['mask_ap50']:.3f}" for k in casts) + " |",
+                  "| ripeness mask AP50 | " + " | ".join(
+                      f"{seg[k]['ripeness_mask_ap50']:.3f}" if seg[k]["ripeness_mask_ap50"] is not None else "-" for k in casts) + " |", ""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--copies", type=int, default=3, help="random-light copies of every training photo (the augmented runs)")
+    ap.add_argument("--runs", default="none:0,none:3,grey_world:0,grey_world:3,leaf:0,leaf:3,shades_of_grey:0,white_patch:0",
+                    help="comma-separated WHITE_BALANCE:COPIES pairs to compare (COPIES 0 or --copies)")
+    ap.add_argument("--kinds", default="lr", help="comma-separated model kinds to compare (lr, svm, knn)")
+    ap.add_argument("--recipe", help="WHITE_BALANCE:COPIES: the chosen recipe, for --ship and --calibration")
+    ap.add_argument("--ship", action="store_true", help="write models/ripeness_{lr,svm,knn}.npz trained by --recipe")
+    ap.add_argument("--calibration", action="store_true", help="measure the calibration recipe on top of --recipe")
+    ap.add_argument("--no-compare", action="store_true", help="skip the comparison runs")
+    ap.add_argument("--previous", type=Path, help="also score the models ripeness_{lr,knn,svm}.npz in this folder (e.g. earlier shipped ones)")
+    ap.add_argument("--ship-kinds", default="lr,svm,knn", help="which models --ship writes")
+    ap.add_argument("--segmentation", action="store_true", help="also the shipped segmenter's mask AP50 per light")
+    ap.add_argument("--no-results", action="store_true", help="do not touch docs/RESULTS.md")
+    ap.add_argument("--refresh", action="store_true", help="recompute the cached features")
+    ap.add_argument("--canonical", action="store_true", help="print the CANONICAL_LIGHT estimates and stop")
+    args = ap.parse_args()
+    CACHE.mkdir(parents=True, exist_ok=True)
+    if args.canonical:
+        canonical()
+        return
+    from results_md import machine_description, update_section
+
+    pairs = [(p.split(":")[0], int(p.split(":")[1])) for p in args.runs.split(",") if p]
+    res: dict = {"machine": machine_description(), "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+                 "copies": args.copies, "runs": [] if args.no_compare else compare(pairs, args.copies, args.kinds.split(","), args.refresh)}
+    if (args.ship or args.calibration) and not args.recipe:
+        ap.error("--ship and --calibration need --recipe WHITE_BALANCE:COPIES")
+    if args.recipe:
+        wb, copies = args.recipe.split(":")
+        res["recipe"] = {"white_balance": wb, "copies": int(copies)}
+    # each part is kept in runs/robustness/part_*.json, so that a later run can report it without redoing it
+    parts = {"shipped": (args.ship, lambda: ship(args.ship_kinds.split(","), wb, int(copies), args.copies, args.refresh)),
+             "calibration": (args.calibration, lambda: calibration(wb, int(copies), args.copies, refresh=args.refresh)),
+             "segmentation": (args.segmentation, segmentation),
+             "previous": (args.previous is not None, lambda: previous(args.previous))}
+    for name, (wanted, make) in parts.items():
+        path = CACHE / f"part_{name}.json"
+        if wanted:
+            res[name] = make()
+            path.write_text(json.dumps(res[name]))  # (ship also merges with the models an earlier run shipped)
+        elif path.is_file():
+            res[name] = json.loads(path.read_text())
+    RUNS.mkdir(exist_ok=True)
+    (RUNS / "bench_robustness.json").write_text(json.dumps(res, indent=1) + "\n")
+    md = markdown(res)
+    print(md)
+    if not args.no_results:
+        update_section("Robustness to the light (colour casts)", md.split("\n", 2)[2])
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--extract"]:
     extract(sys.argv[2].split(","), int(sys.argv[3]))
     sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()

@@ -73,3 +73,15 @@ def test_white_balance_edge_cases():
         estimate_light(img, "retinex")
     with pytest.raises(ValueError):
         estimate_light(img, "grey_world", np.zeros((3, 3), bool))
+
+
+def test_table_equals_the_per_pixel_formula():
+    from p2ag.colour import _to_linear, _to_srgb
+
+    rng = np.random.default_rng(4)
+    img = rng.integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    for light in [*ILLUMINANTS.values(), *(random_illuminant(rng) for _ in range(4))]:
+        lin = _to_linear(img) * np.asarray(light.gains, np.float32)
+        if light.gamma != 1.0:
+            lin = np.power(np.clip(lin, 0.0, 1.0), light.gamma)
+        assert np.array_equal(apply_illuminant(img, light), _to_srgb(lin)), light

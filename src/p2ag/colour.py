@@ -74,10 +74,12 @@ def apply_illuminant(rgb: np.ndarray, illuminant: Illuminant) -> np.ndarray:
         raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
     if illuminant.gains == (1.0, 1.0, 1.0) and illuminant.gamma == 1.0:
         return rgb.copy()
-    lin = _to_linear(rgb) * np.asarray(illuminant.gains, np.float32)
+    # every output value depends only on its channel and input value: one 256-entry table per
+    # channel (the same float32 arithmetic as on the pixels themselves, at a fraction of the cost)
+    lin = _to_linear(np.arange(256, dtype=np.uint8))[:, None] * np.asarray(illuminant.gains, np.float32)
     if illuminant.gamma != 1.0:
         lin = np.power(np.clip(lin, 0.0, 1.0), illuminant.gamma)
-    return _to_srgb(lin)
+    return cv2.LUT(np.ascontiguousarray(rgb), np.ascontiguousarray(_to_srgb(lin).reshape(256, 1, 3)))
 
 
 def random_illuminant(rng: np.random.Generator, led_share: float = 0.3) -> Illuminant:

@@ -162,8 +162,12 @@ def test_shipped_lr_on_real_validation(tmp_path: Path) -> None:
              "--split", "val", "--model", "lr", "--out", str(out))
     assert r.returncode == 0, r.stderr
     rep = json.loads(out.read_text())
-    # measured 0.899 (0.916 before the simulated training set grew to 80 plants; models/ripeness_MODEL_CARD.md)
-    assert rep["crops"] > 300 and rep["models"]["lr"]["accuracy"] >= 0.88
+    # measured 0.886 with the grey-world white balance (0.899 without; models/ripeness_MODEL_CARD.md)
+    assert rep["crops"] > 300 and rep["models"]["lr"]["accuracy"] >= 0.87
+    r = _cli("eval", "classification", "--images", str(lab / "images"), "--annotations", str(lab / "annotations.json"),
+             "--split", "val", "--model", "lr", "--illuminant", "led_purple", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out.read_text())["models"]["lr"]["accuracy"] >= 0.85  # measured 0.879 (0.175 before the white balance)
     out = tmp_path / "ok.json"
     r = _cli("eval", "classification", "--images", str(okng / "images"), "--annotations", str(okng / "annotations.json"),
              "--ok-ng", "--split", "val", "--model", "lr", "--out", str(out))
