@@ -13,10 +13,11 @@ it on the held-out side:
 
 It reports accuracy, macro-F1, the rotten-vs-sound accuracy on OK/NG, microseconds per crop
 (features + model, this machine) and model bytes, writes ``out/bench_classification.json``,
-replaces the "## Ripeness classification" section of docs/RESULTS.md, and with ``--ship`` writes
-the shipped models ``models/ripeness_{lr,svm,knn}.npz`` (feature set ``--ship-features``).
+replaces the "## Ripeness classification" section of docs/RESULTS.md.  (The shipped models, which
+white-balance each image first, are written by ``benchmarks/bench_robustness.py --ship``; the rows
+here are without a white balance.)
 
-    python benchmarks/bench_classification.py [--sim-plants 24] [--ship] [--no-results]
+    python benchmarks/bench_classification.py [--sim-plants 24] [--no-results]
 
 Features are cached in out/bench_classification_features.npz (``--refresh`` to recompute).
 """
@@ -132,12 +133,15 @@ def concat(crops: dict[str, CropSet], names: list[str], fs: str) -> tuple[np.nda
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim-plants", type=int, default=16, help="simulated training plants (validation: a third as many)")
-    ap.add_argument("--ship", action="store_true", help="write models/ripeness_{lr,svm,knn}.npz")
+    ap.add_argument("--ship", action="store_true", help="(moved: benchmarks/bench_robustness.py --ship writes the shipped models)")
     ap.add_argument("--ship-features", default="colour_texture", help="feature set of the shipped models")
     ap.add_argument("--no-results", action="store_true", help="do not touch docs/RESULTS.md")
     ap.add_argument("--refresh", action="store_true", help="recompute the cached features")
     ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved out/bench_classification.json")
     args = ap.parse_args()
+    if args.ship:  # the shipped models white-balance each image now; this benchmark's features do not
+        ap.error("the shipped models are made by benchmarks/bench_robustness.py --recipe shades_of_grey:0 --ship "
+                 "(they white-balance each image; see models/ripeness_MODEL_CARD.md)")
     if args.from_json:
         write_results(markdown(json.loads(args.from_json.read_text())))
         return

@@ -177,7 +177,7 @@ def train_classifier(
     illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
     calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
     init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped models/ripeness_lr.npz)."),
-    calibrate_strength: float = typer.Option(1.0, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more)."),
+    calibrate_strength: float = typer.Option(0.3, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more; 0.3 did best with 24-48 crops of a new camera, README)."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos, or adapt one to your own (--calibrate)."""
     from p2ag.classification.commands import run_train_classifier

@@ -63,7 +63,7 @@ def run_train_classifier(
     illuminant_copies: int = 0,
     calibrate: Sequence[str] = (),
     init: Path | None = None,
-    strength: float = 1.0,
+    strength: float = 0.3,
 ) -> dict[str, Any]:
     """Train one model and write it to ``out`` (.npz); returns a summary.
 
