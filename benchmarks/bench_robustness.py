@@ -237,7 +237,7 @@ def compare(pairs: list[tuple[str, int]], copies: int, kinds: list[str], refresh
             s = run["summary"]
             print(f"{kind} wb={wb:15s} copies={c}: laboro {s['laboro_none']:.3f} worst cast {s['laboro_worst']:.3f} "
                   f"mean cast {s['laboro_mean_cast']:.3f} | red/green {s['rg_none']:.3f} worst {s['rg_worst']:.3f} | "
-                  f"okng {s['okng_none']:.3f} worst {s['okng_worst']:.3f} ({run['fit_s']} s)", flush=True)
+                  f"okng {s['okng_none']:.3f} worst {s['okng_worst']:.3f} ({run.get('fit_s', '?')} s)", flush=True)
     return runs
 
 
@@ -364,6 +364,8 @@ def markdown(res: dict) -> str:
         f"{res['copies']} extra copies of every training photo under random lights (`random_illuminant`). The method",
         "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",
         "Red/green: red = ripe or half_ripe, green = unripe (a fruit called rotten agrees with neither).",
+        "us/crop below: features (incl. the white balance's share) + model during extraction on a machine with a load",
+        "average of about 9 (pessimistic); see models/ripeness_MODEL_CARD.md for a quieter measurement.",
         "",
         "Laboro val ripeness accuracy per light:",
         "",
@@ -403,9 +405,9 @@ def markdown(res: dict) -> str:
         lines.append("")
     if res.get("segmentation"):
         seg = res["segmentation"]
-        name = next(iter(seg.values()))["segmenter"]
-        lines += [f"Segmentation on the same photos (`p2ag eval segmentation --split val --illuminant NAME`, {name}, "
-                  "the shipped classifier for the ripeness AP):", "",
+        first = next(iter(seg.values()))
+        lines += [f"Segmentation on the same photos (`p2ag eval segmentation --split val --illuminant NAME`, the shipped "
+                  f"{first['segmenter']}; ripeness AP with {first['classifier']}):", "",
                   "| | " + " | ".join(casts) + " |", "|---|" + "---|" * len(casts),
                   "| agnostic mask AP50 | " + " | ".join(f"{seg[k]['mask_ap50']:.3f}" for k in casts) + " |",
                   "| ripeness mask AP50 | " + " | ".join(

@@ -119,7 +119,7 @@ def random_illuminant(rng: np.random.Generator, led_share: float = 0.3) -> Illum
 # is returned unchanged.
 
 WHITE_BALANCES = ("none", "grey_world", "shades_of_grey", "white_patch", "leaf")
-_STRIDE = 4
+GRID_STRIDE = 4  # the light is estimated from every 4th row and column
 _MIN_PIXELS = 64
 
 #: The estimate of each method on the Laboro ``train`` photos (median over the photos, linear RGB,
@@ -134,13 +134,15 @@ CANONICAL_LIGHT: dict[str, tuple[float, float, float]] = {
 
 def _sample(rgb: np.ndarray, exclude: np.ndarray | None) -> np.ndarray:
     """Linear RGB (M, 3) of the usable non-excluded pixels on the sampling grid."""
-    sub = rgb[::_STRIDE, ::_STRIDE]
+    sub = np.ascontiguousarray(rgb[::GRID_STRIDE, ::GRID_STRIDE])
     keep = sub.max(axis=2) < 250
     if exclude is not None:
         ex = np.asarray(exclude, bool)
-        if ex.shape != rgb.shape[:2]:
-            raise ValueError(f"exclude mask is {ex.shape} but the image is {rgb.shape[:2]}")
-        keep &= ~ex[::_STRIDE, ::_STRIDE]
+        if ex.shape == rgb.shape[:2]:
+            ex = ex[::GRID_STRIDE, ::GRID_STRIDE]
+        elif ex.shape != sub.shape[:2]:
+            raise ValueError(f"exclude mask is {ex.shape} but the image is {rgb.shape[:2]} (grid {sub.shape[:2]})")
+        keep &= ~ex
     lin = _to_linear(sub[keep])
     lum = lin @ np.array([0.2126, 0.7152, 0.0722], np.float32)
     return lin[lum > 0.004]
@@ -148,7 +150,8 @@ def _sample(rgb: np.ndarray, exclude: np.ndarray | None) -> np.ndarray:
 
 def estimate_light(rgb: np.ndarray, method: str, exclude: np.ndarray | None = None) -> np.ndarray | None:
     """The scene light (linear RGB, 3 numbers) as ``method`` estimates it from the pixels of ``rgb``
-    outside ``exclude`` (bool (H, W), e.g. the fruit); None when too few pixels are usable."""
+    outside ``exclude`` (bool (H, W), e.g. the fruit, or the same on the sampling grid only:
+    ``rgb[::GRID_STRIDE, ::GRID_STRIDE]``'s shape, cheaper to build); None when too few pixels are usable."""
     if method not in WHITE_BALANCES or method == "none":
         raise ValueError(f"unknown white balance {method!r}; known: {', '.join(WHITE_BALANCES[1:])}")
     px = _sample(np.asarray(rgb), exclude)

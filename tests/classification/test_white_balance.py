@@ -103,3 +103,14 @@ def test_two_stage_model_keeps_its_white_balance(tmp_path: Path) -> None:
     clf.save(path)
     back = RipenessClassifier.load(path)
     assert back.gate is not None and back.white_balance == "leaf" and back.name == "lr-colour-2stage-leaf"
+
+
+def test_fruit_region_on_the_sampling_grid_equals_the_full_one_subsampled() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        h, w = (int(v) for v in rng.integers(5, 40, 2))
+        boxes = rng.uniform(-5, 45, (3, 4))
+        boxes[:, 2:] = boxes[:, :2] + rng.uniform(0, 20, (3, 2))
+        masks = [None, rng.random((h, w)) < 0.1, np.zeros((h, w), bool)]
+        full = fruit_region((h, w), masks, boxes)
+        assert np.array_equal(full[::4, ::4], fruit_region((h, w), masks, boxes, stride=4))

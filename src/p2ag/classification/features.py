@@ -42,7 +42,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from p2ag.colour import WHITE_BALANCES, white_balance
+from p2ag.colour import GRID_STRIDE, WHITE_BALANCES, white_balance
 from p2ag.types import Instances
 
 BACKGROUND = 128
@@ -260,16 +260,22 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
     return raw_features(crop)
 
 
-def fruit_region(shape: tuple[int, int], masks: list[np.ndarray | None] | np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
-    """bool (H, W): the pixels of any fruit: its mask, or (no or empty mask) its box."""
-    region = np.zeros(shape, bool)
+def fruit_region(shape: tuple[int, int], masks: list[np.ndarray | None] | np.ndarray, boxes: np.ndarray | None = None,
+                 stride: int = 1) -> np.ndarray:
+    """bool (H, W): the pixels of any fruit: its mask, or (no or empty mask) its box; with
+    ``stride`` s, only every s-th row and column of that (shape ceil(H / s) x ceil(W / s))."""
+    gh, gw = -(-int(shape[0]) // stride), -(-int(shape[1]) // stride)
+    region = np.zeros((gh, gw), bool)
     boxes = None if boxes is None else np.asarray(boxes, np.float64).reshape(-1, 4)
     for i, m in enumerate(masks):
         if m is not None and m.any():
-            region |= m
+            region |= m[::stride, ::stride]
         elif boxes is not None and np.all(np.isfinite(boxes[i])):
             x1, y1, x2, y2 = boxes[i]
-            region[max(int(y1), 0) : max(int(np.ceil(y2)), 0), max(int(x1), 0) : max(int(np.ceil(x2)), 0)] = True
+            r0, r1 = max(int(y1), 0), max(int(np.ceil(y2)), 0)
+            c0, c1 = max(int(x1), 0), max(int(np.ceil(x2)), 0)
+            # full-resolution rows r0..r1-1 hold grid rows i with r0 <= s i < r1
+            region[-(-r0 // stride) : -(-r1 // stride), -(-c0 // stride) : -(-c1 // stride)] = True
     return region
 
 
@@ -281,7 +287,7 @@ def balanced_image(rgb: np.ndarray, method: str, masks: list[np.ndarray | None] 
         raise ValueError(f"unknown white balance {method!r}; known: {', '.join(WHITE_BALANCES)}")
     if method == "none":
         return rgb
-    return white_balance(rgb, method, fruit_region(rgb.shape[:2], masks, boxes))
+    return white_balance(rgb, method, fruit_region(rgb.shape[:2], masks, boxes, stride=GRID_STRIDE))
 
 
 def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str, white_balance: str = "none") -> np.ndarray:
@@ -294,9 +300,9 @@ def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str, w
     out = np.zeros((n, feature_dim(feature_set)), np.float32)
     if n and instances.masks.shape[1:] != rgb.shape[:2]:
         raise ValueError(f"masks are {instances.masks.shape[1:]} but the image is {rgb.shape[:2]}")
-    if n:
-        rgb = balanced_image(rgb, white_balance, instances.masks, instances.boxes)
-    with single_threaded_cv():
+    with single_threaded_cv():  # (the white balance's table look-up too: OpenCV's threads cost more than they give)
+        if n:
+            rgb = balanced_image(rgb, white_balance, instances.masks, instances.boxes)
         for i in range(n):
             out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)
     return out
