@@ -81,3 +81,34 @@ def test_cli_help_names_every_illuminant():
     from p2ag import cli
 
     assert all(n in cli._ILLUMINANT_HELP for n in ILLUMINANTS)
+
+
+def test_classification_eval_reads_each_models_white_balance(tmp_path):
+    """The eval's crops go through the model's own white balance, as RipenessClassifier.predict does."""
+    from p2ag.classification import RipenessClassifier
+    from p2ag.classification.commands import run_eval_classification
+    from p2ag.classification.data import CropSet
+    from p2ag.classification.evaluate import evaluate
+    from p2ag.classification.train import fit_model
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+
+    ann, _ = _one_image(tmp_path)
+    clf = RipenessClassifier.load(None)
+    for light in ("none", "led_purple"):
+        rep = run_eval_classification(tmp_path, ann, tmp_path / "r.json", model="lr", illuminant=light)
+        ds = CocoDataset.load(ann)
+        rgb = apply_illuminant(read_rgb(tmp_path / "a.png"), ILLUMINANTS[light])
+        mask = ds.mask(ds.annotations(1)[0])
+        probs = clf.predict_proba(rgb, Instances.from_masks(mask[None]))
+        assert rep["models"]["lr"]["accuracy"] == float(clf.labels_of(probs)[0] == "ripe")
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(0, 1, (30, 98)).astype(np.float32), np.repeat([0, 1, 2], 10)
+    wb_model = fit_model("lr", X, y, "colour", white_balance="leaf")
+    good = CropSet({"colour": X}, y)
+    assert evaluate({"m": wb_model}, {"leaf": good})["m"]["accuracy"] == pytest.approx(
+        float((wb_model.predict_proba_features(X).argmax(1) == y).mean()))
+    with pytest.raises(ValueError, match="white-balances"):
+        evaluate({"m": wb_model}, good)
+    with pytest.raises(ValueError, match="white balance"):
+        evaluate({"m": wb_model}, {"none": good})

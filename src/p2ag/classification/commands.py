@@ -155,7 +155,9 @@ def run_eval_classification(
         raise InputError("image folder not found", images)
     src = Source(Path(annotations), Path(images))
     cast = None if light.name == "none" else (lambda rgb: apply_illuminant(rgb, light))
-    crops = gather([src], sorted({m.feature_set for m in models.values()}), split, class_map, ok_ng, transform=cast)
+    crops = {wb: gather([src], sorted({m.feature_set for m in models.values() if m.white_balance == wb}), split, class_map,
+                        ok_ng, transform=cast, white_balance=wb)
+             for wb in sorted({m.white_balance for m in models.values()})}  # each model reads crops after its own white balance
     rep = report(models, crops, {"annotations": str(annotations), "images": str(images), "split": split,
                                  "illuminant": light.name})
     write_json(out, rep)

@@ -88,10 +88,18 @@ def time_model(clf: RipenessClassifier, X: np.ndarray, repeats: int = 3) -> floa
     return best / len(X)
 
 
-def evaluate(models: Mapping[str, RipenessClassifier], crops: CropSet) -> dict[str, Any]:
-    """The ``models`` section of ``p2ag eval classification``'s report."""
+def evaluate(models: Mapping[str, RipenessClassifier], crops: CropSet | Mapping[str, CropSet]) -> dict[str, Any]:
+    """The ``models`` section of ``p2ag eval classification``'s report.  ``crops`` may map each
+    white balance to the crops' features computed after it: every model reads its own."""
     out: dict[str, Any] = {}
+    by_wb = crops if isinstance(crops, Mapping) else None
     for key, clf in models.items():
+        if by_wb is not None:
+            if clf.white_balance not in by_wb:
+                raise ValueError(f"no features were extracted with white balance {clf.white_balance}")
+            crops = by_wb[clf.white_balance]
+        elif clf.white_balance != "none":
+            raise ValueError(f"{clf.name} white-balances: give crops extracted with {clf.white_balance}")
         if clf.feature_set not in crops.features:
             raise ValueError(f"no {clf.feature_set} features were extracted")
         X = crops.features[clf.feature_set]
@@ -109,8 +117,11 @@ def evaluate(models: Mapping[str, RipenessClassifier], crops: CropSet) -> dict[s
     return out
 
 
-def report(models: Mapping[str, RipenessClassifier], crops: CropSet, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The whole JSON report: crop counts, then one entry per model."""
+def report(models: Mapping[str, RipenessClassifier], crops: CropSet | Mapping[str, CropSet],
+           extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The whole JSON report: crop counts, then one entry per model (``crops``: see :func:`evaluate`)."""
+    sets = crops
+    crops = next(iter(crops.values())) if isinstance(crops, Mapping) else crops
     if len(crops) == 0:
         raise InputError("no crops to evaluate (no annotation maps to a label on this split)")
     rep: dict[str, Any] = {
@@ -119,6 +130,6 @@ def report(models: Mapping[str, RipenessClassifier], crops: CropSet, extra: Mapp
         "crops_from_masks": int(crops.from_mask.sum()) if crops.from_mask is not None else None,
         "counts": crops.counts(),
         **dict(extra or {}),
-        "models": evaluate(models, crops),
+        "models": evaluate(models, sets),
     }
     return rep
