@@ -173,7 +173,7 @@ def train_classifier(
     c: Optional[float] = typer.Option(None, "--C", help="Inverse regularisation strength for lr/svm (defaults: lr 1, svm 10; see p2ag.classification.train)."),
     k: Optional[int] = typer.Option(None, "--k", help="Neighbours for knn (default 7)."),
     two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
-    white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit)."),
+    white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit). The shipped models use shades_of_grey."),
     illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
     calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
     init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped models/ripeness_lr.npz)."),
