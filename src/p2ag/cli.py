@@ -267,12 +267,19 @@ def train_classifier(
     c: Optional[float] = typer.Option(None, "--C", callback=_positive_finite, help="Inverse regularisation strength for lr/svm (defaults: lr 1, svm 10; see p2ag.classification.train)."),
     k: Optional[int] = typer.Option(None, "--k", min=1, help="Neighbours for knn (default 7)."),
     two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
+    white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit). The shipped models use shades_of_grey."),
+    illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
+    calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
+    init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped models/ripeness_lr.npz)."),
+    calibrate_strength: float = typer.Option(0.3, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more; 0.3 did best with 24-48 crops of a new camera, README)."),
 ) -> None:
-    """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos."""
+    """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos, or adapt one to your own (--calibrate)."""
     from p2ag.classification.commands import run_train_classifier
 
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
-                               ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage)
+                               ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage, white_balance=white_balance,
+                               illuminant_copies=illuminant_copies, calibrate=calibrate, init=init,
+                               strength=calibrate_strength)
     _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
 
 def _depth_modes(text: str) -> list[str]:
@@ -318,6 +325,10 @@ def eval_harvest(
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")
 
 
+_ILLUMINANT_HELP = ("Colour cast applied to every image before inference (robustness check): none, warm_3000k, cool_7500k, "
+                    "green_canopy, dim, led_pink or led_purple (p2ag.colour.ILLUMINANTS).")
+
+
 @eval_app.command("segmentation")
 def eval_segmentation(
     images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
@@ -330,13 +341,14 @@ def eval_segmentation(
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the ripeness block instead of the shipped default (a YOLACT model with the ripeness classes is otherwise scored on its own labels)."),
     max_images: Optional[int] = typer.Option(None, "--max-images", min=1, help="Evaluate only the first N (selected) images."),
+    illuminant: str = typer.Option("none", "--illuminant", help=_ILLUMINANT_HELP),
 ) -> None:
     """COCO mask and box AP of a segmenter on annotated images (class-agnostic, and by ripeness)."""
     from p2ag.evaluation.segmentation_eval import evaluate_segmentation
 
     rep = evaluate_segmentation(images, annotations, out, segmenter=segmenter, model=model, class_map=class_map,
                                 split=None if split == "all" else split, threads=threads, classifier=classifier,
-                                max_images=max_images)
+                                max_images=max_images, illuminant=illuminant)
     a = rep["agnostic"]
     _stderr(f"p2ag eval segmentation: {rep['segmenter']} on {rep['images']} images: mask AP {a['mask_ap']} AP50 {a['mask_ap50']}, "
             f"box AP50 {a['box_ap50']}, {rep['ms_per_image']} ms/image -> {out}")
@@ -352,11 +364,13 @@ def eval_classification(
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps that split of the photos (laboro_split, or okng_split for OK/NG files); 'all' keeps every image."),
+    illuminant: str = typer.Option("none", "--illuminant", help=_ILLUMINANT_HELP),
 ) -> None:
     """Accuracy of ripeness classifiers on ground-truth crops of annotated images."""
     from p2ag.classification.commands import run_eval_classification
 
-    rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng)
+    rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng,
+                                  illuminant=illuminant)
     accs = ", ".join(f"{k} {v['accuracy']}" for k, v in rep["models"].items())
     _stderr(f"p2ag eval classification: {rep['crops']} crops ({rep['skipped']} skipped), accuracy {accs} -> {out}")
 

@@ -55,10 +55,11 @@ def load_classifier(path: Path | None = None) -> Any | None:
             raise InputError("ripeness classification is not available in this build", path) from None
         return None
     if path is None:
-        try:
-            return RipenessClassifier.load(None)
-        except (InputError, FileNotFoundError, OSError):
-            return None
+        from p2ag.classification.model import DEFAULT_MODEL
+
+        if not DEFAULT_MODEL.is_file():
+            return None  # not shipped in this build; a shipped file that fails to load is an error
+        return RipenessClassifier.load(None)
     return RipenessClassifier.load(path)
 
 

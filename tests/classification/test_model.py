@@ -159,3 +159,12 @@ def test_cli_bad_model_exit_2_one_line(tmp_path: Path) -> None:
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and bad.name in lines[0] and "Traceback" not in r.stderr
         assert not out.exists()
+
+
+def test_every_shipped_model_loads():
+    from p2ag.classification.model import MODELS_DIR, RipenessClassifier
+
+    paths = sorted(MODELS_DIR.glob("ripeness_*.npz"))
+    assert paths
+    for p in paths:
+        RipenessClassifier.load(p)  # raises on a file the loader's checks refuse
