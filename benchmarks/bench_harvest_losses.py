@@ -44,8 +44,10 @@ def rows_of(label: str, rep: dict) -> list[str]:
             continue
         losses = h.get("losses") or {}
         lost = " | ".join(str(losses.get(k, "-")) for k in REASONS)
+        kinds = h.get("wrong_pick_kinds")
+        wrong = f"{h['wrong_picks']}" + (f" ({', '.join(f'{v} {k}' for k, v in kinds.items())})" if kinds else "")
         out.append(f"| {label} | {rep['depth']} | {policy} | {pct(h['success_rate'])} ({h['picked_ripe_reachable']} / {rep['ripe_reachable']}) | "
-                   f"{h['attempts']} | {h['wrong_picks']} | {h['knocked_off']} | {lost} |")
+                   f"{h['attempts']} | {wrong} | {h['knocked_off']} | {lost} |")
     return out
 
 
@@ -84,6 +86,12 @@ def main() -> int:
     for label, rep in reports:
         lines += rows_of(label, rep)
     lines += ["", "Notes:", "",
+              "- *before*: the code at commit 31ca49f (this harvest layer with the loss breakdown, before the policy "
+              "changes, the camera-calibrated classifier and the refitted pick models), scored by the current oracle "
+              "(`out/bench/before_losses_*.json`, run from a checkout of that commit with `src/p2ag/sim/oracle.py` and "
+              "`src/p2ag/decision/grasp.py` of this one). *now*: this commit.",
+              "- *wrong picks* in brackets: what the target really was (`wrong_pick_kinds`): a half-ripe fruit the "
+              "classifier called ripe, or a ripe fruit the oracle counts out of reach / too big for the gripper.",
               "- *wrong picks*: attempts on a fruit that is not ripe reachable (including ripe fruit that the ground truth "
               "counts as out of reach or too big for the gripper, which the arm may still pick); *knocked off*: other "
               "fruit that came off during an attempt.",

@@ -104,3 +104,14 @@ def test_losses_name_every_ripe_reachable_fruit_not_picked():
     assert losses["loop_ended"] >= 1
     assert set(trial["loss_by_fruit"].values()) <= set(LOSS_REASONS)
     assert harvest_summary([trial])["losses"] == losses
+    assert sum(trial["wrong_pick_kinds"].values()) == trial["wrong_picks"]
+
+
+def test_wrong_pick_kinds():
+    from p2ag.evaluation.harvest import wrong_pick_kind
+    from p2ag.sim.oracle import GTFruit
+
+    g = GTFruit(1, "ripe", np.zeros(3), 0.03, reachable=False, clearance_m=0.01, graspable=True)
+    assert wrong_pick_kind(None) == "no_fruit" and wrong_pick_kind(g) == "ripe_out_of_reach"
+    g.cls = "half_ripe"
+    assert wrong_pick_kind(g) == "half_ripe"

@@ -115,7 +115,16 @@ def harvest_summary(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "knocked_off": sum(t.get("knocked_off", 0) for t in trials),
         "ripe_left": sum(t["ripe_left"] for t in trials),
         "losses": {k: sum(t.get("losses", {}).get(k, 0) for t in trials) for k in LOSS_REASONS},
+        "wrong_pick_kinds": _sum_counts(t.get("wrong_pick_kinds", {}) for t in trials),
     }
+
+
+def _sum_counts(dicts: Any) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for d in dicts:
+        for k, v in d.items():
+            out[k] = out.get(k, 0) + int(v)
+    return dict(sorted(out.items()))
 
 
 def _median(values: Sequence[float]) -> float | None:
@@ -140,6 +149,7 @@ class TrialRecord:
     map: dict[str, Any] | None = None  # the first look's map against the truth
     pick_rows: list[dict[str, Any]] = field(default_factory=list)  # the first decision's rows, for pick-model metrics
     loss_by_fruit: dict[int, str] = field(default_factory=dict)  # ripe reachable fruit not picked -> why (LOSS_REASONS)
+    wrong_pick_kinds: list[str] = field(default_factory=list)  # what each wrong pick's target really was (wrong_pick_kind)
 
     @property
     def ripe_reachable_ids(self) -> list[int]:
@@ -154,10 +164,22 @@ class TrialRecord:
                "knocked_off": len(self.knocked_off_ids), "knocked_off_ids": list(self.knocked_off_ids),
                "ripe_left": self.ripe_left, "map": self.map,
                "losses": {k: sum(v == k for v in self.loss_by_fruit.values()) for k in LOSS_REASONS},
-               "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())}}
+               "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())},
+               "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))}}
         if with_pick_rows:
             out["pick_rows"] = self.pick_rows
         return out
+
+
+def wrong_pick_kind(g: GTFruit | None) -> str:
+    """What the target of a wrong pick really was: ``no_fruit`` (the plan aimed at no true fruit),
+    its class when not ripe (``half_ripe``, ``unripe``, ``rotten``), else ``ripe_out_of_reach`` or
+    ``ripe_not_graspable``."""
+    if g is None:
+        return "no_fruit"
+    if g.cls != "ripe":
+        return g.cls
+    return "ripe_not_graspable" if not g.graspable else "ripe_out_of_reach"
 
 
 class TrialScorer(LoopListener):
@@ -220,6 +242,7 @@ class TrialScorer(LoopListener):
             gtd = {g.id: g for g in self.gt}
             if target is None or not gtd[target].ripe_reachable:
                 t.wrong_picks += 1
+                t.wrong_pick_kinds.append(wrong_pick_kind(gtd.get(target) if target is not None else None))
             t.knocked_off_ids.extend(out["knocked_off"])
             if target is not None:
                 self.attempted.add(target)
