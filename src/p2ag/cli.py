@@ -50,6 +50,16 @@ def _positive_finite(value: Optional[float]) -> Optional[float]:
     return value
 
 
+# the options that pick what a ROS bag holds, the same for run and plan
+_BAG_OPTIONS = {
+    "rgb_topic": typer.Option(None, "--rgb-topic", help="--bag: colour topic (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); default: the bag's only one."),
+    "depth_topic": typer.Option(None, "--depth-topic", help="--bag: depth topic (Image 16UC1 mm or 32FC1 m, aligned to colour); default: the bag's only one (aligned_depth_to_color preferred)."),
+    "camera_info_topic": typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
+    "base_frame": typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link); T_base_cam is the /tf + /tf_static chain to the image's frame_id."),
+    "max_dt": typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+}
+
+
 # ----------------------------------------------------------------------------- run
 @app.command()
 def run(
@@ -62,11 +72,11 @@ def run(
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write NAME_overlay.png beside each JSON."),
     bag: Optional[Path] = typer.Option(None, "--bag", help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file: colour, aligned depth, CameraInfo and TF; frames are named 000000, 000001, ... Give this or --frames."),
-    rgb_topic: Optional[str] = typer.Option(None, "--rgb-topic", help="--bag: colour topic (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); default: the bag's only one."),
-    depth_topic: Optional[str] = typer.Option(None, "--depth-topic", help="--bag: depth topic (Image 16UC1 mm or 32FC1 m, aligned to colour); default: the bag's only one (aligned_depth_to_color preferred)."),
-    camera_info_topic: Optional[str] = typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
-    base_frame: Optional[str] = typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link); T_base_cam is the /tf + /tf_static chain to the image's frame_id."),
-    max_dt: Optional[float] = typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+    rgb_topic: Optional[str] = _BAG_OPTIONS["rgb_topic"],
+    depth_topic: Optional[str] = _BAG_OPTIONS["depth_topic"],
+    camera_info_topic: Optional[str] = _BAG_OPTIONS["camera_info_topic"],
+    base_frame: Optional[str] = _BAG_OPTIONS["base_frame"],
+    max_dt: Optional[float] = _BAG_OPTIONS["max_dt"],
     out_bag: Optional[Path] = typer.Option(None, "--out-bag", help="Also write the detections as a new ROS 2 bag folder (MCAP): /p2ag/detections_3d, /p2ag/detections_2d, /p2ag/markers, /p2ag/overlay."),
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): images, depth, points under each camera pose, fruits. Open it with `rerun FILE.rrd`."),
     allow_corrupt_jpeg: bool = typer.Option(False, "--allow-corrupt-jpeg", help="Accept JPEGs whose decoder reports corrupt data (the damaged part decodes grey); by default such a file stops the run."),
@@ -94,11 +104,11 @@ def plan(
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     bag: Optional[Path] = typer.Option(None, "--bag", help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file whose colour frames are the views (as p2ag run --bag). Give this or --frames."),
-    rgb_topic: Optional[str] = typer.Option(None, "--rgb-topic", help="--bag: colour topic; default: the bag's only one."),
-    depth_topic: Optional[str] = typer.Option(None, "--depth-topic", help="--bag: depth topic (aligned to colour); default: the bag's only one."),
-    camera_info_topic: Optional[str] = typer.Option(None, "--camera-info-topic", help="--bag: CameraInfo topic; default: the one beside the colour topic."),
-    base_frame: Optional[str] = typer.Option(None, "--base-frame", help="--bag: TF frame of the robot base (default base_link)."),
-    max_dt: Optional[float] = typer.Option(None, "--max-dt", help="--bag: largest colour-depth stamp difference in seconds for a pair (default 0.02)."),
+    rgb_topic: Optional[str] = _BAG_OPTIONS["rgb_topic"],
+    depth_topic: Optional[str] = _BAG_OPTIONS["depth_topic"],
+    camera_info_topic: Optional[str] = _BAG_OPTIONS["camera_info_topic"],
+    base_frame: Optional[str] = _BAG_OPTIONS["base_frame"],
+    max_dt: Optional[float] = _BAG_OPTIONS["max_dt"],
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): each view under its camera pose, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
 ) -> None:
     """Map the plant from recorded views and decide which fruit to pick: one perception cycle of the paper, no arm."""
