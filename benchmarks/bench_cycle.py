@@ -126,6 +126,11 @@ def main() -> int:
               "collide in the simulator.",
               "- Map position error is between the fused sphere centre and the true ellipsoid centre; radius error against the "
               "mean semi-axis. Precision/recall count a map fruit as found when its centre lies within the true radius + 1 cm.",
+              "- Since the table of 2026-12-14: the loop moved into `p2ag.harvest` (checked alone first, with the models "
+              "of that time: pipeline/ideal 13/20 in 18 attempts, 1 knocked off, baseline 7/20, as before); then blocked "
+              "fruit wait for their neighbours (their loss reads `no_clear_approach`), refused targets get their other "
+              "approaches, the simulated camera got its calibrated classifier, YOLACT stage 4 and refitted pick models. "
+              "Held-out plants and the loss breakdown: section \"Harvest: where the ripe fruit went\".",
               "- Pick-model accuracy is over every map fruit of the first look (fruit not labelled ripe are gated to 0, which "
               "makes most of them easy negatives); `candidates` in the JSON reports the fruit labelled ripe alone."]
     update_section("Map, decision and harvest", "\n".join(lines))
