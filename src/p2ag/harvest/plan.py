@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from p2ag.decision.grasp import GraspPlanner
-from p2ag.decision.pick import resolve_pick_model
+from p2ag.decision.pick import PickModel, resolve_pick_model
 from p2ag.errors import InputError
 from p2ag.harvest.loop import HarvestLoop
+from p2ag.harvest.observe import Look
 from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.harvest.policy import MapPolicy
 from p2ag.harvest.replay import ReplayRobot
@@ -27,13 +28,14 @@ from p2ag.pipeline import FrameResult, Pipeline, check_input_options
 from p2ag.types import HarvestPlan
 
 
-def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, pick_model: str | None = None, seed: int = 0):
-    """The look and the decision of one cycle on a replayed recording: ``(CycleResult, model)``."""
+def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, pick_model: str | None = None,
+                  seed: int = 0) -> tuple[Look, HarvestPlan, PickModel]:
+    """The look and the decision of one cycle on a replayed recording: ``(look, plan, pick model)``."""
     model = resolve_pick_model(pick_model)
     policy = MapPolicy(model, GraspPlanner(robot.grasp_config), views=robot.view_names)
     loop = HarvestLoop(robot, pipeline, policy, robot.viewpoints(), max_cycles=1, seed=seed)
     look = loop.look()
-    choice, refused = loop.decide(look)
+    choice, _refused = loop.decide(look)
     return look, choice.plan, model
 
 
