@@ -24,7 +24,7 @@ from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import PickModel, binary_metrics, decide, default_pick_model, resolve_pick_model
 from p2ag.errors import InputError
 from p2ag.harvest.loop import HarvestLoop, LoopListener
-from p2ag.harvest.observe import Look, Perception, observe_views
+from p2ag.harvest.observe import Look, observe_views
 from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
 from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.replay import ReplayRobot
@@ -34,11 +34,9 @@ from p2ag.pipeline import Pipeline, load_classifier
 from p2ag.sim.oracle import (GTFruit, MapMatch, detected_ids, ground_truth, match_to_gt, nearest_gt_id, score_pick,
                              visible_ids)
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot, sim_pipeline
+from p2ag.sim.robot import HarvestConfig, SimRobot, make_perception, perception_description, sim_pipeline
 from p2ag.sim.scene import SimWorld
 from p2ag.types import Fruit
-
-PERCEPTIONS = ("pipeline", "gt")
 
 #: Why a ripe reachable fruit was not picked, in the order of the pipeline (``harvest.losses``).
 LOSS_REASONS = ("not_detected", "not_mapped", "labelled_not_ripe", "rejected_by_pick_model", "no_clear_approach",
@@ -307,19 +305,6 @@ class TrialScorer(LoopListener):
                 else:
                     out[fid] = "rejected_by_pick_model"
         return out
-
-
-def make_perception(kind: str, robot: SimRobot, pipeline: Pipeline | None = None) -> Perception:
-    """``pipeline`` (the given or default :class:`~p2ag.pipeline.Pipeline`) or ``gt`` (the renderer's masks, true labels)."""
-    if kind == "gt":
-        return GroundTruthPerception(robot)
-    if kind == "pipeline":
-        return pipeline if pipeline is not None else sim_pipeline()
-    raise InputError(f"perception must be one of {', '.join(PERCEPTIONS)}, got {kind!r}")
-
-
-def perception_description(kind: str, pipeline: Pipeline | None = None) -> str:
-    return GroundTruthPerception.description if kind == "gt" else (pipeline or sim_pipeline()).description
 
 
 def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config: HarvestConfig | None = None,

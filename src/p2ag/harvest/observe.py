@@ -11,8 +11,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Protocol, Sequence
 
-import numpy as np
-
 from p2ag.harvest.robot import Robot
 from p2ag.mapping.semantic_map import SemanticMap
 from p2ag.mapping.viewpoints import Viewpoint
@@ -49,11 +47,6 @@ class Look:
     semantic_map: SemanticMap
     perception_s: float  # perception + fusion (the robot's compute)
     capture_s: float  # moving and capturing (rendering in simulation)
-
-    @property
-    def view_positions(self) -> dict[str, np.ndarray]:
-        """Where the camera was for each view (base frame)."""
-        return {c.name: np.asarray(c.frame.T_base_cam)[:3, 3].copy() for c in self.captures if c.frame.T_base_cam is not None}
 
 
 def observe_views(robot: Robot, perception: Perception, viewpoints: Sequence[Viewpoint], seed: int = 0) -> Look:

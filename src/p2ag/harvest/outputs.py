@@ -66,4 +66,7 @@ class CycleRecording:
         return self
 
     def __exit__(self, exc_type, *_) -> None:
-        self.close() if exc_type is None else self.abort()
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

@@ -28,15 +28,13 @@ from p2ag.pipeline import FrameResult, Pipeline, check_input_options
 from p2ag.types import HarvestPlan
 
 
-def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, pick_model: str | None = None,
-                  seed: int = 0) -> tuple[Look, HarvestPlan, PickModel]:
-    """The look and the decision of one cycle on a replayed recording: ``(look, plan, pick model)``."""
-    model = resolve_pick_model(pick_model)
+def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, model: PickModel, seed: int = 0) -> tuple[Look, HarvestPlan]:
+    """The look and the decision of one cycle on a replayed recording: ``(look, plan)``."""
     policy = MapPolicy(model, GraspPlanner(robot.grasp_config), views=robot.view_names)
     loop = HarvestLoop(robot, pipeline, policy, robot.viewpoints(), max_cycles=1, seed=seed)
     look = loop.look()
     choice, _refused = loop.decide(look)
-    return look, choice.plan, model
+    return look, choice.plan
 
 
 def parse_views(text: str | None) -> list[str] | None:
@@ -82,9 +80,9 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
     if rerun_path is not None:
         check_rrd_path(Path(rerun_path))
     robot = open_recording(frames_dir, bag, views, **bag_options)
-    resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
+    model = resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
-    look, plan, model = plan_recorded(robot, pipeline, pick_model)
+    look, plan = plan_recorded(robot, pipeline, model)
     out_dir.mkdir(parents=True, exist_ok=True)
     for cap in look.captures:
         write_json(out_dir / f"{cap.name}.json", FrameResult(cap.frame, cap.instances, cap.observations).to_json())

@@ -30,6 +30,7 @@ import numpy as np
 
 from p2ag import LABELS
 from p2ag.decision.grasp import GraspConfig
+from p2ag.errors import InputError
 from p2ag.geometry.measure import measure
 from p2ag.harvest.records import PickReport
 from p2ag.classification.model import MODELS_DIR
@@ -393,3 +394,25 @@ class GroundTruthPerception:
             o.label_probs = {k: float(k == cls) for k in LABELS}
         t2 = time.perf_counter()
         return FrameResult(frame, inst, obs, {"segmentation": t1 - t0, "classification": 0.0, "measurement": t2 - t1})
+
+
+PERCEPTIONS = ("pipeline", "gt")
+
+
+def make_perception(kind: str, robot: SimRobot, pipeline: Pipeline | None = None) -> Any:
+    """The simulated robot's perception: ``pipeline`` (``pipeline``, or :func:`sim_pipeline`) or
+    ``gt`` (the renderer's masks and true labels, :class:`GroundTruthPerception`)."""
+    if kind == "gt":
+        return GroundTruthPerception(robot)
+    if kind == "pipeline":
+        return pipeline if pipeline is not None else sim_pipeline()
+    raise InputError(f"perception must be one of {', '.join(PERCEPTIONS)}, got {kind!r}")
+
+
+def perception_description(kind: str, pipeline: Pipeline | None = None) -> str:
+    """In words, for reports: the ground-truth perception, or the given pipeline's stages."""
+    if kind == "gt":
+        return GroundTruthPerception.description
+    if pipeline is None:
+        raise ValueError("the pipeline perception needs its pipeline to be described")
+    return pipeline.description

@@ -24,11 +24,8 @@ from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline
 from p2ag.sim.oracle import ground_truth, match_to_gt
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import GroundTruthPerception, HarvestConfig, SimRobot, sim_pipeline
+from p2ag.sim.robot import HarvestConfig, SimRobot, make_perception, perception_description, sim_pipeline
 from p2ag.sim.scene import SimWorld
-
-PERCEPTION_DESCRIPTIONS = {"gt": GroundTruthPerception.description}
-
 
 def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None = None,
                  pipeline: Pipeline | None = None) -> dict[str, Any]:
@@ -41,7 +38,7 @@ def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None 
         vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
         view_positions = {v.name: v.eye_base_m for v in vps}
         gt = ground_truth(robot, planner, view_positions)
-        perc = GroundTruthPerception(robot) if perception == "gt" else (pipeline or sim_pipeline())
+        perc = make_perception(perception, robot, pipeline)
         look = observe_views(robot, perc, vps, seed=int(plant_seed))
         fruits = look.semantic_map.fruits()
         dec = decide(fruits, fallback_model("extended"), planner, view_positions)
@@ -89,7 +86,7 @@ def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequ
         raise InputError("--out must be a folder", out_dir)
     kinds = [perception] if isinstance(perception, str) else list(perception)
     pipe = sim_pipeline() if "pipeline" in kinds else None
-    description = " and ".join(PERCEPTION_DESCRIPTIONS.get(k) or pipe.description for k in kinds)
+    description = " and ".join(perception_description(k, pipe) for k in kinds)
     seeds = list(range(seed, seed + plants))
     with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
