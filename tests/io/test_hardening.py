@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import stat
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -155,6 +156,28 @@ def test_run_output_locks_rolls_back_and_marks_complete(tmp_path):
         o.finish(fruit=0)
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
     assert sorted(p.name for p in out.iterdir()) == ["a.json", "run.json"]  # the lock is gone
+
+
+@pytest.mark.parametrize("where", ["after_rename", "before_rename"])
+def test_an_interrupt_inside_a_write_still_rolls_back_whole(tmp_path, monkeypatch, where):
+    """SIGTERM lands anywhere: right after a file is renamed into place (before any bookkeeping
+    after the call), or while its temporary file exists. Both leave nothing (CI saw the first)."""
+    from p2ag.io import atomic, run_output
+
+    def interrupted_write(path, data, indent=2):
+        if where == "after_rename":
+            atomic.write_json(path, data)
+        else:
+            (Path(path).parent / f"{atomic.TMP_PREFIX}abcd{atomic.TMP_SUFFIX}.json").write_text("{")
+        raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        with run_output.RunOutput(out, None, ["a", "b"], (".json",)) as o:
+            o.write_json("a.json", {"frame": "a"})
+            monkeypatch.setattr(run_output, "write_json", interrupted_write)
+            o.write_json("b.json", {"frame": "b"})
+    assert not out.exists()
 
 
 def test_run_output_refuses_a_folder_inside_the_input_and_names_that_do_not_fit(tmp_path):

@@ -31,7 +31,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from p2ag.errors import InputError
-from p2ag.io.atomic import write_image, write_json
+from p2ag.io.atomic import TMP_PREFIX, TMP_SUFFIX, write_image, write_json
 
 MANIFEST = "run.json"
 LOCK = ".p2ag-run.lock"
@@ -53,6 +53,10 @@ def is_inside(path: Path, folder: Path) -> bool:
     """Whether ``path`` is ``folder`` or lies under it (symlinks resolved)."""
     p, f = path.resolve(), folder.resolve()
     return p == f or f in p.parents
+
+
+def _is_temporary(path: Path) -> bool:
+    return path.name.startswith(TMP_PREFIX) and TMP_SUFFIX in path.name
 
 
 class RunOutput:
@@ -168,8 +172,10 @@ class RunOutput:
                 self._undo_folder()
 
     def _undo_folder(self) -> None:
+        """Remove the folder this run created, unless something not of this run's making is in it
+        (temporary files of an interrupted atomic write are this run's)."""
         if self._created and self.out_dir.is_dir():
-            leftovers = [p for p in self.out_dir.iterdir() if p.name not in (LOCK, MANIFEST)]
+            leftovers = [p for p in self.out_dir.iterdir() if p.name not in (LOCK, MANIFEST) and not _is_temporary(p)]
             if not leftovers:
                 shutil.rmtree(self.out_dir, ignore_errors=True)
 
@@ -179,15 +185,17 @@ class RunOutput:
                 "written": len(self.written), "time_unix": round(time.time(), 3), **extra}
         write_json(self.out_dir / MANIFEST, data)
 
+    # A file is recorded before it is written: an interruption that lands between the rename and
+    # the bookkeeping must not leave a file the rollback does not know of.
     def write_json(self, name: str, data: Any) -> None:
         path = self.out_dir / name
-        write_json(path, data)
         self.written.append(path)
+        write_json(path, data)
 
     def write_image(self, name: str, image: np.ndarray) -> None:
         path = self.out_dir / name
-        write_image(path, image)
         self.written.append(path)
+        write_image(path, image)
 
     def finish(self, **summary: Any) -> None:
         """Mark the run complete in run.json (the last write of a run)."""
@@ -201,6 +209,11 @@ class RunOutput:
             except OSError:
                 pass
         self.written = []
+        for path in self.out_dir.glob(f"{TMP_PREFIX}*{TMP_SUFFIX}*"):  # an atomic write cut short by a signal
+            try:
+                path.unlink()
+            except OSError:
+                pass
         if self._created:
             try:
                 (self.out_dir / MANIFEST).unlink()
