@@ -79,6 +79,45 @@ def test_an_unreachable_plan_is_refused_without_moving():
         world.close()
 
 
+def _tool_positions(robot, path):
+    """Where the grasp site is at each joint configuration of ``path`` (the arm restored after)."""
+    q0, out = robot.world.arm_qpos(), []
+    for q in path:
+        robot.world.set_arm_qpos(q)
+        mujoco.mj_kinematics(robot.world.model, robot.world.data)
+        out.append(robot.world.site_pose(robot.hw.grasp_site)[:3, 3].copy())
+    robot.world.set_arm_qpos(q0)
+    return np.array(out)
+
+
+def test_the_approach_is_a_straight_tool_line_and_a_configuration_change_is_refused(monkeypatch):
+    from p2ag.sim import robot as sim_robot
+
+    world, robot, planner, vps, gt, target = easy_plant()
+    try:
+        fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
+        plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+        path, why = robot.line_path([plan.T_base_pregrasp, plan.T_base_grasp])
+        assert path is not None and why == ""
+        a, b = plan.T_base_pregrasp[:3, 3], plan.T_base_grasp[:3, 3]
+        assert len(path) - 1 == int(np.ceil(np.linalg.norm(b - a) / sim_robot.LINE_STEP_M))  # a waypoint every cm
+        pts = _tool_positions(robot, path)
+        u = (b - a) / np.linalg.norm(b - a)
+        off_line = np.linalg.norm((pts - a) - np.outer((pts - a) @ u, u), axis=1)
+        assert off_line.max() < 0.002 and np.linalg.norm(pts[0] - a) < 0.002 and np.linalg.norm(pts[-1] - b) < 0.002
+        steps = np.abs(np.diff(np.array(path), axis=0)).max()
+        assert steps <= sim_robot.MAX_JOINT_STEP_RAD
+        # an arm that may move its joints less than this between waypoints cannot follow the line: refused, not swung
+        monkeypatch.setattr(sim_robot, "MAX_JOINT_STEP_RAD", steps / 2)
+        assert not robot.can_reach([plan.T_base_pregrasp, plan.T_base_grasp])
+        q = robot.world.arm_qpos()
+        report = robot.execute(plan)
+        assert report.status == "refused" and "change its configuration" in report.reason
+        assert robot.last_pick is None and np.allclose(robot.world.arm_qpos(), q)
+    finally:
+        world.close()
+
+
 @pytest.mark.slow
 def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
     rec = run_trial(EASY_SEED, default_pick_model(), "gt", HarvestConfig(max_cycles=6)).to_json()

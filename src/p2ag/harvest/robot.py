@@ -23,7 +23,8 @@ class Robot(Protocol):
       next capture says where it is);
     - ``capture()``: a :class:`~p2ag.types.Frame` (rgb, depth, camera, ``T_base_cam`` as measured);
     - ``can_reach(poses)``: whether the tool can reach each ``T_base_tool`` of ``poses`` in turn
-      (the pre-grasp, then the grasp);
+      (the pre-grasp, then the grasp), moving in a straight line from one to the next (a linear
+      move: the approach must not swing the tool through the plant);
     - ``execute(plan)``: carry out a :class:`~p2ag.types.HarvestPlan`, report what happened.
     """
 

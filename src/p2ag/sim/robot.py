@@ -3,8 +3,10 @@
 :class:`SimRobot` moves the camera by IK, renders RGB-D (ideal, noisy or stereo depth), checks
 reach by IK, and carries out a plan under physics:
 
-- the arm goes (kinematically) to the pre-grasp pose, then under physics approaches along the
-  tool z, closes the fingers with a set force, pulls back and retreats;
+- the arm goes (kinematically) to the pre-grasp pose, then under physics approaches in a straight
+  line along the tool z (IK waypoints every centimetre: :meth:`SimRobot.line_path`), closes the
+  fingers with a set force and pulls back along the same line; a plan whose straight approach the
+  arm cannot follow without changing its configuration is refused;
 - a fruit's peduncle (a stiff spring-damper to its rest pose carrying its weight; the scene's
   weld equalities are switched off) gives way when it carries more than its break force (60 N
   per kg of fruit, 3 to 15 N); any fruit can come off: a neighbour pushed too hard is knocked off;
@@ -27,6 +29,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from p2ag import LABELS
 from p2ag.decision.grasp import GraspConfig
@@ -42,6 +45,10 @@ from p2ag.sim.scene import SimWorld
 from p2ag.types import CameraIntrinsics, Frame, HarvestPlan, Instances
 
 CRATE_Z = -5.0
+#: The approach and the pull are straight tool lines, solved by IK every LINE_STEP_M at most.
+LINE_STEP_M = 0.01
+#: A joint that moves more than this between neighbouring waypoints means a change of configuration.
+MAX_JOINT_STEP_RAD = 0.25
 #: The ripeness classifier calibrated for the simulated robot's camera and light (trained on its own
 #: quarter-sphere views of plants that no evaluation uses; models/ripeness_MODEL_CARD.md). The
 #: pipeline on this robot uses it when it is shipped, as a harvester team would calibrate theirs.
@@ -219,12 +226,19 @@ class HarvestWorld:
     # --------------------------------------------------------------- physics
     def run_segment(self, q_from: np.ndarray, q_to: np.ndarray, duration_s: float, finger_force: float | None,
                     log: dict[str, Any], finger_hold_m: float | None = None) -> None:
-        """Step the physics for ``duration_s`` with the arm's targets moving q_from -> q_to
-        (smoothstep) and the fingers pushed with ``finger_force`` (negative closes) or, when it is
-        None, held at ``finger_hold_m`` by a PD loop; breaks
-        peduncles above their break force as it goes."""
+        """:meth:`run_path` from ``q_from`` to ``q_to`` (a straight line in joint space)."""
+        self.run_path([q_from, q_to], duration_s, finger_force, log, finger_hold_m)
+
+    def run_path(self, path: Sequence[np.ndarray], duration_s: float, finger_force: float | None,
+                 log: dict[str, Any], finger_hold_m: float | None = None) -> None:
+        """Step the physics for ``duration_s`` with the arm's targets moving along the joint
+        configurations ``path`` (piecewise linear, one smoothstep over the whole path, at rest for
+        its last fifth) and the fingers pushed with ``finger_force`` (negative closes) or, when it
+        is None, held at ``finger_hold_m`` by a PD loop; breaks peduncles above their break force
+        as it goes."""
         w = self.world
         m, d = w.model, w.data
+        qs = np.asarray(path, dtype=np.float64).reshape(len(path), -1)
         n = max(1, int(round(duration_s / m.opt.timestep)))
         if finger_force is not None:
             d.ctrl[w.gripper_actuator_ids] = finger_force
@@ -233,14 +247,14 @@ class HarvestWorld:
             if finger_force is None:
                 d.ctrl[w.gripper_actuator_ids] = np.clip(300.0 * (finger_hold_m - d.qpos[gq]) - 8.0 * d.qvel[gv], -40, 40)
             s = min(1.0, (k + 1) / (0.8 * n))
-            s = s * s * (3 - 2 * s)
-            d.ctrl[w.arm_actuator_ids] = q_from + s * (q_to - q_from)
+            u = s * s * (3 - 2 * s) * (len(qs) - 1)
+            i = min(int(u), len(qs) - 2) if len(qs) > 1 else 0
+            d.ctrl[w.arm_actuator_ids] = qs[i] if len(qs) == 1 else qs[i] + (u - i) * (qs[i + 1] - qs[i])
             for fid, force in self.peduncle_forces().items():
                 if force > self.break_force[fid]:
                     self.detach(fid)
                     log.setdefault("detached", []).append({"fruit": fid, "force_n": round(force, 2), "t_step": k})
             self.mj.mj_step(m, d)
-
 
 
 
@@ -288,13 +302,41 @@ class SimRobot:
         return frame
 
     def can_reach(self, poses: Sequence[np.ndarray]) -> bool:
-        q = None
-        for T in poses:
-            res = self.hw.ik(T, q_start=q)
-            if not res.ok:
-                return False
-            q = res.qpos
-        return True
+        """Whether the tool reaches the first pose and moves from each pose to the next in a
+        straight line (:meth:`line_path`)."""
+        return self.line_path(poses)[0] is not None
+
+    def line_path(self, poses: Sequence[np.ndarray]) -> tuple[list[np.ndarray] | None, str]:
+        """Joint configurations that take the tool to ``poses[0]`` and then along straight lines
+        (positions interpolated, orientations slerped) through the others, one every
+        :data:`LINE_STEP_M` at most, each solved by IK from the one before; ``(None, why)`` when a
+        pose is out of reach or the arm would have to change its configuration on the way (a
+        joint moving more than :data:`MAX_JOINT_STEP_RAD` between neighbouring waypoints), as an
+        industrial arm's linear move refuses to go through a singularity. Joint-space
+        interpolation between the end poses alone can swing the tool far off the line: through
+        the plant."""
+        if not len(poses):
+            return [], ""
+        first = self.hw.ik(poses[0])
+        if not first.ok:
+            return None, f"{'pre-grasp' if len(poses) > 1 else 'pose'} out of reach ({first.position_error_m * 1000:.0f} mm)"
+        path = [first.qpos]
+        for A, B in zip(poses[:-1], poses[1:]):
+            A, B = np.asarray(A, float), np.asarray(B, float)
+            n = max(1, int(math.ceil(float(np.linalg.norm(B[:3, 3] - A[:3, 3])) / LINE_STEP_M)))
+            slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))
+            for k in range(1, n + 1):
+                t = k / n
+                T = np.eye(4)
+                T[:3, :3] = slerp([t]).as_matrix()[0]
+                T[:3, 3] = (1 - t) * A[:3, 3] + t * B[:3, 3]
+                res = self.hw.ik(T, q_start=path[-1])
+                if not res.ok:
+                    return None, f"grasp out of reach on the straight approach ({res.position_error_m * 1000:.0f} mm)"
+                if float(np.max(np.abs(res.qpos - path[-1]))) > MAX_JOINT_STEP_RAD:
+                    return None, "no straight approach: the arm would have to change its configuration on the way"
+                path.append(res.qpos)
+        return path, ""
 
     def execute(self, plan: HarvestPlan) -> PickReport:
         """Pre-grasp (kinematic), approach, close, pull and retreat (physics)."""
@@ -303,24 +345,21 @@ class SimRobot:
         hw, w, cfg = self.hw, self.world, self.cfg
         if plan.T_base_pregrasp is None or plan.T_base_grasp is None:
             return PickReport("refused", "the plan has no grasp poses")
-        ik_pre = hw.ik(plan.T_base_pregrasp)
-        if not ik_pre.ok:
-            return PickReport("refused", f"pre-grasp out of reach ({ik_pre.position_error_m * 1000:.0f} mm)", time.perf_counter() - t0)
-        ik_grasp = hw.ik(plan.T_base_grasp, q_start=ik_pre.qpos)
-        if not ik_grasp.ok:
-            return PickReport("refused", f"grasp out of reach ({ik_grasp.position_error_m * 1000:.0f} mm)", time.perf_counter() - t0)
+        path, why = self.line_path([plan.T_base_pregrasp, plan.T_base_grasp])
+        if path is None:
+            return PickReport("refused", why, time.perf_counter() - t0)
         before = {fid for fid in hw.fruit_ids if hw.attached(fid)}
-        w.set_arm_qpos(ik_pre.qpos)
+        w.set_arm_qpos(path[0])
         # open just enough for the fruit the plan expects (pads' inner faces 12 mm + q from the axis)
         opening = float(np.clip(plan_radius(plan) + cfg.finger_clearance_m - 0.012, 0.004, 0.045))
         hw.open_gripper(opening)
         hw.settle_fruits()
         log: dict[str, Any] = {}
-        q_pre, q_grasp = ik_pre.qpos, ik_grasp.qpos
-        hw.run_segment(q_pre, q_grasp, cfg.approach_s, None, log, finger_hold_m=opening)
+        q_pre, q_grasp = path[0], path[-1]
+        hw.run_path(path, cfg.approach_s, None, log, finger_hold_m=opening)  # straight along the tool z
         hw.run_segment(q_grasp, q_grasp, cfg.close_s, -cfg.close_force_n, log)
         # pull straight back along the approach (the peduncle breaks under the pull), then retreat
-        hw.run_segment(q_grasp, q_pre, cfg.retreat_s, -cfg.close_force_n, log)
+        hw.run_path(path[::-1], cfg.retreat_s, -cfg.close_force_n, log)
         hw.run_segment(q_pre, q_pre, 0.15, -cfg.close_force_n, log)
         after = {fid for fid in hw.fruit_ids if hw.attached(fid)}
         came_off = sorted(before - after)
