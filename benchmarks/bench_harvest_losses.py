@@ -8,7 +8,7 @@ section "Harvest: where the ripe fruit went" of docs/RESULTS.md.
 Seeds: harvest evaluation plants are seeds 0..19 (the project's tuning plants, the other section)
 and, here, 4000..4019 by default (never used for training or tuning). The pick models were trained
 on seeds 1000..1059, the camera-calibrated classifier on simulated views of other plants
-(benchmarks/train_simcam_classifier.py); the policy was tuned on seeds 0..19 and 2000..2029.
+(benchmarks/train_simcam_classifier.py); the policy was tuned on seeds 0..19, 200..239 and 2000..2029.
 `--before LABEL=FILE` adds a row from an earlier report of the same plants (e.g. the code before a
 change, run from its own checkout), so that the table shows before and after.
 """
@@ -89,7 +89,10 @@ def main() -> int:
               "- *before*: the code at commit 31ca49f (this harvest layer with the loss breakdown, before the policy "
               "changes, the camera-calibrated classifier and the refitted pick models), scored by the current oracle "
               "(`out/bench/before_losses_*.json`, run from a checkout of that commit with `src/p2ag/sim/oracle.py` and "
-              "`src/p2ag/decision/grasp.py` of this one). *now*: this commit.",
+              "`src/p2ag/decision/grasp.py` of this one). *95bcb02*: the policy changes, the camera-calibrated classifier and "
+              "the refitted pick models, with the arm still interpolating its joints between the pre-grasp and grasp "
+              "solutions (`out/bench/s1_losses_*.json`). *now*: this commit: the approach and the pull are straight tool "
+              "lines (IK every centimetre), a line the arm cannot follow without changing its configuration is refused.",
               "- *wrong picks* in brackets: what the target really was (`wrong_pick_kinds`): a half-ripe fruit the "
               "classifier called ripe, or a ripe fruit the oracle counts out of reach / too big for the gripper.",
               "- *wrong picks*: attempts on a fruit that is not ripe reachable (including ripe fruit that the ground truth "

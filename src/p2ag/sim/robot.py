@@ -38,7 +38,7 @@ from p2ag.geometry.measure import measure
 from p2ag.harvest.records import PickReport
 from p2ag.classification.model import MODELS_DIR
 from p2ag.pipeline import FrameResult, Pipeline
-from p2ag.sim.build import GRIPPER_OPEN_M
+from p2ag.sim.build import _ALT_QPOS, GRIPPER_OPEN_M, READY_QPOS
 from p2ag.sim.gl import mujoco
 from p2ag.sim.render import RenderResult
 from p2ag.sim.scene import SimWorld
@@ -320,7 +320,22 @@ class SimRobot:
         first = self.hw.ik(poses[0])
         if not first.ok:
             return None, f"{'pre-grasp' if len(poses) > 1 else 'pose'} out of reach ({first.position_error_m * 1000:.0f} mm)"
-        path = [first.qpos]
+        path, why = self._follow(first.qpos, poses)
+        if path is None:  # the arm's other configurations at the first pose (e.g. the other elbow) may follow the line
+            tried = [first.qpos]
+            for seed in (READY_QPOS, _ALT_QPOS):
+                res = self.hw.ik(poses[0], q_start=seed)
+                if not res.ok or min(float(np.max(np.abs(res.qpos - q))) for q in tried) < 0.3:
+                    continue
+                tried.append(res.qpos)
+                path, _ = self._follow(res.qpos, poses)
+                if path is not None:
+                    break
+        return path, ("" if path is not None else why)
+
+    def _follow(self, q0: np.ndarray, poses: Sequence[np.ndarray]) -> tuple[list[np.ndarray] | None, str]:
+        """:meth:`line_path` from the configuration ``q0`` at ``poses[0]``."""
+        path = [q0]
         for A, B in zip(poses[:-1], poses[1:]):
             A, B = np.asarray(A, float), np.asarray(B, float)
             n = max(1, int(math.ceil(float(np.linalg.norm(B[:3, 3] - A[:3, 3])) / LINE_STEP_M)))
