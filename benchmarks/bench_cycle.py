@@ -115,8 +115,8 @@ def main() -> int:
                   f"| {s['segmentation']:.1f} | {s['classification']:.1f} | {s['measurement']:.1f} | {s['fusion']:.1f} | {s['decision']:.1f} | "
                   f"{bench['cycle_ms_median']:.0f} / {bench['cycle_ms_p90']:.0f} |"]
     lines += ["", "Notes:", "",
-              "- *ripe reachable*: true class ripe, the IK reaches the pre-grasp and grasp poses of its best true approach, "
-              "and the gripper can hold its size (12.5 to 50 mm radius). *pickable at start* adds: its approach is not "
+              "- *ripe reachable*: true class ripe, the arm reaches the pre-grasp pose of its best true approach (or of another "
+              "one the loop would try) and follows the straight line from there to the grasp pose, and the gripper can hold its size (12.5 to 50 mm radius). *pickable at start* adds: its approach is not "
               "blocked by other fruit at the start; a blocked fruit becomes pickable only when its neighbours go, so the "
               "success rate over ripe reachable fruit is bounded by the blocked share.",
               "- *wrong picks*: attempts on fruit that were not ripe reachable (some still succeed: a ripe fruit the IK check "
@@ -129,7 +129,9 @@ def main() -> int:
               "- Since the table of 2026-12-14: the loop moved into `p2ag.harvest` (checked alone first, with the models "
               "of that time: pipeline/ideal 13/20 in 18 attempts, 1 knocked off, baseline 7/20, as before); then blocked "
               "fruit wait for their neighbours (their loss reads `no_clear_approach`), refused targets get their other "
-              "approaches, the simulated camera got its calibrated classifier, YOLACT stage 4 and refitted pick models. "
+              "approaches, the simulated camera got its calibrated classifier, YOLACT stage 4 and refitted pick models "
+              "(pipeline/ideal 14/20, 1 knocked off; stereo 11/20); then the arm approaches and pulls along straight tool "
+              "lines instead of interpolating its joints (which had swung the tool through the plant). "
               "Held-out plants and the loss breakdown: section \"Harvest: where the ripe fruit went\".",
               "- Pick-model accuracy is over every map fruit of the first look (fruit not labelled ripe are gated to 0, which "
               "makes most of them easy negatives); `candidates` in the JSON reports the fruit labelled ripe alone."]

@@ -321,3 +321,33 @@ def test_ros1_bag_reads_like_a_ros2_bag(scene, tmp_path):
     np.testing.assert_array_equal(got.depth_m, f.depth_m)
     np.testing.assert_allclose(got.T_base_cam, f.T_base_cam, atol=1e-9)
     assert src.extras("000000") == {"stamp_ns": stamp, "frame_id": "cam"}
+
+
+def test_out_bag_reads_with_the_mcap_library_as_foxglove_reads_it(scene, tmp_path, run_cli):
+    """An independent reader (the MCAP project's own, with its ROS 2 decoder: the route Foxglove
+    takes) finds every channel with its ros2msg schema embedded and decodes every message."""
+    mcap_reader = pytest.importorskip("mcap.reader")
+    mcap_ros2 = pytest.importorskip("mcap_ros2.decoder")
+    _, _, _, bag = scene
+    out_bag = tmp_path / "det_bag"
+    res = run_cli("run", "--bag", bag, "--out", tmp_path / "out", "--segmenter", "classical", "--out-bag", out_bag)
+    assert res.returncode == 0, res.stderr
+    with open(out_bag / f"{out_bag.name}.mcap", "rb") as f:
+        reader = mcap_reader.make_reader(f, decoder_factories=[mcap_ros2.DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == 4 * 3
+        for ch in summary.channels.values():
+            schema = summary.schemas[ch.schema_id]
+            assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg", ch.topic
+            assert schema.data.strip(), ch.topic  # the message definition travels in the file
+        got = {}
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            got.setdefault(channel.topic, []).append((message.log_time, decoded))
+    assert sorted(got) == ["/p2ag/detections_2d", "/p2ag/detections_3d", "/p2ag/markers", "/p2ag/overlay"]
+    dets = got["/p2ag/detections_3d"]
+    assert [t for t, _ in dets] == [FIRST_STAMP_NS + i * 1_000_000_000 for i in range(3)]
+    assert all(d.header.frame_id == "base_link" and len(d.detections) == 3 for _, d in dets)
+    hyp = dets[0][1].detections[0].results[0].hypothesis
+    assert hyp.class_id in ("ripe", "half_ripe", "unripe", "rotten") and 0.0 <= hyp.score <= 1.0
+    img = got["/p2ag/overlay"][0][1]
+    assert (img.width, img.height, img.encoding) == (CAM.width, CAM.height, "rgb8") and len(img.data) == CAM.width * CAM.height * 3

@@ -107,8 +107,9 @@ def test_the_approach_is_a_straight_tool_line_and_a_configuration_change_is_refu
         assert off_line.max() < 0.002 and np.linalg.norm(pts[0] - a) < 0.002 and np.linalg.norm(pts[-1] - b) < 0.002
         steps = np.abs(np.diff(np.array(path), axis=0)).max()
         assert steps <= sim_robot.MAX_JOINT_STEP_RAD
-        # an arm that may move its joints less than this between waypoints cannot follow the line: refused, not swung
-        monkeypatch.setattr(sim_robot, "MAX_JOINT_STEP_RAD", steps / 2)
+        # an arm that may move its joints much less than this between waypoints cannot follow the line, even with
+        # the steps halved four times: refused, not swung
+        monkeypatch.setattr(sim_robot, "MAX_JOINT_STEP_RAD", steps / 64)
         assert not robot.can_reach([plan.T_base_pregrasp, plan.T_base_grasp])
         q = robot.world.arm_qpos()
         report = robot.execute(plan)

@@ -183,3 +183,26 @@ def test_camera_effects_are_seeded_and_mild():
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     ratio = a.astype(float).mean() / rgb.astype(float).mean()
     assert 0.7 < ratio < 1.3
+
+
+def test_the_arm_may_reach_below_the_deck_only_beyond_its_front_edge(world, monkeypatch):
+    """A low fruit in front of the robot: the wrist goes below the deck's height, in front of the
+    mobile base, which is allowed; the same configuration over the deck is not."""
+    from p2ag.decision.grasp import tool_pose
+    from p2ag.sim import ik
+    from p2ag.sim.build import DECK_TOP_Z, DECK_X
+
+    site = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_SITE, "grasp_site")
+    T = tool_pose(np.array([0.75, 0.0, -0.25]), np.array([1.0, 0.0, 0.0]))  # horizontal approach, low
+    res = world.solve_ik(T, site_id=site)
+    assert res.ok
+    wrist = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, "wrist_3_link")
+    q0 = world.arm_qpos()
+    world.set_arm_qpos(res.qpos)
+    mujoco.mj_kinematics(world.model, world.data)
+    x, _, z = world.data.xpos[wrist]
+    world.set_arm_qpos(q0)  # the world is shared by the session's tests
+    assert z < DECK_TOP_Z - 0.05 and x > DECK_X[1] + ik.LINK_CLEARANCE_M
+    assert ik.arm_clear(world, res.qpos)
+    monkeypatch.setattr(ik, "DECK_X", (DECK_X[0], 2.0))  # a deck reaching under the plant
+    assert not ik.arm_clear(world, res.qpos)

@@ -19,6 +19,10 @@ from p2ag.sim.gl import mujoco
 from p2ag.sim.plant import PlantSpec, generate_plant
 
 FLOOR_Z = -0.6
+#: The mobile base's box in the base frame: x, y extent and the height of its deck (top face).
+DECK_X = (-0.45, 0.15)
+DECK_HALF_Y = 0.25
+DECK_TOP_Z = -0.02
 ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 ARM_ACTUATORS = ARM_JOINTS
 GRIPPER_JOINTS = ("finger_left", "finger_right")
@@ -48,12 +52,12 @@ def _add_robot(spec) -> None:
     # Mobile base (AMAR-like): a box platform on four wheels, static in the scene.
     amar = wb.add_body()
     amar.name = "mobile_base"
-    amar.pos = [-0.15, 0.0, 0.0]
+    amar.pos = [0.5 * (DECK_X[0] + DECK_X[1]), 0.0, 0.0]
     g = amar.add_geom()
     g.name = "mobile_base_body"
     g.type = mujoco.mjtGeom.mjGEOM_BOX
-    g.size = [0.3, 0.25, (-FLOOR_Z - 0.1) / 2]
-    g.pos = [0, 0, FLOOR_Z + 0.1 + (-FLOOR_Z - 0.1) / 2 - 0.02]
+    g.size = [0.5 * (DECK_X[1] - DECK_X[0]), DECK_HALF_Y, (DECK_TOP_Z - FLOOR_Z - 0.08) / 2]
+    g.pos = [0, 0, FLOOR_Z + 0.08 + (DECK_TOP_Z - FLOOR_Z - 0.08) / 2]
     g.rgba = blue
     g.contype = g.conaffinity = 0
     for i, (x, y) in enumerate([(0.22, 0.26), (0.22, -0.26), (-0.22, 0.26), (-0.22, -0.26)]):

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from p2ag.sim.build import _ALT_QPOS, READY_QPOS
+from p2ag.sim.build import _ALT_QPOS, DECK_HALF_Y, DECK_TOP_Z, DECK_X, FLOOR_Z, READY_QPOS
 from p2ag.sim.gl import mujoco
 
 if TYPE_CHECKING:
@@ -99,12 +99,22 @@ def solve_ik(world: "SimWorld", T_target: np.ndarray, site_id: int | None = None
     return best
 
 
+#: How far a link's joint centre must stay from the deck's top and the floor (about a link's radius).
+LINK_CLEARANCE_M = 0.05
+
+
 def arm_clear(world: "SimWorld", q: np.ndarray) -> bool:
-    """The elbow and wrist stay above the mobile base's deck and the floor."""
+    """The elbow and wrist stay out of the mobile base (above its deck where they are over it)
+    and above the floor; beyond the deck's front edge they may go lower, towards low fruit."""
     world.data.qpos[world.arm_qpos_adr] = q
     mujoco.mj_kinematics(world.model, world.data)
+    r = LINK_CLEARANCE_M
     for name in ("elbow_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"):
         bid = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, name)
-        if world.data.xpos[bid][2] < -0.05:
+        x, y, z = world.data.xpos[bid]
+        if z < FLOOR_Z + r:
+            return False
+        over_deck = DECK_X[0] - r <= x <= DECK_X[1] + r and abs(y) <= DECK_HALF_Y + r
+        if over_deck and z < DECK_TOP_Z - 0.03:
             return False
     return True

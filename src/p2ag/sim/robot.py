@@ -340,17 +340,35 @@ class SimRobot:
             A, B = np.asarray(A, float), np.asarray(B, float)
             n = max(1, int(math.ceil(float(np.linalg.norm(B[:3, 3] - A[:3, 3])) / LINE_STEP_M)))
             slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))
-            for k in range(1, n + 1):
-                t = k / n
+
+            def pose_at(t: float) -> np.ndarray:
                 T = np.eye(4)
                 T[:3, :3] = slerp([t]).as_matrix()[0]
                 T[:3, 3] = (1 - t) * A[:3, 3] + t * B[:3, 3]
-                res = self.hw.ik(T, q_start=path[-1])
-                if not res.ok:
-                    return None, f"grasp out of reach on the straight approach ({res.position_error_m * 1000:.0f} mm)"
-                if float(np.max(np.abs(res.qpos - path[-1]))) > MAX_JOINT_STEP_RAD:
+                return T
+
+            def step(q: np.ndarray, t0: float, t1: float, depth: int = 0) -> tuple[list[np.ndarray] | None, str]:
+                # near a singularity the joints move fast for a small tool step, and the solver needs
+                # a closer start: halve the step (up to 1/16) before calling the line impossible
+                res = self.hw.ik(pose_at(t1), q_start=q)
+                if res.ok and float(np.max(np.abs(res.qpos - q))) <= MAX_JOINT_STEP_RAD:
+                    return [res.qpos], ""
+                if depth >= 4:
+                    if not res.ok:
+                        return None, f"grasp out of reach on the straight approach ({res.position_error_m * 1000:.0f} mm)"
                     return None, "no straight approach: the arm would have to change its configuration on the way"
-                path.append(res.qpos)
+                tm = 0.5 * (t0 + t1)
+                first, why = step(q, t0, tm, depth + 1)
+                if first is None:
+                    return None, why
+                second, why = step(first[-1], tm, t1, depth + 1)
+                return (None, why) if second is None else (first + second, "")
+
+            for k in range(1, n + 1):
+                qs, why = step(path[-1], (k - 1) / n, k / n)
+                if qs is None:
+                    return None, why
+                path.extend(qs)
         return path, ""
 
     def execute(self, plan: HarvestPlan) -> PickReport:
