@@ -92,7 +92,10 @@ def main() -> int:
               "`src/p2ag/decision/grasp.py` of this one). *95bcb02*: the policy changes, the camera-calibrated classifier and "
               "the refitted pick models, with the arm still interpolating its joints between the pre-grasp and grasp "
               "solutions (`out/bench/s1_losses_*.json`). *now*: this commit: the approach and the pull are straight tool "
-              "lines (IK every centimetre), a line the arm cannot follow without changing its configuration is refused.",
+              "lines (IK every centimetre, halved near a singularity), a line the arm cannot follow without changing its "
+              "configuration is refused, and the arm's links may go below the deck's height in front of the mobile base "
+              "(the old rule, no link below the deck's height anywhere, made the IK jump configurations on the way to "
+              "low fruit).",
               "- *wrong picks* in brackets: what the target really was (`wrong_pick_kinds`): a half-ripe fruit the "
               "classifier called ripe, or a ripe fruit the oracle counts out of reach / too big for the gripper.",
               "- *wrong picks*: attempts on a fruit that is not ripe reachable (including ripe fruit that the ground truth "

@@ -3,7 +3,8 @@
 Every photo of the project's Laboro val split (:func:`p2ag.io.splits.laboro_split`) and of the
 OK/NG val split is seen under each fixed illuminant of :data:`p2ag.colour.ILLUMINANTS` (``none``
 is the untouched split); ripeness models are trained the way the shipped ones are (Laboro train
-split + extra-640 + OK/NG train split + the simulated crops of models/ripeness_MODEL_CARD.md)
+split + extra-640 + OK/NG train split, models/ripeness_MODEL_CARD.md; ``--train-sets`` adds the
+simulated crops they were trained with before 2026-12-15)
 and compared:
 
 - (a) the features as they were (no white balance, no augmentation);
@@ -22,8 +23,9 @@ val splits (so they are tuning data, not a held-out test).
     python benchmarks/bench_robustness.py --canonical     # the CANONICAL_LIGHT numbers of p2ag.colour
 
 Features are cached per (crop set, light, white balance) in runs/robustness/ (``--refresh``).
-Simulated training crops come from runs/sim_cls_train_7000_40 and runs/sim_cls_train_qs_7100_40
-(made with ``p2ag simulate`` when missing, as benchmarks/bench_classification.py does).
+Simulated training crops (``--train-sets ...,sim_train``) come from runs/sim_cls_train_7000_40 and
+runs/sim_cls_train_qs_7100_40 (made with ``p2ag simulate`` when missing, as
+benchmarks/bench_classification.py does).
 """
 
 from __future__ import annotations
@@ -65,14 +67,25 @@ def sim_sources() -> list[Source]:
     return [Source(d / "annotations.json", d, True) for d in (d1, d2)]
 
 
+#: The crop sets the models are trained on (``--train-sets``). Real photos only since 2026-12-15:
+#: with the simulated crops added, the LR scored 0.896 on the Laboro val split against 0.914
+#: without them, and the simulated robot has a classifier of its own (models/ripeness_simcam_lr.npz).
+TRAIN_SETS = ["laboro_train", "laboro_extra640", "okng_train"]
+TRAIN_DESCRIPTION = {"laboro_train,laboro_extra640,okng_train": "Laboro train split + extra-640 + OK/NG train split",
+                     "laboro_train,laboro_extra640,okng_train,sim_train": "Laboro train split + extra-640 + OK/NG train split + "
+                                                                           "4285 simulated crops"}
+
+
 def train_specs() -> dict[str, tuple[list[Source], str, bool]]:
-    """name -> (sources, split, ok_ng) of the training crop sets (as models/ripeness_MODEL_CARD.md)."""
-    return {
-        "laboro_train": ([_src("laboro-tomato/train")], "train", False),
-        "laboro_extra640": ([_src("laboro-tomato/extra-640", True)], "train", False),
-        "okng_train": ([_src("tomato-ok-ng/train")], "train", True),
-        "sim_train": (sim_sources(), "train", False),
+    """name -> (sources, split, ok_ng) of the crop sets a model can be trained on (the ones in
+    :data:`TRAIN_SETS`; models/ripeness_MODEL_CARD.md)."""
+    specs = {
+        "laboro_train": lambda: [_src("laboro-tomato/train")],
+        "laboro_extra640": lambda: [_src("laboro-tomato/extra-640", True)],
+        "okng_train": lambda: [_src("tomato-ok-ng/train")],
+        "sim_train": sim_sources,
     }
+    return {name: (specs[name](), "train", name == "okng_train") for name in TRAIN_SETS}
 
 
 def val_specs() -> dict[str, tuple[list[Source], str, bool]]:
@@ -202,10 +215,11 @@ def fit(kind: str, white_balance: str, copies: int, cached_copies: int, refresh:
     from p2ag.classification.train import fit_classifier
 
     X, y, damage = training_data(white_balance, copies, cached_copies, refresh)
-    meta = {"training": "real+sim", "sources": list(train_specs()), "illuminant_copies": copies,
-            "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream",
-                         "p2ag simulated fruit: project's own"],
-            "sim_datasets": {"plants": 40, "train_seeds": [7000, 7100], "viewpoints": ["random", "quarter-sphere"]}}
+    meta = {"training": "real+sim" if "sim_train" in TRAIN_SETS else "real", "sources": list(train_specs()), "illuminant_copies": copies,
+            "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
+    if "sim_train" in TRAIN_SETS:
+        meta["licences"].append("p2ag simulated fruit: project's own")
+        meta["sim_datasets"] = {"plants": 40, "train_seeds": [7000, 7100], "viewpoints": ["random", "quarter-sphere"]}
     return fit_classifier(kind, X, y, FEATURES, damage_only=damage, seed=0, meta=meta, white_balance=white_balance, **opts), len(y)
 
 
@@ -223,7 +237,7 @@ def compare(pairs: list[tuple[str, int]], copies: int, kinds: list[str], refresh
     runs = []
     for kind in kinds:
         for wb, c in pairs:
-            saved = CACHE / f"run__{kind}__{wb}__c{c}__of{copies}__v{CACHE_VERSION}.json"
+            saved = CACHE / f"run__{kind}__{wb}__c{c}__of{copies}__{'+'.join(TRAIN_SETS)}__v{CACHE_VERSION}.json"
             if saved.is_file() and not refresh:  # the scores of a fit made before on the same cached features
                 run = json.loads(saved.read_text())
             else:
@@ -291,7 +305,7 @@ def calibration(white_balance: str, copies: int, cached_copies: int, sizes: tupl
 
     - LED: the model trained as shipped; crops of Laboro *train*-split photos under ``led_purple``
       / ``led_pink``; scored on the Laboro val split under the same light;
-    - OK/NG as a new camera: the model trained without any OK/NG photo (Laboro + simulated crops);
+    - OK/NG as a new camera: the model trained without any OK/NG photo (the other training sets);
       crops of OK/NG *train*-split photos; scored on the OK/NG val split.
     """
     from p2ag.classification.evaluate import metrics
@@ -313,7 +327,7 @@ def calibration(white_balance: str, copies: int, cached_copies: int, sizes: tupl
         cases.append((f"laboro_val_{light}", base, cal_set, val))
     X, y, damage = training_data(white_balance, copies, cached_copies, refresh, leave_out=("okng_train",))
     no_okng = fit_classifier("lr", X, y, FEATURES, damage_only=damage, seed=0, white_balance=white_balance,
-                             meta={"training": "laboro+sim, no OK/NG"})
+                             meta={"training": "+".join(t for t in TRAIN_SETS if t != "okng_train") + ", no OK/NG"})
     okng = crops("okng_train", train_specs()["okng_train"], white_balance, "none", cached_copies, refresh)
     first = okng.sources[0]["copy"] == 0
     okng_train = CropSet({FEATURES: okng.features[FEATURES][first]}, okng.y[first])
@@ -346,8 +360,16 @@ def previous(folder: Path) -> dict:
         if path.is_file():
             clf = RipenessClassifier.load(path)
             res = score(clf, clf.white_balance)
-            out[kind] = {"name": clf.name, "val": res, "summary": summary(res)}
+            out[kind] = {"name": clf.name, "val": res, "summary": summary(res), "white_balance": clf.white_balance or "none"}
     return out
+
+
+def _previous_rows(res: dict) -> list[tuple[str, str, dict]]:
+    """(label, kind, scores) of the earlier models scored by ``--previous`` (one folder or several)."""
+    prev = res.get("previous", {})
+    if prev and all(isinstance(v, dict) and "val" in v for v in prev.values()):  # one folder (the older layout)
+        prev = {"previous shipped": prev}
+    return [(label, kind, r) for label, models in prev.items() for kind, r in models.items()]
 
 
 def markdown(res: dict) -> str:
@@ -359,13 +381,16 @@ def markdown(res: dict) -> str:
         "Every photo of the Laboro val split (`laboro_split`, 405 crops from the ground-truth masks) and of the OK/NG val",
         "split (`okng_split`, 1001 crops from boxes; OK -> ripe, NG -> rotten) is seen under each fixed light of",
         "`p2ag.colour.ILLUMINANTS` (von Kries gains in linear RGB; `none` is the untouched photo). LR models, trained",
-        "like the shipped ones (Laboro train split + extra-640 + OK/NG train split + 4285 simulated crops), with a",
+        "like the shipped ones (" + TRAIN_DESCRIPTION.get(",".join(res.get("train_sets", [])), ", ".join(res.get("train_sets", []))) + "), with a",
         "per-image white balance before the features (the light estimated outside the fruit: `p2ag.colour`) and/or",
         f"{res['copies']} extra copies of every training photo under random lights (`random_illuminant`). The method",
         "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",
         "Red/green: red = ripe or half_ripe, green = unripe (a fruit called rotten agrees with neither).",
         "us/crop below: features (incl. the white balance's share) + model during extraction on a machine with a load",
         "average of about 9 (pessimistic); see models/ripeness_MODEL_CARD.md for a quieter measurement.",
+        "The simulated crops (4285, `--train-sets ...,sim_train`) were part of the training before 2026-12-15; without them",
+        "every real-photo score of the LR went up (the rows *shipped with simulated crops*), and the simulated robot has its own",
+        "camera-calibrated classifier (models/ripeness_simcam_lr.npz).",
         "",
         "Laboro val ripeness accuracy per light:",
         "",
@@ -376,9 +401,9 @@ def markdown(res: dict) -> str:
         lv, s = r["val"]["laboro_val"], r["summary"]
         lines.append(f"| {r['white_balance']} | {r['copies']} | " + " | ".join(f"{lv[k]['accuracy']:.3f}" for k in casts)
                      + f" | {s['laboro_worst'] - s['laboro_none']:+.3f} | {s['okng_none']:.3f} | {s['okng_worst']:.3f} |")
-    for kind, r in res.get("previous", {}).items():
+    for label, kind, r in _previous_rows(res):
         lv, s = r["val"]["laboro_val"], r["summary"]
-        lines.append(f"| previous shipped {kind} (none) | 0 | " + " | ".join(f"{lv[k]['accuracy']:.3f}" for k in casts)
+        lines.append(f"| {label} {kind} ({r.get('white_balance', 'none')}) | 0 | " + " | ".join(f"{lv[k]['accuracy']:.3f}" for k in casts)
                      + f" | {s['laboro_worst'] - s['laboro_none']:+.3f} | {s['okng_none']:.3f} | {s['okng_worst']:.3f} |")
     lines += ["", "Laboro val red/green agreement per light:", "",
               "| white balance | random-light copies | " + " | ".join(casts) + " |", "|---|---|" + "---|" * len(casts)]
@@ -425,13 +450,17 @@ def main() -> None:
     ap.add_argument("--ship", action="store_true", help="write models/ripeness_{lr,svm,knn}.npz trained by --recipe")
     ap.add_argument("--calibration", action="store_true", help="measure the calibration recipe on top of --recipe")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison runs")
-    ap.add_argument("--previous", type=Path, help="also score the models ripeness_{lr,knn,svm}.npz in this folder (e.g. earlier shipped ones)")
+    ap.add_argument("--previous", type=Path, nargs="+", help="also score the models ripeness_{lr,knn,svm}.npz in these folders "
+                    "(e.g. earlier shipped ones); each folder's name, underscores as spaces, labels its rows")
     ap.add_argument("--ship-kinds", default="lr,svm,knn", help="which models --ship writes")
     ap.add_argument("--segmentation", action="store_true", help="also the shipped segmenter's mask AP50 per light")
     ap.add_argument("--no-results", action="store_true", help="do not touch docs/RESULTS.md")
     ap.add_argument("--refresh", action="store_true", help="recompute the cached features")
     ap.add_argument("--canonical", action="store_true", help="print the CANONICAL_LIGHT estimates and stop")
+    ap.add_argument("--train-sets", default=",".join(TRAIN_SETS),
+                    help="comma-separated crop sets to train on: laboro_train, laboro_extra640, okng_train, sim_train")
     args = ap.parse_args()
+    TRAIN_SETS[:] = [t for t in args.train_sets.split(",") if t]
     CACHE.mkdir(parents=True, exist_ok=True)
     if args.canonical:
         canonical()
@@ -440,6 +469,7 @@ def main() -> None:
 
     pairs = [(p.split(":")[0], int(p.split(":")[1])) for p in args.runs.split(",") if p]
     res: dict = {"machine": machine_description(), "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+                 "train_sets": list(TRAIN_SETS),
                  "copies": args.copies, "runs": [] if args.no_compare else compare(pairs, args.copies, args.kinds.split(","), args.refresh)}
     if (args.ship or args.calibration) and not args.recipe:
         ap.error("--ship and --calibration need --recipe WHITE_BALANCE:COPIES")
@@ -450,7 +480,8 @@ def main() -> None:
     parts = {"shipped": (args.ship, lambda: ship(args.ship_kinds.split(","), wb, int(copies), args.copies, args.refresh)),
              "calibration": (args.calibration, lambda: calibration(wb, int(copies), args.copies, refresh=args.refresh)),
              "segmentation": (args.segmentation, segmentation),
-             "previous": (args.previous is not None, lambda: previous(args.previous))}
+             "previous": (args.previous is not None,
+                          lambda: {f.name.replace("_", " "): previous(f) for f in args.previous})}
     for name, (wanted, make) in parts.items():
         path = CACHE / f"part_{name}.json"
         if wanted:
