@@ -270,7 +270,8 @@ def markdown(res: dict) -> str:
         lv = default["val"]["laboro_val"]
         conf = lv["confusion"]
         lines += [
-            f"Shipped default `{default['name']}` ({default['model_bytes']} bytes) on Laboro val, confusion "
+            f"The real+sim `{default['name']}` ({default['model_bytes']} bytes; the shipped default when this was measured, "
+            "before the white balance; the shipped models now: section \"Robustness to the light\") on Laboro val, confusion "
             "(rows: truth ripe / half_ripe / unripe; columns: predicted ripe / half_ripe / unripe / rotten): "
             + "; ".join(" ".join(str(x) for x in conf[i]) for i in range(3))
             + f". Per-class recall: " + ", ".join(f"{k} {lv['per_class'][k]['recall']:.3f}" for k in LABELS[:3]) + ".",

@@ -76,16 +76,16 @@ TRAIN_DESCRIPTION = {"laboro_train,laboro_extra640,okng_train": "Laboro train sp
                                                                            "4285 simulated crops"}
 
 
-def train_specs() -> dict[str, tuple[list[Source], str, bool]]:
-    """name -> (sources, split, ok_ng) of the crop sets a model can be trained on (the ones in
-    :data:`TRAIN_SETS`; models/ripeness_MODEL_CARD.md)."""
+def train_specs(sets: list[str] | None = None) -> dict[str, tuple[list[Source], str, bool]]:
+    """name -> (sources, split, ok_ng) of the crop sets a model can be trained on (``sets``, by
+    default the ones in :data:`TRAIN_SETS`; models/ripeness_MODEL_CARD.md)."""
     specs = {
         "laboro_train": lambda: [_src("laboro-tomato/train")],
         "laboro_extra640": lambda: [_src("laboro-tomato/extra-640", True)],
         "okng_train": lambda: [_src("tomato-ok-ng/train")],
         "sim_train": sim_sources,
     }
-    return {name: (specs[name](), "train", name == "okng_train") for name in TRAIN_SETS}
+    return {name: (specs[name](), "train", name == "okng_train") for name in (TRAIN_SETS if sets is None else sets)}
 
 
 def val_specs() -> dict[str, tuple[list[Source], str, bool]]:
@@ -164,11 +164,11 @@ def extract(white_balances: list[str], copies: int, refresh: bool = False) -> No
 
 
 def training_data(white_balance: str, copies: int, cached_copies: int, refresh: bool = False,
-                  leave_out: tuple[str, ...] = ()) -> tuple[np.ndarray, ...]:
-    """Features, labels and OK/NG flags of the training sets (but ``leave_out``) with their first
-    ``copies`` random lights."""
+                  leave_out: tuple[str, ...] = (), sets: list[str] | None = None) -> tuple[np.ndarray, ...]:
+    """Features, labels and OK/NG flags of the training sets (``sets``, default :data:`TRAIN_SETS`;
+    but ``leave_out``) with their first ``copies`` random lights."""
     Xs, ys, ds = [], [], []
-    for name, spec in train_specs().items():
+    for name, spec in train_specs(sets).items():
         if name in leave_out:
             continue
         cs = crops(name, spec, white_balance, "none", cached_copies, refresh)
@@ -305,7 +305,8 @@ def calibration(white_balance: str, copies: int, cached_copies: int, sizes: tupl
 
     - LED: the model trained as shipped; crops of Laboro *train*-split photos under ``led_purple``
       / ``led_pink``; scored on the Laboro val split under the same light;
-    - OK/NG as a new camera: the model trained without any OK/NG photo (the other training sets);
+    - OK/NG as a new camera: the model trained without any OK/NG photo (the other training sets and
+      the simulated crops, which hold the only other rotten fruit);
       crops of OK/NG *train*-split photos; scored on the OK/NG val split.
     """
     from p2ag.classification.evaluate import metrics
@@ -325,9 +326,12 @@ def calibration(white_balance: str, copies: int, cached_copies: int, sizes: tupl
         cal_set = crops("laboro_train", train_specs()["laboro_train"], white_balance, light, 0, refresh)
         val = crops("laboro_val", val_specs()["laboro_val"], white_balance, light, 0, refresh)
         cases.append((f"laboro_val_{light}", base, cal_set, val))
-    X, y, damage = training_data(white_balance, copies, cached_copies, refresh, leave_out=("okng_train",))
+    # without OK/NG the real photos hold no rotten fruit: the simulated crops give the model that class
+    # (calibration adapts a model's classes, it does not add any)
+    no_okng_sets = [t for t in TRAIN_SETS if t != "okng_train"] + (["sim_train"] if "sim_train" not in TRAIN_SETS else [])
+    X, y, damage = training_data(white_balance, copies, cached_copies, refresh, sets=no_okng_sets)
     no_okng = fit_classifier("lr", X, y, FEATURES, damage_only=damage, seed=0, white_balance=white_balance,
-                             meta={"training": "+".join(t for t in TRAIN_SETS if t != "okng_train") + ", no OK/NG"})
+                             meta={"training": "+".join(no_okng_sets) + ", no OK/NG"})
     okng = crops("okng_train", train_specs()["okng_train"], white_balance, "none", cached_copies, refresh)
     first = okng.sources[0]["copy"] == 0
     okng_train = CropSet({FEATURES: okng.features[FEATURES][first]}, okng.y[first])
@@ -386,8 +390,8 @@ def markdown(res: dict) -> str:
         f"{res['copies']} extra copies of every training photo under random lights (`random_illuminant`). The method",
         "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",
         "Red/green: red = ripe or half_ripe, green = unripe (a fruit called rotten agrees with neither).",
-        "us/crop below: features (incl. the white balance's share) + model during extraction on a machine with a load",
-        "average of about 9 (pessimistic); see models/ripeness_MODEL_CARD.md for a quieter measurement.",
+        "us/crop below: features (incl. the white balance's share) + model during extraction, on the shared machine",
+        "(other jobs running: pessimistic); see models/ripeness_MODEL_CARD.md for a quieter measurement.",
         "The simulated crops (4285, `--train-sets ...,sim_train`) were part of the training before 2026-12-15; without them",
         "every real-photo score of the LR went up (the rows *shipped with simulated crops*), and the simulated robot has its own",
         "camera-calibrated classifier (models/ripeness_simcam_lr.npz).",
