@@ -263,7 +263,8 @@ def render() -> str:
                 f"the {r['size']} px column ran at {r['actual_size']} px" for r in odd) + ".")
         if not any(r["network"] == "yolov8n-seg" for r in sp["rows"]):
             parts.append("yolov8n-seg was not measured in this run" + (f" ({sp['yolo_error']})" if sp.get("yolo_error") else
-                         " (no `--yolo-python` with ultralytics given)") + ": no figure for it is reported here.")
+                         " (no `--yolo-python` with ultralytics given)") + ": no figure for it is reported here; section "
+                         "\"Segmentation under other lights\" times it against the shipped model in one run.")
         if sp.get("shipped"):
             s = sp["shipped"]
             parts.append(f"Shipped model end to end (`YolactOnnxSegmenter.segment`: resize, network, Fast NMS, masks at "
