@@ -50,9 +50,14 @@ def _start(batch_inputs, big, out):
                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
+def _finished_frames(folder: Path) -> list[Path]:
+    """The per-frame JSON files under their final names (a write in progress is a hidden temporary file)."""
+    return [p for p in folder.glob("*.json") if not p.name.startswith(".")]
+
+
 def _wait_for_frames(proc, folder: Path, n: int) -> None:
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(folder.glob("*.json"))) < n and proc.poll() is None:
+    while time.monotonic() < deadline and len(_finished_frames(folder)) < n and proc.poll() is None:
         time.sleep(0.05)
 
 
@@ -85,8 +90,11 @@ def test_an_interrupted_batch_leaves_whole_files_and_resumes(batch_inputs, big, 
     if sig == signal.SIGINT:
         assert proc.returncode == 130, err
         assert "Traceback" not in err, err
-    written = list((out / "big").glob("*.json"))
+    written = _finished_frames(out / "big")
     assert 3 <= len(written) < big[1], "the interruption came too late to test anything"
+    # a kill may cut a write short: its temporary file is hidden, and the resumed run removes it (_check_resumed)
+    assert all(p.name.startswith(".p2ag-") and ".tmp" in p.name
+               for p in (out / "big").iterdir() if p.name.startswith("."))
     for p in written:  # only whole files: each parses
         assert json.loads(p.read_text())["frame"] == p.stem
     manifest = json.loads((out / "batch_manifest.json").read_text()) if (out / "batch_manifest.json").exists() else {"inputs": {}}
