@@ -131,7 +131,7 @@ def main() -> int:
               "fruit wait for their neighbours (their loss reads `no_clear_approach`), refused targets get their other "
               "approaches, the simulated camera got its calibrated classifier, YOLACT stage 4 and refitted pick models "
               "(pipeline/ideal 14/20, 1 knocked off; stereo 11/20); then the arm approaches and pulls along straight tool "
-              "lines instead of interpolating its joints (which had swung the tool through the plant). "
+              "lines instead of interpolating its joints (which had swung the tool through the plant), with YOLACT stage 5. "
               "Held-out plants and the loss breakdown: section \"Harvest: where the ripe fruit went\".",
               "- Pick-model accuracy is over every map fruit of the first look (fruit not labelled ripe are gated to 0, which "
               "makes most of them easy negatives); `candidates` in the JSON reports the fruit labelled ripe alone."]
