@@ -36,6 +36,12 @@ def easy_plant(seed: int = EASY_SEED):
     return world, robot, planner, vps, gt, max(easy, key=lambda g: g.clearance_m)
 
 
+def true_plan(planner, gt, target, vps):
+    """The planner's plan for ``target`` on the true fruit geometry."""
+    fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
+    return planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+
+
 def test_sim_robot_is_a_robot():
     with SimWorld(generate_plant(1), scene_seed=1, max_size=(320, 240)) as world:
         assert isinstance(SimRobot(world), Robot)
@@ -44,8 +50,7 @@ def test_sim_robot_is_a_robot():
 def test_grasp_of_an_easy_fruit_detaches_it_and_nothing_else():
     world, robot, planner, vps, gt, target = easy_plant()
     try:
-        fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
-        plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+        plan = true_plan(planner, gt, target, vps)
         assert plan.pick and plan.reachable
         assert robot.can_reach([plan.T_base_pregrasp, plan.T_base_grasp])
         before = robot.hw.fruit_center(target.id)
@@ -65,8 +70,7 @@ def test_grasp_of_an_easy_fruit_detaches_it_and_nothing_else():
 def test_an_unreachable_plan_is_refused_without_moving():
     world, robot, planner, vps, gt, target = easy_plant()
     try:
-        fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
-        plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+        plan = true_plan(planner, gt, target, vps)
         far = plan.T_base_grasp.copy()
         far[:3, 3] += [3.0, 0.0, 0.0]
         assert not robot.can_reach([far])
@@ -95,8 +99,7 @@ def test_the_approach_is_a_straight_tool_line_and_a_configuration_change_is_refu
 
     world, robot, planner, vps, gt, target = easy_plant()
     try:
-        fruits = [Fruit(id=g.id, center_base_m=g.center, radius_m=g.radius, label=g.cls, label_probs={}) for g in gt]
-        plan = planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
+        plan = true_plan(planner, gt, target, vps)
         path, why = robot.line_path([plan.T_base_pregrasp, plan.T_base_grasp])
         assert path is not None and why == ""
         a, b = plan.T_base_pregrasp[:3, 3], plan.T_base_grasp[:3, 3]

@@ -99,8 +99,12 @@ def solve_ik(world: "SimWorld", T_target: np.ndarray, site_id: int | None = None
     return best
 
 
-#: How far a link's joint centre must stay from the deck's top and the floor (about a link's radius).
+#: How far a link's joint centre must stay above the floor, and outside the deck's footprint
+#: (about a link's radius).
 LINK_CLEARANCE_M = 0.05
+#: The lowest a link's joint centre may be over the deck: -0.05 m, the rule that held everywhere
+#: before, kept over the deck so that the camera's IK answers there do not change.
+OVER_DECK_MIN_Z = DECK_TOP_Z - 0.03
 
 
 def arm_clear(world: "SimWorld", q: np.ndarray) -> bool:
@@ -115,6 +119,6 @@ def arm_clear(world: "SimWorld", q: np.ndarray) -> bool:
         if z < FLOOR_Z + r:
             return False
         over_deck = DECK_X[0] - r <= x <= DECK_X[1] + r and abs(y) <= DECK_HALF_Y + r
-        if over_deck and z < DECK_TOP_Z - 0.03:
+        if over_deck and z < OVER_DECK_MIN_Z:
             return False
     return True
