@@ -71,9 +71,8 @@ def sim_sources() -> list[Source]:
 #: with the simulated crops added, the LR scored 0.896 on the Laboro val split against 0.914
 #: without them, and the simulated robot has a classifier of its own (models/ripeness_simcam_lr.npz).
 TRAIN_SETS = ["laboro_train", "laboro_extra640", "okng_train"]
-TRAIN_DESCRIPTION = {"laboro_train,laboro_extra640,okng_train": "Laboro train split + extra-640 + OK/NG train split",
-                     "laboro_train,laboro_extra640,okng_train,sim_train": "Laboro train split + extra-640 + OK/NG train split + "
-                                                                           "4285 simulated crops"}
+TRAIN_SET_NAMES = {"laboro_train": "Laboro train split", "laboro_extra640": "extra-640", "okng_train": "OK/NG train split",
+                   "sim_train": "4285 simulated crops"}
 
 
 def train_specs(sets: list[str] | None = None) -> dict[str, tuple[list[Source], str, bool]]:
@@ -164,13 +163,11 @@ def extract(white_balances: list[str], copies: int, refresh: bool = False) -> No
 
 
 def training_data(white_balance: str, copies: int, cached_copies: int, refresh: bool = False,
-                  leave_out: tuple[str, ...] = (), sets: list[str] | None = None) -> tuple[np.ndarray, ...]:
-    """Features, labels and OK/NG flags of the training sets (``sets``, default :data:`TRAIN_SETS`;
-    but ``leave_out``) with their first ``copies`` random lights."""
+                  sets: list[str] | None = None) -> tuple[np.ndarray, ...]:
+    """Features, labels and OK/NG flags of the training sets (``sets``, default :data:`TRAIN_SETS`)
+    with their first ``copies`` random lights."""
     Xs, ys, ds = [], [], []
     for name, spec in train_specs(sets).items():
-        if name in leave_out:
-            continue
         cs = crops(name, spec, white_balance, "none", cached_copies, refresh)
         keep = cs.sources[0]["copy"] <= copies
         Xs.append(cs.features[FEATURES][keep])
@@ -385,7 +382,7 @@ def markdown(res: dict) -> str:
         "Every photo of the Laboro val split (`laboro_split`, 405 crops from the ground-truth masks) and of the OK/NG val",
         "split (`okng_split`, 1001 crops from boxes; OK -> ripe, NG -> rotten) is seen under each fixed light of",
         "`p2ag.colour.ILLUMINANTS` (von Kries gains in linear RGB; `none` is the untouched photo). LR models, trained",
-        "like the shipped ones (" + TRAIN_DESCRIPTION.get(",".join(res.get("train_sets", [])), ", ".join(res.get("train_sets", []))) + "), with a",
+        "like the shipped ones (" + " + ".join(TRAIN_SET_NAMES.get(t, t) for t in res.get("train_sets", [])) + "), with a",
         "per-image white balance before the features (the light estimated outside the fruit: `p2ag.colour`) and/or",
         f"{res['copies']} extra copies of every training photo under random lights (`random_illuminant`). The method",
         "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",

@@ -42,6 +42,14 @@ def true_plan(planner, gt, target, vps):
     return planner.plan(next(f for f in fruits if f.id == target.id), 1.0, fruits, vps)
 
 
+def assert_refused_without_moving(robot, plan, words: str) -> None:
+    """``robot.execute(plan)`` refuses with ``words`` in its reason, and neither moves the arm nor simulates."""
+    q = robot.world.arm_qpos()
+    report = robot.execute(plan)
+    assert report.status == "refused" and words in report.reason, report.reason
+    assert robot.last_pick is None and np.allclose(robot.world.arm_qpos(), q)
+
+
 def test_sim_robot_is_a_robot():
     with SimWorld(generate_plant(1), scene_seed=1, max_size=(320, 240)) as world:
         assert isinstance(SimRobot(world), Robot)
@@ -75,10 +83,7 @@ def test_an_unreachable_plan_is_refused_without_moving():
         far[:3, 3] += [3.0, 0.0, 0.0]
         assert not robot.can_reach([far])
         plan.T_base_pregrasp = far
-        q = robot.world.arm_qpos()
-        report = robot.execute(plan)
-        assert report.status == "refused" and "out of reach" in report.reason
-        assert robot.last_pick is None and np.allclose(robot.world.arm_qpos(), q)
+        assert_refused_without_moving(robot, plan, "out of reach")
     finally:
         world.close()
 
@@ -114,10 +119,7 @@ def test_the_approach_is_a_straight_tool_line_and_a_configuration_change_is_refu
         # the steps halved four times: refused, not swung
         monkeypatch.setattr(sim_robot, "MAX_JOINT_STEP_RAD", steps / 64)
         assert not robot.can_reach([plan.T_base_pregrasp, plan.T_base_grasp])
-        q = robot.world.arm_qpos()
-        report = robot.execute(plan)
-        assert report.status == "refused" and "change its configuration" in report.reason
-        assert robot.last_pick is None and np.allclose(robot.world.arm_qpos(), q)
+        assert_refused_without_moving(robot, plan, "change its configuration")
     finally:
         world.close()
 
