@@ -141,7 +141,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.ship:  # the shipped models white-balance each image now; this benchmark's features do not
         ap.error("the shipped models are made by benchmarks/bench_robustness.py --recipe shades_of_grey:0 --ship "
-                 "(they white-balance each image; see models/ripeness_MODEL_CARD.md)")
+                 "(they white-balance each image; see src/p2ag/models/ripeness_MODEL_CARD.md)")
     if args.from_json:
         write_results(markdown(json.loads(args.from_json.read_text())))
         return
@@ -183,7 +183,7 @@ def main() -> None:
               f"okng {v['okng_val']['accuracy']:.4f} (rot/sound {v['okng_val'].get('rotten_vs_sound', {}).get('accuracy')}) "
               f"sim {v['sim_val']['accuracy']:.4f} {run['model_bytes']} B fit {fit_s:.0f} s", flush=True)
         if args.ship and training == "real+sim" and fs == args.ship_features:
-            path = ROOT / "models" / f"ripeness_{kind}.npz"
+            path = ROOT / "src" / "p2ag" / "models" / f"ripeness_{kind}.npz"
             clf.meta["validation"] = {vn: {"accuracy": v[vn]["accuracy"], "macro_f1": v[vn]["macro_f1"]} for vn in val_names}
             clf.meta["sim_datasets"] = {"train_seeds": [SIM_TRAIN_SEED, SIM_TRAIN_SEED + QS_SEED_OFFSET],
                                         "val_seeds": [SIM_VAL_SEED, SIM_VAL_SEED + QS_SEED_OFFSET],

@@ -80,7 +80,7 @@ def main() -> int:
     lines = [machine_line(), "",
              "`benchmarks/bench_cycle.py` (`p2ag eval harvest`, `p2ag bench`). Plants are seeds "
              f"{args.seed}.. of the procedural greenhouse; the pick models were trained on seeds 1000.. "
-             "(`p2ag train pick`, see models/pick_MODEL_CARD.md). Perception `pipeline` is `p2ag run`'s default "
+             "(`p2ag train pick`, see src/p2ag/models/pick_MODEL_CARD.md). Perception `pipeline` is `p2ag run`'s default "
              "segmenter + classifier as installed at measuring time (named per row); `gt` uses the renderer's masks "
              "and true labels, to separate mapping/decision errors from perception errors.", ""]
     if reports:

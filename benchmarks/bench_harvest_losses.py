@@ -95,7 +95,7 @@ def main() -> int:
               "lines (IK every centimetre, halved near a singularity), a line the arm cannot follow without changing its "
               "configuration is refused, and the arm's links may go below the deck's height in front of the mobile base "
               "(the old rule, no link below the deck's height anywhere, made the IK jump configurations on the way to "
-              "low fruit); the segmenter is YOLACT stage 5 (models/yolact_tomato.md).",
+              "low fruit); the segmenter is YOLACT stage 5 (src/p2ag/models/yolact_tomato.md).",
               "- *wrong picks* in brackets: what the target really was (`wrong_pick_kinds`): a half-ripe fruit the "
               "classifier called ripe, or a ripe fruit the oracle counts out of reach / too big for the gripper.",
               "- *wrong picks*: attempts on a fruit that is not ripe reachable (including ripe fruit that the ground truth "

@@ -3,7 +3,7 @@
 Every photo of the project's Laboro val split (:func:`p2ag.io.splits.laboro_split`) and of the
 OK/NG val split is seen under each fixed illuminant of :data:`p2ag.colour.ILLUMINANTS` (``none``
 is the untouched split); ripeness models are trained the way the shipped ones are (Laboro train
-split + extra-640 + OK/NG train split, models/ripeness_MODEL_CARD.md; ``--train-sets`` adds the
+split + extra-640 + OK/NG train split, src/p2ag/models/ripeness_MODEL_CARD.md; ``--train-sets`` adds the
 simulated crops they were trained with before 2026-12-15)
 and compared:
 
@@ -69,7 +69,7 @@ def sim_sources() -> list[Source]:
 
 #: The crop sets the models are trained on (``--train-sets``). Real photos only since 2026-12-15:
 #: with the simulated crops added, the LR scored 0.896 on the Laboro val split against 0.914
-#: without them, and the simulated robot has a classifier of its own (models/ripeness_simcam_lr.npz).
+#: without them, and the simulated robot has a classifier of its own (src/p2ag/models/ripeness_simcam_lr.npz).
 TRAIN_SETS = ["laboro_train", "laboro_extra640", "okng_train"]
 TRAIN_SET_NAMES = {"laboro_train": "Laboro train split", "laboro_extra640": "extra-640", "okng_train": "OK/NG train split",
                    "sim_train": "4285 simulated crops"}
@@ -77,7 +77,7 @@ TRAIN_SET_NAMES = {"laboro_train": "Laboro train split", "laboro_extra640": "ext
 
 def train_specs(sets: list[str] | None = None) -> dict[str, tuple[list[Source], str, bool]]:
     """name -> (sources, split, ok_ng) of the crop sets a model can be trained on (``sets``, by
-    default the ones in :data:`TRAIN_SETS`; models/ripeness_MODEL_CARD.md)."""
+    default the ones in :data:`TRAIN_SETS`; src/p2ag/models/ripeness_MODEL_CARD.md)."""
     specs = {
         "laboro_train": lambda: [_src("laboro-tomato/train")],
         "laboro_extra640": lambda: [_src("laboro-tomato/extra-640", True)],
@@ -270,7 +270,7 @@ def segmentation(threads: int = 2) -> dict:
 
 
 def ship(kinds: list[str], white_balance: str, copies: int, cached_copies: int, refresh: bool = False) -> list[dict]:
-    """Train the shipped models with the chosen recipe and write models/ripeness_{kind}.npz."""
+    """Train the shipped models with the chosen recipe and write src/p2ag/models/ripeness_{kind}.npz."""
     from p2ag.classification.evaluate import time_model
 
     part = CACHE / "part_shipped.json"
@@ -283,7 +283,7 @@ def ship(kinds: list[str], white_balance: str, copies: int, cached_copies: int, 
         clf.meta["validation"] = {"laboro_val": res["laboro_val"]["none"]["accuracy"], "okng_val": res["okng_val"]["none"]["accuracy"],
                                   "laboro_val_per_illuminant": {k: v["accuracy"] for k, v in res["laboro_val"].items()},
                                   "note": "the white balance and augmentation were chosen on these val splits"}
-        path = ROOT / "models" / f"ripeness_{kind}.npz"
+        path = ROOT / "src" / "p2ag" / "models" / f"ripeness_{kind}.npz"
         nbytes = clf.save(path)
         cs = crops("laboro_val", val_specs()["laboro_val"], white_balance, "none", 0, refresh)
         us = 1e6 * (cs.feature_seconds[FEATURES] / len(cs) + time_model(clf, cs.features[FEATURES]))
@@ -388,10 +388,10 @@ def markdown(res: dict) -> str:
         "was chosen on these val splits: they are tuning data here; the held-out test sets judge.",
         "Red/green: red = ripe or half_ripe, green = unripe (a fruit called rotten agrees with neither).",
         "us/crop below: features (incl. the white balance's share) + model during extraction, on the shared machine",
-        "(other jobs running: pessimistic); see models/ripeness_MODEL_CARD.md for a quieter measurement.",
+        "(other jobs running: pessimistic); see src/p2ag/models/ripeness_MODEL_CARD.md for a quieter measurement.",
         "The simulated crops (4285, `--train-sets ...,sim_train`) were part of the training before 2026-12-15; without them",
         "every real-photo score of the LR went up (the rows *shipped with simulated crops*), and the simulated robot has its own",
-        "camera-calibrated classifier (models/ripeness_simcam_lr.npz).",
+        "camera-calibrated classifier (src/p2ag/models/ripeness_simcam_lr.npz).",
         "",
         "Laboro val ripeness accuracy per light:",
         "",
@@ -448,7 +448,7 @@ def main() -> None:
                     help="comma-separated WHITE_BALANCE:COPIES pairs to compare (COPIES 0 or --copies)")
     ap.add_argument("--kinds", default="lr", help="comma-separated model kinds to compare (lr, svm, knn)")
     ap.add_argument("--recipe", help="WHITE_BALANCE:COPIES: the chosen recipe, for --ship and --calibration")
-    ap.add_argument("--ship", action="store_true", help="write models/ripeness_{lr,svm,knn}.npz trained by --recipe")
+    ap.add_argument("--ship", action="store_true", help="write src/p2ag/models/ripeness_{lr,svm,knn}.npz trained by --recipe")
     ap.add_argument("--calibration", action="store_true", help="measure the calibration recipe on top of --recipe")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison runs")
     ap.add_argument("--previous", type=Path, nargs="+", help="also score the models ripeness_{lr,knn,svm}.npz in these folders "

@@ -1,6 +1,6 @@
 """YOLACT under other lights: Laboro val mask AP50 per fixed illuminant, and forward time against yolov8n-seg.
 
-    .venv/bin/python benchmarks/bench_seg_robustness.py --model shipped=models/yolact_tomato.onnx \
+    .venv/bin/python benchmarks/bench_seg_robustness.py --model shipped=src/p2ag/models/yolact_tomato.onnx \
         [--model NAME=PATH ...] [--ship NAME] [--threads 1] [--yolo-python PY] [--repeats 20] [--notes TEXT]
 
 accuracy: every model segments the project's validation split of laboro-tomato/train (29 photos)
@@ -18,7 +18,7 @@ installed by ``pip install --target DIR --no-deps`` (the yolov8n-seg network is 
 nothing is downloaded).
 
 The "Segmentation under other lights (YOLACT)" section of docs/RESULTS.md is rendered from the
-cache; ``--ship NAME`` marks the model shipped as models/yolact_tomato.onnx.
+cache; ``--ship NAME`` marks the model shipped as src/p2ag/models/yolact_tomato.onnx.
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", action="append", default=[], help="NAME=PATH of a YOLACT ONNX model (repeatable)")
     ap.add_argument("--notes", action="append", default=[], help="NAME=TEXT: how that model was trained (repeatable)")
-    ap.add_argument("--ship", default=None, help="NAME of the model shipped as models/yolact_tomato.onnx")
+    ap.add_argument("--ship", default=None, help="NAME of the model shipped as src/p2ag/models/yolact_tomato.onnx")
     ap.add_argument("--decision", default=None, help="one paragraph on which model is shipped and why")
     ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads")
     ap.add_argument("--speed", action="store_true", help="also time the forward pass (with --yolo-python: against yolov8n-seg)")

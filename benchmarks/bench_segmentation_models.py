@@ -134,7 +134,7 @@ def speed(args) -> dict:
                 rows.append(row)
                 print(row, flush=True)
             del sessions
-    shipped = ROOT / "models" / "yolact_tomato.onnx"
+    shipped = ROOT / "src" / "p2ag" / "models" / "yolact_tomato.onnx"
     imgs = SHARED / "laboro-tomato" / "train" / "images"
     if shipped.exists() and imgs.is_dir():
         from p2ag.io.splits import laboro_split
@@ -215,7 +215,7 @@ def render() -> str:
         parts.append("ms/image is the whole `segment()` on a full-size photo (YOLACT: resize, network, Fast NMS and up to 100 "
                      "masks at score >= 0.05). The model is far from the 0.85 mask AP50 aimed for: it was trained from scratch on "
                      "these two CPU cores, in stages on real photos and then real photos plus simulated plants "
-                     "(models/yolact_tomato.md gives the stages and their minutes); the classical colour baseline is much weaker "
+                     "(src/p2ag/models/yolact_tomato.md gives the stages and their minutes); the classical colour baseline is much weaker "
                      "still on these cluttered greenhouse photos.")
         sims = [(n, acc[f"sim_{n}"]) for n in ("yolact", "classical") if f"sim_{n}" in acc]
         if sims:

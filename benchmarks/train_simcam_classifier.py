@@ -1,4 +1,4 @@
-"""Calibrate the ripeness classifier for the simulated robot's camera: models/ripeness_simcam_lr.npz.
+"""Calibrate the ripeness classifier for the simulated robot's camera: src/p2ag/models/ripeness_simcam_lr.npz.
 
 The harvest loop classifies the crops that its own segmenter cuts, under the simulator's light.
 This script does what a harvester team would do for its own robot: it takes views from the
@@ -78,7 +78,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train", type=Path, default=ROOT / "runs/simcam_train_7200")
     ap.add_argument("--val", type=Path, default=ROOT / "runs/simcam_val_9200")
-    ap.add_argument("--out", type=Path, default=ROOT / "models/ripeness_simcam_lr.npz")
+    ap.add_argument("--out", type=Path, default=ROOT / "src/p2ag/models/ripeness_simcam_lr.npz")
     ap.add_argument("--C", default="10")
     args = ap.parse_args()
     report = {}

@@ -203,7 +203,7 @@ _PERCEPTION_HELP = ("'pipeline' (the default segmenter + ripeness classifier, as
 
 @train_app.command("pick")
 def train_pick(
-    out: Path = typer.Option(Path("models"), "--out", help="Folder for pick_paper.json, pick_extended.json and pick_MODEL_CARD.md."),
+    out: Path = typer.Option(Path("src/p2ag/models"), "--out", help="Folder (default: the shipped models of a checkout) for pick_paper.json, pick_extended.json and pick_MODEL_CARD.md."),
     plants: int = typer.Option(60, "--plants", max=100000, help="Number of simulated training plants (at least 4)."),
     seed: int = typer.Option(1000, "--seed", min=0, max=2**31 - 1, help="First plant seed (keep it away from the evaluation seeds 0..)."),
     perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP + " Comma-separated to mix them: "
@@ -233,7 +233,7 @@ def train_segmenter(
     size: int = typer.Option(384, "--size", min=128, max=1024, help="Network input size in pixels (square; images are stretched to it)."),
     out: Path = typer.Option(..., "--out", help="Run folder: last.pt, best.pt (best validation mask AP) and log.jsonl."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/last.pt (model, optimiser, schedule and time spent)."),
-    init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) or of an exported YOLACT .onnx (e.g. models/yolact_tomato.onnx; its BatchNorm statistics are re-measured on training images) with a fresh schedule."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Start from the weights of this checkpoint (e.g. pretrained on simulated plants) or of an exported YOLACT .onnx (e.g. src/p2ag/models/yolact_tomato.onnx; its BatchNorm statistics are re-measured on training images) with a fresh schedule."),
     classes: str = typer.Option("tomato", "--classes", help="'tomato' (one class-agnostic class) or 'ripeness' (ripe, half_ripe, unripe, rotten)."),
     iters: int = typer.Option(20000, "--iters", min=1, help="Maximum number of iterations."),
     minutes: Optional[float] = typer.Option(None, "--minutes", callback=_positive_finite, help="Time budget in minutes: the learning-rate schedule ends when it is spent."),
@@ -280,7 +280,7 @@ def train_classifier(
     white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit). The shipped models use shades_of_grey."),
     illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
     calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
-    init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped models/ripeness_lr.npz)."),
+    init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped src/p2ag/models/ripeness_lr.npz)."),
     calibrate_strength: float = typer.Option(0.3, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more; 0.3 did best with 24-48 crops of a new camera, README)."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos, or adapt one to your own (--calibrate)."""
@@ -317,7 +317,7 @@ def eval_harvest(
     perception: str = typer.Option("pipeline", "--perception", help=_PERCEPTION_HELP),
     pick_model: str = typer.Option("default", "--pick-model", help="'default' (the better shipped model), 'paper', 'extended', or a pick-model JSON file."),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="Also run the direct baseline (one look from the centre, nearest fruit labelled ripe)."),
-    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the pipeline perception instead of the one calibrated for the simulated camera (models/ripeness_simcam_lr.npz, else the shipped default)."),
+    classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the pipeline perception instead of the one calibrated for the simulated camera (src/p2ag/models/ripeness_simcam_lr.npz, else the shipped default)."),
     pick_threshold: Optional[float] = typer.Option(None, "--pick-threshold", help="Pick probability below which the answer is \"no pick\" (default: the pick model's own threshold)."),
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
@@ -345,7 +345,7 @@ def eval_segmentation(
     annotations: Path = typer.Option(..., "--annotations", help="COCO JSON with instance masks (polygons or RLE) or boxes only (then mask metrics are null)."),
     out: Path = typer.Option(..., "--out", help="Report file (JSON): images, instances, agnostic and ripeness COCO AP, ms_per_image, segmenter."),
     segmenter: str = typer.Option("yolact", "--segmenter", help="'yolact' (ONNX model) or 'classical' (the baseline)."),
-    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped models/yolact_tomato.onnx."),
+    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped src/p2ag/models/yolact_tomato.onnx."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),

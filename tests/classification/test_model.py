@@ -162,7 +162,8 @@ def test_cli_bad_model_exit_2_one_line(tmp_path: Path) -> None:
 
 
 def test_every_shipped_model_loads():
-    from p2ag.classification.model import MODELS_DIR, RipenessClassifier
+    from p2ag.classification.model import RipenessClassifier
+    from p2ag.models import MODELS_DIR
 
     paths = sorted(MODELS_DIR.glob("ripeness_*.npz"))
     assert paths

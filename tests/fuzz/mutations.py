@@ -504,7 +504,7 @@ def _cases() -> list[Case]:
     # --- pick model files (eval harvest refuses them before simulating anything)
     def pick_case(change):
         def fn(root, out):
-            from p2ag.decision.pick import MODELS_DIR
+            from p2ag.models import MODELS_DIR
 
             data = json.loads((MODELS_DIR / "pick_paper.json").read_text())
             text = change(data)

@@ -3,7 +3,7 @@
 Public API (used by :mod:`p2ag.pipeline`)::
 
     from p2ag.classification import RipenessClassifier
-    clf = RipenessClassifier.load(path)          # None -> the shipped default models/ripeness_lr.npz
+    clf = RipenessClassifier.load(path)          # None -> the shipped default src/p2ag/models/ripeness_lr.npz
     labels, probs = clf.predict(rgb, instances)  # list[str] from p2ag.LABELS, float (N, 4)
     clf.name                                     # e.g. "lr-raw16"
 

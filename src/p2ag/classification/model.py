@@ -49,6 +49,7 @@ from p2ag.classification.features import feature_dim, instance_features
 from p2ag.colour import WHITE_BALANCES
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import check_regular_file, loads_strict
+from p2ag.models import MODELS_DIR
 from p2ag.types import Instances
 
 FORMAT = "p2ag-ripeness-v1"
@@ -56,7 +57,6 @@ FORMAT_V2 = "p2ag-ripeness-v2"  # v1 + ``white_balance``; written only when it i
 FORMATS = (FORMAT, FORMAT_V2)
 GATE_PREFIX = "gate__"
 KINDS = ("lr", "svm", "knn")
-MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
 DEFAULT_MODEL = MODELS_DIR / "ripeness_lr.npz"
 
 
@@ -358,7 +358,7 @@ class RipenessClassifier:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "RipenessClassifier":
-        """Read a model file (``None``: the shipped default, models/ripeness_lr.npz)."""
+        """Read a model file (``None``: the shipped default, src/p2ag/models/ripeness_lr.npz)."""
         path = DEFAULT_MODEL if path is None else Path(path)
         hint = " (the shipped default; train one with `p2ag train classifier`)" if path == DEFAULT_MODEL else ""
         check_regular_file(path, f"ripeness model file not found{hint}", "ripeness model")

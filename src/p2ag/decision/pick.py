@@ -28,6 +28,7 @@ import numpy as np
 from p2ag.decision.grasp import GraspCandidate, GraspPlanner
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import read_json
+from p2ag.models import MODELS_DIR
 from p2ag.types import Fruit, HarvestPlan
 
 PAPER_FEATURES: tuple[str, ...] = ("depth_m", "width_m", "area_px")
@@ -35,7 +36,7 @@ EXTENDED_FEATURES: tuple[str, ...] = PAPER_FEATURES + ("p_ripe", "radius_m", "vi
 GRASP_RADIUS_RANGE_M = (0.0125, 0.05)  # fruit radii the two-finger gripper holds
 ALL_FEATURES = EXTENDED_FEATURES
 MODEL_FORMAT = "p2ag-pick-model/1"
-MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+
 DEFAULT_MODEL_NAMES = {"paper": "pick_paper.json", "extended": "pick_extended.json"}
 
 

@@ -36,7 +36,7 @@ from p2ag.decision.grasp import GraspConfig
 from p2ag.errors import InputError
 from p2ag.geometry.measure import measure
 from p2ag.harvest.records import PickReport
-from p2ag.classification.model import MODELS_DIR
+from p2ag.models import MODELS_DIR
 from p2ag.pipeline import FrameResult, Pipeline
 from p2ag.sim.build import _ALT_QPOS, GRIPPER_OPEN_M, READY_QPOS
 from p2ag.sim.gl import mujoco
@@ -50,7 +50,7 @@ LINE_STEP_M = 0.01
 #: A joint that moves more than this between neighbouring waypoints means a change of configuration.
 MAX_JOINT_STEP_RAD = 0.25
 #: The ripeness classifier calibrated for the simulated robot's camera and light (trained on its own
-#: quarter-sphere views of plants that no evaluation uses; models/ripeness_MODEL_CARD.md). The
+#: quarter-sphere views of plants that no evaluation uses; src/p2ag/models/ripeness_MODEL_CARD.md). The
 #: pipeline on this robot uses it when it is shipped, as a harvester team would calibrate theirs.
 CAMERA_CLASSIFIER = MODELS_DIR / "ripeness_simcam_lr.npz"
 

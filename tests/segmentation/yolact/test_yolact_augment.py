@@ -136,7 +136,7 @@ def test_training_continues_from_the_shipped_onnx(tmp_path):
     from pathlib import Path
 
     torch = pytest.importorskip("torch")
-    shipped = Path(__file__).resolve().parents[3] / "models" / "yolact_tomato.onnx"
+    shipped = Path(__file__).resolve().parents[3] / "src" / "p2ag" / "models" / "yolact_tomato.onnx"
     if not shipped.exists():
         pytest.skip("no shipped model")
     from p2ag.segmentation.yolact.data import parse_spec

@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("onnx")
 
 REPO = Path(__file__).resolve().parents[3]
-SHIPPED = REPO / "models" / "yolact_tomato.onnx"
+SHIPPED = REPO / "src" / "p2ag" / "models" / "yolact_tomato.onnx"
 
 
 def _image(seed: int = 0, h: int = 300, w: int = 400) -> np.ndarray:

@@ -11,7 +11,7 @@ import pytest
 from p2ag.io.splits import laboro_split
 
 REPO = Path(__file__).resolve().parents[3]
-SHIPPED = REPO / "models" / "yolact_tomato.onnx"
+SHIPPED = REPO / "src" / "p2ag" / "models" / "yolact_tomato.onnx"
 
 
 def test_laboro_val_split_loader(shared_data):

@@ -9,9 +9,10 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import check_regular_file, loads_strict
+from p2ag.models import shipped_path
 from p2ag.types import Instances
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[4] / "models" / "yolact_tomato.onnx"
+DEFAULT_MODEL = shipped_path("yolact_tomato.onnx")
 from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 
 
@@ -22,7 +23,7 @@ def default_model_path() -> Path:
 class YolactOnnxSegmenter:
     """The YOLACT segmenter on onnxruntime.
 
-    ``model_path`` None means the shipped default (models/yolact_tomato.onnx). ``threads`` sets
+    ``model_path`` None means the shipped default (src/p2ag/models/yolact_tomato.onnx). ``threads`` sets
     onnxruntime's intra-op threads (None: its default). ``score_threshold`` None takes the one
     stored in the model; lower it (e.g. 0.05) to compute AP.
     """
