@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from p2ag.errors import InputError
-from p2ag.types import CameraIntrinsics, Frame
+from p2ag.types import MAX_TRANSLATION_M, CameraIntrinsics, Frame
 
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
@@ -172,15 +172,32 @@ class TfBuffer:
     def __init__(self, extrapolation_s: float = TF_EXTRAPOLATION_S):
         self.edges: dict[str, _Edge] = {}
         self.extrapolation_ns = int(extrapolation_s * 1e9)
+        self.skipped: dict[str, int] = {}  # why a transform was left out -> how many (see :meth:`notes`)
+
+    def _skip(self, why: str) -> None:
+        self.skipped[why] = self.skipped.get(why, 0) + 1
 
     def add(self, parent: str, child: str, stamp_ns: int, translation: Iterable[float], quat_xyzw: Iterable[float], static: bool = False) -> None:
+        """Add one sample of the edge parent -> child. A sample that is no rigid transform (NaN or
+        infinite numbers, a zero quaternion, a translation beyond MAX_TRANSLATION_M) or whose child is
+        its own parent is left out and counted in :attr:`skipped`; the edge keeps its good samples."""
         parent, child = _frame_id(parent), _frame_id(child)
+        t, q = np.asarray(list(translation), dtype=np.float64), np.asarray(list(quat_xyzw), dtype=np.float64)
+        if parent == child:
+            self._skip(f"transform from a frame to itself ('{child}')")
+            return
+        with np.errstate(all="ignore"):
+            q_norm = float(np.linalg.norm(q / np.max(np.abs(q)))) if np.all(np.isfinite(q)) and np.any(q) else 0.0
+        if not (t.shape == (3,) and q.shape == (4,) and np.all(np.isfinite(t)) and q_norm > 1e-9):
+            self._skip("transform with NaN/infinite numbers or a zero quaternion")
+            return
+        if np.any(np.abs(t) > MAX_TRANSLATION_M):
+            self._skip(f"transform with a translation beyond {MAX_TRANSLATION_M:g} m")
+            return
+        q = q / np.max(np.abs(q))  # no overflow in the norms taken later
         edge = self.edges.get(child)
         if edge is None or edge.parent != parent or edge.static != static:
             edge = self.edges[child] = _Edge(parent, static)
-        t, q = np.asarray(list(translation), dtype=np.float64), np.asarray(list(quat_xyzw), dtype=np.float64)
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q)) and np.linalg.norm(q) > 1e-9):
-            return
         if static:
             edge.stamps, edge.translations, edge.quaternions = [stamp_ns], [t], [q]
             return
@@ -189,12 +206,18 @@ class TfBuffer:
         edge.translations.insert(i, t)
         edge.quaternions.insert(i, q)
 
+    def notes(self) -> list[str]:
+        """One line per kind of transform that was left out."""
+        return [f"{n} /tf or /tf_static {why} skipped" for why, n in sorted(self.skipped.items())]
+
     def add_message(self, msg: Any, static: bool) -> None:
         for tr in msg.transforms:
             tt, rr = tr.transform.translation, tr.transform.rotation
             self.add(tr.header.frame_id, tr.child_frame_id, _ns(tr.header.stamp), (tt.x, tt.y, tt.z), (rr.x, rr.y, rr.z, rr.w), static)
 
     def _edge_at(self, edge: _Edge, stamp_ns: int) -> np.ndarray | None:
+        if not edge.stamps:
+            return None
         if edge.static or len(edge.stamps) == 1:
             if not edge.static and abs(stamp_ns - edge.stamps[0]) > self.extrapolation_ns:
                 return None
@@ -209,18 +232,26 @@ class TfBuffer:
         t = (1 - a) * edge.translations[i - 1] + a * edge.translations[i]
         return _T(t, quat_slerp(edge.quaternions[i - 1], edge.quaternions[i], a))
 
-    def _to_root(self, frame: str, stamp_ns: int) -> dict[str, np.ndarray] | None:
-        """T_ancestor_frame for the frame and each of its ancestors (None where an edge has no sample)."""
+    def _to_root(self, frame: str, stamp_ns: int) -> dict[str, np.ndarray]:
+        """T_ancestor_frame for the frame and each of its ancestors (up to an edge with no sample then).
+
+        A chain that comes back to a frame already on it (a cycle of any length) is an InputError."""
         chain = {frame: np.eye(4)}
+        path = [frame]
         T, cur = np.eye(4), frame
-        while cur in self.edges and len(chain) <= len(self.edges):
+        while cur in self.edges:
             edge = self.edges[cur]
             T_parent_cur = self._edge_at(edge, stamp_ns)
             if T_parent_cur is None:
                 return chain
+            if edge.parent in chain:
+                loop = path[path.index(edge.parent):] + [edge.parent]
+                raise InputError(f"the TF tree has a cycle ({' -> '.join(reversed(loop))}): a frame may have one parent "
+                                 "and no frame may be its own ancestor")
             T = T_parent_cur @ T
             cur = edge.parent
             chain[cur] = T
+            path.append(cur)
         return chain
 
     def lookup(self, target: str, source: str, stamp_ns: int) -> np.ndarray | None:
@@ -272,8 +303,24 @@ def _open_reader(path: Path):
     return reader
 
 
+def _messages(reader, where: str | Path, **query):
+    """``reader.messages(**query)``; a storage fault met while reading (a truncated or damaged
+    database, a chunk that does not decompress) is an InputError naming the bag."""
+    it = reader.messages(**query)
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - any storage fault is a bad bag for the user
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise InputError(f"cannot be read as a bag: damaged while reading its messages ({type(exc).__name__}: {first[:120]})",
+                             where) from None
+        yield item
+
+
 def _first(reader, conns, where: str):
-    for conn, _, raw in reader.messages(connections=conns):
+    for conn, _, raw in _messages(reader, where, connections=conns):
         return _deser(reader, raw, conn.msgtype, where)
     return None
 
@@ -354,7 +401,7 @@ class BagFrames:
         conns = list(topics[rgb_topic].connections) + [c for t, i in topics.items() if i.msgtype == TF_MESSAGE for c in i.connections]
         if depth_topic:
             conns += list(topics[depth_topic].connections)
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        for conn, log_ns, raw in _messages(reader, path, connections=conns):
             if conn.id in tf_conns:
                 tf.add_message(_deser(reader, raw, conn.msgtype, _where(path, conn.topic)), static=tf_conns[conn.id])
                 continue
@@ -392,9 +439,13 @@ class BagFrames:
 
         poses: dict[str, np.ndarray] = {}
         for name, m in zip(names, colour):
-            T = tf.lookup(base_frame, m.frame_id, m.stamp_ns)
+            try:
+                T = tf.lookup(base_frame, m.frame_id, m.stamp_ns)
+            except InputError as exc:
+                raise InputError(exc.fault, _where(path, "/tf")) from None
             if T is not None:
                 poses[name] = T
+        notes += [f"{path}: {n}" for n in tf.notes()]
         if not poses:
             have = ", ".join(tf.frames) or "none"
             notes.append(f"{path}: no TF chain from '{base_frame}' to '{colour[0].frame_id}' (frames in /tf, /tf_static: {have}; "
@@ -447,7 +498,7 @@ class BagFrames:
 
     def _read(self, reader, topic: str, m: _Msg):
         conns = reader.topics[topic].connections
-        for k, (conn, _, raw) in enumerate(reader.messages(connections=conns, start=m.log_ns, stop=m.log_ns + 1)):
+        for k, (conn, _, raw) in enumerate(_messages(reader, self.path, connections=conns, start=m.log_ns, stop=m.log_ns + 1)):
             if k == m.nth:
                 return conn, _deser(reader, raw, conn.msgtype, _where(self.path, topic))
         raise InputError("message disappeared while reading (bag changed?)", _where(self.path, topic))
