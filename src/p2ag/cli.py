@@ -77,6 +77,7 @@ def run(
     camera_info_topic: Optional[str] = _BAG_OPTIONS["camera_info_topic"],
     base_frame: Optional[str] = _BAG_OPTIONS["base_frame"],
     max_dt: Optional[float] = _BAG_OPTIONS["max_dt"],
+    depth_camera_info_topic: Optional[str] = typer.Option(None, "--depth-camera-info-topic", help="--bag: CameraInfo of a depth image in its own frame (not aligned to colour), default: the one beside the depth topic; the depth is then registered into the colour camera through /tf."),
     out_bag: Optional[Path] = typer.Option(None, "--out-bag", help="Also write the detections as a new ROS 2 bag folder (MCAP): /p2ag/detections_3d, /p2ag/detections_2d, /p2ag/markers, /p2ag/overlay."),
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): images, depth, points under each camera pose, fruits. Open it with `rerun FILE.rrd`."),
     allow_corrupt_jpeg: bool = typer.Option(False, "--allow-corrupt-jpeg", help="Accept JPEGs whose decoder reports corrupt data (the damaged part decodes grey); by default such a file stops the run."),
@@ -87,7 +88,7 @@ def run(
     if not out.strip():
         raise InputError("--out must name a folder, got ''")
     run_command(Path(out), frames_dir=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
-                base_frame=base_frame, max_dt_s=max_dt, out_bag=out_bag, rerun_path=rerun, segmenter=segmenter, model_path=model,
+                base_frame=base_frame, max_dt_s=max_dt, depth_camera_info_topic=depth_camera_info_topic, out_bag=out_bag, rerun_path=rerun, segmenter=segmenter, model_path=model,
                 classifier_path=classifier, classify=not no_classifier, threads=threads, overlays=overlays,
                 allow_corrupt_jpeg=allow_corrupt_jpeg)
 

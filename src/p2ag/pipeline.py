@@ -243,6 +243,7 @@ def run_command(
     camera_info_topic: str | None = None,
     base_frame: str | None = None,
     max_dt_s: float | None = None,
+    depth_camera_info_topic: str | None = None,
     out_bag: Path | None = None,
     rerun_path: Path | None = None,
     allow_corrupt_jpeg: bool = False,
@@ -252,6 +253,8 @@ def run_command(
     ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
     before anything is written."""
     check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
+    if frames_dir is not None and depth_camera_info_topic is not None:
+        raise InputError("--depth-camera-info-topic: only with --bag")
     sinks: list[Callable[[], Any]] = []
     if out_bag is not None:
         from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
@@ -268,5 +271,5 @@ def run_command(
     from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames
 
     source = BagFrames.open(bag, rgb_topic, depth_topic, camera_info_topic, base_frame or "base_link",
-                            DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s)
+                            DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s, depth_camera_info_topic=depth_camera_info_topic)
     return run_frames(source, out_dir, sinks=sinks, input_path=Path(bag), **run_kwargs)

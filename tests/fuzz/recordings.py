@@ -164,8 +164,10 @@ def bag_cases() -> list[Case]:
 
     for cid, fn in (("nan", set_k(0, math.nan)), ("zero", set_k(slice(None), 0.0)),
                     ("1e300", set_k(0, 1e300)), ("width_0", lambda i: setattr(i, "width", 0)),
-                    ("distortion_unknown", lambda i: setattr(i, "distortion_model", "my_lens"))):
-        add(cid, "bag_camera_info", lambda bag, out, fn=fn: rewrite_bag(bag, _info(fn)), "either" if cid in ("1e300", "distortion_unknown") else "reject")
+                    ("distortion_unknown", lambda i: (setattr(i, "distortion_model", "my_lens"), setattr(i, "d", np.array([0.1, 0, 0, 0, 0.0])))),
+                    ("distortion_nan", lambda i: setattr(i, "d", np.array([math.nan, 0, 0, 0, 0.0]))),
+                    ("distortion_huge", lambda i: setattr(i, "d", np.array([1e300, 0, 0, 0, 0.0])))):
+        add(cid, "bag_camera_info", lambda bag, out, fn=fn: rewrite_bag(bag, _info(fn)), "either" if cid == "1e300" else "reject")
 
     # --- images that lie
     for cid, fn in (
@@ -180,6 +182,10 @@ def bag_cases() -> list[Case]:
         lambda bag, out: rewrite_bag(bag, _image("depth", lambda msg, m: setattr(msg, "step", 2) or msg)), "reject")
     add("depth_nan", "bag_depth", lambda bag, out: rewrite_bag(bag, _image("depth", _depth_f32(math.nan))), "fine")
     add("depth_inf", "bag_depth", lambda bag, out: rewrite_bag(bag, _image("depth", _depth_f32(math.inf))), "fine")
+    def own_frame(msg, m):
+        msg.header.frame_id = "camera_depth_optical_frame"
+        return msg
+    add("depth_own_frame_no_info", "bag_depth", lambda bag, out: rewrite_bag(bag, _image("depth", own_frame)), "reject")
     add("far_future_stamp", "bag_stamp", lambda bag, out: rewrite_bag(bag, _stamp(2**31 - 1)), "fine")
 
     # --- hostile /tf

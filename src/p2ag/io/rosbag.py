@@ -28,6 +28,8 @@ import cv2
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.geometry.distortion import Lens
+from p2ag.io.registration import MAX_BASELINE_M, ColourDepthGeometry
 from p2ag.types import MAX_TRANSLATION_M, CameraIntrinsics, Frame
 
 IMAGE = "sensor_msgs/msg/Image"
@@ -357,6 +359,8 @@ class BagFrames:
     poses: dict[str, np.ndarray] = field(default_factory=dict)
     has_depth: bool = False
     _notes: list[str] = field(default_factory=list)
+    geometry: ColourDepthGeometry | None = None  # undistortion and depth registration (io/registration.py)
+    T_colour_depth: list[np.ndarray | None] = field(default_factory=list)  # per colour frame, when depth is registered
     _reader: Any = field(default=None, repr=False)
     _finalizer: Any = field(default=None, repr=False)
 
@@ -364,18 +368,19 @@ class BagFrames:
     @classmethod
     def open(cls, path: str | Path, rgb_topic: str | None = None, depth_topic: str | None = None,
              camera_info_topic: str | None = None, base_frame: str = "base_link",
-             max_dt_s: float = DEFAULT_MAX_DT_S) -> "BagFrames":
+             max_dt_s: float = DEFAULT_MAX_DT_S, depth_camera_info_topic: str | None = None) -> "BagFrames":
         path = Path(path)
         if not (max_dt_s >= 0):
             raise InputError(f"--max-dt must be zero or more seconds, got {max_dt_s}")
         reader = _open_reader(path)
         try:
-            return cls._index(reader, path, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
+            return cls._index(reader, path, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s, depth_camera_info_topic)
         finally:
             reader.close()
 
     @classmethod
-    def _index(cls, reader, path: Path, rgb_topic, depth_topic, camera_info_topic, base_frame: str, max_dt_s: float) -> "BagFrames":
+    def _index(cls, reader, path: Path, rgb_topic, depth_topic, camera_info_topic, base_frame: str, max_dt_s: float,
+               depth_camera_info_topic: str | None = None) -> "BagFrames":
         topics = reader.topics
         rgb_topic, rgb_type = _pick_colour(reader, path, topics, rgb_topic)
         depth_topic = _pick_depth(reader, path, topics, depth_topic)
@@ -387,9 +392,8 @@ class BagFrames:
             raise InputError("CameraInfo topic has no messages", info_where)
         camera = camera_from_info(info, info_where)
         notes: list[str] = []
-        dist = np.asarray(getattr(info, "d", getattr(info, "D", [])), dtype=np.float64)
-        if dist.size and np.any(np.abs(dist) > 1e-6):
-            notes.append(f"{info_where}: CameraInfo has non-zero distortion; p2ag uses K and treats the images as undistorted")
+        geometry = _geometry(reader, path, topics, info, info_topic, camera, rgb_topic, depth_topic, depth_camera_info_topic)
+        notes += geometry.notes(str(path))
 
         tf = TfBuffer()
         tf_conns = {c.id: t == "/tf_static" for t, i in topics.items() if i.msgtype == TF_MESSAGE for c in i.connections}
@@ -418,9 +422,11 @@ class BagFrames:
             else:
                 msg = _deser(reader, raw, conn.msgtype, depth_where)
                 d = decode_depth(msg, depth_where)
-                if (d.shape[1], d.shape[0]) != camera.size:
-                    raise InputError(f"depth is {d.shape[1]}x{d.shape[0]} but the colour image is {camera.width}x{camera.height} "
-                                     "(depth must be aligned to colour)", depth_where)
+                if (d.shape[1], d.shape[0]) != geometry.depth_size:
+                    want = geometry.depth_size
+                    raise InputError(f"depth is {d.shape[1]}x{d.shape[0]} but " + (
+                        f"its CameraInfo says {want[0]}x{want[1]}" if geometry.registers else
+                        f"the colour image is {want[0]}x{want[1]} (and the depth's frame_id is the colour's)"), depth_where)
                 depth.append(_Msg(log_ns, nth, _ns(msg.header.stamp), _frame_id(msg.header.frame_id)))
         if not colour:
             raise InputError("colour topic has no messages", rgb_where)
@@ -446,6 +452,10 @@ class BagFrames:
             if T is not None:
                 poses[name] = T
         notes += [f"{path}: {n}" for n in tf.notes()]
+        T_colour_depth: list[np.ndarray | None] = []
+        if geometry.registers:
+            for m, dm in zip(colour, depth_msgs):
+                T_colour_depth.append(None if dm is None else _depth_to_colour(tf, path, m, dm))
         if not poses:
             have = ", ".join(tf.frames) or "none"
             notes.append(f"{path}: no TF chain from '{base_frame}' to '{colour[0].frame_id}' (frames in /tf, /tf_static: {have}; "
@@ -454,7 +464,7 @@ class BagFrames:
             notes.append(f"{len(names) - len(poses)} of {len(names)} frame(s) have no TF chain from '{base_frame}' at their stamp: "
                          "their xyz_base_m is null")
         return cls(path, camera, names, rgb_topic, topics[rgb_topic].msgtype, depth_topic, info_topic, base_frame,
-                   colour, depth_msgs, poses, bool(depth_topic), notes)
+                   colour, depth_msgs, poses, bool(depth_topic), notes, geometry, T_colour_depth)
 
     # ------------------------------------------------------------------ the FrameFolder interface
     def notes(self) -> list[str]:
@@ -512,7 +522,67 @@ class BagFrames:
         if self.depth_topic and dm is not None:  # a colour frame without a depth partner runs without depth
             _, dmsg = self._read(reader, self.depth_topic, dm)
             depth = decode_depth(dmsg, _where(self.path, self.depth_topic))
+            if self.geometry is not None:
+                depth = self.geometry.depth(depth, self.T_colour_depth[i] if self.geometry.registers else None)
+        if self.geometry is not None:
+            rgb = self.geometry.rgb(rgb)
         return Frame(rgb=rgb, camera=self.camera, depth_m=depth, T_base_cam=self.poses.get(name), name=name)
+
+
+def lens_from_info(msg: Any, where: str) -> Lens | None:
+    """The distortion of a CameraInfo (``distortion_model`` and ``D``; ROS 1 ``D``), None when it has none."""
+    model = getattr(msg, "distortion_model", "") or ""
+    d = getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", [])
+    return Lens.from_model(model, [] if d is None else d, where)
+
+
+def _geometry(reader, path: Path, topics: dict, info: Any, info_topic: str, camera: CameraIntrinsics, rgb_topic: str,
+              depth_topic: str | None, depth_info_topic: str | None) -> ColourDepthGeometry:
+    """The colour lens, and whether depth is in its own frame (another frame_id or size than colour):
+    then its CameraInfo (``depth_info_topic`` or the one beside the depth topic) too."""
+    colour_lens = lens_from_info(info, _where(path, info_topic))
+    if depth_info_topic is not None:
+        _check_named(path, topics, depth_info_topic, (CAMERA_INFO,), "--depth-camera-info-topic")
+    if not depth_topic:
+        return ColourDepthGeometry(camera, colour_lens)
+    first_rgb = _first(reader, topics[rgb_topic].connections, _where(path, rgb_topic))
+    first_depth = _first(reader, topics[depth_topic].connections, _where(path, depth_topic))
+    if first_rgb is None or first_depth is None:
+        return ColourDepthGeometry(camera, colour_lens)
+    colour_frame, depth_frame = _frame_id(first_rgb.header.frame_id), _frame_id(first_depth.header.frame_id)
+    same_size = (int(first_depth.width), int(first_depth.height)) == camera.size
+    if depth_info_topic is None and colour_frame == depth_frame and same_size:
+        return ColourDepthGeometry(camera, colour_lens)  # aligned to colour
+    if depth_info_topic is None:
+        beside = f"{depth_topic.rsplit('/', 1)[0]}/camera_info"
+        if beside not in topics or topics[beside].msgtype != CAMERA_INFO:
+            why = (f"its frame '{depth_frame}' is not the colour's '{colour_frame}'" if colour_frame != depth_frame else
+                   f"it is {first_depth.width}x{first_depth.height}, the colour image {camera.width}x{camera.height}")
+            raise InputError(f"depth is not aligned to colour ({why}) and there is no {beside} to register it with; "
+                             "set --depth-camera-info-topic", _where(path, depth_topic))
+        depth_info_topic = beside
+    where = _where(path, depth_info_topic)
+    dinfo = _first(reader, topics[depth_info_topic].connections, where)
+    if dinfo is None:
+        raise InputError("CameraInfo topic has no messages", where)
+    return ColourDepthGeometry(camera, colour_lens, camera_from_info(dinfo, where), lens_from_info(dinfo, where))
+
+
+def _depth_to_colour(tf: TfBuffer, path: Path, colour: _Msg, depth: _Msg) -> np.ndarray:
+    """T_colour_depth at the depth image's stamp, or one InputError when /tf has no such chain."""
+    try:
+        T = tf.lookup(colour.frame_id, depth.frame_id, depth.stamp_ns)
+    except InputError as exc:
+        raise InputError(exc.fault, _where(path, "/tf")) from None
+    if T is None:
+        have = ", ".join(tf.frames) or "none"
+        raise InputError(f"depth is in frame '{depth.frame_id}' and colour in '{colour.frame_id}', but /tf and /tf_static have "
+                         f"no transform between them at {depth.stamp_ns} ns (frames: {have}); it is needed to register the depth "
+                         "into the colour camera", path)
+    if np.linalg.norm(T[:3, 3]) > MAX_BASELINE_M:
+        raise InputError(f"the transform from depth frame '{depth.frame_id}' to colour frame '{colour.frame_id}' is "
+                         f"{np.linalg.norm(T[:3, 3]):.3g} m long: not one camera's sensors", _where(path, "/tf"))
+    return T
 
 
 def pair_by_stamp(colour_ns: list[int], depth_ns: list[int], max_dt_s: float) -> list[int | None]:
