@@ -81,16 +81,43 @@ def run(
     out_bag: Optional[Path] = typer.Option(None, "--out-bag", help="Also write the detections as a new ROS 2 bag folder (MCAP): /p2ag/detections_3d, /p2ag/detections_2d, /p2ag/markers, /p2ag/overlay."),
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): images, depth, points under each camera pose, fruits. Open it with `rerun FILE.rrd`."),
     allow_corrupt_jpeg: bool = typer.Option(False, "--allow-corrupt-jpeg", help="Accept JPEGs whose decoder reports corrupt data (the damaged part decodes grey); by default such a file stops the run."),
+    realsense: Optional[str] = typer.Option(None, "--realsense", metavar="[SERIAL]", help="Read a RealSense camera live (pyrealsense2: pip install 'p2ag[realsense]'): the first one connected, or the one with this serial number. Frames are processed as they arrive, dropped while p2ag is behind; Ctrl-C ends the run with a complete output."),
+    realsense_file: Optional[Path] = typer.Option(None, "--realsense-file", help="Play back a librealsense recording (.db3, or the RealSense Viewer's older .bag) in real time, as --realsense reads a camera."),
+    realsense_align: str = typer.Option("librealsense", "--realsense-align", help="--realsense*: align depth to colour with librealsense's align block ('librealsense') or with p2ag's registration ('p2ag')."),
+    all_frames: bool = typer.Option(False, "--all-frames", help="--realsense-file: play the recording as fast as p2ag processes it, dropping no frame (default: real time, as the camera delivered it)."),
+    max_frames: Optional[int] = typer.Option(None, "--max-frames", help="--realsense*: stop after this many processed frames."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="--realsense*: stop after this many seconds."),
+    width: int = typer.Option(640, "--width", help="--realsense: stream width in pixels (colour and depth)."),
+    height: int = typer.Option(480, "--height", help="--realsense: stream height in pixels."),
+    fps: int = typer.Option(30, "--fps", help="--realsense: frames per second the camera streams."),
+    foxglove: Optional[str] = typer.Option(None, "--foxglove", metavar="[HOST:]PORT", help="Serve the run live to the Foxglove app (WebSocket, foxglove-sdk: pip install 'p2ag[foxglove]'): overlay image, 3D detections and markers. Binds 127.0.0.1 unless HOST is given."),
 ) -> None:
-    """Segment, classify and measure every tomato in each frame of a frame folder or a ROS bag."""
-    from p2ag.pipeline import run_command
-
+    """Segment, classify and measure every tomato in each frame of a frame folder, a ROS bag or a RealSense stream."""
     if not out.strip():
         raise InputError("--out must name a folder, got ''")
+    common = dict(segmenter=segmenter, model_path=model, classifier_path=classifier, classify=not no_classifier, threads=threads,
+                  overlays=overlays)
+    if realsense is not None or realsense_file is not None:
+        from p2ag.pipeline import make_sinks
+        from p2ag.stream import check_realsense_inputs, run_realsense
+
+        check_realsense_inputs(realsense, realsense_file, frames=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic,
+                               camera_info_topic=camera_info_topic, max_dt=max_dt, depth_camera_info_topic=depth_camera_info_topic,
+                               allow_corrupt_jpeg=allow_corrupt_jpeg or None)
+        sinks = make_sinks(out_bag, rerun, base_frame, foxglove)
+        run_realsense(Path(out), serial=realsense or None, file=realsense_file, align=realsense_align, all_frames=all_frames,
+                      width=width, height=height, fps=fps, max_frames=max_frames, duration_s=duration, sinks=sinks,
+                      log=_stderr, **common)
+        return
+    from p2ag.pipeline import run_command
+
+    given = [f for f, v in (("--realsense-align", realsense_align != "librealsense"), ("--all-frames", all_frames),
+                            ("--max-frames", max_frames), ("--duration", duration)) if v]
+    if given:
+        raise InputError(f"{', '.join(given)}: only with --realsense or --realsense-file")
     run_command(Path(out), frames_dir=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
-                base_frame=base_frame, max_dt_s=max_dt, depth_camera_info_topic=depth_camera_info_topic, out_bag=out_bag, rerun_path=rerun, segmenter=segmenter, model_path=model,
-                classifier_path=classifier, classify=not no_classifier, threads=threads, overlays=overlays,
-                allow_corrupt_jpeg=allow_corrupt_jpeg)
+                base_frame=base_frame, max_dt_s=max_dt, depth_camera_info_topic=depth_camera_info_topic, out_bag=out_bag,
+                rerun_path=rerun, allow_corrupt_jpeg=allow_corrupt_jpeg, foxglove=foxglove, **common)
 
 
 # ----------------------------------------------------------------------------- plan
@@ -418,6 +445,20 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+OPTIONAL_VALUE = {"--realsense": ""}
+"""Options whose value may be left out (``--realsense`` alone: the first camera)."""
+
+
+def _optional_values(args: list[str]) -> list[str]:
+    """Give each option of :data:`OPTIONAL_VALUE` its default value when none follows it."""
+    out: list[str] = []
+    for i, a in enumerate(args):
+        out.append(a)
+        if a in OPTIONAL_VALUE and (i + 1 == len(args) or args[i + 1].startswith("-")):
+            out.append(OPTIONAL_VALUE[a])
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``p2ag`` command."""
     import signal
@@ -432,7 +473,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError:  # not the main thread (main() called from a thread): keep the default
         previous = None
     try:
-        rc = app(args=argv, prog_name="p2ag", standalone_mode=False)
+        rc = app(args=_optional_values(sys.argv[1:] if argv is None else list(argv)), prog_name="p2ag", standalone_mode=False)
     except click_exceptions.NoArgsIsHelpError as exc:  # `p2ag` or `p2ag train` alone: the help
         _stderr(exc.format_message())
         sys.exit(2)

@@ -169,7 +169,6 @@ def run_frames(
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from p2ag.io.overlay import draw_overlay
     from p2ag.io.run_output import RunOutput
 
     console = Console(stderr=True)
@@ -196,18 +195,10 @@ def run_frames(
                 progress.update(task, description=escape(name))
                 frame = source.load(name)
                 result = pipeline.process(frame, view=name)
-                extras = source.extras(name)
-                output.write_json(f"{name}.json", {**result.to_json(), **extras})
-                overlay = None
-                if overlays or writers:
-                    overlay = draw_overlay(frame.rgb, result.observations, result.instances.masks)
-                if overlays:
-                    output.write_image(f"{name}_overlay.png", overlay)
-                for w in writers:
-                    w.add(frame, result.observations, overlay, extras)
+                write_result(output, writers, name, result, source.extras(name), overlays)
                 n_frames += 1
                 n_fruit += len(result.observations)
-                del frame, result, overlay
+                del frame, result
                 progress.advance(task)
             while writers:
                 writers[0].close()
@@ -221,12 +212,51 @@ def run_frames(
     return RunSummary(n_frames, n_fruit, pipeline.segmenter.name, out_dir)
 
 
+def write_result(output: Any, writers: Sequence[Any], name: str, result: FrameResult, extras: dict[str, Any],
+                 overlays: bool) -> None:
+    """One frame's outputs: ``NAME.json`` (the record plus the source's ``extras``), ``NAME_overlay.png``
+    when ``overlays``, and every sink's ``add`` (the overlay is drawn once, when anything needs it)."""
+    from p2ag.io.overlay import draw_overlay
+
+    output.write_json(f"{name}.json", {**result.to_json(), **extras})
+    overlay = None
+    if overlays or writers:
+        overlay = draw_overlay(result.frame.rgb, result.observations, result.instances.masks)
+    if overlays:
+        output.write_image(f"{name}_overlay.png", overlay)
+    for w in writers:
+        w.add(result.frame, result.observations, overlay, extras)
+
+
+def make_sinks(out_bag: Path | None = None, rerun_path: Path | None = None, base_frame: str | None = None,
+               foxglove: str | None = None) -> list[Callable[[], Any]]:
+    """The optional writers of ``p2ag run`` (``--out-bag``, ``--rerun``, ``--foxglove``), checked now,
+    as factories the run calls once its input is checked."""
+    sinks: list[Callable[[], Any]] = []
+    if out_bag is not None:
+        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
+
+        check_new_bag_path(out_bag)
+        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame or "base_link"))
+    if rerun_path is not None:
+        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
+
+        check_rrd_path(rerun_path)
+        sinks.append(lambda: RerunRecording(rerun_path))
+    if foxglove is not None:
+        from p2ag.io.foxglove_live import FoxgloveLive, parse_address
+
+        host, port = parse_address(foxglove)
+        sinks.append(lambda: FoxgloveLive(host, port, base_frame or "base_link"))
+    return sinks
+
+
 def check_input_options(frames_dir: Path | None, bag: Path | None, rgb_topic: str | None = None,
                         depth_topic: str | None = None, camera_info_topic: str | None = None,
                         base_frame: str | None = None, max_dt_s: float | None = None) -> None:
     """Exactly one of ``--frames`` / ``--bag``; the bag's options only with ``--bag``."""
     if (frames_dir is None) == (bag is None):
-        raise InputError("give exactly one input: --frames DIR or --bag BAG")
+        raise InputError("give exactly one input: --frames DIR, --bag BAG, --realsense [SERIAL] or --realsense-file FILE")
     if frames_dir is not None:
         given = [f for f, v in (("--rgb-topic", rgb_topic), ("--depth-topic", depth_topic), ("--camera-info-topic", camera_info_topic),
                                 ("--base-frame", base_frame), ("--max-dt", max_dt_s)) if v is not None]
@@ -247,6 +277,7 @@ def run_command(
     out_bag: Path | None = None,
     rerun_path: Path | None = None,
     allow_corrupt_jpeg: bool = False,
+    foxglove: str | None = None,
     **run_kwargs: Any,
 ) -> RunSummary:
     """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
@@ -255,17 +286,7 @@ def run_command(
     check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
     if frames_dir is not None and depth_camera_info_topic is not None:
         raise InputError("--depth-camera-info-topic: only with --bag")
-    sinks: list[Callable[[], Any]] = []
-    if out_bag is not None:
-        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
-
-        check_new_bag_path(out_bag)
-        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame or "base_link"))
-    if rerun_path is not None:
-        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
-
-        check_rrd_path(rerun_path)
-        sinks.append(lambda: RerunRecording(rerun_path))
+    sinks = make_sinks(out_bag, rerun_path, base_frame, foxglove)
     if frames_dir is not None:
         return run_frame_folder(frames_dir, out_dir, allow_corrupt_jpeg=allow_corrupt_jpeg, sinks=sinks, **run_kwargs)
     from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames

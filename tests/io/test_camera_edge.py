@@ -16,6 +16,7 @@ from p2ag.io.rosbag_write import FIRST_STAMP_NS, BagWriter, Msgs
 from p2ag.pipeline import run_command, run_frames
 from p2ag.synthetic import Sphere, render_spheres
 
+from tests.io.realsense_scene import surface_error as truth_error
 from tests.geometry.test_distortion_registration import CAM, DEPTH_CAM, SCENE_SPHERES, T_COLOUR_DEPTH, two_camera_scene
 
 RUN = dict(segmenter="classical", classify=False, overlays=False, log=lambda m: None)
@@ -89,20 +90,7 @@ def test_an_unknown_lens_model_is_one_line(tmp_path):
 
 
 def surface_error(found: list[dict], spheres) -> np.ndarray:
-    """Distance of each fruit's 3D point to the true surface point on its centroid's ray (nearest sphere)."""
-    out = []
-    for f in found:
-        u, v = f["centroid_px"]
-        d = np.array([(u - CAM.cx) / CAM.fx, (v - CAM.cy) / CAM.fy, 1.0])
-        best = np.inf
-        for s in spheres:
-            c = np.asarray(s.center_camera_m)
-            b, a = d @ c, d @ d
-            disc = b * b - a * (c @ c - s.radius_m ** 2)
-            if disc >= 0:
-                best = min(best, np.linalg.norm((b - math.sqrt(disc)) / a * d - np.asarray(f["xyz_camera_m"])))
-        out.append(best)
-    return np.array(out)
+    return np.array([truth_error(f, spheres, CAM) for f in found])
 
 
 def test_depth_in_its_own_frame_is_registered_into_colour(tmp_path):

@@ -201,6 +201,11 @@ class RunOutput:
         """Mark the run complete in run.json (the last write of a run)."""
         self._manifest("complete", **summary)
 
+    def keep_incomplete(self, **summary: Any) -> None:
+        """End a stream that failed part-way (a camera unplugged) keeping what it wrote: run.json
+        says "incomplete" with ``summary`` (the error, the counts)."""
+        self._manifest("incomplete", **summary)
+
     def rollback(self, exc: BaseException | None = None) -> None:
         """Remove every file this run wrote; run.json then says "failed" (or goes with the folder)."""
         for path in self.written:

@@ -1,0 +1,164 @@
+"""``p2ag run`` on a stream: a RealSense camera (``--realsense``) or its recording (``--realsense-file``).
+
+A stream differs from a folder or a bag in three ways:
+
+- frames are processed as they arrive, and while p2ag is behind the waiting ones are dropped
+  (counted: ``run.json`` says ``received``, ``processed`` and ``dropped``);
+- it ends when the recording ends, after ``--max-frames N`` or ``--duration S``, or on Ctrl-C /
+  SIGTERM, each a normal end: the output folder is complete (``"status": "complete"``, with
+  ``"ended"`` saying why);
+- a camera that fails part-way (unplugged) keeps what was written, ``run.json`` says
+  ``"incomplete"`` with the error, and the command exits 2 with that one line.
+
+Outputs per frame are those of ``p2ag run`` (:func:`p2ag.pipeline.write_result`): ``NAME.json``
+(with ``stamp_ns``, ``frame_id``, ``frame_number``), ``NAME_overlay.png`` and the sinks.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+from p2ag.errors import InputError
+from p2ag.pipeline import Pipeline, write_result
+
+
+@dataclass
+class StreamSummary:
+    received: int
+    processed: int
+    dropped: int
+    fruit: int
+    seconds: float
+    ended: str
+    out_dir: Path
+
+    @property
+    def fps(self) -> float:
+        return self.processed / self.seconds if self.seconds > 0 else 0.0
+
+
+@contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold Ctrl-C / SIGTERM while one frame's files are written, then raise KeyboardInterrupt,
+    so that an interrupted stream never leaves a frame half-written (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda s, f: caught.append(s)) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def check_stream_options(max_frames: int | None, duration_s: float | None) -> None:
+    if max_frames is not None and max_frames < 1:
+        raise InputError(f"--max-frames must be at least 1, got {max_frames}")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration_s}")
+
+
+def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, duration_s: float | None = None,
+               segmenter: str = "auto", model_path: Path | None = None, classifier_path: Path | None = None,
+               classify: bool = True, threads: int = 2, overlays: bool = True, sinks: Sequence[Callable[[], Any]] = (),
+               input_path: Path | None = None, log: Callable[[str], None] | None = None) -> StreamSummary:
+    """Run the per-view pipeline on every frame a stream ``source`` yields (``source.frames(max_frames,
+    duration_s)`` of ``(Frame, extras)``, ``source.counts``, ``source.notes()``, ``source.close()``)."""
+    from p2ag.io.run_output import RunOutput
+
+    say = log or (lambda m: sys.stderr.write(m + "\n"))
+    check_stream_options(max_frames, duration_s)
+    suffixes = (".json", "_overlay.png") if overlays else (".json",)
+    try:
+        RunOutput(out_dir, input_path, [], suffixes)  # cheap output checks before the model loads
+        pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify, threads)
+        for note in source.notes():
+            say(f"note: {note}")
+        meta = {"input": source.name, "segmenter": pipeline.segmenter.name, "source": "realsense"}
+        n_fruit, ended, failure = 0, "end of recording", None
+        writers: list[Any] = []
+        t0 = time.monotonic()
+        with RunOutput(out_dir, input_path, [], suffixes, meta) as output:
+            try:
+                for make in sinks:
+                    writers.append(make())
+                frames = source.frames(max_frames, duration_s)
+                try:
+                    for frame, extras in frames:
+                        result = pipeline.process(frame, view=frame.name)
+                        with deferred_interrupts():
+                            write_result(output, writers, frame.name, result, extras, overlays)
+                            source.counts.processed += 1
+                            n_fruit += len(result.observations)
+                    else:
+                        if max_frames is not None and source.counts.processed >= max_frames:
+                            ended = "max frames"
+                        elif duration_s is not None and time.monotonic() - t0 >= duration_s:
+                            ended = "duration"
+                        elif source.live:
+                            ended = "camera stopped"
+                except KeyboardInterrupt:
+                    ended = "interrupted"
+                except InputError as exc:  # the camera failed part-way: keep what was written
+                    failure = exc
+                seconds = time.monotonic() - t0
+                with deferred_interrupts():
+                    while writers:
+                        writers[0].close()
+                        writers.pop(0)
+                    counts = source.counts.to_json()
+                    summary = dict(frames=counts["processed"], fruit=n_fruit, **counts, seconds=round(seconds, 3),
+                                   fps=round(counts["processed"] / seconds, 2) if seconds > 0 else 0.0)
+                    if failure is not None:
+                        output.keep_incomplete(error=" ".join(str(failure).split())[:300], **summary)
+                    else:
+                        output.finish(ended=ended, **summary)
+            except BaseException:
+                for w in writers:
+                    w.abort()
+                raise
+    finally:
+        source.close()
+    if failure is not None:
+        raise failure
+    c = source.counts
+    say(f"{c.processed} frame(s) processed of {c.received} received ({c.dropped} dropped, {c.processed / seconds if seconds else 0:.1f} "
+        f"frames/s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}, ended: {ended}: results in {out_dir}")
+    return StreamSummary(c.received, c.processed, c.dropped, n_fruit, seconds, ended, out_dir)
+
+
+def run_realsense(out_dir: Path, serial: str | None = None, file: Path | None = None, *, align: str = "librealsense",
+                  all_frames: bool = False, width: int = 640, height: int = 480, fps: int = 30, **kwargs: Any) -> StreamSummary:
+    """``p2ag run --realsense [SERIAL]`` (live) or ``--realsense-file FILE`` (playback): one code path."""
+    from p2ag.io.realsense import RealSenseSource
+
+    check_stream_options(kwargs.get("max_frames"), kwargs.get("duration_s"))
+    if file is not None:
+        source = RealSenseSource.open_file(file, align=align, all_frames=all_frames)
+    else:
+        source = RealSenseSource.open_device(serial, width, height, fps, align=align)
+    return run_stream(source, out_dir, input_path=None, **kwargs)
+
+
+def check_realsense_inputs(serial: str | None, file: Path | None, **others: Any) -> None:
+    """``--realsense`` or ``--realsense-file``, alone: no other input and none of the bag's options."""
+    if serial is not None and file is not None:
+        raise InputError("give exactly one input: --realsense [SERIAL] or --realsense-file FILE, not both")
+    inputs = [f"--{k.replace('_', '-')}" for k in ("frames", "bag") if others.get(k) is not None]
+    if inputs:
+        raise InputError(f"give exactly one input: {', '.join(inputs)} and --realsense{'-file' if file else ''} were given")
+    given = [f"--{k.replace('_', '-')}" for k, v in others.items() if v is not None and k not in ("frames", "bag")]
+    if given:
+        raise InputError(f"{', '.join(given)}: only with --bag or --frames, not with a RealSense stream")
