@@ -183,11 +183,12 @@ def demo(
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the simulated camera: ideal, noisy or stereo."),
     perception: str = typer.Option("auto", "--perception", help="'pipeline' (default segmenter + classifier), 'gt' (the renderer's masks and true labels) or 'auto' (pipeline once the YOLACT model and the classifier are shipped, else gt)."),
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd) of every cycle: the views under their camera poses, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
+    foxglove: Optional[str] = typer.Option(None, "--foxglove", metavar="[HOST:]PORT", help="Serve every cycle live to the Foxglove app (foxglove-sdk): the views' overlays and detections, the map and the grasp poses. Binds 127.0.0.1 unless HOST is given."),
 ) -> None:
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
     from p2ag.demo import run_demo
 
-    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun)
+    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun, foxglove=foxglove)
 
 
 # ----------------------------------------------------------------------------- simulate

@@ -35,10 +35,15 @@ from p2ag.sim.scene import SimWorld
 
 
 def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: str = "auto",
-             rerun_path: Path | None = None) -> dict[str, Any]:
+             rerun_path: Path | None = None, foxglove: str | None = None) -> dict[str, Any]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out must be a folder", out)
+    live = None
+    if foxglove is not None:
+        from p2ag.io.foxglove_live import FoxgloveLive, parse_address
+
+        live = FoxgloveLive(*parse_address(foxglove))
     recording = CycleRecording(rerun_path) if rerun_path is not None else None
     t_start = time.perf_counter()
     note = ""
@@ -63,6 +68,8 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
             first["look"], first["plan"] = look, choice.plan
         if recording is not None:
             recording.log(cycle, look, choice.plan)
+        if live is not None:
+            live.log_cycle(look, choice.plan)
 
     lines: list[str] = []
 
@@ -82,9 +89,13 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
     except BaseException:
         if recording is not None:
             recording.abort()
+        if live is not None:
+            live.abort()
         raise
     if recording is not None:
         recording.close()
+    if live is not None:
+        live.close()
     look, plan = first["look"], first["plan"]
     fruits = look.semantic_map.fruits()
     write_cycle_outputs(out, look, plan, {"pick_model": model.name, "perception": description},

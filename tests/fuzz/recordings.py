@@ -211,3 +211,48 @@ def _cycle(bag: Path, links) -> None:
 
 
 BAG_CASES = bag_cases()
+
+
+# ----------------------------------------------------------------------------- librealsense recordings
+def rs_cases() -> list[Case]:
+    """Mutated copies of a librealsense .db3 recording (each case run in a process of its own: a fault
+    inside librealsense must not take the test run with it)."""
+    rng = np.random.default_rng(SEED + 1)
+    cases: list[Case] = []
+
+    def add(cid, cls, fn, expect):
+        cases.append(Case(f"{cls}-{cid}", cls, fn, expect))
+
+    for frac in (0.0, 0.01, 0.2, 0.5, 0.8, 0.97):
+        def fn(rec, out, frac=frac):
+            rec.write_bytes(rec.read_bytes()[: int(rec.stat().st_size * frac)])
+        add(f"{frac}", "rs_truncated", fn, "reject" if frac < 0.9 else "either")
+    for k in range(4):
+        n, seed = int(rng.choice([4, 64, 1024])), int(rng.integers(1 << 31))
+
+        def fn(rec, out, n=n, seed=seed):
+            rec.write_bytes(flip_bits(rec.read_bytes(), np.random.default_rng(seed), n, start=100))
+        add(f"{k}-{n}bits", "rs_bitflip", fn, "either")
+
+    def other_device(rec, out):
+        bag = make_bag(rec.parent / "ros2_bag")
+        rec.write_bytes(db3(bag).read_bytes())
+    add("ros2_bag_of_another_recorder", "rs_other", other_device, "reject")
+    add("text", "rs_other", lambda rec, out: rec.write_text("hello"), "reject")
+    add("empty", "rs_other", lambda rec, out: rec.write_bytes(b""), "reject")
+
+    def sql(statement):
+        def fn(rec, out):
+            import sqlite3
+
+            with sqlite3.connect(rec) as db:
+                db.execute(statement)
+        return fn
+    add("no_depth_messages", "rs_stream", sql("DELETE FROM messages WHERE topic_id IN (SELECT id FROM topics WHERE name LIKE "
+                                              "'%Depth_0/image/data%')"), "either")
+    add("no_colour_topic", "rs_stream", sql("DELETE FROM topics WHERE name LIKE '%Color_0%'"), "either")
+    add("no_messages", "rs_stream", sql("DELETE FROM messages"), "reject")
+    return cases
+
+
+RS_CASES = rs_cases()

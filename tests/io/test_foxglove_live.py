@@ -38,7 +38,7 @@ async def _client(url: str, publish, want: set[str], timeout: float = 20.0) -> d
     got: dict[str, list] = {}
     async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=timeout) as ws:
         channels: dict[int, dict] = {}
-        while set(c["topic"] for c in channels.values()) < want:
+        while not want <= {c["topic"] for c in channels.values()}:
             msg = json.loads(await asyncio.wait_for(ws.recv(), timeout))
             if msg.get("op") == "advertise":
                 channels.update({c["id"]: c for c in msg["channels"]})
@@ -46,7 +46,7 @@ async def _client(url: str, publish, want: set[str], timeout: float = 20.0) -> d
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": s, "channelId": c["id"]} for s, c in subs.items()]}))
         await asyncio.sleep(0.3)
         await asyncio.get_running_loop().run_in_executor(None, publish)
-        while set(got) < want:
+        while not want <= set(got):
             data = await asyncio.wait_for(ws.recv(), timeout)
             if isinstance(data, bytes) and data[0] == 1:
                 sub, _log_time = struct.unpack_from("<IQ", data, 1)
@@ -129,3 +129,37 @@ def test_a_port_in_use_is_one_line():
         s.listen()
         with pytest.raises(InputError, match="cannot serve there"):
             FoxgloveLive(port=s.getsockname()[1])
+
+
+def test_run_serves_the_live_view(tmp_path, capfd):
+    from p2ag.cli import main
+    from tests.fuzz.mutations import make_folder
+
+    frames = make_folder(tmp_path / "frames", names=("a", "b"), jpeg=None)
+    try:
+        main(["run", "--frames", str(frames), "--out", str(tmp_path / "out"), "--segmenter", "classical", "--no-classifier",
+              "--foxglove", "127.0.0.1:0"])
+    except SystemExit as exc:
+        assert not exc.code, capfd.readouterr().err
+    err = capfd.readouterr().err
+    assert "note: Foxglove live view at ws://127.0.0.1:" in err
+    assert json.loads((tmp_path / "out" / "run.json").read_text())["status"] == "complete"
+
+
+def test_a_demo_cycle_is_published():
+    from types import SimpleNamespace
+
+    from p2ag.synthetic import example_scene
+
+    frame, _, _ = example_scene(seed=1, width=160, height=120)
+    fruit = SimpleNamespace(id=3, center_base_m=np.array([0.6, 0.0, 0.9]), radius_m=0.03, label="ripe", label_probs={"ripe": 0.9})
+    look = SimpleNamespace(captures=[SimpleNamespace(name="left", frame=frame, observations=[])],
+                           semantic_map=SimpleNamespace(fruits=lambda: [fruit]))
+    plan = SimpleNamespace(T_base_pregrasp=np.eye(4), T_base_grasp=np.eye(4))
+    live = FoxgloveLive(port=0)
+    try:
+        got = asyncio.run(_client(live.url, lambda: live.log_cycle(look, plan), {"/p2ag/map", "/p2ag/grasp", "/p2ag/overlay"}))
+    finally:
+        live.close()
+    assert got["/p2ag/map"][0].entities[0].id == "map-3"
+    assert len(got["/p2ag/grasp"][0].poses) == 2

@@ -18,6 +18,7 @@ upload, and the SDK has no telemetry); tests/io/test_foxglove_live.py checks the
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import Any, Iterable, Sequence
 
@@ -86,6 +87,7 @@ class FoxgloveLive:
             raise InputError(f"--foxglove {host}:{port}: cannot serve there ({' '.join(str(exc).split())[:200]})") from None
         self.port = int(self.server.port)
         self.host = host
+        sys.stderr.write(f"note: Foxglove live view at {self.url} (Foxglove: Open connection, Foxglove WebSocket)\n")
         self.overlay = ch.CompressedImageChannel("/p2ag/overlay", context=self.context)
         self.detections = ch.SceneUpdateChannel("/p2ag/detections", context=self.context)
         self.tf = ch.FrameTransformsChannel("/tf", context=self.context)
@@ -171,6 +173,17 @@ class FoxgloveLive:
             poses.append(_pose(T[:3, 3], matrix_to_quat_xyzw(T[:3, :3])))
         if poses or grasp_poses is not None:
             self.grasp.log(m.PosesInFrame(timestamp=ts, frame_id=self.base_frame, poses=poses), log_time=stamp_ns)
+
+    def log_cycle(self, look: Any, plan: Any) -> None:
+        """One perception cycle of ``p2ag demo`` / ``plan``: each view (overlay, detections, camera pose),
+        then the map and the plan's pre-grasp and grasp poses."""
+        from p2ag.io.overlay import draw_overlay
+
+        for cap in look.captures:
+            overlay = draw_overlay(cap.frame.rgb, cap.observations, None)
+            self.add(cap.frame, cap.observations, overlay, {"frame_id": f"camera_{cap.name}"})
+        poses = [T for T in (getattr(plan, "T_base_pregrasp", None), getattr(plan, "T_base_grasp", None)) if T is not None]
+        self.publish_map(look.semantic_map.fruits(), poses)
 
     def close(self) -> None:
         self.server.stop()
