@@ -63,6 +63,17 @@ def deferred_interrupts() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+def warm_up(pipeline: Pipeline, camera: Any) -> None:
+    """One segmentation of a blank image of the stream's size, so that the first real frame does not
+    pay for the model's first run (ONNX Runtime allocates and tunes on it) and fall behind the stream."""
+    import numpy as np
+
+    try:
+        pipeline.segmenter.segment(np.zeros((int(camera.height), int(camera.width), 3), np.uint8))
+    except Exception:  # noqa: BLE001 - a warm-up that fails changes nothing; the real frames will say why
+        pass
+
+
 def check_stream_options(max_frames: int | None, duration_s: float | None) -> None:
     if max_frames is not None and max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {max_frames}")
@@ -84,12 +95,13 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
     try:
         RunOutput(out_dir, input_path, [], suffixes)  # cheap output checks before the model loads
         pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify, threads)
+        warm_up(pipeline, source.camera)
         for note in source.notes():
             say(f"note: {note}")
         meta = {"input": source.name, "segmenter": pipeline.segmenter.name, "source": "realsense"}
         n_fruit, ended, failure = 0, "end of recording", None
         writers: list[Any] = []
-        t0 = time.monotonic()
+        t0 = None  # the first frame's arrival: the stream's clock
         with RunOutput(out_dir, input_path, [], suffixes, meta) as output:
             try:
                 for make in sinks:
@@ -97,6 +109,7 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
                 frames = source.frames(max_frames, duration_s)
                 try:
                     for frame, extras in frames:
+                        t0 = time.monotonic() if t0 is None else t0
                         result = pipeline.process(frame, view=frame.name)
                         with deferred_interrupts():
                             write_result(output, writers, frame.name, result, extras, overlays)
@@ -105,7 +118,7 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
                     else:
                         if max_frames is not None and source.counts.processed >= max_frames:
                             ended = "max frames"
-                        elif duration_s is not None and time.monotonic() - t0 >= duration_s:
+                        elif duration_s is not None and t0 is not None and time.monotonic() - t0 >= duration_s:
                             ended = "duration"
                         elif source.live:
                             ended = "camera stopped"
@@ -113,7 +126,7 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
                     ended = "interrupted"
                 except InputError as exc:  # the camera failed part-way: keep what was written
                     failure = exc
-                seconds = time.monotonic() - t0
+                seconds = time.monotonic() - t0 if t0 is not None else 0.0
                 with deferred_interrupts():
                     while writers:
                         writers[0].close()

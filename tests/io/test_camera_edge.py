@@ -26,14 +26,14 @@ ALIGNED_TOPIC = "/camera/camera/aligned_depth_to_color/image_raw"
 COLOUR_FRAME, DEPTH_FRAME = "camera_color_optical_frame", "camera_depth_optical_frame"
 
 
-def write_bag(path: Path, rgb, depth_m, *, lens: Lens | None = None, depth_topic=ALIGNED_TOPIC, depth_cam=None,
+def write_bag(path: Path, rgb, depth_m, *, camera=None, lens: Lens | None = None, depth_topic=ALIGNED_TOPIC, depth_cam=None,
               depth_frame=COLOUR_FRAME, T_colour_depth=None) -> Path:
     """One frame the way a RealSense ROS driver records it: colour, depth and CameraInfo(s);
     /tf_static colour -> depth when ``T_colour_depth`` is given."""
     with BagWriter(path) as bag:
         m = Msgs(bag.ts)
         s = FIRST_STAMP_NS
-        info = m.camera_info(s, COLOUR_FRAME, CAM)
+        info = m.camera_info(s, COLOUR_FRAME, camera or CAM)
         if lens is not None:
             info.distortion_model, info.d = lens.model, np.asarray(lens.coeffs, dtype=np.float64)
         bag.write(COLOUR_INFO, info, s)
