@@ -159,16 +159,18 @@ def speed_rows(tmp: Path, stream_frames: int) -> list[str]:
     rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
 
     def ms(fn, n=10):
+        """Median wall and CPU milliseconds of one call (CPU time: what it costs an idle core)."""
         fn()
-        t = []
+        wall, cpu = [], []
         for _ in range(n):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
-            t.append(time.perf_counter() - t0)
-        return float(np.median(t) * 1000)
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        return f"{np.median(wall) * 1000:.1f} | {np.median(cpu) * 1000:.1f}"
 
-    rows = [f"| p2ag registration (depth 640x480 -> colour 640x480) | {ms(lambda: reg.register(z)):.1f} ms |",
-            f"| undistortion (colour + depth remap) | {ms(lambda: (und.colour(rgb), und.depth(z))):.1f} ms |"]
+    rows = [f"| p2ag registration (depth 640x480 -> colour 640x480) | {ms(lambda: reg.register(z))} |",
+            f"| undistortion (colour + depth remap) | {ms(lambda: (und.colour(rgb), und.depth(z)))} |"]
     pairs = list(simulated_pairs(1))
     frames = [(pairs[i % len(pairs)][0].rgb, pairs[i % len(pairs)][1]) for i in range(stream_frames)]
     rec = write_recording(tmp / "stream.db3", frames, COLOUR, DEPTH, pairs[0][2], fps=30)
@@ -178,9 +180,19 @@ def speed_rows(tmp: Path, stream_frames: int) -> list[str]:
                       ("classical segmenter, --no-classifier --no-overlays", dict(segmenter="classical", classify=False, overlays=False))):
         for align in ("librealsense", "p2ag"):
             out = tmp / f"stream_{len(stream)}"
+            c0 = _cpu_s()
             s = run_realsense(out, file=rec, align=align, log=lambda m: None, **kw)
-            stream.append(f"| {label} | {align} | {s.received} | {s.processed} | {s.dropped} | {s.fps:.1f} |")
+            cpu = (_cpu_s() - c0) / max(s.processed, 1)
+            stream.append(f"| {label} | {align} | {s.received} | {s.processed} | {s.dropped} | {s.fps:.1f} | {cpu * 1000:.0f} |")
     return rows, stream
+
+
+def _cpu_s() -> float:
+    """CPU seconds this process used so far, all its threads (librealsense's and ONNX Runtime's too)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 def main() -> int:
@@ -217,16 +229,17 @@ def main() -> int:
 
 p2ag's registration is {abs(med['p2ag'] - med['renderer-aligned']):.2f} mm from the renderer-aligned median (target: within 1 mm), librealsense's align {abs(med['librealsense'] - med['renderer-aligned']):.2f} mm.
 
-**Speed** (one 640x480 frame, median of 10):
+**Speed** (one 640x480 frame, median of 10; CPU time is what a step would take on an idle core, since
+these two cores run many jobs at once; load average during the run: {os.getloadavg()[0]:.1f}):
 
-| step | time |
-| --- | --- |
+| step | wall ms | CPU ms |
+| --- | --- | --- |
 {chr(10).join(speed)}
 
 `p2ag run --realsense-file` on a {args.stream_frames}-frame recording of simulated 640x480 views at 30 frames/s, played back in real time (frames p2ag could not keep up with are dropped and counted):
 
-| run | align | received | processed | dropped | processed frames/s |
-| --- | --- | --- | --- | --- | --- |
+| run | align | received | processed | dropped | processed frames/s | CPU ms per processed frame (all threads) |
+| --- | --- | --- | --- | --- | --- | --- |
 {chr(10).join(stream)}
 """
     update_section("Cameras: distortion, registration, RealSense", body)

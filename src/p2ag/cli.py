@@ -112,7 +112,8 @@ def run(
     from p2ag.pipeline import run_command
 
     given = [f for f, v in (("--realsense-align", realsense_align != "librealsense"), ("--all-frames", all_frames),
-                            ("--max-frames", max_frames), ("--duration", duration)) if v]
+                            ("--max-frames", max_frames), ("--duration", duration), ("--width", width != 640),
+                            ("--height", height != 480), ("--fps", fps != 30)) if v]
     if given:
         raise InputError(f"{', '.join(given)}: only with --realsense or --realsense-file")
     run_command(Path(out), frames_dir=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
