@@ -28,7 +28,9 @@ import cv2
 import numpy as np
 
 from p2ag.errors import InputError
-from p2ag.types import CameraIntrinsics, Frame
+from p2ag.geometry.distortion import Lens
+from p2ag.io.registration import MAX_BASELINE_M, ColourDepthGeometry
+from p2ag.types import MAX_TRANSLATION_M, CameraIntrinsics, Frame
 
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
@@ -172,15 +174,32 @@ class TfBuffer:
     def __init__(self, extrapolation_s: float = TF_EXTRAPOLATION_S):
         self.edges: dict[str, _Edge] = {}
         self.extrapolation_ns = int(extrapolation_s * 1e9)
+        self.skipped: dict[str, int] = {}  # why a transform was left out -> how many (see :meth:`notes`)
+
+    def _skip(self, why: str) -> None:
+        self.skipped[why] = self.skipped.get(why, 0) + 1
 
     def add(self, parent: str, child: str, stamp_ns: int, translation: Iterable[float], quat_xyzw: Iterable[float], static: bool = False) -> None:
+        """Add one sample of the edge parent -> child. A sample that is no rigid transform (NaN or
+        infinite numbers, a zero quaternion, a translation beyond MAX_TRANSLATION_M) or whose child is
+        its own parent is left out and counted in :attr:`skipped`; the edge keeps its good samples."""
         parent, child = _frame_id(parent), _frame_id(child)
+        t, q = np.asarray(list(translation), dtype=np.float64), np.asarray(list(quat_xyzw), dtype=np.float64)
+        if parent == child:
+            self._skip(f"transform from a frame to itself ('{child}')")
+            return
+        with np.errstate(all="ignore"):
+            q_norm = float(np.linalg.norm(q / np.max(np.abs(q)))) if np.all(np.isfinite(q)) and np.any(q) else 0.0
+        if not (t.shape == (3,) and q.shape == (4,) and np.all(np.isfinite(t)) and q_norm > 1e-9):
+            self._skip("transform with NaN/infinite numbers or a zero quaternion")
+            return
+        if np.any(np.abs(t) > MAX_TRANSLATION_M):
+            self._skip(f"transform with a translation beyond {MAX_TRANSLATION_M:g} m")
+            return
+        q = q / np.max(np.abs(q))  # no overflow in the norms taken later
         edge = self.edges.get(child)
         if edge is None or edge.parent != parent or edge.static != static:
             edge = self.edges[child] = _Edge(parent, static)
-        t, q = np.asarray(list(translation), dtype=np.float64), np.asarray(list(quat_xyzw), dtype=np.float64)
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q)) and np.linalg.norm(q) > 1e-9):
-            return
         if static:
             edge.stamps, edge.translations, edge.quaternions = [stamp_ns], [t], [q]
             return
@@ -189,12 +208,18 @@ class TfBuffer:
         edge.translations.insert(i, t)
         edge.quaternions.insert(i, q)
 
+    def notes(self) -> list[str]:
+        """One line per kind of transform that was left out."""
+        return [f"{n} /tf or /tf_static {why} skipped" for why, n in sorted(self.skipped.items())]
+
     def add_message(self, msg: Any, static: bool) -> None:
         for tr in msg.transforms:
             tt, rr = tr.transform.translation, tr.transform.rotation
             self.add(tr.header.frame_id, tr.child_frame_id, _ns(tr.header.stamp), (tt.x, tt.y, tt.z), (rr.x, rr.y, rr.z, rr.w), static)
 
     def _edge_at(self, edge: _Edge, stamp_ns: int) -> np.ndarray | None:
+        if not edge.stamps:
+            return None
         if edge.static or len(edge.stamps) == 1:
             if not edge.static and abs(stamp_ns - edge.stamps[0]) > self.extrapolation_ns:
                 return None
@@ -209,18 +234,26 @@ class TfBuffer:
         t = (1 - a) * edge.translations[i - 1] + a * edge.translations[i]
         return _T(t, quat_slerp(edge.quaternions[i - 1], edge.quaternions[i], a))
 
-    def _to_root(self, frame: str, stamp_ns: int) -> dict[str, np.ndarray] | None:
-        """T_ancestor_frame for the frame and each of its ancestors (None where an edge has no sample)."""
+    def _to_root(self, frame: str, stamp_ns: int) -> dict[str, np.ndarray]:
+        """T_ancestor_frame for the frame and each of its ancestors (up to an edge with no sample then).
+
+        A chain that comes back to a frame already on it (a cycle of any length) is an InputError."""
         chain = {frame: np.eye(4)}
+        path = [frame]
         T, cur = np.eye(4), frame
-        while cur in self.edges and len(chain) <= len(self.edges):
+        while cur in self.edges:
             edge = self.edges[cur]
             T_parent_cur = self._edge_at(edge, stamp_ns)
             if T_parent_cur is None:
                 return chain
+            if edge.parent in chain:
+                loop = path[path.index(edge.parent):] + [edge.parent]
+                raise InputError(f"the TF tree has a cycle ({' -> '.join(reversed(loop))}): a frame may have one parent "
+                                 "and no frame may be its own ancestor")
             T = T_parent_cur @ T
             cur = edge.parent
             chain[cur] = T
+            path.append(cur)
         return chain
 
     def lookup(self, target: str, source: str, stamp_ns: int) -> np.ndarray | None:
@@ -272,8 +305,24 @@ def _open_reader(path: Path):
     return reader
 
 
+def _messages(reader, where: str | Path, **query):
+    """``reader.messages(**query)``; a storage fault met while reading (a truncated or damaged
+    database, a chunk that does not decompress) is an InputError naming the bag."""
+    it = reader.messages(**query)
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - any storage fault is a bad bag for the user
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise InputError(f"cannot be read as a bag: damaged while reading its messages ({type(exc).__name__}: {first[:120]})",
+                             where) from None
+        yield item
+
+
 def _first(reader, conns, where: str):
-    for conn, _, raw in reader.messages(connections=conns):
+    for conn, _, raw in _messages(reader, where, connections=conns):
         return _deser(reader, raw, conn.msgtype, where)
     return None
 
@@ -310,6 +359,8 @@ class BagFrames:
     poses: dict[str, np.ndarray] = field(default_factory=dict)
     has_depth: bool = False
     _notes: list[str] = field(default_factory=list)
+    geometry: ColourDepthGeometry | None = None  # undistortion and depth registration (io/registration.py)
+    T_colour_depth: list[np.ndarray | None] = field(default_factory=list)  # per colour frame, when depth is registered
     _reader: Any = field(default=None, repr=False)
     _finalizer: Any = field(default=None, repr=False)
 
@@ -317,18 +368,19 @@ class BagFrames:
     @classmethod
     def open(cls, path: str | Path, rgb_topic: str | None = None, depth_topic: str | None = None,
              camera_info_topic: str | None = None, base_frame: str = "base_link",
-             max_dt_s: float = DEFAULT_MAX_DT_S) -> "BagFrames":
+             max_dt_s: float = DEFAULT_MAX_DT_S, depth_camera_info_topic: str | None = None) -> "BagFrames":
         path = Path(path)
         if not (max_dt_s >= 0):
             raise InputError(f"--max-dt must be zero or more seconds, got {max_dt_s}")
         reader = _open_reader(path)
         try:
-            return cls._index(reader, path, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
+            return cls._index(reader, path, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s, depth_camera_info_topic)
         finally:
             reader.close()
 
     @classmethod
-    def _index(cls, reader, path: Path, rgb_topic, depth_topic, camera_info_topic, base_frame: str, max_dt_s: float) -> "BagFrames":
+    def _index(cls, reader, path: Path, rgb_topic, depth_topic, camera_info_topic, base_frame: str, max_dt_s: float,
+               depth_camera_info_topic: str | None = None) -> "BagFrames":
         topics = reader.topics
         rgb_topic, rgb_type = _pick_colour(reader, path, topics, rgb_topic)
         depth_topic = _pick_depth(reader, path, topics, depth_topic)
@@ -340,9 +392,8 @@ class BagFrames:
             raise InputError("CameraInfo topic has no messages", info_where)
         camera = camera_from_info(info, info_where)
         notes: list[str] = []
-        dist = np.asarray(getattr(info, "d", getattr(info, "D", [])), dtype=np.float64)
-        if dist.size and np.any(np.abs(dist) > 1e-6):
-            notes.append(f"{info_where}: CameraInfo has non-zero distortion; p2ag uses K and treats the images as undistorted")
+        geometry = _geometry(reader, path, topics, info, info_topic, camera, rgb_topic, depth_topic, depth_camera_info_topic)
+        notes += geometry.notes(str(path))
 
         tf = TfBuffer()
         tf_conns = {c.id: t == "/tf_static" for t, i in topics.items() if i.msgtype == TF_MESSAGE for c in i.connections}
@@ -354,7 +405,7 @@ class BagFrames:
         conns = list(topics[rgb_topic].connections) + [c for t, i in topics.items() if i.msgtype == TF_MESSAGE for c in i.connections]
         if depth_topic:
             conns += list(topics[depth_topic].connections)
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        for conn, log_ns, raw in _messages(reader, path, connections=conns):
             if conn.id in tf_conns:
                 tf.add_message(_deser(reader, raw, conn.msgtype, _where(path, conn.topic)), static=tf_conns[conn.id])
                 continue
@@ -371,9 +422,11 @@ class BagFrames:
             else:
                 msg = _deser(reader, raw, conn.msgtype, depth_where)
                 d = decode_depth(msg, depth_where)
-                if (d.shape[1], d.shape[0]) != camera.size:
-                    raise InputError(f"depth is {d.shape[1]}x{d.shape[0]} but the colour image is {camera.width}x{camera.height} "
-                                     "(depth must be aligned to colour)", depth_where)
+                if (d.shape[1], d.shape[0]) != geometry.depth_size:
+                    want = geometry.depth_size
+                    raise InputError(f"depth is {d.shape[1]}x{d.shape[0]} but " + (
+                        f"its CameraInfo says {want[0]}x{want[1]}" if geometry.registers else
+                        f"the colour image is {want[0]}x{want[1]} (and the depth's frame_id is the colour's)"), depth_where)
                 depth.append(_Msg(log_ns, nth, _ns(msg.header.stamp), _frame_id(msg.header.frame_id)))
         if not colour:
             raise InputError("colour topic has no messages", rgb_where)
@@ -392,9 +445,17 @@ class BagFrames:
 
         poses: dict[str, np.ndarray] = {}
         for name, m in zip(names, colour):
-            T = tf.lookup(base_frame, m.frame_id, m.stamp_ns)
+            try:
+                T = tf.lookup(base_frame, m.frame_id, m.stamp_ns)
+            except InputError as exc:
+                raise InputError(exc.fault, _where(path, "/tf")) from None
             if T is not None:
                 poses[name] = T
+        notes += [f"{path}: {n}" for n in tf.notes()]
+        T_colour_depth: list[np.ndarray | None] = []
+        if geometry.registers:
+            for m, dm in zip(colour, depth_msgs):
+                T_colour_depth.append(None if dm is None else _depth_to_colour(tf, path, m, dm))
         if not poses:
             have = ", ".join(tf.frames) or "none"
             notes.append(f"{path}: no TF chain from '{base_frame}' to '{colour[0].frame_id}' (frames in /tf, /tf_static: {have}; "
@@ -403,7 +464,7 @@ class BagFrames:
             notes.append(f"{len(names) - len(poses)} of {len(names)} frame(s) have no TF chain from '{base_frame}' at their stamp: "
                          "their xyz_base_m is null")
         return cls(path, camera, names, rgb_topic, topics[rgb_topic].msgtype, depth_topic, info_topic, base_frame,
-                   colour, depth_msgs, poses, bool(depth_topic), notes)
+                   colour, depth_msgs, poses, bool(depth_topic), notes, geometry, T_colour_depth)
 
     # ------------------------------------------------------------------ the FrameFolder interface
     def notes(self) -> list[str]:
@@ -447,7 +508,7 @@ class BagFrames:
 
     def _read(self, reader, topic: str, m: _Msg):
         conns = reader.topics[topic].connections
-        for k, (conn, _, raw) in enumerate(reader.messages(connections=conns, start=m.log_ns, stop=m.log_ns + 1)):
+        for k, (conn, _, raw) in enumerate(_messages(reader, self.path, connections=conns, start=m.log_ns, stop=m.log_ns + 1)):
             if k == m.nth:
                 return conn, _deser(reader, raw, conn.msgtype, _where(self.path, topic))
         raise InputError("message disappeared while reading (bag changed?)", _where(self.path, topic))
@@ -461,7 +522,67 @@ class BagFrames:
         if self.depth_topic and dm is not None:  # a colour frame without a depth partner runs without depth
             _, dmsg = self._read(reader, self.depth_topic, dm)
             depth = decode_depth(dmsg, _where(self.path, self.depth_topic))
+            if self.geometry is not None:
+                depth = self.geometry.depth(depth, self.T_colour_depth[i] if self.geometry.registers else None)
+        if self.geometry is not None:
+            rgb = self.geometry.rgb(rgb)
         return Frame(rgb=rgb, camera=self.camera, depth_m=depth, T_base_cam=self.poses.get(name), name=name)
+
+
+def lens_from_info(msg: Any, where: str) -> Lens | None:
+    """The distortion of a CameraInfo (``distortion_model`` and ``D``; ROS 1 ``D``), None when it has none."""
+    model = getattr(msg, "distortion_model", "") or ""
+    d = getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", [])
+    return Lens.from_model(model, [] if d is None else d, where)
+
+
+def _geometry(reader, path: Path, topics: dict, info: Any, info_topic: str, camera: CameraIntrinsics, rgb_topic: str,
+              depth_topic: str | None, depth_info_topic: str | None) -> ColourDepthGeometry:
+    """The colour lens, and whether depth is in its own frame (another frame_id or size than colour):
+    then its CameraInfo (``depth_info_topic`` or the one beside the depth topic) too."""
+    colour_lens = lens_from_info(info, _where(path, info_topic))
+    if depth_info_topic is not None:
+        _check_named(path, topics, depth_info_topic, (CAMERA_INFO,), "--depth-camera-info-topic")
+    if not depth_topic:
+        return ColourDepthGeometry(camera, colour_lens)
+    first_rgb = _first(reader, topics[rgb_topic].connections, _where(path, rgb_topic))
+    first_depth = _first(reader, topics[depth_topic].connections, _where(path, depth_topic))
+    if first_rgb is None or first_depth is None:
+        return ColourDepthGeometry(camera, colour_lens)
+    colour_frame, depth_frame = _frame_id(first_rgb.header.frame_id), _frame_id(first_depth.header.frame_id)
+    same_size = (int(first_depth.width), int(first_depth.height)) == camera.size
+    if depth_info_topic is None and colour_frame == depth_frame and same_size:
+        return ColourDepthGeometry(camera, colour_lens)  # aligned to colour
+    if depth_info_topic is None:
+        beside = f"{depth_topic.rsplit('/', 1)[0]}/camera_info"
+        if beside not in topics or topics[beside].msgtype != CAMERA_INFO:
+            why = (f"its frame '{depth_frame}' is not the colour's '{colour_frame}'" if colour_frame != depth_frame else
+                   f"it is {first_depth.width}x{first_depth.height}, the colour image {camera.width}x{camera.height}")
+            raise InputError(f"depth is not aligned to colour ({why}) and there is no {beside} to register it with; "
+                             "set --depth-camera-info-topic", _where(path, depth_topic))
+        depth_info_topic = beside
+    where = _where(path, depth_info_topic)
+    dinfo = _first(reader, topics[depth_info_topic].connections, where)
+    if dinfo is None:
+        raise InputError("CameraInfo topic has no messages", where)
+    return ColourDepthGeometry(camera, colour_lens, camera_from_info(dinfo, where), lens_from_info(dinfo, where))
+
+
+def _depth_to_colour(tf: TfBuffer, path: Path, colour: _Msg, depth: _Msg) -> np.ndarray:
+    """T_colour_depth at the depth image's stamp, or one InputError when /tf has no such chain."""
+    try:
+        T = tf.lookup(colour.frame_id, depth.frame_id, depth.stamp_ns)
+    except InputError as exc:
+        raise InputError(exc.fault, _where(path, "/tf")) from None
+    if T is None:
+        have = ", ".join(tf.frames) or "none"
+        raise InputError(f"depth is in frame '{depth.frame_id}' and colour in '{colour.frame_id}', but /tf and /tf_static have "
+                         f"no transform between them at {depth.stamp_ns} ns (frames: {have}); it is needed to register the depth "
+                         "into the colour camera", path)
+    if np.linalg.norm(T[:3, 3]) > MAX_BASELINE_M:
+        raise InputError(f"the transform from depth frame '{depth.frame_id}' to colour frame '{colour.frame_id}' is "
+                         f"{np.linalg.norm(T[:3, 3]):.3g} m long: not one camera's sensors", _where(path, "/tf"))
+    return T
 
 
 def pair_by_stamp(colour_ns: list[int], depth_ns: list[int], max_dt_s: float) -> list[int | None]:
