@@ -73,6 +73,8 @@ def score_under_illuminants(model: Path, threads: int) -> dict:
         raise SystemExit(f"untouched loop and p2ag eval segmentation disagree: {per['none']} vs {ref['agnostic']}")
     casts = [k for k in per if k != "none"]
     return {"images": len(ids), "instances": ref["instances"], "per_illuminant": per, "eval_segmentation": ref["agnostic"],
+            "ripeness": ref["ripeness"], "classifier": ref["classifier"], "ms_per_image": ref["ms_per_image"],
+            "ms_per_image_runtime": ref["ms_per_image_runtime"],
             "cast_mean_ap50": sum(per[k]["mask_ap50"] for k in casts) / len(casts),
             "cast_mean_ap": sum(per[k]["mask_ap"] for k in casts) / len(casts),
             "worst_cast": min(casts, key=lambda k: per[k]["mask_ap50"])}
@@ -104,6 +106,12 @@ def fmt(v) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
+def notes_and_decision(cache: dict) -> list[str]:
+    """The paragraphs under a model table: each model's notes, then the decision."""
+    notes = [f"- {name}: {m['notes']}" for name, m in cache.get("models", {}).items() if m.get("notes")]
+    return (["\n".join(notes)] if notes else []) + ([cache["decision"]] if cache.get("decision") else [])
+
+
 def render(cache: dict) -> str:
     from p2ag.colour import ILLUMINANTS
 
@@ -126,11 +134,7 @@ def render(cache: dict) -> str:
                  + f" | {fmt(m['cast_mean_ap50'])} | {m['worst_cast']} {fmt(per[m['worst_cast']]['mask_ap50'])} | "
                    f"{fmt(per['none']['mask_ap'])} / {fmt(m['cast_mean_ap'])} |")
     parts.append(head)
-    notes = [f"- {name}: {m['notes']}" for name, m in models.items() if m.get("notes")]
-    if notes:
-        parts.append("\n".join(notes))
-    if cache.get("decision"):
-        parts.append(cache["decision"])
+    parts += notes_and_decision(cache)
     sp = cache.get("speed")
     if sp:
         rows = "\n".join(f"| {r['network']} | {r['ms']} | {r['ms_min']} |" for r in sp["rows"])

@@ -84,6 +84,17 @@ def time_interleaved(sessions: list, repeats: int) -> list[tuple[float, float]]:
     return [(1000.0 * statistics.median(v), 1000.0 * min(v)) for v in samples]
 
 
+def median_segment_ms(seg, rgbs: list) -> float:
+    """Median milliseconds of ``seg.segment`` over ``rgbs`` (after one warm-up call)."""
+    seg.segment(rgbs[0])
+    t_all = []
+    for rgb in rgbs:
+        t = time.perf_counter()
+        seg.segment(rgb)
+        t_all.append(time.perf_counter() - t)
+    return round(1000 * statistics.median(t_all), 1)
+
+
 def load_avg() -> float:
     return round(os.getloadavg()[0], 2)
 
@@ -144,15 +155,9 @@ def speed(args) -> dict:
         seg = YolactOnnxSegmenter(shipped, threads=args.threads)
         photos = [p for p in sorted(imgs.iterdir()) if laboro_split(p.name) == "val"][:10]
         rgbs = [read_rgb(p) for p in photos]
-        seg.segment(rgbs[0])
-        t_all = []
-        for rgb in rgbs:
-            t = time.perf_counter()
-            seg.segment(rgb)
-            t_all.append(time.perf_counter() - t)
         res["shipped"] = {"size": seg.size, "backbone": seg.cfg.backbone, "photos": len(rgbs),
                           "image_size": f"{rgbs[0].shape[1]}x{rgbs[0].shape[0]}",
-                          "ms_segment": round(1000 * statistics.median(t_all), 1),
+                          "ms_segment": median_segment_ms(seg, rgbs),
                           "score_threshold": seg.score_threshold}
     res["load_after"] = load_avg()
     return res

@@ -1,13 +1,18 @@
 """``p2ag eval segmentation``: score a segmenter on a COCO-annotated image folder.
 
 Writes ``{"images", "instances", "agnostic": {mask_ap, mask_ap50, mask_ap75, box_ap, box_ap50},
-"ripeness": {...} | null, "ms_per_image", "segmenter", ...}``. ``agnostic`` treats every
+"ripeness": {...} | null, "ms_per_image", "ms_per_image_runtime", "segmenter", ...}``. ``agnostic`` treats every
 annotation as one class, ``tomato``. ``ripeness`` scores segmenter + ripeness classifier against
 the dataset's classes mapped onto p2ag's labels (built-in rules for Laboro names and red/green,
 or ``--class-map``); it is null when no ripeness classifier is available. A YOLACT model
 trained with the four ripeness classes (``--classes ripeness``) is scored on its own labels
 unless ``--classifier`` names a classifier. The YOLACT segmenter
 keeps detections down to a score of 0.05 here (COCO AP integrates over the whole ranking).
+
+Two timings: ``ms_per_image`` is the mean ``segment()`` time of that AP run (score 0.05, up to 100
+masks: many more masks to assemble than in use), ``ms_per_image_runtime`` the mean of a second
+pass over the same images at the model's own threshold (``runtime_score_threshold``), which is
+what ``p2ag run`` pays. A segmenter without a score threshold is timed once (both are the same).
 """
 
 from __future__ import annotations
@@ -95,7 +100,8 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
         if not (images / im["file_name"]).is_file():
             raise InputError(f"image '{im['file_name']}' listed in {annotations.name} is missing", images / im["file_name"])
     seg = make_segmenter(segmenter, model, threads)
-    if hasattr(seg, "score_threshold"):
+    runtime_threshold = getattr(seg, "score_threshold", None)
+    if runtime_threshold is not None:
         seg.score_threshold = AP_SCORE_THRESHOLD
     head = _head_classes(seg) if classifier is None else None
     clf = None if head else _ripeness_classifier(classifier)
@@ -121,6 +127,20 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             elif clf is not None and len(inst):
                 labels[im["id"]] = clf.predict(rgb, inst)[0]
             bar.advance(task)
+        runtime_times = times
+        if runtime_threshold is not None and runtime_threshold != AP_SCORE_THRESHOLD:
+            seg.score_threshold = runtime_threshold
+            runtime_times = []
+            task = bar.add_task(f"time {seg.name} at score {runtime_threshold:g}", total=len(chosen))
+            for im in chosen:
+                rgb = read_rgb(images / im["file_name"])
+                if light.name != "none":
+                    rgb = apply_illuminant(rgb, light)
+                t0 = time.perf_counter()
+                seg.segment(rgb)
+                runtime_times.append(time.perf_counter() - t0)
+                bar.advance(task)
+            seg.score_threshold = AP_SCORE_THRESHOLD
     agnostic = coco_ap(gt, preds, ids)
     ripeness = None
     if clf is not None or head:
@@ -145,6 +165,8 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
         "agnostic": agnostic,
         "ripeness": ripeness,
         "ms_per_image": round(1000.0 * float(np.mean(times)), 2),
+        "ms_per_image_runtime": round(1000.0 * float(np.mean(runtime_times)), 2),
+        "runtime_score_threshold": runtime_threshold,
         "segmenter": seg.name,
         "model": str(getattr(seg, "path", "")) or None,
         "classifier": "segmenter's ripeness head" if head else getattr(clf, "name", None),

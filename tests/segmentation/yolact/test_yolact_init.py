@@ -43,24 +43,14 @@ def test_a_checkpoint_sharing_nothing_is_refused():
         load_matching_weights(tiny(["tomato"]), {"not.a.layer": torch.zeros(3)})
 
 
-def test_train_cli_rejects_an_init_file_that_is_not_a_checkpoint(tmp_path):
-    import json
+def test_train_cli_rejects_an_init_file_that_is_not_a_checkpoint(tmp_path, one_square_set):
     import subprocess
     import sys
 
-    import cv2
-    import numpy as np
-
-    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((32, 32, 3), np.uint8))
-    ann = tmp_path / "gt.json"
-    ann.write_text(json.dumps({"images": [{"id": 1, "file_name": "a.png", "width": 32, "height": 32}],
-                               "annotations": [{"id": 1, "image_id": 1, "category_id": 1, "bbox": [4, 4, 8, 8], "area": 64,
-                                                "iscrowd": 0, "segmentation": [[4, 4, 12, 4, 12, 12, 4, 12]]}],
-                               "categories": [{"id": 1, "name": "ripe"}]}))
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     run = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "p2ag.cli", "train", "segmenter", "--train", f"{ann}:{tmp_path}", "--out", str(run),
+    r = subprocess.run([sys.executable, "-m", "p2ag.cli", "train", "segmenter", "--train", one_square_set, "--out", str(run),
                         "--init", str(bad), "--iters", "1"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "bad.pt: not a YOLACT checkpoint" in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1

@@ -14,6 +14,8 @@ BACKBONES: dict[str, dict[str, int]] = {
     "resnet18": {"fpn": 128, "k": 32, "proto": 128, "head": 128, "proto_convs": 3},
     # A CPU-sized network: a narrow ResNet-like backbone with slim heads and protonet.
     "slim": {"fpn": 64, "k": 16, "proto": 64, "head": 64, "proto_convs": 2},
+    # EfficientNet-Lite0 (ImageNet weights with --pretrained) under the slim heads and protonet.
+    "efficientnet-lite0": {"fpn": 64, "k": 16, "proto": 64, "head": 64, "proto_convs": 2},
 }
 
 # Anchor scales of the paper at 550 px (one scale per level P3..P7), scaled to the input size.
@@ -22,6 +24,16 @@ ASPECT_RATIOS = (1.0, 0.5, 2.0)
 STRIDES = (8, 16, 32, 64, 128)
 MEAN_RGB = (123.68, 116.78, 103.94)
 STD_RGB = (58.40, 57.12, 57.38)
+# EfficientNet-Lite was trained on (x - 127) / 128 (TensorFlow's lite preprocessing).
+LITE_MEAN_RGB = (127.0, 127.0, 127.0)
+LITE_STD_RGB = (128.0, 128.0, 128.0)
+
+
+def input_normalisation(backbone: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(mean, std) of RGB 0..255 that the backbone's network subtracts and divides by in its graph."""
+    if backbone.startswith("efficientnet-lite"):
+        return LITE_MEAN_RGB, LITE_STD_RGB
+    return MEAN_RGB, STD_RGB
 
 
 @dataclass

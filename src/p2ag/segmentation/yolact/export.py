@@ -62,6 +62,13 @@ def _weights_to_fp16(model_proto: Any, min_elements: int = 1024) -> None:
         graph.node.insert(i, node)
 
 
+def set_metadata(model_proto: Any, meta: dict[str, Any]) -> None:
+    """Replace the model's metadata with the one p2ag entry (JSON) that the runtime reads."""
+    del model_proto.metadata_props[:]
+    entry = model_proto.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, json.dumps(meta)
+
+
 def export_onnx(checkpoint: str | Path, out: str | Path, score_threshold: float = 0.3, fp16_weights: bool = True,
                 extra_metadata: dict[str, Any] | None = None, opset: int = 17) -> Path:
     """Write the ONNX model of ``checkpoint`` to ``out`` (atomically)."""
@@ -69,9 +76,10 @@ def export_onnx(checkpoint: str | Path, out: str | Path, score_threshold: float 
     import torch
 
     from p2ag.io.atomic import atomic_path
-    from p2ag.segmentation.yolact.config import MEAN_RGB, STD_RGB
+    from p2ag.segmentation.yolact.config import input_normalisation
 
     model, cfg, ck = load_checkpoint(checkpoint)
+    mean_rgb, std_rgb = input_normalisation(cfg.backbone)
     dummy = torch.rand(1, 3, cfg.size, cfg.size) * 255
     out = Path(out)
     with atomic_path(out) as tmp:
@@ -88,19 +96,18 @@ def export_onnx(checkpoint: str | Path, out: str | Path, score_threshold: float 
             "config": cfg.to_dict(),
             "input_size": cfg.size,
             "class_names": cfg.class_names,
-            "mean_rgb": list(MEAN_RGB),
-            "std_rgb": list(STD_RGB),
+            "mean_rgb": list(mean_rgb),
+            "std_rgb": list(std_rgb),
             "normalised_in_graph": True,
             "score_threshold": score_threshold,
             "nms_iou": 0.5,
             "mask_threshold": 0.5,
             "trained": {"iterations": ck.get("state", {}).get("iter"),
                         "minutes": round(ck.get("state", {}).get("elapsed", 0.0) / 60, 1)},
+            "initial_weights": ck.get("initial_weights"),
             **(extra_metadata or {}),
         }
-        del mp.metadata_props[:]
-        entry = mp.metadata_props.add()
-        entry.key, entry.value = METADATA_KEY, json.dumps(meta)
+        set_metadata(mp, meta)
         onnx.checker.check_model(mp)
         onnx.save(mp, str(tmp))
     return out

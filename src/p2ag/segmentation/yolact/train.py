@@ -25,6 +25,7 @@ class TrainOptions:
     val: DatasetSpec | None
     out: Path
     backbone: str = "slim"
+    pretrained: bool = False  # start the backbone from the ImageNet weights of an installed package
     size: int = 384
     classes: list[str] = field(default_factory=lambda: ["tomato"])
     batch: int = 8
@@ -45,6 +46,7 @@ class TrainOptions:
     device: str | None = None
     repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
     augment: AugmentOptions = BASIC_AUGMENT
+    freeze_blocks: int = -1  # efficientnet: freeze the stem and this many blocks (-1: 3 with --pretrained, else 0)
     calibration_images: int = 32  # --init from ONNX: images to measure the BatchNorm statistics on
 
 
@@ -122,6 +124,16 @@ def validate(segmenter: Any, gt: dict, ids: list[Any], images: dict[Any, np.ndar
     return coco_ap(gt, preds, ids)
 
 
+def _rebuild_optimiser(optim: Any, model: Any, opt: TrainOptions, resume_from: Path | None, device: str) -> Any:
+    """AdamW over the trainable parameters only (after freezing), resumed state included."""
+    import torch
+
+    new = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=opt.lr, weight_decay=opt.weight_decay)
+    if resume_from is not None:
+        new.load_state_dict(read_checkpoint(resume_from, device)["optim"])
+    return new
+
+
 def _lr_at(opt: TrainOptions, it: int, elapsed: float) -> float:
     if it < opt.warmup:
         return opt.lr * (0.1 + 0.9 * it / opt.warmup)
@@ -138,6 +150,12 @@ def _done(opt: TrainOptions, it: int, elapsed: float) -> bool:
 
 def train(opt: TrainOptions) -> Path:
     """Train; returns the path of the best (or last) checkpoint. Logs to OUT/log.jsonl."""
+    if opt.pretrained and opt.init is not None and not opt.resume:
+        raise InputError("give --pretrained or --init, not both")
+    if opt.pretrained and not (opt.resume and (Path(opt.out) / "last.pt").exists()):
+        from p2ag.segmentation.yolact.pretrained import pretrained_file
+
+        pretrained_file(opt.backbone)  # fail at once (one line naming the package) before any work
     import torch
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -175,8 +193,9 @@ def train(opt: TrainOptions) -> Path:
         model = Yolact(cfg).to(device)
         model.load_state_dict(ck["model"])
         optim = torch.optim.AdamW(model.parameters(), lr=opt.lr, weight_decay=opt.weight_decay)
-        optim.load_state_dict(ck["optim"])
         state = ck["state"]
+        if not state.get("frozen"):  # a frozen run's optimiser is rebuilt below, after freezing
+            optim.load_state_dict(ck["optim"])
         console.log(f"resumed from {last_path} at iteration {state['iter']} ({state['elapsed'] / 60:.1f} min)")
     elif opt.resume:
         console.log(f"no checkpoint at {last_path}: starting afresh")
@@ -185,6 +204,23 @@ def train(opt: TrainOptions) -> Path:
         console.log(f"initialised from {opt.init}: {loaded} tensors loaded"
                     + (f", {len(skipped)} kept fresh (shape or name differs: {', '.join(skipped[:4])}"
                        f"{' ...' if len(skipped) > 4 else ''})" if skipped else ""))
+    elif opt.pretrained:
+        from p2ag.segmentation.yolact.pretrained import PRETRAINED, load_pretrained_backbone
+
+        n = load_pretrained_backbone(model, cfg.backbone)
+        console.log(f"backbone initialised from ImageNet weights: {n} tensors of {PRETRAINED[cfg.backbone][0]}")
+    channels_last = cfg.backbone.startswith("efficientnet")  # depthwise convolutions run faster so on CPUs
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+        if state["iter"]:  # resumed: as the run began
+            freeze = int(state.get("frozen", 0))
+        else:
+            freeze = opt.freeze_blocks if opt.freeze_blocks >= 0 else (3 if opt.pretrained else 0)
+        state["frozen"] = freeze
+        if freeze:
+            model.backbone.freeze(freeze)
+            optim = _rebuild_optimiser(optim, model, opt, last_path if opt.resume and last_path.exists() else None, device)
+            console.log(f"backbone stem and first {freeze} blocks frozen (BatchNorm in eval mode)")
     console.log(f"YOLACT {cfg.backbone} {cfg.size}px, classes {cfg.class_names}, {count_parameters(model) / 1e6:.2f} M parameters, device {device}")
 
     samples = []
@@ -213,10 +249,19 @@ def train(opt: TrainOptions) -> Path:
     if val is not None:
         console.log(f"val data {opt.val}: {len(val[1])} images")
 
+    initial_weights = None
+    if opt.pretrained:
+        from p2ag.segmentation.yolact.pretrained import describe_weights
+
+        initial_weights = describe_weights(cfg.backbone)
+    elif opt.init is not None:
+        initial_weights = f"--init {opt.init}"
+
     def save(path: Path, extra: dict | None = None) -> None:
         with atomic_path(path) as tmp:
             torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "optim": optim.state_dict(), "state": state,
                         "augment": opt.augment.to_dict(), "init": str(opt.init) if opt.init is not None else None,
+                        "initial_weights": initial_weights,
                         **(extra or {})}, tmp)
 
     log_f = (out / "log.jsonl").open("a")
@@ -260,7 +305,10 @@ def train(opt: TrainOptions) -> Path:
                 for pg in optim.param_groups:
                     pg["lr"] = lr
                 batch = {k: (v.to(device) if hasattr(v, "to") else [t.to(device) for t in v]) for k, v in batch.items()}
-                outs = model(batch["image"])
+                images = batch["image"]
+                if channels_last:
+                    images = images.contiguous(memory_format=torch.channels_last)
+                outs = model(images)
                 losses = yolact_loss(outs, batch, g)
                 optim.zero_grad(set_to_none=True)
                 losses["total"].backward()

@@ -1,0 +1,206 @@
+"""YOLACT backbones side by side (the paper's Table 1, for this project): one row per trained model.
+
+    .venv/bin/python benchmarks/bench_seg_backbones.py \
+        --model slim=src/p2ag/models/yolact_tomato.onnx --minutes slim=325 \
+        --model effl0=runs/effl0_384/model.onnx --minutes effl0=72 [--int8 slim --int8 effl0] \
+        [--size 384] [--threads 2] [--repeats 20] [--render]
+
+Per model: initial weights (from the ONNX metadata), parameters, file MB, the network's forward
+time in onnxruntime at 384 px and at the model's own size (round-robin, all models in the same run,
+batch 1, median of ``--repeats``), ``segment()`` of a 1024x768 photo at the model's own threshold
+(median over 10 val photos resized to 1024x768), and accuracy on the project's Laboro **val** split
+(29 photos, the only tuning data): class-agnostic mask AP50 / AP and AP50 under each fixed
+illuminant (``bench_seg_robustness.score_under_illuminants``, the same scoring as
+``p2ag eval segmentation --split val``), and ripeness mask AP / AP50 with the shipped classifier.
+``--int8 NAME`` adds NAME's int8 static quantization (``p2ag.segmentation.yolact.quantize``,
+QDQ, calibrated on 32 training photos: 16 of the Laboro train split, 16 of extra-640) as a row.
+Speeds at another size than a model's own are of the same network with random weights (speed
+does not depend on them). Results are cached per file (SHA-256) in out/bench_seg_backbones.json;
+the "Segmentation backbones (YOLACT)" section of docs/RESULTS.md is rendered from the cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_seg_robustness import SHARED, fmt, notes_and_decision, score_under_illuminants, sha256  # noqa: E402
+from bench_segmentation_models import load_avg, median_segment_ms, open_session, time_interleaved  # noqa: E402
+from results_md import machine_line, update_section  # noqa: E402
+
+OUT = ROOT / "out"
+CACHE = OUT / "bench_seg_backbones.json"
+SECTION = "Segmentation backbones (YOLACT)"
+LABORO = SHARED / "laboro-tomato"
+
+
+def describe(path: Path) -> dict:
+    """Backbone, size, parameters, MB and initial weights of a YOLACT ONNX file."""
+    import numpy as np
+    import onnx
+    from onnx import numpy_helper
+
+    from p2ag.segmentation.yolact.config import METADATA_KEY
+
+    mp = onnx.load(str(path))
+    meta = json.loads({p.key: p.value for p in mp.metadata_props}[METADATA_KEY])
+    params = sum(int(np.prod(numpy_helper.to_array(t).shape)) for t in mp.graph.initializer
+                 if t.data_type in (onnx.TensorProto.FLOAT, onnx.TensorProto.FLOAT16, onnx.TensorProto.INT8))
+    return {"backbone": meta["config"]["backbone"], "size": meta["input_size"], "params_m": round(params / 1e6, 2),
+            "mb": round(path.stat().st_size / 1e6, 1), "initial_weights": meta.get("initial_weights") or "none (from scratch)",
+            "quantization": meta.get("quantization"), "score_threshold": meta.get("score_threshold")}
+
+
+def quantized(name: str, path: Path) -> Path:
+    from p2ag.segmentation.yolact.quantize import calibration_images, quantize_int8
+
+    out = OUT / f"{name}_int8.onnx"
+    imgs = calibration_images(f"{LABORO}/train/annotations.json:{LABORO}/train/images:train", 16)
+    imgs += calibration_images(f"{LABORO}/extra-640/annotations.json:{LABORO}/extra-640/images", 16)
+    return quantize_int8(path, out, imgs)
+
+
+def segment_ms(path: Path, threads: int) -> float:
+    import cv2
+
+    from p2ag.io.splits import laboro_split
+    from p2ag.segmentation.yolact.data import read_rgb
+    from p2ag.segmentation.yolact.runtime import YolactOnnxSegmenter
+
+    seg = YolactOnnxSegmenter(path, threads=threads)
+    imgs = LABORO / "train" / "images"
+    photos = [p for p in sorted(imgs.iterdir()) if laboro_split(p.name) == "val"][:10]
+    return median_segment_ms(seg, [cv2.resize(read_rgb(p), (1024, 768), interpolation=cv2.INTER_AREA) for p in photos])
+
+
+def speeds(models: dict[str, Path], size: int, threads: int, repeats: int) -> dict:
+    """Forward ms of every model at its own size and at ``size`` (random weights where the sizes differ)."""
+    import torch
+
+    from p2ag.segmentation.yolact.config import YolactConfig
+    from p2ag.segmentation.yolact.export import export_onnx
+    from p2ag.segmentation.yolact.model import Yolact
+
+    res: dict = {"machine": machine_line(), "threads": threads, "repeats": repeats, "load_before": load_avg(), "rows": {}}
+    with tempfile.TemporaryDirectory() as tmpd:
+        groups: dict[int, list] = {}
+        for name, path in models.items():
+            d = describe(path)
+            groups.setdefault(d["size"], []).append((name, "own", path))
+            if d["size"] != size and not d["quantization"]:
+                cfg = YolactConfig(backbone=d["backbone"], size=size)
+                ck = Path(tmpd) / f"{name}_{size}.pt"
+                torch.save({"config": cfg.to_dict(), "model": Yolact(cfg).state_dict(), "state": {}}, ck)
+                groups.setdefault(size, []).append((name, "fixed", export_onnx(ck, Path(tmpd) / f"{name}_{size}.onnx")))
+        for s, group in groups.items():
+            sessions = [open_session(p, (1, 3, s, s), threads) for _, _, p in group]
+            for (name, kind, _), (ms, ms_min) in zip(group, time_interleaved(sessions, repeats)):
+                row = res["rows"].setdefault(name, {})
+                if kind == "own":
+                    row.update(own_size=s, ms_own=round(ms, 1), ms_own_min=round(ms_min, 1))
+                if s == size:
+                    row.update(ms_fixed=round(ms, 1), ms_fixed_min=round(ms_min, 1))
+            del sessions
+        for name, path in models.items():
+            res["rows"][name]["ms_segment_1024x768"] = segment_ms(path, threads)
+            print(name, res["rows"][name], flush=True)
+    res["size"] = size
+    res["load_after"] = load_avg()
+    return res
+
+
+def render(cache: dict) -> str:
+    from p2ag.colour import ILLUMINANTS
+
+    models = cache.get("models", {})
+    if not models:
+        return "Not measured yet."
+    sp = cache.get("speed", {})
+    size = sp.get("size", 384)
+    ills = [k for k in ILLUMINANTS if k != "none"]
+    lines = [f"`benchmarks/bench_seg_backbones.py`. {cache.get('machine', '')} Other jobs shared the 2 cores "
+             f"(load average {sp.get('load_before', '?')}-{sp.get('load_after', '?')} during the timing). Accuracy on the "
+             "project's Laboro **val** split (29 photos, 405 tomatoes; the only data anything was tuned on), scored as "
+             "`p2ag eval segmentation --split val` (class-agnostic, detections down to score 0.05); per-light AP50 under "
+             "the fixed illuminants of `p2ag.colour.ILLUMINANTS` as in `bench_seg_robustness.py`; ripeness mask AP with the "
+             f"shipped classifier. Forward: onnxruntime, {sp.get('threads', '?')} threads, batch 1, median of "
+             f"{sp.get('repeats', '?')} round-robin runs, all networks in the same run; `segment()` of a 1024x768 photo at "
+             "the model's own score threshold (median of 10 val photos resized to 1024x768)."]
+    head = (f"| backbone | initial weights | params M | MB | forward ms {size} px | forward ms own size | segment() ms "
+            f"1024x768 | mask AP50 | mask AP | " + " | ".join(f"AP50 {k}" for k in ills)
+            + " | ripeness mask AP / AP50 | training min |\n|" + "---|" * (12 + len(ills)))
+    for name, m in models.items():
+        d, row = m["describe"], sp.get("rows", {}).get(name, {})
+        rip = m.get("ripeness") or {}
+        quant = " int8 (QDQ)" if d.get("quantization") else ""
+        tag = " (shipped)" if cache.get("shipped") == name else ""
+        head += (f"\n| {name}: {d['backbone']}{quant} {d['size']} px{tag} | {d['initial_weights']} | {d['params_m']} | {d['mb']} | "
+                 f"{row.get('ms_fixed', '-')} | {row.get('ms_own', '-')} | {row.get('ms_segment_1024x768', '-')} | "
+                 f"{fmt(m['per_illuminant']['none']['mask_ap50'])} | {fmt(m['per_illuminant']['none']['mask_ap'])} | "
+                 + " | ".join(fmt(m["per_illuminant"][k]["mask_ap50"]) for k in ills)
+                 + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {m.get('minutes', '-')} |")
+    lines.append(head)
+    lines += notes_and_decision(cache)
+    return "\n\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", action="append", default=[], help="NAME=PATH of a YOLACT ONNX model (repeatable)")
+    ap.add_argument("--minutes", action="append", default=[], help="NAME=MINUTES of training in all (repeatable)")
+    ap.add_argument("--notes", action="append", default=[], help="NAME=TEXT printed under the table (repeatable)")
+    ap.add_argument("--int8", action="append", default=[], help="NAME: also quantize that model to int8 and score it")
+    ap.add_argument("--ship", default=None, help="NAME of the row shipped as src/p2ag/models/yolact_tomato.onnx")
+    ap.add_argument("--decision", default=None, help="one paragraph on the choice")
+    ap.add_argument("--size", type=int, default=384, help="the common input size of the speed column")
+    ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads")
+    ap.add_argument("--repeats", type=int, default=20, help="timed runs per network")
+    ap.add_argument("--no-speed", action="store_true", help="score only")
+    ap.add_argument("--render", action="store_true", help="only render docs/RESULTS.md from the cache")
+    args = ap.parse_args()
+    OUT.mkdir(exist_ok=True)
+    cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
+    models: dict[str, Path] = {}
+    for spec in args.model:
+        name, _, path = spec.partition("=")
+        if not path or not Path(path).is_file():
+            sys.exit(f"--model {spec}: want NAME=PATH of an existing file")
+        models[name] = Path(path)
+    if not args.render:
+        for name in args.int8:
+            if name not in models:
+                sys.exit(f"--int8 {name}: no --model of that name")
+            models[f"{name}-int8"] = quantized(name, models[name])
+        done = cache.setdefault("models", {})
+        for name, path in models.items():
+            digest = sha256(path)
+            if done.get(name, {}).get("sha256") != digest:
+                print(f"scoring {name} ({path})", flush=True)
+                done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
+                              **score_under_illuminants(path, args.threads)}
+                CACHE.write_text(json.dumps(cache, indent=2))
+        for opt, key in ((args.minutes, "minutes"), (args.notes, "notes")):
+            for spec in opt:
+                name, _, text = spec.partition("=")
+                for n in (name, f"{name}-int8"):
+                    if n in done:
+                        done[n][key] = text
+        cache["machine"] = machine_line()
+        if args.ship:
+            cache["shipped"] = args.ship
+        if args.decision:
+            cache["decision"] = args.decision
+        if not args.no_speed and models:
+            cache["speed"] = speeds(models, args.size, args.threads, args.repeats)
+        CACHE.write_text(json.dumps(cache, indent=2))
+    update_section(SECTION, render(cache))
+    print(f"updated {ROOT / 'docs' / 'RESULTS.md'}")
+
+
+if __name__ == "__main__":
+    main()
