@@ -29,7 +29,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_seg_robustness import SHARED, fmt, notes_and_decision, score_under_illuminants, sha256  # noqa: E402
+from bench_seg_robustness import SHARED, fmt, notes_and_decision, parse_models, score_under_illuminants, sha256  # noqa: E402
 from bench_segmentation_models import load_avg, median_segment_ms, open_session, time_interleaved  # noqa: E402
 from results_md import machine_line, update_section  # noqa: E402
 
@@ -165,12 +165,7 @@ def main() -> None:
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
-    models: dict[str, Path] = {}
-    for spec in args.model:
-        name, _, path = spec.partition("=")
-        if not path or not Path(path).is_file():
-            sys.exit(f"--model {spec}: want NAME=PATH of an existing file")
-        models[name] = Path(path)
+    models = parse_models(args.model)
     if not args.render:
         for name in args.int8:
             if name not in models:

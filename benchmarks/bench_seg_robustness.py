@@ -106,6 +106,17 @@ def fmt(v) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
+def parse_models(specs: list[str]) -> dict[str, Path]:
+    """``--model NAME=PATH`` options as {name: path}; exits naming a spec whose file is missing."""
+    models = {}
+    for spec in specs:
+        name, _, path = spec.partition("=")
+        if not path or not Path(path).is_file():
+            sys.exit(f"--model {spec}: want NAME=PATH of an existing file")
+        models[name] = Path(path)
+    return models
+
+
 def notes_and_decision(cache: dict) -> list[str]:
     """The paragraphs under a model table: each model's notes, then the decision."""
     notes = [f"- {name}: {m['notes']}" for name, m in cache.get("models", {}).items() if m.get("notes")]
@@ -160,12 +171,7 @@ def main() -> None:
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
-    models = {}
-    for spec in args.model:
-        name, _, path = spec.partition("=")
-        if not path or not Path(path).is_file():
-            sys.exit(f"--model {spec}: want NAME=PATH of an existing file")
-        models[name] = Path(path)
+    models = parse_models(args.model)
     if not args.render:
         if not (SHARED / "laboro-tomato" / "train").is_dir():
             sys.exit(f"needs {SHARED}/laboro-tomato/train")
