@@ -128,7 +128,8 @@ def test_eval_cli_classical_writes_report(tmp_path):
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["images"] == 1 and rep["instances"] == 2 and rep["segmenter"] == "classical"
     assert set(rep["agnostic"]) == {"mask_ap", "mask_ap50", "mask_ap75", "box_ap", "box_ap50"}
-    assert rep["ms_per_image"] > 0
+    assert rep["ms_per_image"] > 0 and rep["ms_per_image_runtime"] == rep["ms_per_image"]
+    assert rep["runtime_score_threshold"] is None  # no threshold of its own: timed once
 
 
 def test_train_cli_bad_spec(tmp_path):
@@ -176,3 +177,35 @@ def test_dataset_categories_map_onto_the_model_classes():
         [0, 1, 2, 3, 0, None]
     assert category_to_class("leaf", ["tomato"]) == 0  # one class: everything annotated is a tomato
     assert category_to_class("b_green", ["ripe", "half_ripe"]) is None  # a class the model does not have
+
+
+class _ThresholdSegmenter:
+    """A segmenter with its own score threshold that records the threshold of every call."""
+
+    name = "fake-threshold"
+    class_names = ["tomato"]
+
+    def __init__(self):
+        self.score_threshold = 0.3
+        self.calls: list[float] = []
+
+    def segment(self, rgb):
+        self.calls.append(self.score_threshold)
+        return Instances(masks=np.stack([_square(5, 5, 20)]), boxes=np.array([[5, 5, 25, 25]], np.float32),
+                         scores=np.array([0.9], np.float32), class_ids=np.array([0]))
+
+
+def test_eval_times_the_ap_run_and_the_runtime_setting_apart(tmp_path, monkeypatch):
+    import p2ag.segmentation as segmentation
+    from p2ag.evaluation.segmentation_eval import AP_SCORE_THRESHOLD, evaluate_segmentation
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((64, 64, 3), np.uint8))
+    ann = tmp_path / "gt.json"
+    ann.write_text(json.dumps(_gt()))
+    seg = _ThresholdSegmenter()
+    monkeypatch.setattr(segmentation, "make_segmenter", lambda *a, **k: seg)
+    rep = evaluate_segmentation(tmp_path, ann, tmp_path / "r.json", progress=False)
+    assert seg.calls == [AP_SCORE_THRESHOLD, 0.3]  # one AP pass, one pass at the model's own threshold
+    assert rep["score_threshold"] == AP_SCORE_THRESHOLD and rep["runtime_score_threshold"] == 0.3
+    assert rep["ms_per_image"] > 0 and rep["ms_per_image_runtime"] > 0
+    assert json.loads((tmp_path / "r.json").read_text())["ms_per_image_runtime"] == rep["ms_per_image_runtime"]
