@@ -347,7 +347,7 @@ def eval_segmentation(
     images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
     annotations: Path = typer.Option(..., "--annotations", help="COCO JSON with instance masks (polygons or RLE) or boxes only (then mask metrics are null)."),
     out: Path = typer.Option(..., "--out", help="Report file (JSON): images, instances, agnostic and ripeness COCO AP, ms_per_image (the AP run: score 0.05, up to 100 masks), ms_per_image_runtime (the model's own threshold, as p2ag run), segmenter."),
-    segmenter: str = typer.Option("yolact", "--segmenter", help="'yolact' (ONNX model) or 'classical' (the baseline)."),
+    segmenter: str = typer.Option("yolact", "--segmenter", help="'yolact' (ONNX model), 'yolact-int8' (the shipped model quantized to int8) or 'classical' (the baseline)."),
     model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped src/p2ag/models/yolact_tomato.onnx."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),

@@ -7,11 +7,12 @@ from pathlib import Path
 from p2ag.errors import InputError
 from p2ag.segmentation.base import Segmenter
 
-SEGMENTERS = ("yolact", "classical")
+SEGMENTERS = ("yolact", "yolact-int8", "classical")
 
 
 def make_segmenter(name: str, model_path: str | Path | None = None, threads: int | None = None) -> Segmenter:
-    """Build a segmenter by name: ``classical`` or ``yolact`` (ONNX model, default shipped in models/)."""
+    """Build a segmenter by name: ``classical``, ``yolact`` (ONNX model, default shipped in models/) or
+    ``yolact-int8`` (the same network quantized to int8, shipped as models/yolact_tomato_int8.onnx)."""
     if name == "classical":
         from p2ag.segmentation.classical import ClassicalSegmenter
 
@@ -20,6 +21,10 @@ def make_segmenter(name: str, model_path: str | Path | None = None, threads: int
         from p2ag.segmentation.yolact.runtime import YolactOnnxSegmenter
 
         return YolactOnnxSegmenter(model_path, threads=threads)
+    if name == "yolact-int8":
+        from p2ag.segmentation.yolact.runtime import DEFAULT_INT8_MODEL, YolactOnnxSegmenter
+
+        return YolactOnnxSegmenter(model_path if model_path is not None else DEFAULT_INT8_MODEL, threads=threads)
     raise InputError(f"unknown segmenter '{name}' (choose from: {', '.join(SEGMENTERS)})")
 
 

@@ -44,3 +44,22 @@ def test_shipped_model_finds_tomatoes(shared_data):
     assert len(inst) >= 1
     assert inst.masks.shape[1:] == rgb.shape[:2]
     assert np.all(inst.scores >= seg.score_threshold)
+
+
+INT8 = REPO / "src" / "p2ag" / "models" / "yolact_tomato_int8.onnx"
+
+
+@pytest.mark.skipif(not (SHIPPED.exists() and INT8.exists()), reason="no shipped int8 model")
+def test_int8_model_finds_what_the_float_model_finds(shared_data):
+    from p2ag.segmentation import make_segmenter
+    from p2ag.segmentation.yolact.data import read_rgb
+    from p2ag.segmentation.yolact.boxes import box_iou
+
+    seg = make_segmenter("yolact-int8", None, threads=2)
+    assert seg.meta["quantization"]["from"] == SHIPPED.name and seg.meta["quantization"]["calibration_images"] >= 16
+    d = shared_data / "laboro-tomato" / "train" / "images"
+    rgb = read_rgb(next(p for p in sorted(d.iterdir()) if laboro_split(p.name) == "val"))
+    got, ref = seg.segment(rgb), make_segmenter("yolact", None, threads=2).segment(rgb)
+    assert abs(len(got) - len(ref)) <= max(2, len(ref) // 4)
+    iou = box_iou(ref.boxes, got.boxes)
+    assert (iou.max(1) > 0.7).mean() >= 0.75  # most float detections have an int8 twin

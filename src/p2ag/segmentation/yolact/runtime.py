@@ -13,6 +13,8 @@ from p2ag.models import shipped_path
 from p2ag.types import Instances
 
 DEFAULT_MODEL = shipped_path("yolact_tomato.onnx")
+# int8 (QDQ) static quantization of DEFAULT_MODEL (p2ag.segmentation.yolact.quantize): `--segmenter yolact-int8`
+DEFAULT_INT8_MODEL = shipped_path("yolact_tomato_int8.onnx")
 from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 
 
