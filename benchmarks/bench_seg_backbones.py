@@ -161,6 +161,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads")
     ap.add_argument("--repeats", type=int, default=20, help="timed runs per network")
     ap.add_argument("--no-speed", action="store_true", help="score only")
+    ap.add_argument("--no-score", action="store_true", help="time only (the speed of a network does not depend on its "
+                    "weights: an interim export of a run times as its final one)")
     ap.add_argument("--render", action="store_true", help="only render docs/RESULTS.md from the cache")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
@@ -174,7 +176,7 @@ def main() -> None:
         done = cache.setdefault("models", {})
         for name, path in models.items():
             digest = sha256(path)
-            if done.get(name, {}).get("sha256") != digest:
+            if not args.no_score and done.get(name, {}).get("sha256") != digest:
                 print(f"scoring {name} ({path})", flush=True)
                 done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
                               **score_under_illuminants(path, args.threads)}
