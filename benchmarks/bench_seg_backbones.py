@@ -176,6 +176,8 @@ def main() -> None:
         done = cache.setdefault("models", {})
         for name, path in models.items():
             digest = sha256(path)
+            if name in done and done[name].get("sha256") != digest and args.no_score:
+                done[name]["describe"] = describe(path)  # e.g. a re-export with more metadata, same weights
             if not args.no_score and done.get(name, {}).get("sha256") != digest:
                 print(f"scoring {name} ({path})", flush=True)
                 done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
