@@ -257,6 +257,7 @@ class FruitObservation:
     label: str | None = None
     label_probs: dict[str, float] | None = None
     mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool
+    not_mapped: str | None = None  # why the semantic map left this detection out (depth outside the working range, none)
 
     def to_json(self) -> dict[str, Any]:
         """The per-fruit record of ``p2ag run``'s JSON (keys are a public format)."""
@@ -279,6 +280,8 @@ class FruitObservation:
         if self.label is not None:
             out["label"] = self.label
             out["label_probs"] = {k: round(float(v), 4) for k, v in (self.label_probs or {}).items()}
+        if self.not_mapped is not None:
+            out["not_mapped"] = self.not_mapped
         return out
 
 

@@ -78,13 +78,18 @@ def test_two_touching_fruits_stay_two_and_do_not_swap():
 
 
 def test_one_to_one_within_a_view():
-    """Two detections in the same view never merge, however close (a split mask stays two)."""
+    """Two detections in the same view are two fruit when they can be (touching), and one when
+    their centres are closer than two real fruit can be (a mask split in two by a stem)."""
     rng = np.random.default_rng(3)
     c = np.array([0.55, 0.0, 0.82])
     T = views_around(c)["centre"]
     m = SemanticMap()
-    m.add("centre", [observe(0, "centre", T, c, 0.03, rng), observe(1, "centre", T, c + [0, 0.004, 0], 0.03, rng)], T, CAM)
+    m.add("centre", [observe(0, "centre", T, c, 0.03, rng), observe(1, "centre", T, c + [0, 0.061, 0], 0.03, rng)], T, CAM)
     assert len(m.fruits()) == 2
+    m = SemanticMap()
+    m.add("centre", [observe(0, "centre", T, c, 0.03, rng), observe(1, "centre", T, c + [0, 0.004, 0], 0.03, rng)], T, CAM)
+    fruits = m.fruits()
+    assert len(fruits) == 1 and len(fruits[0].observations) == 2
 
 
 def test_map_json_and_picture(tmp_path):

@@ -18,6 +18,9 @@ from p2ag.geometry.transforms import apply_transform
 from p2ag.types import CameraIntrinsics, FruitObservation, Instances
 
 MAX_SURFACE_POINTS = 400  # sample of masked surface points kept per observation (for the map's sphere fit)
+#: Depths (m) an RGB-D / stereo camera on a harvester's wrist measures reliably. A detection whose depth
+#: lies outside is measured but marked ``not_mapped`` (the map leaves it out; the per-frame JSON says why).
+DEFAULT_WORKING_RANGE_M = (0.15, 1.2)
 END_SEARCH_PX = 6  # how far inward from a row end to look for a valid depth reading
 
 
@@ -94,10 +97,13 @@ def measure(
     T_base_cam: np.ndarray | None = None,
     view: str = "",
     keep_masks: bool = False,
+    working_range_m: tuple[float, float] | None = DEFAULT_WORKING_RANGE_M,
 ) -> list[FruitObservation]:
     """One :class:`FruitObservation` per instance (ids 0..N-1 in the instances' order).
 
-    Without depth, the 3D fields stay None; without ``T_base_cam``, the base-frame fields do.
+    Without depth, the 3D fields stay None; without ``T_base_cam``, the base-frame fields do. A
+    depth outside ``working_range_m`` is kept but the observation's ``not_mapped`` says so
+    (:func:`out_of_range_reason`).
     """
     observations: list[FruitObservation] = []
     for i in range(len(instances)):
@@ -138,5 +144,16 @@ def measure(
                     if obs.width_ends_camera_m is not None:
                         obs.width_ends_base_m = apply_transform(T_base_cam, obs.width_ends_camera_m)
                     obs.points_base_m = apply_transform(T_base_cam, obs.points_camera_m)
+                obs.not_mapped = out_of_range_reason(z, working_range_m)
         observations.append(obs)
     return observations
+
+
+def out_of_range_reason(depth_m: float | None, working_range_m: tuple[float, float] | None) -> str | None:
+    """Why a detection at ``depth_m`` is not mapped (outside the camera's working range), or None."""
+    if depth_m is None or working_range_m is None:
+        return None
+    lo, hi = working_range_m
+    if lo <= depth_m <= hi:
+        return None
+    return f"depth {depth_m:.3f} m outside the camera's working range {lo:.2f}-{hi:.2f} m"

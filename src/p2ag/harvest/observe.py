@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 from typing import Protocol, Sequence
 
 from p2ag.harvest.robot import Robot
-from p2ag.mapping.semantic_map import SemanticMap
-from p2ag.mapping.viewpoints import Viewpoint
+from p2ag.mapping.semantic_map import MapConfig, SemanticMap
+from p2ag.mapping.viewpoints import Viewpoint, axes_meeting_point
 from p2ag.pipeline import FrameResult
 from p2ag.types import Frame, FruitObservation, Instances
 
@@ -55,7 +55,9 @@ def observe_views(robot: Robot, perception: Perception, viewpoints: Sequence[Vie
     Every stage's time goes into the capture's ``timings_s`` (segmentation, classification,
     measurement, ``fusion_add``); ``Look.perception_s`` adds the map's final fusion.
     """
-    smap = SemanticMap(seed=int(seed))
+    # the plant's region: around the point where the views' optical axes meet
+    centre = axes_meeting_point([vp.T_base_cam for vp in viewpoints])
+    smap = SemanticMap(MapConfig(roi_center_m=None if centre is None else tuple(float(x) for x in centre)), seed=int(seed))
     captures: list[ViewCapture] = []
     perception_s = capture_s = 0.0
     for vp in viewpoints:

@@ -8,6 +8,16 @@ associated with the existing tracks one-to-one by the Hungarian method, gated on
 between centres relative to the fruit's size. A track's fruit is a sphere fitted to the pooled
 points of all its observations; its label probabilities are the area-weighted mean of its
 observations'.
+
+The map never invents a position. A detection without depth, or whose depth lies outside the
+camera's working range (``MapConfig.working_range_m``), is not mapped, and its ``not_mapped`` says
+why. A sphere fit is only used when it is well posed (enough points, a patch curved enough for
+its curvature to stand out of the depth noise) and its answer agrees with the points: radius near
+the width's, centre behind the seen surface and within the radius of it, small residuals
+(:meth:`SemanticMap._check_fit`); otherwise the observation's centre is its surface point pushed
+back along the viewing ray by the radius prior. A fused fruit always lies within
+:meth:`MapConfig.bound_m` (its radius plus the depth model's error plus a margin) of the 3D
+points of the observations it was fused from.
 """
 
 from __future__ import annotations
@@ -21,7 +31,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from p2ag import LABELS
-from p2ag.mapping.sphere import RADIUS_BOUNDS_M, fit_sphere
+from p2ag.geometry.measure import DEFAULT_WORKING_RANGE_M, out_of_range_reason
+from p2ag.mapping.sphere import RADIUS_BOUNDS_M, SphereFit, fit_sphere
 from p2ag.types import CameraIntrinsics, Fruit, FruitObservation
 
 DEFAULT_RADIUS_M = 0.03
@@ -36,6 +47,8 @@ class _Placed:
     center: np.ndarray
     radius: float
     view_dir: np.ndarray | None  # unit, camera -> fruit
+    fit: str = "fit"  # "fit", or why the sphere fit was not used (the centre is then the pushed-back surface point)
+    rms_m: float | None = None  # the fit's residual rms, when it was used
 
 
 @dataclass
@@ -56,6 +69,42 @@ class MapConfig:
     # (a sliver of mask, whose depth is mostly background or holes: its centre is unreliable)
     drop_single_view_slivers: bool = True
     max_points_per_fit: int = 1200
+    #: a fruit seen in one view only whose mask holds valid depth in less than this share of its pixels
+    #: is dropped: with stereo depth such "fruit" are mostly holes and mismatches fused into a sphere
+    min_single_view_depth_frac: float = 0.5
+    #: depths the camera measures reliably; detections outside are not mapped
+    working_range_m: tuple[float, float] = DEFAULT_WORKING_RANGE_M
+    #: depth error model, sigma(z) = depth_sigma0_m + depth_sigma_z2 * z^2 (a stereo camera's is larger)
+    depth_sigma0_m: float = 0.001
+    depth_sigma_z2: float = 0.01
+    bound_margin_m: float = 0.01  # added to radius + 3 sigma(z) in :meth:`bound_m`
+    fit_radius_tolerance: float = 0.4  # a fit's radius may differ from the width's by this share
+    min_sagitta_sigmas: float = 1.5  # a patch whose expected sagitta is below this many sigmas is near-planar
+    #: the plant's region: detections whose surface point lies farther than ``roi_radius_m`` from
+    #: ``roi_center_m`` (the point the viewpoints look at) belong to another plant and are not mapped
+    roi_center_m: tuple[float, float, float] | None = None
+    roi_radius_m: float = 0.5
+    #: two tracks whose centres are closer than this share of their radii's sum are one fruit (two real
+    #: fruit cannot interpenetrate): a mask split in two, or views that placed one fruit apart
+    merge_factor: float = 0.7
+
+    def depth_sigma_m(self, depth_m: float | None) -> float:
+        z = 0.5 if depth_m is None or not math.isfinite(depth_m) else float(depth_m)
+        return self.depth_sigma0_m + self.depth_sigma_z2 * z * z
+
+    def bound_m(self, radius_m: float, depth_m: float | None) -> float:
+        """How far a fused centre may lie from the nearest 3D point of an observation at ``depth_m``:
+        the fruit's radius plus the depth model's error (3 sigma) plus ``bound_margin_m``."""
+        return float(radius_m) + 3.0 * self.depth_sigma_m(depth_m) + self.bound_margin_m
+
+
+def _points(obs: FruitObservation) -> np.ndarray:
+    """An observation's finite 3D points (base frame); its surface point when it has no cloud."""
+    P = obs.points_base_m if obs.points_base_m is not None and len(obs.points_base_m) else obs.xyz_base_m
+    if P is None:
+        return np.zeros((0, 3))
+    P = np.asarray(P, float).reshape(-1, 3)
+    return P[np.all(np.isfinite(P), axis=1)]
 
 
 def _unit(v: np.ndarray) -> np.ndarray | None:
@@ -70,7 +119,7 @@ class SemanticMap:
         self.config = config or MapConfig()
         self.views: dict[str, _View] = {}
         self.observations: list[FruitObservation] = []  # every observation ever added
-        self.unplaced: list[FruitObservation] = []  # no depth: recorded, not fused
+        self.unplaced: list[FruitObservation] = []  # not mapped (no depth, out of range): recorded, not fused
         self._tracks: list[list[_Placed]] = []
         self._rng = np.random.default_rng(seed)
         self._fruits: list[Fruit] | None = None
@@ -92,14 +141,30 @@ class SemanticMap:
         for obs in observations:
             self.observations.append(obs)
             p = self._place(obs, self.views[view])
+            if p is not None:
+                p = self._supported(p)
             if p is None:
                 self.unplaced.append(obs)
             else:
                 placed.append(p)
         self._associate(placed)
 
+    def unmapped_reason(self, obs: FruitObservation) -> str | None:
+        """Why ``obs`` cannot be mapped (no 3D point, depth outside the working range), or None."""
+        if obs.xyz_base_m is None or not np.all(np.isfinite(np.asarray(obs.xyz_base_m, float))):
+            return obs.not_mapped or ("no depth reading in the mask" if obs.depth_m is None else "no camera pose")
+        reason = obs.not_mapped or out_of_range_reason(obs.depth_m, self.config.working_range_m)
+        roi = self.config.roi_center_m
+        if reason is None and roi is not None:
+            d = float(np.linalg.norm(np.asarray(obs.xyz_base_m, float) - np.asarray(roi, float)))
+            if d > self.config.roi_radius_m:
+                reason = f"{d:.2f} m from the plant's centre, outside its region ({self.config.roi_radius_m:.2f} m)"
+        return reason
+
     def _place(self, obs: FruitObservation, view: _View) -> _Placed | None:
-        if obs.xyz_base_m is None:
+        reason = self.unmapped_reason(obs)
+        if reason is not None:
+            obs.not_mapped = reason
             return None
         surface = np.asarray(obs.xyz_base_m, dtype=float)
         r_prior = DEFAULT_RADIUS_M if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
@@ -107,18 +172,57 @@ class SemanticMap:
         view_dir = None
         if view.T_base_cam is not None:
             view_dir = _unit(surface - view.T_base_cam[:3, 3])
-        pts = obs.points_base_m
-        if pts is not None and len(pts) >= MIN_FIT_POINTS:
-            fit = fit_sphere(pts, radius_prior=r_prior, prior_weight=self.config.prior_weight,
-                             view_dirs=None if view_dir is None else view_dir[None])
-            center, radius = fit.center, fit.radius
-            if view_dir is not None and (center - surface) @ view_dir < 0:  # fit in front of the surface: distrust
-                center, radius = surface + view_dir * r_prior, r_prior
-        elif view_dir is not None:
-            center, radius = surface + view_dir * r_prior, r_prior
-        else:
-            center, radius = surface, r_prior
-        return _Placed(obs, np.asarray(center, float), float(radius), view_dir)
+        center = surface + view_dir * r_prior if view_dir is not None else surface
+        pts = _points(obs)
+        if len(pts) < MIN_FIT_POINTS:
+            return _Placed(obs, center, r_prior, view_dir, fit=f"fewer than {MIN_FIT_POINTS} depth points")
+        if view_dir is None:
+            return _Placed(obs, center, r_prior, view_dir, fit="no viewing direction")
+        sigma = self.config.depth_sigma_m(obs.depth_m)
+        if self._near_planar(pts, view_dir, r_prior, sigma):
+            return _Placed(obs, center, r_prior, view_dir, fit="near-planar patch")
+        fit = fit_sphere(pts, radius_prior=r_prior, prior_weight=self.config.prior_weight, view_dirs=view_dir[None])
+        why = self._check_fit(fit, pts, surface, view_dir, r_prior, sigma)
+        if why is not None:
+            return _Placed(obs, center, r_prior, view_dir, fit=why)
+        return _Placed(obs, np.asarray(fit.center, float), float(fit.radius), view_dir, rms_m=float(fit.rms_m))
+
+    def _supported(self, p: _Placed) -> _Placed | None:
+        """``p`` when its centre lies within the bound of its own 3D points; else the observation is
+        not mapped (its few depth readings lie elsewhere than its surface point: a hole or a mismatch)."""
+        pts = _points(p.obs)
+        d = float(np.min(np.linalg.norm(pts - p.center, axis=1))) if len(pts) else math.inf
+        if d > self.config.bound_m(p.radius, p.obs.depth_m):
+            p.obs.not_mapped = f"its depth points lie {d * 100:.1f} cm from the fruit they would make (depth holes or mismatches)"
+            return None
+        return p
+
+    def _near_planar(self, pts: np.ndarray, view_dir: np.ndarray, r_prior: float, sigma: float) -> bool:
+        """Whether a sphere of radius ``r_prior`` over the patch's extent would bulge less than the
+        depth noise (its curvature cannot be measured: the fit is ill-posed)."""
+        q = pts - pts.mean(axis=0)
+        lateral = q - np.outer(q @ view_dir, view_dir)
+        a = float(np.percentile(np.linalg.norm(lateral, axis=1), 90))
+        a = min(a, r_prior)
+        sagitta = r_prior - math.sqrt(max(r_prior * r_prior - a * a, 0.0))
+        return sagitta < self.config.min_sagitta_sigmas * sigma
+
+    def _check_fit(self, fit: SphereFit, pts: np.ndarray, surface: np.ndarray, view_dir: np.ndarray, r_prior: float,
+                   sigma: float) -> str | None:
+        """Why a single observation's sphere fit is rejected (it disagrees with the points), or None."""
+        c, r = np.asarray(fit.center, float), float(fit.radius)
+        if not (np.all(np.isfinite(c)) and math.isfinite(r)):
+            return "fit rejected: not finite"
+        if abs(r - r_prior) > self.config.fit_radius_tolerance * r_prior:
+            return f"fit rejected: radius {r * 1000:.0f} mm against {r_prior * 1000:.0f} mm from the width"
+        if (c - surface) @ view_dir <= 0:
+            return "fit rejected: centre in front of the seen surface"
+        near = float(np.min(np.linalg.norm(pts - c, axis=1)))
+        if near > r + 3 * sigma + 0.005 or np.linalg.norm(c - surface) > r + 3 * sigma + 0.01:
+            return "fit rejected: centre farther from the points than the radius"
+        if fit.rms_m > 2 * sigma + 0.002:
+            return f"fit rejected: residual rms {fit.rms_m * 1000:.1f} mm"
+        return None
 
     def _track_center(self, track: list[_Placed]) -> tuple[np.ndarray, float]:
         w = np.array([max(p.obs.valid_depth_px, 1) for p in track], float)
@@ -157,35 +261,69 @@ class SemanticMap:
         if self._fruits is None:
             fruits = []
             self.dropped: list[Fruit] = []
-            for track in self._tracks:
+            for track in self._merged_tracks():
                 if len({p.obs.view for p in track}) < self.config.min_views:
                     continue
                 f = self._fuse(len(fruits), track)
-                if self.config.drop_single_view_slivers and f.extras["n_views"] == 1 and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4:
+                if f.extras["n_views"] == 1 and (
+                        (self.config.drop_single_view_slivers and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4)
+                        or min(v["valid_depth_frac"] for v in f.extras["per_view"].values()) < self.config.min_single_view_depth_frac):
                     self.dropped.append(f)
                     continue
                 fruits.append(f)
             self._fruits = fruits
         return self._fruits
 
+    def _merged_tracks(self) -> list[list[_Placed]]:
+        """The tracks, with those that must be one fruit merged (closest pair first, until none is
+        closer than ``merge_factor`` times the sum of the radii)."""
+        tracks = [list(t) for t in self._tracks]
+        while len(tracks) > 1:
+            cs = [self._track_center(t) for t in tracks]
+            C = np.stack([c for c, _ in cs])
+            R = np.array([r for _, r in cs])
+            D = np.linalg.norm(C[:, None] - C[None], axis=2)
+            lim = self.config.merge_factor * (R[:, None] + R[None])
+            np.fill_diagonal(D, np.inf)
+            ratio = D / lim
+            i, j = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
+            if ratio[i, j] >= 1.0:
+                break
+            tracks[i] = tracks[i] + tracks[j]
+            del tracks[j]
+        return tracks
+
     def _fuse(self, fid: int, track: list[_Placed]) -> Fruit:
         cfg = self.config
-        clouds = [np.asarray(p.obs.points_base_m, float) for p in track if p.obs.points_base_m is not None and len(p.obs.points_base_m) > 0]
+        clouds = [_points(p.obs) for p in track]
         radii = [p.radius for p in track]
         widths = [float(p.obs.width_m) for p in track if p.obs.width_m is not None and np.isfinite(p.obs.width_m)]
         r_prior = float(np.median(radii))
         dirs = [p.view_dir for p in track if p.view_dir is not None]
         center, radius = self._track_center(track)
         rms = None
-        if clouds and sum(len(c) for c in clouds) >= MIN_FIT_POINTS:
+        fitted = [p for p in track if p.fit == "fit"]
+        if len(track) == 1:
+            rms = track[0].rms_m  # the observation's own (checked) fit, or its fallback
+        elif sum(len(c) for c in clouds) >= MIN_FIT_POINTS:
             P = np.concatenate(clouds)
             if len(P) > cfg.max_points_per_fit:
                 P = P[self._rng.choice(len(P), cfg.max_points_per_fit, replace=False)]
             fit = fit_sphere(P, radius_prior=r_prior, prior_weight=cfg.prior_weight,
                              view_dirs=np.stack(dirs) if dirs else None)
-            # keep the fit only when it agrees with the per-view estimates
-            if np.linalg.norm(fit.center - center) < 1.5 * r_prior + 0.01:
+            # keep the fit only when it agrees with the per-view estimates and the points
+            tol = cfg.fit_radius_tolerance * r_prior
+            if np.linalg.norm(fit.center - center) < 1.5 * r_prior + 0.01 and abs(fit.radius - r_prior) <= tol \
+                    and fit.rms_m <= 2 * max(cfg.depth_sigma_m(p.obs.depth_m) for p in track) + 0.003:
                 center, radius, rms = fit.center, fit.radius, fit.rms_m
+        bounded = self._bounded(center, radius, track, clouds)
+        if bounded is None:  # the pooled estimate strays from some observation: the best-supported one's own
+            best = max(fitted or track, key=lambda p: max(p.obs.valid_depth_px, 1))
+            center, radius, rms = best.center, best.radius, best.rms_m
+            bound_note = "best observation (the fused centre strayed from one of them)"
+        else:
+            bound_note = "within bound"
+        dist_obs = min(float(np.min(np.linalg.norm(c - center, axis=1))) for c in clouds if len(c))
         # label probabilities: mean weighted by mask area x detection score
         probs = np.zeros(len(LABELS))
         wsum = 0.0
@@ -212,6 +350,7 @@ class SemanticMap:
                 "depth_m": None if o.depth_m is None else float(o.depth_m),
                 "visibility": vis,
                 "label": o.label,
+                "fit": p.fit,
             }
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
         extras = {
@@ -220,10 +359,20 @@ class SemanticMap:
             "visibility": float(max(vis_values)) if vis_values else None,
             "width_m": float(np.median(widths)) if widths else None,
             "fit_rms_m": rms,
+            "n_fitted": len(fitted),
+            "dist_to_points_m": dist_obs,
+            "position": bound_note,
             "best_view": max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])),
         }
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], extras=extras)
+
+    def _bounded(self, center: np.ndarray, radius: float, track: list[_Placed], clouds: list[np.ndarray]) -> bool | None:
+        """True when ``center`` lies within :meth:`MapConfig.bound_m` of every observation's points, else None."""
+        for p, pts in zip(track, clouds):
+            if len(pts) and float(np.min(np.linalg.norm(pts - center, axis=1))) > self.config.bound_m(radius, p.obs.depth_m):
+                return None
+        return True
 
     def _visibility(self, obs: FruitObservation, center: np.ndarray, radius: float) -> float | None:
         """Seen mask area over the area a fully visible sphere would cover in that view (0..1)."""
@@ -270,11 +419,15 @@ class SemanticMap:
                 "visibility": None if f.extras.get("visibility") is None else round(f.extras["visibility"], 4),
                 "width_m": None if f.extras.get("width_m") is None else round(f.extras["width_m"], 5),
                 "fit_rms_m": None if f.extras.get("fit_rms_m") is None else round(f.extras["fit_rms_m"], 6),
+                "dist_to_points_m": round(float(f.extras["dist_to_points_m"]), 5),
                 "per_view": f.extras.get("per_view"),
                 "observations": obs_json,
             })
         return {"frame": "base", "units": "metres", "labels": list(LABELS), "views": views,
-                "n_observations": len(self.observations), "n_unplaced": len(self.unplaced), "fruits": fruits}
+                "n_observations": len(self.observations), "n_unplaced": len(self.unplaced),
+                "unplaced": [{"view": o.view, "id": int(o.id), "depth_m": None if o.depth_m is None else round(float(o.depth_m), 4),
+                              "not_mapped": o.not_mapped} for o in self.unplaced],
+                "fruits": fruits}
 
     def save(self, path: str | Path) -> None:
         from p2ag.io.atomic import write_json
@@ -285,6 +438,16 @@ class SemanticMap:
         """Top view (x-y) and side view (x-z) of the fruits, coloured by label, sized by radius."""
         draw_map(self.fruits(), path, highlight_id=highlight_id, title=title,
                  cameras={k: v.T_base_cam for k, v in self.views.items() if v.T_base_cam is not None})
+
+
+def _frame(P: np.ndarray, max_span_m: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Axis limits that frame the plant: the points' extent plus a margin, but never wider than
+    ``max_span_m`` around their median (a stray point cannot shrink the plant to a dot)."""
+    lo, hi = P.min(0) - 0.03, P.max(0) + 0.03
+    med = np.median(P, axis=0)
+    lo = np.maximum(lo, med - max_span_m / 2)
+    hi = np.minimum(hi, med + max_span_m / 2)
+    return lo, hi
 
 
 LABEL_COLOURS = {"ripe": "#d62728", "half_ripe": "#ff7f0e", "unripe": "#2ca02c", "rotten": "#8c564b", "unknown": "#7f7f7f"}
@@ -318,8 +481,7 @@ def draw_map(fruits: Iterable[Fruit], path: str | Path, highlight_id: int | None
             ax.text(p[i], p[j], cname, fontsize=7, color="b")
             pts.append([p[i], p[j]])
         if pts:
-            P = np.array(pts)
-            lo, hi = P.min(0) - 0.03, P.max(0) + 0.03
+            lo, hi = _frame(np.array(pts))
             ax.set_xlim(lo[0], hi[0])
             ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -116,3 +117,30 @@ def random_viewpoints(
         eye = sphere_point(c, np.asarray(towards_robot, float), r, az, el)
         out.append(Viewpoint(f"{prefix}{i:02d}", look_from(eye, target, roll), target))
     return out
+
+
+def axes_meeting_point(T_base_cams: Sequence[np.ndarray], min_angle_rad: float = math.radians(10.0)) -> np.ndarray | None:
+    """The point nearest to every camera's optical axis (least squares): where the views look
+    together, the centre of the plant they survey. None with fewer than two views or when the axes
+    are within ``min_angle_rad`` of parallel (no meeting point to speak of)."""
+    Ts = [np.asarray(T, float) for T in T_base_cams]
+    if len(Ts) < 2:
+        return None
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    dirs = []
+    for T in Ts:
+        d = T[:3, 2] / np.linalg.norm(T[:3, 2])
+        P = np.eye(3) - np.outer(d, d)
+        A += P
+        b += P @ T[:3, 3]
+        dirs.append(d)
+    D = np.stack(dirs)
+    spread = max(float(np.arccos(np.clip(D[i] @ D[j], -1.0, 1.0))) for i in range(len(D)) for j in range(i + 1, len(D)))
+    if spread < min_angle_rad:
+        return None
+    x = np.linalg.solve(A, b)
+    # the meeting point must lie in front of the cameras
+    if any((x - T[:3, 3]) @ d <= 0 for T, d in zip(Ts, dirs)):
+        return None
+    return x
