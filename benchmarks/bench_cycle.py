@@ -111,9 +111,11 @@ def main() -> int:
         lines += ["", f"`p2ag bench` on saved simulated frames ({bench['plants']} plants x 4 views, {bench['image_size'][0]}x{bench['image_size'][1]}, "
                   f"{bench['repeats']} repeats, segmenter {bench['segmenter']}, classifier {bench['classifier']}, {bench['threads']} threads): "
                   "median ms per four-view cycle", "",
-                  "| segmentation | classification | measurement | fusion | decision | full cycle (median / p90) |", "|---|---|---|---|---|---|",
+                  "| segmentation | classification | measurement | fusion | decision | full cycle (median / p90) | confirming look | cycle + confirming look (median / p90) |",
+                  "|---|---|---|---|---|---|---|---|",
                   f"| {s['segmentation']:.1f} | {s['classification']:.1f} | {s['measurement']:.1f} | {s['fusion']:.1f} | {s['decision']:.1f} | "
-                  f"{bench['cycle_ms_median']:.0f} / {bench['cycle_ms_p90']:.0f} |"]
+                  f"{bench['cycle_ms_median']:.0f} / {bench['cycle_ms_p90']:.0f} | {s.get('confirming_look', float('nan')):.1f} | "
+                  f"{bench.get('cycle_with_confirming_look_ms_median', float('nan')):.0f} / {bench.get('cycle_with_confirming_look_ms_p90', float('nan')):.0f} |"]
     lines += ["", "Notes:", "",
               "- *ripe reachable*: true class ripe, the arm reaches the pre-grasp pose of its best true approach (or of another "
               "one the loop would try) and follows the straight line from there to the grasp pose, and the gripper can hold its size (12.5 to 50 mm radius). *pickable at start* adds: its approach is not "

@@ -29,8 +29,7 @@ OUT = HERE.parent / "out" / "bench"
 
 from results_md import machine_line, update_section  # noqa: E402
 
-REASONS = ("not_detected", "not_mapped", "labelled_not_ripe", "rejected_by_pick_model", "no_clear_approach",
-           "unreachable_plan", "grasp_failed", "knocked_off", "loop_ended")
+from p2ag.evaluation.harvest import LOSS_REASONS as REASONS  # noqa: E402
 
 
 def pct(v):

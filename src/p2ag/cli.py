@@ -393,7 +393,7 @@ def bench(
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the saved frames: ideal, noisy or stereo."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
 ) -> None:
-    """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision) on saved simulated frames."""
+    """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision, confirming look) on saved simulated frames."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from p2ag.evaluation.harvest import run_bench
 
@@ -401,7 +401,8 @@ def bench(
     if plants < 1 or repeats < 1:
         raise InputError("--plants and --repeats must be at least 1")
     rep = run_bench(out, plants, repeats, seed, mode, threads)
-    _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median ({rep['segmenter']}) -> {out}")
+    _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median, with the confirming look "
+            f"{rep['cycle_with_confirming_look_ms_median']:.0f} ms ({rep['segmenter']}) -> {out}")
 
 
 def _usage_line(exc: Exception) -> str:

@@ -87,3 +87,23 @@ def test_neighbour_behind_the_centre_plane_does_not_block():
     behind = fruit(1, [0.61, 0.0, 0.6])  # touching, on the far side
     g = [c for c in planner.candidates(target, [target, behind]) if c.viewpoint is None][0]
     assert g.clearance_m > 0
+
+
+def test_a_truss_open_only_from_below_is_approached_steeply_from_below():
+    """Neighbours in front of the fruit (towards the arm) and above them block every level approach
+    and the old +-30 degree tilts; the cone's steeper approach from below is clear."""
+    c = np.array([0.55, 0.0, 0.6])
+    target = fruit(0, c)
+    blockers = []
+    for k, (az, dz) in enumerate([(0, 0.0), (30, 0.0), (-30, 0.0), (0, 0.05)]):
+        a = math.radians(180 + az)  # the arm's shoulder is at the origin: azimuth 180 = straight in front
+        blockers.append(fruit(k + 1, c + np.array([0.075 * math.cos(a), 0.075 * math.sin(a), dz])))
+    fruits = [target, *blockers]
+    old = GraspPlanner(GraspConfig(extra_elevations_deg=(-30.0, 30.0))).best(target, fruits)
+    assert old.clearance_m < 0
+    planner = GraspPlanner()
+    best = planner.best(target, fruits)
+    assert best.clearance_m > 0, best.clearance_m
+    assert math.degrees(math.asin(best.approach[2])) >= 40  # + = the tool moves up: it comes from below
+    level = [g for g in planner.candidates(target, fruits) if abs(g.approach[2]) < 1e-9]
+    assert level and all(g.clearance_m < 0 for g in level)

@@ -8,17 +8,20 @@ import numpy as np
 import pytest
 
 from p2ag.decision.grasp import GraspPlanner
-from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickModel, decide, fallback_model
+from p2ag.decision.pick import EXTENDED_FEATURES, PAPER_FEATURES, PickGate, PickModel, decide, fallback_model
 from p2ag.errors import InputError
 from p2ag.types import Fruit, FruitObservation
 
 
-def fruit(i, c, label="ripe", r=0.03, area=3000.0, depth=0.4):
-    probs = {"ripe": 0.9 if label == "ripe" else 0.05, "half_ripe": 0.05, "unripe": 0.9 if label == "unripe" else 0.03, "rotten": 0.02}
-    obs = FruitObservation(id=i, view="centre", bbox_xyxy=np.zeros(4), score=0.9, area_px=area, centroid_px=np.zeros(2),
-                           depth_m=depth, width_m=2 * r)
-    return Fruit(id=i, center_base_m=np.array(c, float), radius_m=r, label=label, label_probs=probs, observations=[obs],
-                 extras={"visibility": 0.8, "width_m": 2 * r})
+def fruit(i, c, label="ripe", r=0.03, area=3000.0, depth=0.4, p_ripe=None, views=("centre", "left"), score=0.9, depth_frac=1.0):
+    """A map fruit seen in ``views``, each view as sure of its label as the fused probabilities."""
+    pr = p_ripe if p_ripe is not None else (0.95 if label == "ripe" else 0.05)
+    probs = {"ripe": pr, "half_ripe": 0.03, "unripe": 0.9 if label == "unripe" else 0.01, "rotten": 0.01}
+    obs = [FruitObservation(id=i, view=v, bbox_xyxy=np.zeros(4), score=score, area_px=area, centroid_px=np.zeros(2),
+                            depth_m=depth, width_m=2 * r, label=label, label_probs=probs) for v in views]
+    per_view = {v: {"score": score, "valid_depth_frac": depth_frac} for v in views}
+    return Fruit(id=i, center_base_m=np.array(c, float), radius_m=r, label=label, label_probs=probs, observations=obs,
+                 extras={"visibility": 0.8, "width_m": 2 * r, "n_views": len(views), "per_view": per_view})
 
 
 def synthetic_rows(rng, n=300):
@@ -92,3 +95,35 @@ def test_a_blocked_fruit_waits_for_its_neighbours():
     d = decide(fruits, fallback_model("extended"), planner, threshold=0.01, min_clearance_m=0.0)
     assert 1 in d.blocked and not d.plan.pick and "blocked" in d.plan.reason
     assert d.probabilities[1] == 0.0
+
+
+def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
+    """A fruit labelled ripe is picked only when every view agrees it is ripe, it is seen twice (or
+    once, confidently, with depth over its mask) and the gripper holds its size."""
+    planner = GraspPlanner()
+    model = fallback_model("extended")
+    at = [0.5, 0.1, 0.6]
+    cases = {
+        "below_ripeness_gate": fruit(1, at, p_ripe=0.85),
+        "too_little_support": fruit(1, at, views=("centre",), score=0.5),
+        "not_graspable": fruit(1, at, r=0.06),
+    }
+    for why, f in cases.items():
+        d = decide([f], model, planner, threshold=0.01)
+        assert not d.plan.pick and d.gated == {1: why} and d.probabilities[1] == 0.0
+        assert "pick gate" in d.plan.reason
+    one_view_sure = fruit(1, at, views=("centre",), score=0.9, depth_frac=0.95)
+    assert decide([one_view_sure], model, planner, threshold=0.01).plan.pick
+    # one view that doubts it is enough to stop the pick, whatever the fused probability
+    f = fruit(1, at)
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.6}
+    assert decide([f], model, planner, threshold=0.01).gated == {1: "below_ripeness_gate"}
+    # the gate travels with the model file
+    m = PickModel(**{**model.__dict__, "gate": PickGate(min_p_ripe=0.5)})
+    m.save(tmp_path / "m.json")
+    assert PickModel.load(tmp_path / "m.json").gate == PickGate(min_p_ripe=0.5)
+    bad = m.to_json()
+    bad["gate"] = {"min_p_ripe": "high"}
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(InputError, match="gate"):
+        PickModel.load(tmp_path / "bad.json")

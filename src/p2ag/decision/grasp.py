@@ -10,8 +10,10 @@ the approach is chosen among the viewpoints' horizontal directions for the most 
 
 Candidates: the radial approach from the arm's shoulder, the same turned by +-20/40 degrees, and
 the horizontal directions from each viewpoint; when all of those are blocked (less than 1 cm of
-clearance), approaches tilted 30 degrees from above or below (an extension of the paper's, whose
-approach is always level). Clearance is measured between the fingers' and palm's swept volume
+clearance), approaches tilted over a cone around each of the radial ones: 15 and 30 degrees from
+above, 15 to 60 degrees from below (an extension of the paper's, whose approach is always level;
+harvesters often come from under the truss). Clearance is checked against the map's fruit only,
+never the simulator's truth. Clearance is measured between the fingers' and palm's swept volume
 and the other fruit of the map.
 
 Tool frame of the poses: z = approach direction, y = down (orthogonal to z), x = y cross z (the
@@ -86,7 +88,9 @@ class GraspConfig:
     palm_depth_m: float = 0.03
     safety_m: float = 0.003
     extra_azimuths_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)  # approaches turned from the radial one
-    extra_elevations_deg: tuple[float, ...] = (-30.0, 30.0)  # tilted approaches (+ = from above), when level ones are blocked
+    # tilted approaches (+ = from above), over a cone around each horizontal one: fruit hang, and a
+    # truss is often open from below, so the tilts from below go steeper
+    extra_elevations_deg: tuple[float, ...] = (-60.0, -45.0, -30.0, -15.0, 15.0, 30.0)
     min_height_m: float = 0.05
 
 

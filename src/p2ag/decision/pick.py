@@ -14,6 +14,13 @@ Two feature sets:
 As in the paper's pipeline the classifier comes first: only fruits whose fused label is
 ``ripe`` are candidates (``ripe_gate``); the others get probability 0. The best fruit is the one
 with the highest pick probability; below ``threshold`` the answer is "no pick".
+
+A wrong pick (a half-ripe fruit, or grabbing at nothing) costs more than a missed one, so a fruit
+labelled ripe must also pass the :class:`PickGate` before the model scores it: its ripeness over
+*every* view that saw it (the fused probability and the least ripe view's), its support (seen in
+two views, or in one with a confident, well-measured mask: stereo holes fused into a "fruit" are
+seen once, with little depth) and a size the gripper holds. The gate's values were chosen on
+tuning plants so that no wrong pick got through (src/p2ag/models/pick_MODEL_CARD.md).
 """
 
 from __future__ import annotations
@@ -86,6 +93,64 @@ def derive_features(row: dict[str, float]) -> dict[str, float]:
     return row
 
 
+@dataclass(frozen=True)
+class PickGate:
+    """What a fruit labelled ripe must show before it may be picked (every check must hold)."""
+
+    min_p_ripe: float = 0.90  # fused ripe probability (area x score weighted over the views)
+    min_view_p_ripe: float = 0.80  # the least ripe view's probability
+    min_views: int = 2  # seen in this many views, or in one view with:
+    single_view_min_score: float = 0.6  # a confident detection
+    single_view_min_depth_frac: float = 0.8  # and valid depth over most of its mask
+    radius_range_m: tuple[float, float] = GRASP_RADIUS_RANGE_M  # what the gripper holds
+
+    def reason(self, fruit: Fruit) -> str | None:
+        """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
+        ``not_graspable``), or None."""
+        per_view = fruit.extras.get("per_view") or {}
+        probs = [float(o.label_probs.get("ripe", 0.0)) for o in fruit.observations if o.label_probs]
+        if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
+            return "below_ripeness_gate"
+        n_views = int(fruit.extras.get("n_views", len({o.view for o in fruit.observations})))
+        if n_views < self.min_views:
+            views = list(per_view.values())
+            ok = bool(views) and all(v["score"] >= self.single_view_min_score and v["valid_depth_frac"] >= self.single_view_min_depth_frac
+                                     for v in views)
+            if not ok:
+                return "too_little_support"
+        lo, hi = self.radius_range_m
+        if not (lo <= fruit.radius_m <= hi):
+            return "not_graspable"
+        return None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"min_p_ripe": self.min_p_ripe, "min_view_p_ripe": self.min_view_p_ripe, "min_views": self.min_views,
+                "single_view_min_score": self.single_view_min_score,
+                "single_view_min_depth_frac": self.single_view_min_depth_frac, "radius_range_m": list(self.radius_range_m)}
+
+    @classmethod
+    def from_json(cls, data: Any) -> "PickGate":
+        if data is None:
+            return cls()
+        if not isinstance(data, dict):
+            raise ValueError("gate must be an object")
+        unknown = sorted(set(data) - set(cls().to_json()))
+        if unknown:
+            raise ValueError(f"gate has unknown key(s) {unknown}")
+        vals = dict(data)
+        if "radius_range_m" in vals:
+            r = vals["radius_range_m"]
+            if not (isinstance(r, list) and len(r) == 2 and all(isinstance(x, (int, float)) for x in r)):
+                raise ValueError("gate.radius_range_m must be two numbers")
+            vals["radius_range_m"] = (float(r[0]), float(r[1]))
+        for k, v in vals.items():
+            if k != "radius_range_m" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ValueError(f"gate.{k} must be a number")
+        if "min_views" in vals:
+            vals["min_views"] = int(vals["min_views"])
+        return cls(**vals)
+
+
 @dataclass
 class PickModel:
     """Standardised logistic regression: p = sigmoid(w . (x - mean) / scale + b)."""
@@ -99,6 +164,7 @@ class PickModel:
     threshold: float = 0.5
     ripe_gate: bool = True
     metadata: dict[str, Any] = field(default_factory=dict)
+    gate: PickGate = field(default_factory=PickGate)
 
     def __post_init__(self) -> None:
         n = len(self.features)
@@ -158,7 +224,8 @@ class PickModel:
         return {"format": MODEL_FORMAT, "name": self.name, "features": list(self.features),
                 "coef": [float(x) for x in self.coef], "intercept": float(self.intercept),
                 "mean": [float(x) for x in self.mean], "scale": [float(x) for x in self.scale],
-                "threshold": float(self.threshold), "ripe_gate": bool(self.ripe_gate), "metadata": self.metadata}
+                "threshold": float(self.threshold), "ripe_gate": bool(self.ripe_gate), "gate": self.gate.to_json(),
+                "metadata": self.metadata}
 
     def save(self, path: str | Path) -> None:
         from p2ag.io.atomic import write_json
@@ -188,7 +255,7 @@ class PickModel:
                 raise ValueError("threshold must lie in [0, 1]")
             return cls(name=str(data["name"]), features=tuple(feats), coef=data["coef"], intercept=float(data["intercept"]),
                        mean=data["mean"], scale=data["scale"], threshold=thr, ripe_gate=bool(data.get("ripe_gate", True)),
-                       metadata=dict(data.get("metadata") or {}))
+                       metadata=dict(data.get("metadata") or {}), gate=PickGate.from_json(data.get("gate")))
         except KeyError as exc:
             raise InputError(f"pick model lacks field {exc.args[0]!r}", source) from None
         except (TypeError, ValueError) as exc:
@@ -251,6 +318,7 @@ class Decision:
     features: dict[int, dict[str, float]]
     grasps: dict[int, GraspCandidate | None]
     blocked: set[int] = field(default_factory=set)  # fruit whose best approach is not clear (``min_clearance_m``)
+    gated: dict[int, str] = field(default_factory=dict)  # fruit labelled ripe that the PickGate stopped, and why
 
 
 def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
@@ -265,9 +333,14 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
     exclude = exclude or set()
     feats: dict[int, dict[str, float]] = {}
     grasps: dict[int, GraspCandidate | None] = {}
+    gated: dict[int, str] = {}
     for f in fruits:
-        # with the ripeness gate a fruit not labelled ripe scores 0 whatever its approach: skip planning it
-        g = planner.best(f, fruits, view_positions) if (not model.ripe_gate or f.label == "ripe") else None
+        if model.ripe_gate and f.label == "ripe":
+            why = model.gate.reason(f)
+            if why is not None:
+                gated[f.id] = why
+        # with the ripeness gate a fruit not labelled ripe (or stopped by the gate) scores 0 whatever its approach
+        g = planner.best(f, fruits, view_positions) if (not model.ripe_gate or (f.label == "ripe" and f.id not in gated)) else None
         grasps[f.id] = g
         feats[f.id] = fruit_features(f, g, planner)
     probs_arr = model.score_rows([feats[f.id] for f in fruits], [f.label for f in fruits])
@@ -276,21 +349,23 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
                and grasps[f.id].clearance_m < min_clearance_m}
     for f, p in zip(fruits, probs_arr):
         g = grasps[f.id]
-        if g is None or not g.reachable or f.id in exclude or f.id in blocked:
+        if g is None or not g.reachable or f.id in exclude or f.id in blocked or f.id in gated:
             p = 0.0  # no reachable (or clear) approach: the arm does not try, whatever the model says
         f.pick_probability = float(p)
         probs[f.id] = float(p)
     if not fruits:
-        return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps, blocked)
+        return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps, blocked, gated)
     best = max(fruits, key=lambda f: probs[f.id])
     if probs[best.id] < thr:
         n_ripe = sum(f.label == "ripe" for f in fruits)
         why = "no fruit is ripe" if n_ripe == 0 else f"best pick probability {probs[best.id]:.2f} < threshold {thr:.2f}"
-        if n_ripe and blocked and all(f.id in blocked or f.id in exclude for f in fruits if f.label == "ripe"):
-            why = "every fruit labelled ripe is blocked by other fruit or was given up"
-        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps, blocked)
+        if n_ripe and blocked and all(f.id in blocked or f.id in exclude or f.id in gated for f in fruits if f.label == "ripe"):
+            why = "every fruit labelled ripe is blocked by other fruit, was given up or did not pass the pick gate"
+        elif n_ripe and all(f.id in gated for f in fruits if f.label == "ripe"):
+            why = "no fruit labelled ripe passes the pick gate (" + ", ".join(sorted(set(gated.values()))) + ")"
+        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps, blocked, gated)
     plan = planner.plan(best, probs[best.id], fruits, view_positions, reason=f"highest pick probability ({model.name})")
-    return Decision(plan, probs, feats, grasps, blocked)
+    return Decision(plan, probs, feats, grasps, blocked, gated)
 
 
 def binary_metrics(y_true: Sequence[int], y_pred: Sequence[int]) -> dict[str, float]:

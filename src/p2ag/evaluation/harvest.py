@@ -23,6 +23,7 @@ import numpy as np
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import PickModel, binary_metrics, decide, default_pick_model, resolve_pick_model
 from p2ag.errors import InputError
+from p2ag.harvest.confirm import ConfirmingLook
 from p2ag.harvest.loop import HarvestLoop, LoopListener
 from p2ag.harvest.observe import Look, observe_views
 from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
@@ -39,8 +40,9 @@ from p2ag.sim.scene import SimWorld
 from p2ag.types import Fruit
 
 #: Why a ripe reachable fruit was not picked, in the order of the pipeline (``harvest.losses``).
-LOSS_REASONS = ("not_detected", "not_mapped", "labelled_not_ripe", "rejected_by_pick_model", "no_clear_approach",
-                "unreachable_plan", "grasp_failed", "knocked_off", "loop_ended")
+LOSS_REASONS = ("not_detected", "not_mapped", "labelled_not_ripe", "below_ripeness_gate", "too_little_support",
+                "not_graspable", "rejected_by_pick_model", "no_clear_approach", "unreachable_plan",
+                "dropped_at_confirming_look", "grasp_failed", "knocked_off", "loop_ended")
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:
@@ -195,6 +197,7 @@ class TrialScorer(LoopListener):
         self.attempted: set[int] = set()  # true ids that were the target of an attempt
         self.picked: set[int] = set()  # true ids picked successfully
         self.came_off: dict[int, str] = {}  # true id -> "grasp_failed" (its own attempt) | "knocked_off" (another's)
+        self.dropped: set[int] = set()  # true ids the confirming look dropped
         self.last: tuple[Look, Choice, CycleRecord, list[GTFruit]] | None = None
 
     def on_cycle_start(self, cycle: int) -> None:
@@ -228,6 +231,10 @@ class TrialScorer(LoopListener):
 
     def on_cycle(self, record: CycleRecord, look: Look, choice: Choice) -> None:
         t = self.trial
+        for d in record.dropped:
+            gid = nearest_gt_id(np.asarray(d["center_base_m"], float), self.gt)
+            if gid is not None:
+                self.dropped.add(gid)
         if record.report is not None:
             target = self.target_gt
             physics = self.robot.last_pick if record.report.status != "refused" else None
@@ -286,6 +293,8 @@ class TrialScorer(LoopListener):
                 out[fid] = self.came_off[fid]
             elif fid in self.attempted:
                 out[fid] = "grasp_failed"
+            elif fid in self.dropped and fid in on_plant:
+                out[fid] = "dropped_at_confirming_look"
             elif ended == "cycle limit" or fid not in on_plant:
                 out[fid] = "loop_ended"
             elif fid not in detected:
@@ -298,6 +307,8 @@ class TrialScorer(LoopListener):
                 grasp = dec.grasps.get(f.id) if dec is not None else True
                 if f.label != "ripe":
                     out[fid] = "labelled_not_ripe"
+                elif dec is not None and f.id in dec.gated:
+                    out[fid] = dec.gated[f.id]
                 elif f.id in refused:
                     out[fid] = "unreachable_plan"
                 elif dec is not None and (grasp is None or not grasp.reachable or f.id in dec.blocked):
@@ -333,8 +344,11 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         else:
             raise ValueError(f"mode must be 'map' or 'direct', got {mode!r}")
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
-        loop = HarvestLoop(robot, make_perception(perception, robot, pipeline), policy, vps, max_cycles=cfg.max_cycles,
-                           seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer)
+        perceive = make_perception(perception, robot, pipeline)
+        confirm = ConfirmingLook(perceive, min_p_ripe=model.gate.min_view_p_ripe) if mode == "map" and cfg.confirm else None
+        loop = HarvestLoop(robot, perceive, policy, vps, max_cycles=cfg.max_cycles,
+                           seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
+                           confirm=confirm)
         run = loop.run()
         trial.loss_by_fruit = scorer.losses(run.ended)
         rr = set(trial.ripe_reachable_ids)
@@ -432,6 +446,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
     cfg = HarvestConfig(depth_mode=depth_mode)
     pipe = sim_pipeline(threads)
     model = default_pick_model()
+    confirmer = ConfirmingLook(pipe, min_p_ripe=model.gate.min_view_p_ripe)
     saved = []
     for k in range(plants):
         s = seed + k
@@ -444,33 +459,49 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
                 fr = robot.capture()
                 fr.name = v.name
                 frames.append(fr)
+            # the close-up of the confirming look at the first decision's target, rendered once too
+            vpos = {v.name: v.eye_base_m for v in vps}
+            first = decide(observe_views(ReplayRobot(frames, robot.grasp_config), pipe, vps).semantic_map.fruits(), model,
+                           GraspPlanner(robot.grasp_config), vpos)
+            if first.plan.pick:
+                robot.move_camera(confirmer.camera_pose(first.plan))
+                fr = robot.capture()
+                fr.name = "confirm"
+                frames.append(fr)
             replay = ReplayRobot(frames, robot.grasp_config, source=f"plant {s}")
-            saved.append((replay, {v.name: v.eye_base_m for v in vps}))
+            saved.append((replay, vpos))
     planner = GraspPlanner(saved[0][0].grasp_config)
-    stages: dict[str, list[float]] = {k: [] for k in ("segmentation", "classification", "measurement", "fusion", "decision")}
+    stages: dict[str, list[float]] = {k: [] for k in ("segmentation", "classification", "measurement", "fusion", "decision",
+                                                      "confirming_look")}
     cycles: list[float] = []
+    cycles_confirm: list[float] = []
     n_obs = []
     with Progress(TextColumn("timing cycles"), BarColumn(), MofNCompleteColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants * repeats)
         for replay, vpos in saved:
-            views = replay.viewpoints()
+            views = replay.viewpoints()[:4]
             for r in range(repeats + 1):  # the first round warms up and is not counted
                 t0 = time.perf_counter()
                 look = observe_views(replay, pipe, views)
                 t1 = time.perf_counter()
-                decide(look.semantic_map.fruits(), model, planner, vpos)
+                dec = decide(look.semantic_map.fruits(), model, planner, vpos)
                 t2 = time.perf_counter()
+                if dec.plan.pick and len(replay.frames) > 4:  # the close-up: perception and the checks (no rendering)
+                    confirmer.check(replay, dec.plan)
+                t3 = time.perf_counter()
                 if r == 0:
                     continue
+                stages["confirming_look"].append(t3 - t2)
                 for k in ("segmentation", "classification", "measurement"):
                     stages[k].append(sum(c.timings_s.get(k, 0.0) for c in look.captures))
                 stages["fusion"].append(sum(c.timings_s.get("fusion_add", 0.0) + c.timings_s.get("fusion", 0.0) for c in look.captures))
                 stages["decision"].append(t2 - t1)
                 cycles.append(t2 - t0)
+                cycles_confirm.append(t3 - t0)
                 n_obs.append(len(look.semantic_map.observations))
                 prog.advance(task)
     rep = {
-        "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning), on saved simulated frames",
+        "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning; confirming_look = the close-up's perception and checks, from the first target's pre-grasp pose), on saved simulated frames",
         "segmenter": type(pipe.segmenter).__name__,
         "classifier": type(pipe.classifier).__name__ if pipe.classifier is not None else "none",
         "pick_model": model.name, "depth": depth_mode,
@@ -478,6 +509,8 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
         "stage_ms_median": {k: round(1000 * float(np.median(v)), 2) for k, v in stages.items()},
         "cycle_ms_median": round(1000 * float(np.median(cycles)), 2),
         "cycle_ms_p90": round(1000 * float(np.percentile(cycles, 90)), 2),
+        "cycle_with_confirming_look_ms_median": round(1000 * float(np.median(cycles_confirm)), 2),
+        "cycle_with_confirming_look_ms_p90": round(1000 * float(np.percentile(cycles_confirm, 90)), 2),
         "observations_per_cycle_median": float(np.median(n_obs)),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_implementation()} {platform.python_version()}",
         "date_utc": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"),

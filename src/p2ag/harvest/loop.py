@@ -8,7 +8,10 @@ One cycle:
 3. the robot has the last word on reach: when the arm cannot reach a plan's pre-grasp or grasp
    pose, the policy's other approach directions to the same fruit are tried, and when none is
    reachable the target is dropped and the policy decides again (up to ``max_refusals`` times);
-4. the robot executes the plan and reports; where an attempt did not pick, the grasp centre is
+4. with a :class:`~p2ag.harvest.confirm.ConfirmingLook`, the camera looks at the target from the
+   pre-grasp pose first: the grasp is refined from that close-up, or the target is dropped (it
+   counts as a failure there) and the policy decides again;
+5. the robot executes the plan and reports; where an attempt did not pick, the grasp centre is
    remembered: the next attempt on that fruit comes from another direction, and a target that
    failed twice is not tried again.
 
@@ -24,6 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
+from p2ag.harvest.confirm import Confirmation, ConfirmingLook
 from p2ag.harvest.observe import Look, Perception, observe_views
 from p2ag.harvest.policy import Choice, FailureMemory, Policy
 from p2ag.harvest.records import CycleRecord, PickReport
@@ -78,7 +82,7 @@ class HarvestLoop:
 
     def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint],
                  max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
-                 listener: LoopListener | None = None):
+                 listener: LoopListener | None = None, confirm: ConfirmingLook | None = None):
         if max_cycles < 1:
             raise ValueError("max_cycles must be at least 1")
         self.robot = robot
@@ -97,14 +101,15 @@ class HarvestLoop:
         self.rng = np.random.default_rng(seed)
         self.memory = FailureMemory()
         self.listener = listener or LoopListener()
+        self.confirm = confirm
 
     def look(self) -> Look:
         return observe_views(self.robot, self.perception, self.looks, seed=int(self.rng.integers(1 << 31)))
 
-    def decide(self, look: Look) -> tuple[Choice, list[int]]:
-        """The policy's choice after ``look``, re-decided while the arm refuses the plan's poses;
-        returns the choice and the targets the arm refused."""
-        refused: set[int] = set()
+    def decide(self, look: Look, exclude: set[int] | None = None) -> tuple[Choice, list[int]]:
+        """The policy's choice after ``look`` (never one of ``exclude``), re-decided while the arm
+        refuses the plan's poses; returns the choice and the targets the arm refused."""
+        refused: set[int] = set(exclude or ())
         order: list[int] = []
         choice = self.policy.choose(look, self.view_positions, self.memory, refused)
         while choice.plan.pick and len(order) < self.max_refusals and not self.reachable(choice):
@@ -140,6 +145,7 @@ class HarvestLoop:
         look = self.look()
         t1 = time.perf_counter()
         choice, refused = self.decide(look)
+        choice, dropped, confirmation = self.confirmed(look, choice, refused)
         t2 = time.perf_counter()
         self.listener.on_choice(index, look, choice)
         report: PickReport | None = None
@@ -150,9 +156,29 @@ class HarvestLoop:
         t3 = time.perf_counter()
         rec = CycleRecord(cycle=index, n_map=len(look.semantic_map.fruits()), plan=choice.plan, report=report,
                           perception_s=look.perception_s, decision_s=t2 - t1, capture_s=look.capture_s,
-                          pick_s=t3 - t2, total_s=t3 - t0, refused=refused)
+                          pick_s=t3 - t2, total_s=t3 - t0, refused=refused, dropped=dropped,
+                          confirm=None if confirmation is None else confirmation.to_json())
         self.listener.on_cycle(rec, look, choice)
         return CycleResult(rec, look, choice)
+
+    def confirmed(self, look: Look, choice: Choice, refused: list[int]) -> tuple[Choice, list[dict], Confirmation | None]:
+        """The choice after the confirming look (refined, or the next target after a drop); the
+        dropped targets (``{"fruit_id", "center_base_m", "reason"}``) and the last confirmation."""
+        dropped: list[dict] = []
+        last: Confirmation | None = None
+        fruits = {f.id: f for f in look.semantic_map.fruits()}
+        while self.confirm is not None and choice.plan.pick and len(dropped) < self.max_refusals:
+            last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)))
+            if last.ok:
+                alt = Choice(last.plan, choice.decision, choice.target_point_base_m)
+                return (alt if self.reachable(alt) else choice), dropped, last
+            point = choice.target_point_base_m if choice.target_point_base_m is not None else choice.plan.grasp_center_base_m
+            dropped.append({"fruit_id": int(choice.plan.fruit_id), "center_base_m": np.asarray(point, float).tolist(),
+                            "reason": last.reason})
+            self.memory.add(choice.plan.grasp_center_base_m)
+            choice, more = self.decide(look, exclude={d["fruit_id"] for d in dropped} | set(refused))
+            refused.extend(more)
+        return choice, dropped, last
 
     def run(self) -> HarvestRun:
         run = HarvestRun()

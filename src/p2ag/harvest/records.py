@@ -57,6 +57,8 @@ class CycleRecord:
     pick_s: float
     total_s: float
     refused: list[int] = field(default_factory=list)  # targets dropped because the arm could not reach them
+    dropped: list[dict[str, Any]] = field(default_factory=list)  # targets dropped at the confirming look, and why
+    confirm: dict[str, Any] | None = None  # the last confirming look (Confirmation.to_json())
     outcome: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -66,5 +68,7 @@ class CycleRecord:
         if out is not None and self.report is not None:
             out = {**out, "report": self.report.to_json()}
         return {"cycle": self.cycle, "n_map": self.n_map, "plan": plan_summary(self.plan), "outcome": out,
-                "refused_targets": list(self.refused), "perception_s": self.perception_s, "decision_s": self.decision_s,
+                "refused_targets": list(self.refused),
+                "dropped_at_confirming_look": [{"fruit_id": d["fruit_id"], "reason": d["reason"]} for d in self.dropped],
+                "confirm": self.confirm, "perception_s": self.perception_s, "decision_s": self.decision_s,
                 "render_s": self.capture_s, "pick_s": self.pick_s, "total_s": self.total_s}

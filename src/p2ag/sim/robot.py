@@ -73,6 +73,7 @@ class HarvestConfig:
     finger_clearance_m: float = 0.010  # open the pads this much wider than the expected fruit radius
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)
+    confirm: bool = True  # the map loop's confirming look from the pre-grasp pose (p2ag.harvest.confirm)
     scene_seed: int | None = None  # default: the plant seed
 
     @property

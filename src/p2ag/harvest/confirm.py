@@ -1,0 +1,112 @@
+"""The confirming look: before the arm commits to a grasp, the wrist camera looks at the target
+from just behind the pre-grasp pose, as real harvesters servo on that view.
+
+:class:`ConfirmingLook` moves the camera through the :class:`~p2ag.harvest.robot.Robot` protocol
+(``move_camera`` then ``capture``: a simulated, replayed or real robot gets the same look), runs
+the per-view perception on the close-up, places what it sees with the map's own rules
+(:class:`~p2ag.mapping.semantic_map.SemanticMap`, one view) and checks the target:
+
+- a fruit is there: one placed within ``max_offset_m`` (plus the fruit's radius) of the map's centre;
+- it is still ripe: labelled ripe in the close-up, with a ripe probability of at least the pick
+  gate's per-view minimum;
+
+then refines the grasp centre to the close-up's estimate (the nearer view measures depth better),
+keeping the approach direction. Otherwise the target is dropped, and the loss reason of a ripe
+fruit lost so is ``dropped_at_confirming_look`` (docs/FORMATS.md).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from p2ag.harvest.observe import Perception
+from p2ag.harvest.robot import Robot
+from p2ag.mapping.semantic_map import SemanticMap
+from p2ag.mapping.viewpoints import look_from
+from p2ag.types import Frame, Fruit, HarvestPlan
+
+
+@dataclass
+class Confirmation:
+    """What the confirming look found: ``ok`` (go on with ``plan``, refined) or why not."""
+
+    ok: bool
+    reason: str
+    plan: HarvestPlan
+    offset_m: float | None = None  # from the map's centre to the close-up's
+    p_ripe: float | None = None
+    frame: Frame | None = None
+    wall_s: float = 0.0
+    perception_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"ok": self.ok, "reason": self.reason,
+                "offset_m": None if self.offset_m is None else round(self.offset_m, 4),
+                "p_ripe": None if self.p_ripe is None else round(self.p_ripe, 4),
+                "wall_s": round(self.wall_s, 3), "perception_s": round(self.perception_s, 3)}
+
+
+class ConfirmingLook:
+    """``ConfirmingLook(perception, min_p_ripe)``: look at a plan's target up close, confirm or drop it."""
+
+    def __init__(self, perception: Perception, min_p_ripe: float = 0.8, max_offset_m: float = 0.02,
+                 look_back_m: float = 0.08, max_refine_m: float = 0.015):
+        self.perception = perception
+        self.min_p_ripe = float(min_p_ripe)
+        self.max_offset_m = float(max_offset_m)
+        self.look_back_m = float(look_back_m)  # the camera stands this far behind the pre-grasp pose
+        self.max_refine_m = float(max_refine_m)  # the grasp centre moves at most this far
+
+    def camera_pose(self, plan: HarvestPlan) -> np.ndarray:
+        """The camera at the pre-grasp pose (moved back by ``look_back_m``) looking at the grasp centre."""
+        c = np.asarray(plan.grasp_center_base_m, float)
+        a = np.asarray(plan.approach_dir_base, float)
+        a = a / np.linalg.norm(a)
+        pre = np.asarray(plan.T_base_pregrasp, float)[:3, 3]
+        eye = pre - a * self.look_back_m
+        return look_from(eye, c)
+
+    def check(self, robot: Robot, plan: HarvestPlan, target: Fruit | None = None) -> Confirmation:
+        t0 = time.perf_counter()
+        robot.move_camera(self.camera_pose(plan))
+        frame = robot.capture()
+        t1 = time.perf_counter()
+        result = self.perception.process(frame, view="confirm")
+        smap = SemanticMap()
+        smap.add("confirm", result.observations, T_base_cam=frame.T_base_cam, camera=frame.camera)
+        seen = smap.fruits()
+        perception_s = time.perf_counter() - t1
+        c = np.asarray(plan.grasp_center_base_m, float)
+        r = float(plan.target_radius_m or (target.radius_m if target is not None else 0.03))
+
+        def done(ok: bool, reason: str, p: HarvestPlan = plan, **kw: Any) -> Confirmation:
+            return Confirmation(ok, reason, p, frame=frame, wall_s=time.perf_counter() - t0, perception_s=perception_s, **kw)
+
+        if not seen:
+            return done(False, "the close-up look shows no fruit")
+        f = min(seen, key=lambda s: float(np.linalg.norm(s.center_base_m - c)))
+        off = float(np.linalg.norm(f.center_base_m - c))
+        if off > r + self.max_offset_m:
+            return done(False, f"no fruit where the map has the target (nearest {off * 100:.1f} cm away)", offset_m=off)
+        p_ripe = float(f.label_probs.get("ripe", 0.0))
+        if f.label != "ripe" or p_ripe < self.min_p_ripe:
+            return done(False, f"the close-up does not show it ripe ({f.label}, p_ripe {p_ripe:.2f})", offset_m=off, p_ripe=p_ripe)
+        return done(True, "confirmed", self.refined(plan, f.center_base_m), offset_m=off, p_ripe=p_ripe)
+
+    def refined(self, plan: HarvestPlan, center: np.ndarray) -> HarvestPlan:
+        """``plan`` with its grasp centre moved toward ``center`` (at most ``max_refine_m``), same approach."""
+        c0 = np.asarray(plan.grasp_center_base_m, float)
+        d = np.asarray(center, float) - c0
+        n = float(np.linalg.norm(d))
+        if n > self.max_refine_m:
+            d *= self.max_refine_m / n
+        c = c0 + d
+        T_g = np.asarray(plan.T_base_grasp, float).copy()
+        T_p = np.asarray(plan.T_base_pregrasp, float).copy()
+        T_g[:3, 3] += d
+        T_p[:3, 3] += d
+        return replace(plan, grasp_center_base_m=c, T_base_grasp=T_g, T_base_pregrasp=T_p)

@@ -1,0 +1,99 @@
+"""The confirming look before the grasp, with the pure-Python robot of test_loop."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.harvest.confirm import ConfirmingLook
+from p2ag.harvest.loop import HarvestLoop
+from p2ag.harvest.policy import MapPolicy
+from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
+
+from test_loop import PLANT, FakePerception, FakeRobot, always_pick_ripe, sphere_fruits
+
+
+class CloseUpPerception(FakePerception):
+    """The fake perception, except that the close-up ("confirm") view sees what ``close_up`` says:
+    fruit id -> None (not there), a label, or an offset of its centre."""
+
+    def __init__(self, robot, close_up):
+        super().__init__(robot)
+        self.close_up = close_up
+        self.looks = 0
+
+    def process(self, frame, view=None):
+        res = super().process(frame, view)
+        eye = np.asarray(frame.T_base_cam)[:3, 3]
+        for fid, o in zip(sorted(self.robot.fruits), res.observations):
+            c, r, _ = self.robot.fruits[fid]
+            ray = (c - eye) / np.linalg.norm(c - eye)
+            o.xyz_base_m = np.asarray(c, float) - r * ray  # the visible surface point: the map puts the centre back at c
+            o.valid_depth_px = int(o.area_px)  # depth over the whole mask: a well-supported detection
+        if view != "confirm":
+            return res
+        self.looks += 1
+        ids = sorted(self.robot.fruits)
+        keep = []
+        for fid, o in zip(ids, res.observations):
+            what = self.close_up.get(fid, "same")
+            if what is None:
+                continue
+            if isinstance(what, str) and what != "same":
+                o.label, o.label_probs = what, {k: float(k == what) for k in o.label_probs}
+            elif not isinstance(what, str):
+                o.xyz_base_m = o.xyz_base_m + np.asarray(what, float)
+            keep.append(o)
+        res.observations = keep
+        return res
+
+
+def loop_with(robot, close_up):
+    planner = GraspPlanner(robot.grasp_config)
+    perception = CloseUpPerception(robot, close_up)
+    policy = MapPolicy(always_pick_ripe(), planner)
+    vps = quarter_sphere_viewpoints(PLANT, radius=0.4)
+    return HarvestLoop(robot, perception, policy, vps, max_cycles=6, confirm=ConfirmingLook(perception)), perception
+
+
+def test_a_target_the_close_up_does_not_show_ripe_or_at_all_is_dropped():
+    robot = FakeRobot(sphere_fruits())
+    loop, perception = loop_with(robot, {1: "half_ripe", 2: None})
+    run = loop.run()
+    assert robot.executed == []  # neither is grasped
+    assert perception.looks >= 2 and run.ended == "no pick"
+    reasons = [d["reason"] for c in run.cycles for d in c.dropped]
+    assert any("does not show it ripe" in r for r in reasons) and any("no fruit" in r or "shows no fruit" in r for r in reasons)
+    js = run.cycles[0].to_json()
+    assert js["dropped_at_confirming_look"] and js["confirm"]["ok"] is False
+
+
+def test_a_confirmed_target_is_picked_with_the_grasp_refined_from_the_close_up():
+    robot = FakeRobot(sphere_fruits())
+    offset = np.array([0.0, 0.0, 0.008])
+    loop, _ = loop_with(robot, {1: offset, 2: offset})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    before = np.asarray(choice.plan.grasp_center_base_m, float).copy()
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and not dropped
+    moved = np.asarray(after.plan.grasp_center_base_m) - before
+    assert 0.005 < moved[2] < 0.011 and np.allclose(moved[:2], 0, atol=2e-3)  # toward the close-up, by about its offset
+    assert np.allclose(after.plan.T_base_grasp[:3, 3] - choice.plan.T_base_grasp[:3, 3], moved)
+    assert np.allclose(after.plan.T_base_grasp[:3, :3], choice.plan.T_base_grasp[:3, :3])
+    run = loop.run()
+    assert sorted(robot.executed) == [1, 2] and run.picked == 2
+
+
+def test_the_look_goes_through_the_robot_protocol():
+    robot = FakeRobot(sphere_fruits())
+    loop, _ = loop_with(robot, {})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    conf = loop.confirm.check(robot, choice.plan)
+    # the camera stood behind the pre-grasp pose, on the approach line, looking at the target
+    eye = robot.T[:3, 3]
+    a = np.asarray(choice.plan.approach_dir_base)
+    to_target = np.asarray(choice.plan.grasp_center_base_m) - eye
+    assert np.allclose(to_target / np.linalg.norm(to_target), a, atol=1e-6)
+    assert np.allclose(robot.T[:3, 2], a, atol=1e-6) and conf.ok
