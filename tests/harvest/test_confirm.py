@@ -10,7 +10,7 @@ from p2ag.harvest.loop import HarvestLoop
 from p2ag.harvest.policy import MapPolicy
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 
-from test_loop import PLANT, FakePerception, FakeRobot, always_pick_ripe, sphere_fruits
+from .test_loop import PLANT, FakePerception, FakeRobot, always_pick_ripe, sphere_fruits
 
 
 class CloseUpPerception(FakePerception):
