@@ -16,23 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-OUT = HERE.parent / "out" / "bench"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_harvest_losses import OUT, REASONS as LOSS_REASONS, pct  # noqa: E402  (sets MUJOCO_GL too)
 from results_md import machine_line, update_section  # noqa: E402
-
-from p2ag.evaluation.harvest import LOSS_REASONS  # noqa: E402
-
-
-def pct(v):
-    return "-" if v is None else f"{100 * v:.0f} %"
 
 
 def row(label: str, plants: str, rep: dict) -> str:
