@@ -32,6 +32,13 @@ app.add_typer(train_app, name="train")
 app.add_typer(eval_app, name="eval")
 
 
+def _require(extra: str, what: str) -> None:
+    """The option ``what`` needs the pip extra ``extra`` (p2ag.extras): one line naming it when missing."""
+    from p2ag.extras import require
+
+    require(extra, what)
+
+
 def _stderr(message: str) -> None:
     sys.stderr.write(message.rstrip("\n") + "\n")
     sys.stderr.flush()
@@ -147,6 +154,27 @@ def batch(
         raise typer.Exit(1)
 
 
+# ----------------------------------------------------------------------------- models
+@app.command()
+def models(
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list (name, path, bytes, sha256, card, title) instead of the table."),
+) -> None:
+    """List the installed (shipped) models: file, size, sha256 and model card."""
+    import json
+
+    from p2ag.models import MODELS_DIR
+    from p2ag.models.catalog import installed_models
+
+    infos = installed_models()
+    if as_json:
+        sys.stdout.write(json.dumps([m.to_json() for m in infos], indent=2) + "\n")
+        return
+    sys.stdout.write(f"{len(infos)} model(s) in {MODELS_DIR}\n")
+    for m in infos:
+        card = m.card.name if m.card is not None else "(no model card)"
+        sys.stdout.write(f"{m.name:<26} {m.size_bytes:>10,} B  sha256 {m.sha256}  card {card}: {m.title or ''}\n")
+
+
 # ----------------------------------------------------------------------------- demo
 @app.command()
 def demo(
@@ -157,6 +185,9 @@ def demo(
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd) of every cycle: the views under their camera poses, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
 ) -> None:
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
+    _require("sim", "p2ag demo")
+    if rerun is not None:
+        _require("rerun", "p2ag demo --rerun")
     from p2ag.demo import run_demo
 
     run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun)
@@ -182,6 +213,9 @@ def simulate(
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag simulate")
+    if bag is not None:
+        _require("ros", "p2ag simulate --bag")
     from p2ag.sim.dataset import write_dataset, write_dataset_bag
 
     options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
@@ -212,6 +246,7 @@ def train_pick(
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag train pick")
     from p2ag.sim.survey import run_train_pick
 
     modes = _depth_modes(depth)
@@ -249,6 +284,7 @@ def train_segmenter(
     workers: int = typer.Option(1, "--workers", min=0, help="Data-loading worker processes (0: load in the training process, one core in all with --threads 1)."),
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
+    _require("train", "p2ag train segmenter")
     from p2ag.segmentation.yolact.train import run_train_cli
 
     run_train_cli(train, val, backbone=backbone, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
@@ -322,6 +358,7 @@ def eval_harvest(
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag eval harvest")
     from p2ag.evaluation.harvest import run_eval_harvest
 
     if plants < 1:
@@ -395,6 +432,7 @@ def bench(
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision) on saved simulated frames."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag bench")
     from p2ag.evaluation.harvest import run_bench
 
     mode = _depth_mode(depth)

@@ -17,6 +17,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.extras import require
 from p2ag.geometry.measure import measure
 from p2ag.segmentation import make_segmenter
 from p2ag.segmentation.base import Segmenter
@@ -252,6 +253,12 @@ def run_command(
     ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
     before anything is written."""
     check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
+    if bag is not None:
+        require("ros", "p2ag run --bag")
+    if out_bag is not None:
+        require("ros", "p2ag run --out-bag")
+    if rerun_path is not None:
+        require("rerun", "p2ag run --rerun")
     sinks: list[Callable[[], Any]] = []
     if out_bag is not None:
         from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path

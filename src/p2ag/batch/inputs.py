@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from p2ag.errors import InputError
+from p2ag.extras import require
 from p2ag.io.frames import FrameFolder
 from p2ag.io.rosbag import BagFrames, count_bag_frames
 
@@ -50,6 +51,7 @@ def open_input(path: Path) -> Any:
     """The frame source of one input: a FrameFolder, or a bag's :class:`p2ag.io.rosbag.BagFrames`
     (topics found by type, base frame ``base_link``, as ``p2ag run --bag`` without options)."""
     if input_kind(path) == "bag":
+        require("ros", "p2ag batch with a bag input")
         return BagFrames.open(path)
     return FrameFolder.open(path)
 

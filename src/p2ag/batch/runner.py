@@ -19,6 +19,7 @@ from p2ag.batch.inputs import count_frames, expand_inputs, fingerprint, output_n
 from p2ag.batch.summary import totals, write_summary
 from p2ag.batch.worker import InputJob, RunSettings
 from p2ag.errors import InputError
+from p2ag.extras import require
 from p2ag.io.atomic import write_json
 from p2ag.io.jsonfile import read_json
 
@@ -101,10 +102,7 @@ def check_settings(engine: str, workers: int, segmenter: str, settings: RunSetti
         if p is not None and not Path(p).is_file():
             raise InputError("model file not found", p)
     if engine == "ray":
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            raise InputError("--engine ray needs the ray package (pip install -r requirements.txt)") from None
+        require("ray", "p2ag batch --engine ray")
 
 
 def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int | None = None, ray_address: str | None = None,

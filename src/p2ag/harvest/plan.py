@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import PickModel, resolve_pick_model
 from p2ag.errors import InputError
+from p2ag.extras import require
 from p2ag.harvest.loop import HarvestLoop
 from p2ag.harvest.observe import Look
 from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
@@ -77,7 +78,10 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("output path exists and is not a folder", out_dir)
+    if bag is not None:
+        require("ros", "p2ag plan --bag")
     if rerun_path is not None:
+        require("rerun", "p2ag plan --rerun")
         check_rrd_path(Path(rerun_path))
     robot = open_recording(frames_dir, bag, views, **bag_options)
     model = resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads

@@ -1,0 +1,60 @@
+"""The optional parts of p2ag (pip extras) and the one place that imports them for an option.
+
+The core (``p2ag run --frames``, ``plan --frames``, ``batch --engine local``, ``models``) needs only
+the core dependencies. An option that needs more calls :func:`require` at the option, before
+anything is read or written; a missing extra is one line that names it::
+
+    rosbags = require("ros", "p2ag run --bag")
+    # InputError: p2ag run --bag needs the 'ros' extra: pip install 'p2ag[ros]'
+
+The extras and their packages are declared in pyproject.toml ``[project.optional-dependencies]``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from p2ag.errors import InputError
+
+#: extra -> the module that stands for it (the first import an option of that extra makes)
+EXTRAS: dict[str, str] = {
+    "sim": "mujoco",
+    "ros": "rosbags",
+    "rerun": "rerun",
+    "ray": "ray",
+    "train": "torch",
+}
+
+
+def missing_extra_message(extra: str, what: str) -> str:
+    """The one line for a missing extra: ``WHAT needs the 'EXTRA' extra: pip install 'p2ag[EXTRA]'``."""
+    return f"{what} needs the '{extra}' extra: pip install 'p2ag[{extra}]'"
+
+
+def require(extra: str, what: str, module: str | None = None) -> ModuleType:
+    """Import the module of ``extra`` (or ``module``, one of that extra's packages) for the option ``what``.
+
+    Returns the module. A module that is not installed raises :class:`InputError` with
+    :func:`missing_extra_message`; one that is installed but fails to import says so in one line.
+    """
+    if extra not in EXTRAS:
+        raise ValueError(f"unknown extra {extra!r}; known: {', '.join(EXTRAS)}")
+    name = module or EXTRAS[extra]
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and (exc.name == name.split(".")[0] or name.startswith(exc.name + ".")):
+            raise InputError(missing_extra_message(extra, what)) from None
+        raise InputError(f"{what}: the '{extra}' extra is installed but {name} cannot be imported "
+                         f"(missing {exc.name}); reinstall it: pip install 'p2ag[{extra}]'") from None
+    except ImportError as exc:
+        raise InputError(f"{what}: the '{extra}' extra is installed but {name} cannot be imported "
+                         f"({' '.join(str(exc).split())}); reinstall it: pip install 'p2ag[{extra}]'") from None
+
+
+def available(extra: str) -> bool:
+    """Whether the module of ``extra`` can be found (without importing it)."""
+    import importlib.util
+
+    return importlib.util.find_spec(EXTRAS[extra]) is not None
