@@ -3,11 +3,42 @@
 from __future__ import annotations
 
 import ast
+import functools
+import sys
 from pathlib import Path
+
+import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "p2ag"
 ROBOT_AGNOSTIC = ("harvest", "decision", "mapping")
 ABOVE_THEM = ("p2ag.sim", "p2ag.evaluation", "p2ag.batch", "p2ag.cli", "p2ag.demo")
+
+# The layers of docs/DESIGN.md, bottom first: a module imports only from its own group or from lower
+# layers; within a layer, only the pairs in SIDEWAYS.
+LAYERS: list[tuple[str, ...]] = [
+    ("p2ag.errors",),
+    ("p2ag.types", "p2ag.extras", "p2ag.models", "p2ag.colour"),
+    ("p2ag", "p2ag.geometry", "p2ag.metrics"),
+    ("p2ag.io", "p2ag.synthetic"),
+    ("p2ag.segmentation", "p2ag.classification"),  # the stages
+    ("p2ag.pipeline", "p2ag.mapping", "p2ag.decision"),
+    ("p2ag.harvest",),
+    ("p2ag.sim", "p2ag.batch", "p2ag.evaluation"),
+    ("p2ag.demo",),
+    ("p2ag.cli",),
+]
+SIDEWAYS = {("p2ag.evaluation", "p2ag.sim")}  # evaluation scores simulated trials; sim never imports evaluation
+# every package below sim/batch/evaluation: none of them may import evaluation
+BELOW_EVALUATION = tuple(g for layer in LAYERS[:LAYERS.index(("p2ag.sim", "p2ag.batch", "p2ag.evaluation"))] for g in layer)
+
+
+def group(module: str) -> str:
+    """The layer group of a module: ``p2ag.io.rosbag`` -> ``p2ag.io``; ``p2ag`` itself is ``p2ag``."""
+    return ".".join(module.split(".")[:2])
+
+
+def rank(g: str) -> int:
+    return next(i for i, layer in enumerate(LAYERS) if g in layer)
 
 
 def module_name(path: Path) -> str:
@@ -22,9 +53,9 @@ def _is_type_checking(node: ast.If) -> bool:
     return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
 
 
-def imports_of(path: Path, me: str | None = None) -> set[str]:
-    """Every p2ag module this file imports, anywhere in it (function bodies too), except under
-    ``if TYPE_CHECKING:``."""
+def imports_of(path: Path, me: str | None = None, type_checking: bool = True) -> set[str]:
+    """Every p2ag module this file imports, anywhere in it (function bodies too, and under
+    ``if TYPE_CHECKING:``, which is a dependency all the same; ``type_checking=False`` leaves those out)."""
     tree = ast.parse(path.read_text(), str(path))
     me = me or module_name(path)
     package = me if path.name == "__init__.py" else me.rsplit(".", 1)[0]
@@ -32,7 +63,7 @@ def imports_of(path: Path, me: str | None = None) -> set[str]:
 
     def visit(node: ast.AST) -> None:
         for child in ast.iter_child_nodes(node):
-            if isinstance(child, ast.If) and _is_type_checking(child):
+            if isinstance(child, ast.If) and _is_type_checking(child) and not type_checking:
                 for sub in child.orelse:
                     visit(sub)
                 continue
@@ -54,6 +85,7 @@ def imports_of(path: Path, me: str | None = None) -> set[str]:
     return found
 
 
+@functools.lru_cache(maxsize=1)
 def graph() -> dict[str, set[str]]:
     files = {module_name(p): p for p in SRC.rglob("*.py")}
     g = {}
@@ -113,10 +145,43 @@ def test_no_import_cycle():
     assert not cycles, f"import cycles: {cycles}"
 
 
-def test_the_reader_sees_function_local_and_relative_imports_but_not_type_checking_ones(tmp_path):
+def test_the_reader_sees_function_local_relative_and_type_checking_imports(tmp_path):
     f = tmp_path / "mod.py"
-    f.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from p2ag.evaluation import harvest\n"
+    f.write_text("import typing\nfrom typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from p2ag.evaluation import harvest\n"
+                 "if typing.TYPE_CHECKING:\n    import p2ag.sim.ik\n"
                  "def f():\n    from p2ag.sim.scene import SimWorld\n    from .policy import MapPolicy\n")
     found = imports_of(f, me="p2ag.harvest.mod")
-    assert {"p2ag.sim.scene", "p2ag.harvest.policy"} <= found
-    assert not any(m.startswith("p2ag.evaluation") for m in found)
+    assert {"p2ag.sim.scene", "p2ag.harvest.policy", "p2ag.evaluation", "p2ag.sim.ik"} <= found
+    assert not any(m.startswith("p2ag.evaluation") for m in imports_of(f, me="p2ag.harvest.mod", type_checking=False))
+
+
+def test_every_module_has_a_layer():
+    assert not [m for m in graph() if not any(group(m) in layer for layer in LAYERS)]
+
+
+def test_imports_run_one_way_down_the_layers():
+    bad = []
+    for m, deps in graph().items():
+        for d in deps:
+            a, b = group(m), group(d)
+            if a != b and (rank(b) > rank(a) or (rank(b) == rank(a) and (a, b) not in SIDEWAYS)):
+                bad.append(f"{m} -> {d}")
+    assert not bad, f"imports that go up or sideways: {sorted(bad)}"
+
+
+def test_no_stage_imports_evaluation():
+    g = graph()
+    bad = sorted(f"{m} -> {d}" for m, deps in g.items() if group(m) in BELOW_EVALUATION for d in deps
+                 if d.startswith("p2ag.evaluation"))
+    assert not bad, f"below evaluation, these import it: {bad}"
+
+
+def test_the_layer_check_can_fail(monkeypatch):
+    """A planted upward import (a stage that imports evaluation, as yolact's training once did) is caught."""
+    real = graph()
+    planted = {**real, "p2ag.segmentation.yolact.train": real["p2ag.segmentation.yolact.train"] | {"p2ag.evaluation.segmentation_eval"}}
+    monkeypatch.setattr(sys.modules[__name__], "graph", lambda: planted)
+    with pytest.raises(AssertionError):
+        test_no_stage_imports_evaluation()
+    with pytest.raises(AssertionError):
+        test_imports_run_one_way_down_the_layers()

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from p2ag.errors import InputError
-from p2ag.evaluation.coco_metrics import coco_ap, has_masks
+from p2ag.metrics.coco import coco_ap, has_masks
 
 AP_SCORE_THRESHOLD = 0.05
 

@@ -26,10 +26,9 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.io.atomic import AtomicOutput
-from p2ag.geometry.transforms import invert_transform
+from p2ag.geometry.transforms import invert_transform, matrix_to_quat_xyzw
 from p2ag.io.overlay import LABEL_COLOURS
 from p2ag.io.ros_msgs import typestore
-from p2ag.io.rosbag import matrix_to_quat_xyzw
 from p2ag.types import CameraIntrinsics, Frame, FruitObservation
 
 RGB_TOPIC = "/camera/color/image_raw"

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from p2ag.sim.build import _ALT_QPOS, DECK_HALF_Y, DECK_TOP_Z, DECK_X, FLOOR_Z, READY_QPOS
 from p2ag.sim.gl import mujoco
-
-if TYPE_CHECKING:
-    from p2ag.sim.scene import SimWorld
+from p2ag.sim.world import MjWorld
 
 
 @dataclass
@@ -44,7 +41,7 @@ def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 
-def solve_ik(world: "SimWorld", T_target: np.ndarray, site_id: int | None = None, q_start: np.ndarray | None = None,
+def solve_ik(world: MjWorld, T_target: np.ndarray, site_id: int | None = None, q_start: np.ndarray | None = None,
              tol_pos: float = 5e-4, tol_rot: float = math.radians(0.3), max_iter: int = 150, restarts: int = 6,
              damping: float = 0.03) -> IKResult:
     """Damped least squares on MuJoCo's site Jacobian, with deterministic restarts.
@@ -107,7 +104,7 @@ LINK_CLEARANCE_M = 0.05
 OVER_DECK_MIN_Z = DECK_TOP_Z - 0.03
 
 
-def arm_clear(world: "SimWorld", q: np.ndarray) -> bool:
+def arm_clear(world: MjWorld, q: np.ndarray) -> bool:
     """The elbow and wrist stay out of the mobile base (above its deck where they are over it)
     and above the floor; beyond the deck's front edge they may go lower, towards low fruit."""
     world.data.qpos[world.arm_qpos_adr] = q

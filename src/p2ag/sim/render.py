@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,9 +16,7 @@ from p2ag.sim.gl import GLContextError, gl_fault, mujoco
 from p2ag.sim.sensors import camera_effects as apply_camera_effects
 from p2ag.sim.sensors import noisy_depth, stereo_depth
 from p2ag.types import CameraIntrinsics
-
-if TYPE_CHECKING:
-    from p2ag.sim.scene import SimWorld
+from p2ag.sim.world import MjWorld
 
 
 @dataclass
@@ -40,7 +37,7 @@ class RenderResult:
 class WristCamera:
     """The renderers of one world (one per image size) and the passes that read them."""
 
-    def __init__(self, world: "SimWorld"):
+    def __init__(self, world: MjWorld):
         self.world = world
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._scene_option = mujoco.MjvOption()

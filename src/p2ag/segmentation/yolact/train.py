@@ -116,7 +116,7 @@ def load_val(spec: DatasetSpec, max_images: int | None = None) -> tuple[dict, li
 
 
 def validate(segmenter: Any, gt: dict, ids: list[Any], images: dict[Any, np.ndarray]) -> dict[str, float | None]:
-    from p2ag.evaluation.coco_metrics import coco_ap
+    from p2ag.metrics.coco import coco_ap
 
     preds = {i: segmenter.segment(images[i]) for i in ids}
     return coco_ap(gt, preds, ids)
