@@ -63,7 +63,7 @@ def main() -> None:
         out = work / f"out_{engine}{workers}"
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
-        s = run_batch(inputs, out, engine=engine, workers=workers, force=True, settings=settings, log=lambda m: None)
+        s = run_batch(inputs, out, engine=engine, workers=workers, force=True, settings=settings, log=lambda m: None).to_json()
         wall = time.perf_counter() - t0
         assert s["totals"]["error"] == 0, s
         summaries[(engine, workers)] = s

@@ -17,7 +17,7 @@ ABOVE_THEM = ("p2ag.sim", "p2ag.evaluation", "p2ag.batch", "p2ag.cli", "p2ag.dem
 # layers; within a layer, only the pairs in SIDEWAYS.
 LAYERS: list[tuple[str, ...]] = [
     ("p2ag.errors",),
-    ("p2ag.types", "p2ag.extras", "p2ag.models", "p2ag.colour"),
+    ("p2ag.types", "p2ag.jsontypes", "p2ag.extras", "p2ag.models", "p2ag.colour"),
     ("p2ag", "p2ag.geometry", "p2ag.metrics"),
     ("p2ag.io", "p2ag.synthetic"),
     ("p2ag.segmentation", "p2ag.classification"),  # the stages

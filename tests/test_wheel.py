@@ -146,6 +146,8 @@ def test_the_wheel_holds_every_shipped_model_and_runs_outside_the_checkout(tmp_p
     shipped = {f"p2ag/models/{p.name}" for p in SHIPPED.iterdir() if p.is_file() and p.suffix != ".pyc"}
     assert shipped <= names, f"missing from the wheel: {sorted(shipped - names)}"
     assert "p2ag/py.typed" in names
+    sources = {p.relative_to(REPO / "src").as_posix() for p in (REPO / "src" / "p2ag").rglob("*.py")}
+    assert sources <= names, f"modules missing from the wheel: {sorted(sources - names)}"
     meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "Requires-Python: >=3.11\n" in meta
     for extra in ("sim", "ros", "rerun", "ray", "train"):

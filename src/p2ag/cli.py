@@ -141,16 +141,18 @@ def batch(
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="As for 'p2ag run': ripeness classifier model file."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="As for 'p2ag run': skip ripeness classification."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="As for 'p2ag run': write NAME_overlay.png beside each JSON."),
+    out_bag: bool = typer.Option(False, "--out-bag", help="As 'p2ag run --out-bag', per input: its detections as a ROS 2 bag folder (MCAP) OUT/NAME/bag/."),
+    rerun: bool = typer.Option(False, "--rerun", help="As 'p2ag run --rerun', per input: a rerun 3D recording OUT/NAME/recording.rrd."),
 ) -> None:
     """Run many recordings through the pipeline at once, resumably, with a per-input yield summary; exit 1 if any input failed."""
     from p2ag.batch.runner import run_batch
     from p2ag.batch.worker import RunSettings
 
     settings = RunSettings(segmenter, None if model is None else str(model), None if classifier is None else str(classifier),
-                           not no_classifier, overlays)
+                           not no_classifier, overlays, out_bag=out_bag, rerun=rerun)
     summary = run_batch([*inputs, *ctx.args], out, engine=engine, workers=workers, ray_address=ray_address, force=force,
                         settings=settings)
-    if summary["totals"]["error"]:
+    if summary.totals.error:
         raise typer.Exit(1)
 
 

@@ -12,16 +12,41 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Protocol, Sequence, TypedDict
 
 import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.extras import require
 from p2ag.geometry.measure import measure
+from p2ag.io.run_output import RunOutput, SinkFactory
+from p2ag.io.source import FrameSource
+from p2ag.jsontypes import JsonObject, JsonValue
 from p2ag.segmentation import make_segmenter
 from p2ag.segmentation.base import Segmenter
 from p2ag.types import Frame, FruitObservation, Instances
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+
+class Classifier(Protocol):
+    """The ripeness classifier seam (:class:`p2ag.classification.RipenessClassifier`): one label of
+    :data:`p2ag.LABELS` per instance, and an (N, 4) array of probabilities in that order."""
+
+    def predict(self, rgb: np.ndarray, instances: Instances) -> tuple[list[str], np.ndarray]: ...
+
+
+class RunOptions(TypedDict, total=False):
+    """The options of :func:`run_frames` that :func:`run_frame_folder` and :func:`run_command` pass on."""
+
+    segmenter: str
+    model_path: Path | None
+    classifier_path: Path | None
+    classify: bool
+    threads: int
+    overlays: bool
+    log: Callable[[str], None] | None
 
 
 @dataclass
@@ -33,7 +58,7 @@ class FrameResult:
     observations: list[FruitObservation]
     timings_s: dict[str, float] = field(default_factory=dict)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         """The public per-frame record of ``p2ag run`` (see docs/FORMATS.md)."""
         return {"frame": self.frame.name, "fruits": [o.to_json() for o in self.observations]}
 
@@ -47,7 +72,7 @@ def resolve_segmenter_name(name: str, model_path: Path | None = None) -> str:
     return "yolact" if model_path is not None or DEFAULT_MODEL.is_file() else "classical"
 
 
-def load_classifier(path: Path | None = None) -> Any | None:
+def load_classifier(path: Path | None = None) -> Classifier | None:
     """The ripeness classifier (shipped default when ``path`` is None); None if none is available yet."""
     try:
         from p2ag.classification import RipenessClassifier  # type: ignore[attr-defined]
@@ -67,7 +92,7 @@ def load_classifier(path: Path | None = None) -> Any | None:
 class Pipeline:
     """Segment, classify and measure one view."""
 
-    def __init__(self, segmenter: Segmenter, classifier: Any | None = None):
+    def __init__(self, segmenter: Segmenter, classifier: Classifier | None = None):
         self.segmenter = segmenter
         self.classifier = classifier
 
@@ -107,18 +132,18 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
-def process_and_write(pipeline: Pipeline, source: Any, name: str, out_dir: Path, overlays: bool = True) -> FrameResult:
-    """One frame of ``p2ag run`` outside :func:`run_frames` (``p2ag batch``'s workers): load it from
-    ``source`` (a FrameFolder or a source like it), run the pipeline, write ``out_dir/NAME.json``
-    (the same record as ``p2ag run``) and ``NAME_overlay.png``, each file atomically."""
-    from p2ag.io.atomic import write_image, write_json
-    from p2ag.io.overlay import draw_overlay
+def write_result(output: RunOutput, name: str, result: FrameResult, extras: Mapping[str, JsonValue] | None = None) -> None:
+    """One frame's results through the one writer (``NAME.json``, ``NAME_overlay.png``, the sinks):
+    the same for ``p2ag run``, ``p2ag plan`` and every input of ``p2ag batch``."""
+    output.write_frame(name, result.to_json(), result.frame, result.observations, result.instances.masks, extras)
 
+
+def process_and_write(pipeline: Pipeline, source: FrameSource, name: str, output: RunOutput) -> FrameResult:
+    """One frame of ``p2ag run`` (and of each ``p2ag batch`` input): load it from ``source``, run the
+    pipeline, write its results (:func:`write_result`, with the source's ``extras``)."""
     frame = source.load(name)
     result = pipeline.process(frame, view=name)
-    write_json(out_dir / f"{name}.json", {**result.to_json(), **source.extras(name)})
-    if overlays:
-        write_image(out_dir / f"{name}_overlay.png", draw_overlay(frame.rgb, result.observations, result.instances.masks))
+    write_result(output, name, result, source.extras(name))
     return result
 
 
@@ -132,16 +157,17 @@ class RunSummary:
     out_dir: Path
 
 
-def run_frame_folder(frames_dir: Path, out_dir: Path, allow_corrupt_jpeg: bool = False, **options: Any) -> RunSummary:
+def run_frame_folder(frames_dir: Path, out_dir: Path, allow_corrupt_jpeg: bool = False, sinks: Sequence[SinkFactory] = (),
+                     **options: Unpack[RunOptions]) -> RunSummary:
     """``p2ag run --frames``: every frame of a folder through the pipeline; ``options`` as :func:`run_frames`."""
     from p2ag.io.frames import FrameFolder
 
     return run_frames(FrameFolder.open(frames_dir, allow_corrupt_jpeg=allow_corrupt_jpeg), out_dir, input_path=frames_dir,
-                      **options)
+                      sinks=sinks, **options)
 
 
 def run_frames(
-    source: Any,
+    source: FrameSource,
     out_dir: Path,
     segmenter: str = "auto",
     model_path: Path | None = None,
@@ -150,16 +176,17 @@ def run_frames(
     threads: int = 2,
     overlays: bool = True,
     log: Callable[[str], None] | None = None,
-    sinks: Sequence[Callable[[], Any]] = (),
+    sinks: Sequence[SinkFactory] = (),
     input_path: Path | None = None,
 ) -> RunSummary:
     """``p2ag run``: every frame of a source through the pipeline, one JSON (+ overlay) per frame.
 
-    ``source`` is a :class:`p2ag.io.frames.FrameFolder` or anything with its interface (``names``,
-    ``check_all()``, ``load(name)``, ``notes()``, ``extras(name)``), e.g. :class:`p2ag.io.rosbag.BagFrames`;
-    ``extras(name)`` is merged into the frame's JSON record. ``sinks`` are factories, called once the
-    input is checked, of writers (e.g. ``--out-bag``, ``--rerun``) that get ``add(frame, observations,
-    overlay_rgb, extras)`` per frame and ``close()`` at the end (``abort()`` on failure).
+    ``source`` is a :class:`p2ag.io.source.FrameSource` (a :class:`p2ag.io.frames.FrameFolder`, a
+    :class:`p2ag.io.rosbag.BagFrames`); ``extras(name)`` is merged into the frame's JSON record.
+    ``sinks`` are factories, called once the input is checked and the folder locked, of
+    :class:`p2ag.io.run_output.FrameSink` writers (e.g. ``--out-bag``, ``--rerun``) that get every
+    frame and are closed at the end (aborted on failure). Every frame is written by
+    :func:`process_and_write`, the same code ``p2ag plan`` and ``p2ag batch`` write through.
 
     The whole source is checked before anything is written, so bad input leaves no output. The
     output folder is locked for the run, and an error or interruption removes what the run wrote
@@ -170,7 +197,6 @@ def run_frames(
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from p2ag.io.overlay import draw_overlay
     from p2ag.io.run_output import RunOutput
 
     console = Console(stderr=True)
@@ -185,41 +211,40 @@ def run_frames(
         say("note: no ripeness classifier available: fruits are not labelled")
     n_frames = n_fruit = 0
     meta = {"input": str(input_path) if input_path is not None else None, "segmenter": pipeline.segmenter.name}
-    writers: list[Any] = []
-    try:
-        with RunOutput(out_dir, input_path, source.names, suffixes, meta) as output, \
-                Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                         TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal) as progress:
-            for make in sinks:
-                writers.append(make())
-            task = progress.add_task("", total=len(source.names))
-            for name in source.names:
-                progress.update(task, description=escape(name))
-                frame = source.load(name)
-                result = pipeline.process(frame, view=name)
-                extras = source.extras(name)
-                output.write_json(f"{name}.json", {**result.to_json(), **extras})
-                overlay = None
-                if overlays or writers:
-                    overlay = draw_overlay(frame.rgb, result.observations, result.instances.masks)
-                if overlays:
-                    output.write_image(f"{name}_overlay.png", overlay)
-                for w in writers:
-                    w.add(frame, result.observations, overlay, extras)
-                n_frames += 1
-                n_fruit += len(result.observations)
-                del frame, result, overlay
-                progress.advance(task)
-            while writers:
-                writers[0].close()
-                writers.pop(0)
-            output.finish(fruit=n_fruit)
-    except BaseException:
-        for w in writers:
-            w.abort()
-        raise
+    with RunOutput(out_dir, input_path, source.names, suffixes, meta, sinks=sinks) as output, \
+            Progress(TextColumn("[bold]p2ag run[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                     TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal) as progress:
+        task = progress.add_task("", total=len(source.names))
+        for name in source.names:
+            progress.update(task, description=escape(name))
+            result = process_and_write(pipeline, source, name, output)
+            n_frames += 1
+            n_fruit += len(result.observations)
+            del result
+            progress.advance(task)
+        output.finish(fruit=n_fruit)
     say(f"{n_frames} frame(s), {n_fruit} fruit, segmenter {pipeline.segmenter.name}: results in {out_dir}")
     return RunSummary(n_frames, n_fruit, pipeline.segmenter.name, out_dir)
+
+
+def make_sinks(out_bag: Path | None, rerun_path: Path | None, base_frame: str = "base_link",
+               command: str = "p2ag run") -> list[SinkFactory]:
+    """The ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) sinks of one input, checked
+    now (extra installed, path new) and opened by :class:`~p2ag.io.run_output.RunOutput` later."""
+    sinks: list[SinkFactory] = []
+    if out_bag is not None:
+        require("ros", f"{command} --out-bag")
+        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
+
+        check_new_bag_path(out_bag)
+        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame))
+    if rerun_path is not None:
+        require("rerun", f"{command} --rerun")
+        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
+
+        check_rrd_path(rerun_path)
+        sinks.append(lambda: RerunRecording(rerun_path))
+    return sinks
 
 
 def check_input_options(frames_dir: Path | None, bag: Path | None, rgb_topic: str | None = None,
@@ -247,7 +272,7 @@ def run_command(
     out_bag: Path | None = None,
     rerun_path: Path | None = None,
     allow_corrupt_jpeg: bool = False,
-    **run_kwargs: Any,
+    **run_kwargs: Unpack[RunOptions],
 ) -> RunSummary:
     """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
     ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
@@ -255,21 +280,7 @@ def run_command(
     check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
     if bag is not None:
         require("ros", "p2ag run --bag")
-    if out_bag is not None:
-        require("ros", "p2ag run --out-bag")
-    if rerun_path is not None:
-        require("rerun", "p2ag run --rerun")
-    sinks: list[Callable[[], Any]] = []
-    if out_bag is not None:
-        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
-
-        check_new_bag_path(out_bag)
-        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame or "base_link"))
-    if rerun_path is not None:
-        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
-
-        check_rrd_path(rerun_path)
-        sinks.append(lambda: RerunRecording(rerun_path))
+    sinks = make_sinks(out_bag, rerun_path, base_frame or "base_link", "p2ag run")
     if frames_dir is not None:
         return run_frame_folder(frames_dir, out_dir, allow_corrupt_jpeg=allow_corrupt_jpeg, sinks=sinks, **run_kwargs)
     from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames

@@ -39,6 +39,11 @@ def frame_files(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and p.name != "run.json"}
 
 
+def frame_jsons(folder: Path) -> list[Path]:
+    """The per-frame JSON records of one input's output folder (not its run.json), sorted."""
+    return sorted(p for p in folder.glob("*.json") if p.name != "run.json" and not p.name.startswith("."))
+
+
 def read_summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
 

@@ -11,7 +11,7 @@ import pytest
 
 from p2ag import LABELS
 
-from .conftest import COMMON, frame_files, p2ag, read_summary
+from .conftest import COMMON, frame_files, frame_jsons, p2ag, read_summary
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +57,7 @@ def test_totals_equal_the_per_frame_files(first_batch):
         if r["status"] != "ok":
             continue
         counts = {lab: 0 for lab in LABELS}
-        files = sorted((out / r["name"]).glob("*.json"))
+        files = frame_jsons(out / r["name"])
         fruits = [f for p in files for f in json.loads(p.read_text())["fruits"]]
         for f in fruits:
             counts[f["label"]] += 1
@@ -120,7 +120,7 @@ def test_changed_input_is_redone(batch_inputs, tmp_path, batch):
     assert res.returncode == 0, res.stderr
     r = read_summary(out)["inputs"][0]
     assert r["status"] == "ok" and r["frames"] == 3
-    assert len(list((out / "row").glob("*.json"))) == 3  # the removed frame's old result is gone
+    assert len(frame_jsons(out / "row")) == 3  # the removed frame's old result is gone
 
 
 def test_names_clash_and_glob(batch_inputs, tmp_path, batch):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import COMMON, frame_files, p2ag, read_summary
+from .conftest import COMMON, frame_files, frame_jsons, p2ag, read_summary
 
 COPIES = 6
 
@@ -52,7 +52,7 @@ def _start(batch_inputs, big, out):
 
 def _finished_frames(folder: Path) -> list[Path]:
     """The per-frame JSON files under their final names (a write in progress is a hidden temporary file)."""
-    return [p for p in folder.glob("*.json") if not p.name.startswith(".")]
+    return frame_jsons(folder)
 
 
 def _wait_for_frames(proc, folder: Path, n: int) -> None:
@@ -92,9 +92,11 @@ def test_an_interrupted_batch_leaves_whole_files_and_resumes(batch_inputs, big, 
         assert "Traceback" not in err, err
     written = _finished_frames(out / "big")
     assert 3 <= len(written) < big[1], "the interruption came too late to test anything"
-    # a kill may cut a write short: its temporary file is hidden, and the resumed run removes it (_check_resumed)
-    assert all(p.name.startswith(".p2ag-") and ".tmp" in p.name
+    # a kill may cut a write short: its temporary file is hidden, and the resumed run removes it (_check_resumed);
+    # the input's lock file stays (the kernel released its lock) and run.json says the run is incomplete
+    assert all((p.name.startswith(".p2ag-") and ".tmp" in p.name) or p.name == ".p2ag-run.lock"
                for p in (out / "big").iterdir() if p.name.startswith("."))
+    assert json.loads((out / "big" / "run.json").read_text())["status"] == "incomplete"
     for p in written:  # only whole files: each parses
         assert json.loads(p.read_text())["frame"] == p.stem
     manifest = json.loads((out / "batch_manifest.json").read_text()) if (out / "batch_manifest.json").exists() else {"inputs": {}}

@@ -39,7 +39,7 @@ def test_plan_maps_the_plant_and_picks_a_ripe_fruit(recorded, tmp_path, capsys):
     assert run(["plan", "--frames", str(recorded), "--out", str(out)]) == 0
     names = ["p000_centre", "p000_left", "p000_right", "p000_top"]
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [f"{n}.json" for n in names] + [f"{n}_overlay.png" for n in names] + ["figure5.png", "map.json", "map.png", "plan.json"])
+        [f"{n}.json" for n in names] + [f"{n}_overlay.png" for n in names] + ["figure5.png", "map.json", "map.png", "plan.json", "run.json"])
     truth = json.loads((recorded / "ground_truth.json").read_text())["fruits"]
     centres = np.array([f["center_base_m"] for f in truth])
     fruits = json.loads((out / "map.json").read_text())["fruits"]
@@ -115,3 +115,22 @@ def test_plan_needs_exactly_one_input(tmp_path, recorded, capsys):
     assert run(["plan", "--frames", str(recorded), "--rgb-topic", "/x", "--out", str(tmp_path / "o")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 3 and not (tmp_path / "o").exists()
+
+
+def test_plan_writes_through_the_one_writer_and_a_failure_leaves_nothing(recorded, tmp_path, monkeypatch):
+    import p2ag.harvest.plan as plan_mod
+
+    out = tmp_path / "out"
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--segmenter", "classical"]) == 0
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["status"] == "complete" and manifest["frames"] == 4 and manifest["input"] == str(recorded)
+
+    def broken(*args, **kwargs):
+        real(*args, **kwargs)  # the cycle's files are written, then something fails
+        raise OSError(28, "No space left on device", str(args[0]))
+
+    real = plan_mod.write_cycle_outputs
+    monkeypatch.setattr(plan_mod, "write_cycle_outputs", broken)
+    failed = tmp_path / "failed"
+    assert run(["plan", "--frames", str(recorded), "--out", str(failed), "--segmenter", "classical"]) == 2
+    assert not failed.exists()  # the views' files and the cycle's files are rolled back with the folder

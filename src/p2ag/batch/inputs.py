@@ -11,12 +11,12 @@ import glob
 import hashlib
 import os
 from pathlib import Path
-from typing import Any
 
 from p2ag.errors import InputError
 from p2ag.extras import require
 from p2ag.io.frames import FrameFolder
 from p2ag.io.rosbag import BagFrames, count_bag_frames
+from p2ag.io.source import FrameSource
 
 BAG_SUFFIXES = (".mcap", ".db3", ".bag")
 # files of OUT itself: an input may not take one of these names
@@ -47,7 +47,7 @@ def input_kind(path: Path) -> str:
     return "bag" if path.suffix.lower() in BAG_SUFFIXES else "frames"
 
 
-def open_input(path: Path) -> Any:
+def open_input(path: Path) -> FrameSource:
     """The frame source of one input: a FrameFolder, or a bag's :class:`p2ag.io.rosbag.BagFrames`
     (topics found by type, base frame ``base_link``, as ``p2ag run --bag`` without options)."""
     if input_kind(path) == "bag":

@@ -17,6 +17,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any, Iterator
 
+from p2ag.batch.results import BatchEvents, InputResult
 from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record
 
 WORKER_DIED = "p2ag: error: the worker process died (killed or out of memory) while on this input"
@@ -34,7 +35,7 @@ def _init(settings: RunSettings, threads: int, progress_queue: Any) -> None:
     _queue.put(("ready", -1, 0))
 
 
-def _run(job: InputJob) -> dict[str, Any]:
+def _run(job: InputJob) -> InputResult:
     assert _worker is not None
     return _worker.run(job, on_open=lambda n: _queue.put(("open", job.index, n)),
                        on_frame=lambda: _queue.put(("frame", job.index, 1)))
@@ -52,7 +53,7 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any) -> None:
+def run_local(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: BatchEvents) -> None:
     """Run ``jobs`` on ``workers`` processes, telling ``events`` (ready, opened, frame_done, finished) as they go.
 
     One worker runs in this process: a pool of one would only add its start-up (about 2 s)."""

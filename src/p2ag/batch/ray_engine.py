@@ -23,6 +23,7 @@ os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
 import ray  # noqa: E402
 from ray.exceptions import RayActorError  # noqa: E402
 
+from p2ag.batch.results import BatchEvents, InputResult  # noqa: E402
 from p2ag.batch.worker import InputJob, InputWorker, RunSettings, result_record  # noqa: E402
 
 ACTOR_DIED = "p2ag: error: the Ray worker died (killed, out of memory or its node left) while on this input"
@@ -42,13 +43,13 @@ class RayInputWorker:
         self.worker = InputWorker(settings, threads)
         self.worker.prepare()
 
-    def open(self, job: InputJob) -> int | dict[str, Any]:
+    def open(self, job: InputJob) -> int | InputResult:
         return self.worker.open(job)
 
-    def frame(self, i: int) -> dict[str, Any] | None:
+    def frame(self, i: int) -> InputResult | None:
         return self.worker.frame(i)
 
-    def finish(self) -> dict[str, Any]:
+    def finish(self) -> InputResult:
         return self.worker.finish()
 
 
@@ -62,7 +63,7 @@ def start_ray(workers: int, address: str | None) -> None:
         ray.init(address="local", num_cpus=workers, **kwargs)  # "local": a new cluster, never one found on the machine
 
 
-def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: Any,
+def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: int, events: BatchEvents,
             address: str | None = None) -> int:
     """Run ``jobs`` on ``workers`` actors, telling ``events`` (ready, opened, frame_done, finished) as they go.
 
@@ -97,7 +98,7 @@ def run_ray(jobs: list[InputJob], settings: RunSettings, workers: int, threads: 
                 events.finished(result_record(job, "error", actor_error_line(exc)))
                 give(RayInputWorker.remote(settings, threads))
                 continue
-            if isinstance(value, dict):
+            if isinstance(value, InputResult):
                 events.finished(value)  # the input's result (ok after finish, or its error)
                 give(actor)
                 continue

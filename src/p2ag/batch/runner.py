@@ -13,15 +13,19 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Callable
+
+from rich.progress import Progress, TaskID
 
 from p2ag.batch.inputs import count_frames, expand_inputs, fingerprint, output_names
-from p2ag.batch.summary import totals, write_summary
+from p2ag.batch.results import BatchSummary, BatchTotals, InputResult, InputStatus
+from p2ag.batch.summary import write_summary
 from p2ag.batch.worker import InputJob, RunSettings
 from p2ag.errors import InputError
 from p2ag.extras import require
 from p2ag.io.atomic import write_json
 from p2ag.io.jsonfile import read_json
+from p2ag.jsontypes import JsonObject
 
 MANIFEST = "batch_manifest.json"
 ENGINES = ("local", "ray")
@@ -35,7 +39,7 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def read_manifest(path: Path) -> dict[str, Any]:
+def read_manifest(path: Path) -> dict[str, JsonObject]:
     if not path.exists():
         return {}
     data = read_json(path)
@@ -48,12 +52,12 @@ def read_manifest(path: Path) -> dict[str, Any]:
 class _Tracker:
     """The driver's side of the engines' events: progress bar, results and the manifest."""
 
-    def __init__(self, out: Path, jobs: list[InputJob], expected: dict[int, int], manifest: dict[str, Any],
-                 entries: dict[int, dict[str, Any]], progress: Any, task: Any):
+    def __init__(self, out: Path, jobs: list[InputJob], expected: dict[int, int], manifest: dict[str, JsonObject],
+                 entries: dict[int, JsonObject], progress: Progress, task: TaskID):
         self.out, self.jobs, self.expected, self.manifest, self.entries = out, {j.index: j for j in jobs}, expected, manifest, entries
         self.progress, self.task = progress, task
         self.done: dict[int, int] = {j.index: 0 for j in jobs}
-        self.results: dict[int, dict[str, Any]] = {}
+        self.results: dict[int, InputResult] = {}
         self.total = sum(expected.values())
         self.ready_at: float | None = None  # when the first worker had its pipeline loaded
 
@@ -75,16 +79,16 @@ class _Tracker:
         self.done[index] += 1
         self.progress.advance(self.task)
 
-    def finished(self, result: dict[str, Any]) -> None:
-        index = next(i for i, j in self.jobs.items() if j.name == result["name"])
+    def finished(self, result: InputResult) -> None:
+        index = next(i for i, j in self.jobs.items() if j.name == result.name)
         self.results[index] = result
-        frames = result["frames"]
+        frames = result.frames
         self.progress.advance(self.task, max(0, frames - self.done[index]))
         self.total -= self.expected[index] - frames  # frames an error left undone
         self.expected[index] = self.done[index] = frames
-        name = result["name"]
-        if result["status"] == "ok":
-            self.manifest[name] = {**self.entries[index], "result": result}
+        name = result.name
+        if result.status == InputStatus.OK:
+            self.manifest[name] = {**self.entries[index], "result": result.to_json()}
         else:
             self.manifest.pop(name, None)
         write_json(self.out / MANIFEST, {"version": 1, "inputs": self.manifest})
@@ -103,13 +107,18 @@ def check_settings(engine: str, workers: int, segmenter: str, settings: RunSetti
             raise InputError("model file not found", p)
     if engine == "ray":
         require("ray", "p2ag batch --engine ray")
+    if settings.out_bag:
+        require("ros", "p2ag batch --out-bag")
+    if settings.rerun:
+        require("rerun", "p2ag batch --rerun")
 
 
 def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int | None = None, ray_address: str | None = None,
-              force: bool = False, settings: RunSettings | None = None, log: Any = None) -> dict[str, Any]:
+              force: bool = False, settings: RunSettings | None = None,
+              log: Callable[[str], None] | None = None) -> BatchSummary:
     """Run every input; returns the summary (also written to OUT/summary.json)."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     settings = settings or RunSettings()
     cores = available_cores()
@@ -125,14 +134,14 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
     manifest = read_manifest(out / MANIFEST)
     out.mkdir(parents=True, exist_ok=True)
 
-    records: dict[int, dict[str, Any]] = {}
-    entries: dict[int, dict[str, Any]] = {}
+    records: dict[int, InputResult] = {}
+    entries: dict[int, JsonObject] = {}
     jobs: list[InputJob] = []
     for i, (path, name) in enumerate(zip(paths, output_names(paths))):
         entries[i] = {"input": os.path.realpath(path), "fingerprint": fingerprint(path), "settings": settings.to_json()}
         old = manifest.get(name)
         if not force and old and all(old.get(k) == v for k, v in entries[i].items()) and (out / name).is_dir():
-            records[i] = {**old["result"], "input": str(path), "status": "skipped", "seconds": 0.0}
+            records[i] = InputResult.from_json({**old["result"], "input": str(path), "status": "skipped", "seconds": 0.0})
             say(f"skipped {path}: finished before with the same files and settings (--force redoes it)")
         else:
             jobs.append(InputJob(i, str(path), name, str(out / name)))
@@ -156,13 +165,13 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
             workers = run_ray(jobs, settings, workers, threads, tracker, address=ray_address)
     records.update(tracker.results)
     inputs_out = [records[i] for i in sorted(records)]
-    summary = {"engine": engine, "workers": workers, "threads_per_worker": threads, "seconds": round(time.perf_counter() - t0, 3),
-               "startup_s": None if tracker.ready_at is None else round(tracker.ready_at - t0, 3), "inputs": inputs_out, "totals": totals(inputs_out)}
+    summary = BatchSummary(engine, workers, threads, time.perf_counter() - t0,
+                           None if tracker.ready_at is None else tracker.ready_at - t0, inputs_out, BatchTotals.of(inputs_out))
     write_summary(out, summary)
     for r in inputs_out:
-        if r["status"] == "error":
-            say(f"failed {r['input']}: {r['error']}")
-    t = summary["totals"]
-    say(f"{t['inputs']} input(s): {t['ok']} ok, {t['skipped']} skipped, {t['error']} failed; {t['frames']} frame(s), "
-        f"{t['fruits']} fruit: summary in {out / 'summary.json'}")
+        if r.status == InputStatus.ERROR:
+            say(f"failed {r.input}: {r.error}")
+    t = summary.totals
+    say(f"{t.inputs} input(s): {t.ok} ok, {t.skipped} skipped, {t.error} failed; {t.frames} frame(s), "
+        f"{t.fruits} fruit: summary in {out / 'summary.json'}")
     return summary

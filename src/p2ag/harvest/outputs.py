@@ -12,19 +12,20 @@ and, with ``--rerun FILE.rrd``, a 3D recording of every cycle (:class:`CycleReco
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 from p2ag.decision.grasp import plan_to_json
 from p2ag.harvest.observe import Look
 from p2ag.io.atomic import write_image, write_json
 from p2ag.io.overlay import figure5
 from p2ag.io.rerun_log import RerunRecording, check_rrd_path, log_fruits, log_plan, log_view
+from p2ag.jsontypes import JsonValue
 from p2ag.types import HarvestPlan
 
 CYCLE_FILES = ("figure5.png", "map.json", "map.png", "plan.json")
 
 
-def write_cycle_outputs(out: Path, look: Look, plan: HarvestPlan, meta: Mapping[str, Any] | None = None,
+def write_cycle_outputs(out: Path, look: Look, plan: HarvestPlan, meta: Mapping[str, JsonValue] | None = None,
                         title: str = "") -> list[Path]:
     """Write the four files of :data:`CYCLE_FILES` into ``out`` (each atomically); returns their paths."""
     out = Path(out)

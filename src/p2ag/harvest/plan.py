@@ -3,8 +3,9 @@
 The recorded frames (a frame folder whose camera.json has a ``T_base_cam`` per frame, or a ROS
 bag whose TF gives each colour frame its pose) are the views of a :class:`~p2ag.harvest.replay.ReplayRobot`; the loop's own look and decision run on
 them (:class:`~p2ag.harvest.loop.HarvestLoop` with the map policy), nothing is executed. Output:
-``NAME.json`` and ``NAME_overlay.png`` per view (as ``p2ag run``), then ``figure5.png``,
-``map.json``, ``map.png`` and ``plan.json`` (as ``p2ag demo``; see docs/FORMATS.md).
+``NAME.json`` and ``NAME_overlay.png`` per view (as ``p2ag run``, through the same writer), then
+``figure5.png``, ``map.json``, ``map.png`` and ``plan.json`` (as ``p2ag demo``; see docs/FORMATS.md),
+and ``run.json`` (as ``p2ag run``).
 """
 
 from __future__ import annotations
@@ -18,15 +19,17 @@ from p2ag.errors import InputError
 from p2ag.extras import require
 from p2ag.harvest.loop import HarvestLoop
 from p2ag.harvest.observe import Look
-from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
+from p2ag.harvest.outputs import CYCLE_FILES, CycleRecording, write_cycle_outputs
 from p2ag.harvest.policy import MapPolicy
 from p2ag.harvest.replay import ReplayRobot
-from p2ag.io.atomic import write_image, write_json
-from p2ag.io.overlay import draw_overlay
 from p2ag.io.rerun_log import check_rrd_path
 from p2ag.io.rosbag import DEFAULT_MAX_DT_S, read_bag_frames
-from p2ag.pipeline import FrameResult, Pipeline, check_input_options
+from p2ag.io.run_output import JSON_SUFFIX, OVERLAY_SUFFIX, RunOutput
+from p2ag.pipeline import FrameResult, Pipeline, check_input_options, write_result
 from p2ag.types import HarvestPlan
+
+
+PLAN_SUFFIXES = (JSON_SUFFIX, OVERLAY_SUFFIX)
 
 
 def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, model: PickModel, seed: int = 0) -> tuple[Look, HarvestPlan]:
@@ -74,10 +77,12 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
              views: Sequence[str] | None = None, model_path: Path | None = None, classifier_path: Path | None = None,
              threads: int = 2, log: Callable[[str], None] | None = None, bag: Path | None = None,
              rerun_path: Path | None = None, **bag_options) -> HarvestPlan:
-    """``p2ag plan``: every input is checked before anything is written."""
+    """``p2ag plan``: every input is checked before anything is written. The views' files go through
+    the one writer of ``p2ag run`` (:class:`~p2ag.io.run_output.RunOutput`: lock, run.json, rollback),
+    and so do the cycle's files: a plan that fails leaves nothing half-written."""
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("output path exists and is not a folder", out_dir)
+    input_path = Path(frames_dir if frames_dir is not None else bag) if (frames_dir is not None or bag is not None) else None
+    RunOutput(out_dir, input_path, [], PLAN_SUFFIXES)  # cheap output checks before the long input check
     if bag is not None:
         require("ros", "p2ag plan --bag")
     if rerun_path is not None:
@@ -87,15 +92,17 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
     model = resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
     look, plan = plan_recorded(robot, pipeline, model)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for cap in look.captures:
-        write_json(out_dir / f"{cap.name}.json", FrameResult(cap.frame, cap.instances, cap.observations).to_json())
-        write_image(out_dir / f"{cap.name}_overlay.png", draw_overlay(cap.frame.rgb, cap.observations, cap.instances.masks))
-    write_cycle_outputs(out_dir, look, plan, {"pick_model": model.name, "perception": pipeline.description,
-                                              "views": list(robot.view_names)})
-    if rerun_path is not None:
-        with CycleRecording(rerun_path) as rec:
-            rec.log(0, look, plan)
+    meta = {"input": None if input_path is None else str(input_path), "segmenter": pipeline.segmenter.name}
+    with RunOutput(out_dir, input_path, [cap.name for cap in look.captures], PLAN_SUFFIXES, meta) as output:
+        for cap in look.captures:
+            write_result(output, cap.name, FrameResult(cap.frame, cap.instances, cap.observations))
+        output.will_write(CYCLE_FILES)
+        write_cycle_outputs(out_dir, look, plan, {"pick_model": model.name, "perception": pipeline.description,
+                                                  "views": list(robot.view_names)})
+        if rerun_path is not None:
+            with CycleRecording(rerun_path) as rec:
+                rec.log(0, look, plan)
+        output.finish(fruit=sum(len(c.observations) for c in look.captures))
     say = log or print
     fruits = look.semantic_map.fruits()
     what = (f"pick fruit {plan.fruit_id} (p = {plan.probability:.2f}, approach from {plan.viewpoint or 'the base'})"

@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from enum import StrEnum
 
+from p2ag.jsontypes import JsonObject
 from p2ag.types import HarvestPlan
 
-PICK_STATUSES = ("picked", "missed", "refused")
+
+class PickStatus(StrEnum):
+    """What the robot says happened to a plan (a ``str``: it compares and serialises as its value)."""
+
+    PICKED = "picked"
+    MISSED = "missed"
+    REFUSED = "refused"
+
+
+PICK_STATUSES = tuple(s.value for s in PickStatus)
 
 
 @dataclass
@@ -16,24 +26,25 @@ class PickReport:
     retreat), ``missed`` (the arm went but holds nothing) or ``refused`` (the arm did not go, e.g.
     a pose out of reach), with a reason in words."""
 
-    status: str
+    status: PickStatus
     reason: str
     wall_s: float = 0.0
-    details: dict[str, Any] = field(default_factory=dict)  # robot-specific extras (JSON-ready)
+    details: JsonObject = field(default_factory=dict)  # robot-specific extras (JSON-ready)
 
     def __post_init__(self) -> None:
         if self.status not in PICK_STATUSES:
             raise ValueError(f"pick status must be one of {PICK_STATUSES}, got {self.status!r}")
+        self.status = PickStatus(self.status)
 
     @property
     def picked(self) -> bool:
-        return self.status == "picked"
+        return self.status == PickStatus.PICKED
 
-    def to_json(self) -> dict[str, Any]:
-        return {"status": self.status, "reason": self.reason, "wall_s": round(float(self.wall_s), 3), **self.details}
+    def to_json(self) -> JsonObject:
+        return {"status": self.status.value, "reason": self.reason, "wall_s": round(float(self.wall_s), 3), **self.details}
 
 
-def plan_summary(plan: HarvestPlan) -> dict[str, Any]:
+def plan_summary(plan: HarvestPlan) -> JsonObject:
     """The short form of a plan in a cycle record (``plan.json`` has the full one)."""
     return {"pick": plan.pick, "fruit_id": plan.fruit_id, "probability": round(float(plan.probability), 4),
             "reason": plan.reason, "viewpoint": plan.viewpoint}
@@ -57,9 +68,9 @@ class CycleRecord:
     pick_s: float
     total_s: float
     refused: list[int] = field(default_factory=list)  # targets dropped because the arm could not reach them
-    outcome: dict[str, Any] | None = None
+    outcome: JsonObject | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         out = self.outcome
         if out is None and self.report is not None:
             out = {"success": self.report.picked, "reason": self.report.reason}

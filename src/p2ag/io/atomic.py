@@ -13,10 +13,12 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 import cv2
 import numpy as np
+
+from p2ag.jsontypes import JsonValue
 
 TMP_PREFIX = ".p2ag-"
 TMP_SUFFIX = ".tmp"
@@ -57,12 +59,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             tmp_path.unlink()
 
 
-def dumps_strict(data: Any, indent: int | None = 2) -> str:
+def dumps_strict(data: JsonValue, indent: int | None = 2) -> str:
     """JSON text of ``data``; NaN and infinities are refused (``ValueError``): strict readers reject them."""
     return json.dumps(data, indent=indent, allow_nan=False) + "\n"
 
 
-def write_json(path: str | Path, data: Any, indent: int | None = 2) -> None:
+def write_json(path: str | Path, data: JsonValue, indent: int | None = 2) -> None:
     try:
         text = dumps_strict(data, indent)  # before the temporary file exists: a NaN leaves nothing
     except ValueError as exc:
@@ -97,7 +99,7 @@ class AtomicOutput:
     def __enter__(self):
         return self
 
-    def __exit__(self, exc_type, *_: Any) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
         if exc_type is None:
             self.close()
         else:

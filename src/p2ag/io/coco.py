@@ -41,6 +41,7 @@ import numpy as np
 from p2ag import LABELS
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import read_json
+from p2ag.jsontypes import JsonValue
 
 OK_NG_MAP: dict[str, str] = {"OK": "ripe", "NG": "rotten"}
 """The tomato-ok-ng mapping, applied only when asked for (sound fruit -> ripe, damaged -> rotten)."""
@@ -141,7 +142,7 @@ def rle_string_counts(counts: str) -> list[int]:
     return out
 
 
-def check_segmentation(seg: Any, height: int, width: int) -> str | None:
+def check_segmentation(seg: JsonValue, height: int, width: int) -> str | None:
     """What is wrong with a COCO segmentation of an image of ``height`` x ``width``, or None.
 
     Polygons: lists of an even number of finite coordinates, none further than twice the
@@ -179,7 +180,7 @@ def check_segmentation(seg: Any, height: int, width: int) -> str | None:
     return "a segmentation that is neither polygons nor RLE"
 
 
-def check_coco(data: Any, path: str | Path) -> None:
+def check_coco(data: JsonValue, path: str | Path) -> None:
     """Check the structure of a COCO annotation dict; every fault is one InputError naming ``path``.
 
     Checked: the three lists; integer ids (no duplicates among images and categories); image
@@ -243,7 +244,7 @@ class CocoAnnotation:
     category: str  # the dataset's class name
     label: str  # one of p2ag.LABELS
     bbox_xyxy: np.ndarray  # float32 (4,), x2/y2 exclusive
-    segmentation: Any = None  # raw COCO segmentation (polygons or RLE), or None
+    segmentation: JsonValue = None  # raw COCO segmentation (polygons or RLE), or None
     iscrowd: int = 0
 
     @property
@@ -256,7 +257,7 @@ class CocoAnnotation:
         return isinstance(seg, dict) and "counts" in seg
 
 
-def decode_segmentation(segmentation: Any, height: int, width: int) -> np.ndarray:
+def decode_segmentation(segmentation: JsonValue, height: int, width: int) -> np.ndarray:
     """A COCO segmentation (polygon list, RLE or uncompressed RLE) as a bool (H, W) mask."""
     from pycocotools import mask as mask_utils
 

@@ -16,9 +16,9 @@ import os
 import re
 import stat
 from pathlib import Path
-from typing import Any
 
 from p2ag.errors import InputError
+from p2ag.jsontypes import JsonValue
 
 MAX_DEPTH = 64
 MAX_INT_DIGITS = 30
@@ -87,7 +87,7 @@ def check_regular_file(path: Path, missing: str = "file not found", what: str = 
     return st
 
 
-def loads_strict(text: str, source: str | Path | None = None) -> Any:
+def loads_strict(text: str, source: str | Path | None = None) -> JsonValue:
     """Parse JSON text with the limits of this module; faults are InputErrors naming ``source``."""
     if _depth_exceeds(text, MAX_DEPTH):
         raise InputError(f"not valid JSON: nested deeper than {MAX_DEPTH} levels", source)
@@ -101,7 +101,7 @@ def loads_strict(text: str, source: str | Path | None = None) -> Any:
         raise InputError(f"not valid JSON ({exc.__class__.__name__})", source) from None
 
 
-def read_json(path: str | Path, missing: str = "file not found") -> Any:
+def read_json(path: str | Path, missing: str = "file not found") -> JsonValue:
     """Parse ``path``; ``missing`` is the fault reported when the file does not exist."""
     path = Path(path)
     st = check_regular_file(path, missing)

@@ -7,12 +7,12 @@ coordinate (base frame when known, else camera frame).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Protocol, Sequence
 
 import cv2
 import numpy as np
 
-from p2ag.types import FruitObservation
+from p2ag.types import Frame, Fruit, FruitObservation, Instances
 
 LABEL_COLOURS = {  # RGB
     "ripe": (230, 40, 40),
@@ -112,7 +112,16 @@ def depth_picture(depth_m: np.ndarray | None, shape: tuple[int, int] | None = No
     return out
 
 
-def figure5(captures: list[Any], fruits: list[Any], scale: float = 0.75) -> np.ndarray:
+class ViewCapture(Protocol):
+    """One view of a look, as :func:`figure5` reads it (:class:`p2ag.harvest.observe.ViewCapture`)."""
+
+    name: str
+    frame: Frame
+    instances: Instances
+    observations: list[FruitObservation]
+
+
+def figure5(captures: Sequence[ViewCapture], fruits: Sequence[Fruit], scale: float = 0.75) -> np.ndarray:
     """The paper's Figure 5 as a grid: 3 rows (image, segmentation with labels, depth with 3D
     coordinates and pick probability) x one column per view. ``captures``: objects with ``name``,
     ``frame``, ``instances`` and ``observations`` (:class:`p2ag.harvest.observe.ViewCapture`)."""

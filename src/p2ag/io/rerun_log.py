@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import uuid
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
@@ -27,7 +27,11 @@ from p2ag.errors import InputError
 from p2ag.io.atomic import AtomicOutput
 from p2ag.geometry.camera import depth_to_points
 from p2ag.io.overlay import LABEL_COLOURS
+from p2ag.jsontypes import JsonValue
 from p2ag.types import Frame, Fruit, FruitObservation, HarvestPlan
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 UNLABELLED_RGB = (200, 200, 200)
 APP_ID = "p2ag"
@@ -79,7 +83,7 @@ class RerunRecording(AtomicOutput):
         self.count = 0
 
     def add(self, frame: Frame, observations: list[FruitObservation], overlay_rgb: np.ndarray | None = None,
-            extras: dict[str, Any] | None = None) -> None:
+            extras: Mapping[str, JsonValue] | None = None) -> None:
         """Log one frame of ``p2ag run`` at ``world/camera`` (timeline ``frame``, and ``stamp`` when known)."""
         self.rec.set_time("frame", sequence=self.count)
         if extras and "stamp_ns" in extras:
@@ -100,7 +104,7 @@ class RerunRecording(AtomicOutput):
                 self._tmp.unlink()
 
 
-def log_view(rec: Any, frame: Frame, observations: Sequence[FruitObservation] = (), entity: str = "world/camera",
+def log_view(rec: "rr.RecordingStream", frame: Frame, observations: Sequence[FruitObservation] = (), entity: str = "world/camera",
              point_stride: int = 4, max_points: int = 50_000) -> None:
     """One view: camera pose, pinhole, image, depth, back-projected points and the fruits it saw.
 
@@ -145,7 +149,7 @@ def log_view(rec: Any, frame: Frame, observations: Sequence[FruitObservation] = 
         rec.log(f"{entity}/fruits", rr.Clear(recursive=False))
 
 
-def log_fruits(rec: Any, fruits: Sequence[Fruit], entity: str = "world/map/fruits") -> None:
+def log_fruits(rec: "rr.RecordingStream", fruits: Sequence[Fruit], entity: str = "world/map/fruits") -> None:
     """The map's fruits (base frame) as ellipsoids coloured by ripeness, labelled with id, label and pick probability."""
     rr = _rr()
     fruits = list(fruits)
@@ -163,7 +167,7 @@ def log_fruits(rec: Any, fruits: Sequence[Fruit], entity: str = "world/map/fruit
                                     labels=labels, fill_mode=rr.components.FillMode.Solid))
 
 
-def log_plan(rec: Any, plan: HarvestPlan, entity: str = "world/plan", axis_m: float = 0.05) -> None:
+def log_plan(rec: "rr.RecordingStream", plan: HarvestPlan, entity: str = "world/plan", axis_m: float = 0.05) -> None:
     """The plan's pre-grasp and grasp poses (axes: x red, y green, z blue = approach) and the approach line."""
     rr = _rr()
     if not plan.pick:

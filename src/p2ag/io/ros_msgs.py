@@ -9,6 +9,12 @@ p2ag writes embeds them (MCAP schemas) and any reader can decode it.
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 # vision_msgs 4.x (ROS 2 Humble and later): name -> .msg text (comments left out)
 VISION_MSGS: dict[str, str] = {
@@ -28,7 +34,7 @@ VISION_MSGS: dict[str, str] = {
 
 
 @functools.lru_cache(maxsize=1)
-def typestore():
+def typestore() -> "Typestore":
     """The ROS 2 Humble type store with vision_msgs 4.x registered (shared, do not modify)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -38,3 +44,77 @@ def typestore():
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store
+
+
+# ----------------------------------------------------------------------------- what p2ag reads of a message
+# rosbags deserialises each message into a generated dataclass; these protocols name the fields
+# that p2ag reads, so that the readers' signatures say what they need.
+class RosMessage(Protocol):
+    """Any rosbags message: its type name (``sensor_msgs/msg/Image``)."""
+
+    __msgtype__: str
+
+
+class ImageMsg(Protocol):
+    """``sensor_msgs/msg/Image``."""
+
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: np.ndarray
+
+
+class CompressedImageMsg(Protocol):
+    """``sensor_msgs/msg/CompressedImage``."""
+
+    format: str
+    data: np.ndarray
+
+
+class CameraInfoMsg(Protocol):
+    """``sensor_msgs/msg/CameraInfo`` (ROS 2 ``k``; a ROS 1 message has ``K`` instead)."""
+
+    height: int
+    width: int
+
+
+class Vector3Msg(Protocol):
+    x: float
+    y: float
+    z: float
+
+
+class QuaternionMsg(Protocol):
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class TransformMsg(Protocol):
+    translation: Vector3Msg
+    rotation: QuaternionMsg
+
+
+class TimeMsg(Protocol):
+    sec: int
+    nanosec: int
+
+
+class HeaderMsg(Protocol):
+    stamp: TimeMsg
+    frame_id: str
+
+
+class TransformStampedMsg(Protocol):
+    header: HeaderMsg
+    child_frame_id: str
+    transform: TransformMsg
+
+
+class TFMessageMsg(Protocol):
+    """``tf2_msgs/msg/TFMessage``."""
+
+    transforms: list[TransformStampedMsg]

@@ -29,6 +29,8 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.geometry.transforms import matrix_to_quat_xyzw, quat_slerp, quat_xyzw_to_matrix  # noqa: F401 (matrix_to_quat_xyzw: re-exported)
+from p2ag.io.ros_msgs import CameraInfoMsg, CompressedImageMsg, ImageMsg, TFMessageMsg
+from p2ag.jsontypes import JsonObject
 from p2ag.types import CameraIntrinsics, Frame
 
 IMAGE = "sensor_msgs/msg/Image"
@@ -54,7 +56,7 @@ def _where(bag: Path, topic: str) -> str:
 
 
 # ----------------------------------------------------------------------------- decoding
-def decode_colour(msg: Any, msgtype: str, where: str) -> np.ndarray:
+def decode_colour(msg: ImageMsg | CompressedImageMsg, msgtype: str, where: str) -> np.ndarray:
     """RGB uint8 (H, W, 3) from an Image (rgb8/bgr8/rgba8/bgra8) or a CompressedImage."""
     if msgtype == COMPRESSED:
         data = np.asarray(msg.data, dtype=np.uint8)
@@ -71,7 +73,7 @@ def decode_colour(msg: Any, msgtype: str, where: str) -> np.ndarray:
     return np.ascontiguousarray(arr[..., ::-1] if bgr else arr)
 
 
-def decode_depth(msg: Any, where: str) -> np.ndarray:
+def decode_depth(msg: ImageMsg, where: str) -> np.ndarray:
     """float32 metres (H, W) from a 16UC1/mono16 (mm) or 32FC1 (m) Image; 0/NaN = no reading."""
     enc = str(msg.encoding)
     if enc not in DEPTH_ENCODINGS:
@@ -95,7 +97,7 @@ def _rows(msg: Any, channels: int, dtype: np.dtype, where: str) -> np.ndarray:
     return np.ascontiguousarray(rows).view(dtype)
 
 
-def camera_from_info(msg: Any, where: str) -> CameraIntrinsics:
+def camera_from_info(msg: CameraInfoMsg, where: str) -> CameraIntrinsics:
     """Intrinsics from a CameraInfo's K (ROS 2 ``k``, ROS 1 ``K``), checked."""
     K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else getattr(msg, "K"), dtype=np.float64).reshape(-1)
     if K.size != 9 or not np.all(np.isfinite(K)) or K[0] <= 0 or K[4] <= 0 or msg.width <= 0 or msg.height <= 0:
@@ -147,7 +149,7 @@ class TfBuffer:
         edge.translations.insert(i, t)
         edge.quaternions.insert(i, q)
 
-    def add_message(self, msg: Any, static: bool) -> None:
+    def add_message(self, msg: TFMessageMsg, static: bool) -> None:
         for tr in msg.transforms:
             tt, rr = tr.transform.translation, tr.transform.rotation
             self.add(tr.header.frame_id, tr.child_frame_id, _ns(tr.header.stamp), (tt.x, tt.y, tt.z), (rr.x, rr.y, rr.z, rr.w), static)
@@ -368,7 +370,7 @@ class BagFrames:
         """What the run should say once (no depth, no TF chain, ...)."""
         return list(self._notes)
 
-    def extras(self, name: str) -> dict[str, Any]:
+    def extras(self, name: str) -> JsonObject:
         """Fields added to the frame's JSON record."""
         m = self.colour[self.names.index(name)]
         return {"stamp_ns": m.stamp_ns, "frame_id": m.frame_id}

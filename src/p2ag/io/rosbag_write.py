@@ -19,7 +19,7 @@ import os
 import shutil
 import uuid
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import cv2
 import numpy as np
@@ -28,8 +28,12 @@ from p2ag.errors import InputError
 from p2ag.io.atomic import AtomicOutput
 from p2ag.geometry.transforms import invert_transform, matrix_to_quat_xyzw
 from p2ag.io.overlay import LABEL_COLOURS
-from p2ag.io.ros_msgs import typestore
+from p2ag.io.ros_msgs import RosMessage, typestore
+from p2ag.jsontypes import JsonValue
 from p2ag.types import CameraIntrinsics, Frame, FruitObservation
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 RGB_TOPIC = "/camera/color/image_raw"
 DEPTH_TOPIC = "/camera/aligned_depth_to_color/image_raw"
@@ -67,7 +71,7 @@ class BagWriter(AtomicOutput):
         self._writer.open()
         self._conns: dict[str, Any] = {}
 
-    def write(self, topic: str, msg: Any, stamp_ns: int) -> None:
+    def write(self, topic: str, msg: RosMessage, stamp_ns: int) -> None:
         msgtype = msg.__msgtype__
         conn = self._conns.get(topic)
         if conn is None:
@@ -101,7 +105,7 @@ def _latched_qos():
 class Msgs:
     """Builders of the few ROS messages p2ag writes, from one type store."""
 
-    def __init__(self, ts: Any = None):
+    def __init__(self, ts: "Typestore | None" = None):
         self.ts = ts or typestore()
         self.T = self.ts.types
 
@@ -180,7 +184,7 @@ class DetectionBagWriter(AtomicOutput):
         self.count = 0
 
     def add(self, frame: Frame, observations: list[FruitObservation], overlay_rgb: np.ndarray | None,
-            extras: dict[str, Any] | None = None) -> None:
+            extras: Mapping[str, JsonValue] | None = None) -> None:
         extras = extras or {}
         stamp = int(extras.get("stamp_ns", FIRST_STAMP_NS + self.count * 100_000_000))
         cam_frame = str(extras.get("frame_id") or "camera")
@@ -280,9 +284,15 @@ def _colour_array(rgb: np.ndarray, encoding: str) -> np.ndarray:
     raise ValueError(f"unknown colour encoding {encoding!r}")
 
 
-def write_frame_folder_bag(frames_dir: str | Path, out: str | Path, names: Sequence[str] | None = None, **kwargs: Any) -> Path:
-    """A frame folder (``p2ag run --frames`` input) as a RealSense-style bag; ``names`` sets the order (default: sorted)."""
+def write_frame_folder_bag(frames_dir: str | Path, out: str | Path, names: Sequence[str] | None = None,
+                           stamps_ns: Sequence[int] | None = None, rgb_encoding: str = "rgb8", depth_encoding: str = "16UC1",
+                           storage: str = "mcap", depth_stamp_offsets_ns: Sequence[int] | None = None,
+                           base_frame: str = "base_link", tf_hold_ns: int = 200_000_000) -> Path:
+    """A frame folder (``p2ag run --frames`` input) as a RealSense-style bag; ``names`` sets the order (default:
+    sorted); the other options as :func:`write_frames_bag`."""
     from p2ag.io.frames import FrameFolder
 
     folder = FrameFolder.open(frames_dir)
-    return write_frames_bag((folder.load(n) for n in (names or folder.names)), out, **kwargs)
+    return write_frames_bag((folder.load(n) for n in (names or folder.names)), out, stamps_ns=stamps_ns, rgb_encoding=rgb_encoding,
+                            depth_encoding=depth_encoding, storage=storage, depth_stamp_offsets_ns=depth_stamp_offsets_ns,
+                            base_frame=base_frame, tf_hold_ns=tf_hold_ns)
