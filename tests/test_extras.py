@@ -96,3 +96,15 @@ def test_an_option_that_needs_a_missing_extra_says_which_in_one_line(args, line,
     assert res.returncode == 2, res.stderr
     assert res.stderr.strip().splitlines() == [f"p2ag: error: {line}"]
     assert not (tmp_path / "out").exists()
+
+
+def test_check_finds_without_importing(monkeypatch):
+    from p2ag.extras import available, check
+
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    check("sim", "p2ag simulate")
+    assert "mujoco" not in sys.modules  # found, not imported
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    assert not available("sim")
+    with pytest.raises(InputError, match=r"^p2ag simulate needs the 'sim' extra: pip install 'p2ag\[sim\]'$"):
+        check("sim", "p2ag simulate")

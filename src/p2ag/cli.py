@@ -33,10 +33,11 @@ app.add_typer(eval_app, name="eval")
 
 
 def _require(extra: str, what: str) -> None:
-    """The option ``what`` needs the pip extra ``extra`` (p2ag.extras): one line naming it when missing."""
-    from p2ag.extras import require
+    """The option ``what`` needs the pip extra ``extra`` (p2ag.extras): one line naming it when missing.
+    Nothing is imported here (MuJoCo chooses its OpenGL back end on import, which p2ag.sim.gl sets up)."""
+    from p2ag.extras import check
 
-    require(extra, what)
+    check(extra, what)
 
 
 def _stderr(message: str) -> None:

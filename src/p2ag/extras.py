@@ -57,4 +57,16 @@ def available(extra: str) -> bool:
     """Whether the module of ``extra`` can be found (without importing it)."""
     import importlib.util
 
-    return importlib.util.find_spec(EXTRAS[extra]) is not None
+    try:
+        return importlib.util.find_spec(EXTRAS[extra]) is not None
+    except ValueError:  # a module set to None in sys.modules (blocked)
+        return False
+
+
+def check(extra: str, what: str) -> None:
+    """:func:`require` without importing: for an extra whose import has side effects that its own
+    package sets up first (``sim``: MuJoCo picks its OpenGL back end when imported, in p2ag.sim.gl)."""
+    if extra not in EXTRAS:
+        raise ValueError(f"unknown extra {extra!r}; known: {', '.join(EXTRAS)}")
+    if not available(extra):
+        raise InputError(missing_extra_message(extra, what))
