@@ -32,6 +32,14 @@ app.add_typer(train_app, name="train")
 app.add_typer(eval_app, name="eval")
 
 
+def _require(extra: str, what: str) -> None:
+    """The option ``what`` needs the pip extra ``extra`` (p2ag.extras): one line naming it when missing.
+    Nothing is imported here (MuJoCo chooses its OpenGL back end on import, which p2ag.sim.gl sets up)."""
+    from p2ag.extras import check
+
+    check(extra, what)
+
+
 def _stderr(message: str) -> None:
     sys.stderr.write(message.rstrip("\n") + "\n")
     sys.stderr.flush()
@@ -104,7 +112,7 @@ def run(
         check_realsense_inputs(realsense, realsense_file, frames=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic,
                                camera_info_topic=camera_info_topic, max_dt=max_dt, depth_camera_info_topic=depth_camera_info_topic,
                                allow_corrupt_jpeg=allow_corrupt_jpeg or None)
-        sinks = make_sinks(out_bag, rerun, base_frame, foxglove)
+        sinks = make_sinks(out_bag, rerun, base_frame or "base_link", "p2ag run", foxglove)
         run_realsense(Path(out), serial=realsense or None, file=realsense_file, align=realsense_align, all_frames=all_frames,
                       width=width, height=height, fps=fps, max_frames=max_frames, duration_s=duration, sinks=sinks,
                       log=_stderr, **common)
@@ -163,17 +171,40 @@ def batch(
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="As for 'p2ag run': ripeness classifier model file."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="As for 'p2ag run': skip ripeness classification."),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="As for 'p2ag run': write NAME_overlay.png beside each JSON."),
+    out_bag: bool = typer.Option(False, "--out-bag", help="As 'p2ag run --out-bag', per input: its detections as a ROS 2 bag folder (MCAP) OUT/NAME/bag/."),
+    rerun: bool = typer.Option(False, "--rerun", help="As 'p2ag run --rerun', per input: a rerun 3D recording OUT/NAME/recording.rrd."),
 ) -> None:
     """Run many recordings through the pipeline at once, resumably, with a per-input yield summary; exit 1 if any input failed."""
     from p2ag.batch.runner import run_batch
     from p2ag.batch.worker import RunSettings
 
     settings = RunSettings(segmenter, None if model is None else str(model), None if classifier is None else str(classifier),
-                           not no_classifier, overlays)
+                           not no_classifier, overlays, out_bag=out_bag, rerun=rerun)
     summary = run_batch([*inputs, *ctx.args], out, engine=engine, workers=workers, ray_address=ray_address, force=force,
                         settings=settings)
-    if summary["totals"]["error"]:
+    if summary.totals.error:
         raise typer.Exit(1)
+
+
+# ----------------------------------------------------------------------------- models
+@app.command()
+def models(
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list (name, path, bytes, sha256, card, title) instead of the table."),
+) -> None:
+    """List the installed (shipped) models: file, size, sha256 and model card."""
+    import json
+
+    from p2ag.models import MODELS_DIR
+    from p2ag.models.catalog import installed_models
+
+    infos = installed_models()
+    if as_json:
+        sys.stdout.write(json.dumps([m.to_json() for m in infos], indent=2) + "\n")
+        return
+    sys.stdout.write(f"{len(infos)} model(s) in {MODELS_DIR}\n")
+    for m in infos:
+        card = m.card.name if m.card is not None else "(no model card)"
+        sys.stdout.write(f"{m.name:<26} {m.size_bytes:>10,} B  sha256 {m.sha256}  card {card}: {m.title or ''}\n")
 
 
 # ----------------------------------------------------------------------------- demo
@@ -187,6 +218,9 @@ def demo(
     foxglove: Optional[str] = typer.Option(None, "--foxglove", metavar="[HOST:]PORT", help="Serve every cycle live to the Foxglove app (foxglove-sdk): the views' overlays and detections, the map and the grasp poses. Binds 127.0.0.1 unless HOST is given."),
 ) -> None:
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
+    _require("sim", "p2ag demo")
+    if rerun is not None:
+        _require("rerun", "p2ag demo --rerun")
     from p2ag.demo import run_demo
 
     run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun, foxglove=foxglove)
@@ -212,6 +246,9 @@ def simulate(
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag simulate")
+    if bag is not None:
+        _require("ros", "p2ag simulate --bag")
     from p2ag.sim.dataset import write_dataset, write_dataset_bag
 
     options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
@@ -242,6 +279,7 @@ def train_pick(
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag train pick")
     from p2ag.sim.survey import run_train_pick
 
     modes = _depth_modes(depth)
@@ -282,6 +320,7 @@ def train_segmenter(
     freeze_blocks: int = typer.Option(-1, "--freeze-blocks", min=-1, max=16, help="efficientnet-lite0: keep the stem and this many blocks as they are (-1: 3 with --pretrained, the stride-2 and -4 part; else 0)."),
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
+    _require("train", "p2ag train segmenter")
     from p2ag.segmentation.yolact.train import run_train_cli
 
     run_train_cli(train, val, backbone=backbone, pretrained=pretrained, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
@@ -355,6 +394,7 @@ def eval_harvest(
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag eval harvest")
     from p2ag.evaluation.harvest import run_eval_harvest
 
     if plants < 1:
@@ -429,6 +469,7 @@ def bench(
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision, confirming look) on saved simulated frames."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _require("sim", "p2ag bench")
     from p2ag.evaluation.harvest import run_bench
 
     mode = _depth_mode(depth)

@@ -100,48 +100,37 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
             say(f"note: {note}")
         meta = {"input": source.name, "segmenter": pipeline.segmenter.name, "source": "realsense"}
         n_fruit, ended, failure = 0, "end of recording", None
-        writers: list[Any] = []
         t0 = None  # the first frame's arrival: the stream's clock
-        with RunOutput(out_dir, input_path, [], suffixes, meta) as output:
+        with RunOutput(out_dir, input_path, [], suffixes, meta, sinks=sinks) as output:
+            frames = source.frames(max_frames, duration_s)
             try:
-                for make in sinks:
-                    writers.append(make())
-                frames = source.frames(max_frames, duration_s)
-                try:
-                    for frame, extras in frames:
-                        t0 = time.monotonic() if t0 is None else t0
-                        result = pipeline.process(frame, view=frame.name)
-                        with deferred_interrupts():
-                            write_result(output, writers, frame.name, result, extras, overlays)
-                            source.counts.processed += 1
-                            n_fruit += len(result.observations)
-                    else:
-                        if max_frames is not None and source.counts.processed >= max_frames:
-                            ended = "max frames"
-                        elif duration_s is not None and t0 is not None and time.monotonic() - t0 >= duration_s:
-                            ended = "duration"
-                        elif source.live:
-                            ended = "camera stopped"
-                except KeyboardInterrupt:
-                    ended = "interrupted"
-                except InputError as exc:  # the camera failed part-way: keep what was written
-                    failure = exc
-                seconds = time.monotonic() - t0 if t0 is not None else 0.0
-                with deferred_interrupts():
-                    while writers:
-                        writers[0].close()
-                        writers.pop(0)
-                    counts = source.counts.to_json()
-                    summary = dict(frames=counts["processed"], fruit=n_fruit, **counts, seconds=round(seconds, 3),
-                                   fps=round(counts["processed"] / seconds, 2) if seconds > 0 else 0.0)
-                    if failure is not None:
-                        output.keep_incomplete(error=" ".join(str(failure).split())[:300], **summary)
-                    else:
-                        output.finish(ended=ended, **summary)
-            except BaseException:
-                for w in writers:
-                    w.abort()
-                raise
+                for frame, extras in frames:
+                    t0 = time.monotonic() if t0 is None else t0
+                    result = pipeline.process(frame, view=frame.name)
+                    with deferred_interrupts():
+                        write_result(output, frame.name, result, extras)
+                        source.counts.processed += 1
+                        n_fruit += len(result.observations)
+                else:
+                    if max_frames is not None and source.counts.processed >= max_frames:
+                        ended = "max frames"
+                    elif duration_s is not None and t0 is not None and time.monotonic() - t0 >= duration_s:
+                        ended = "duration"
+                    elif source.live:
+                        ended = "camera stopped"
+            except KeyboardInterrupt:
+                ended = "interrupted"
+            except InputError as exc:  # the camera failed part-way: keep what was written
+                failure = exc
+            seconds = time.monotonic() - t0 if t0 is not None else 0.0
+            with deferred_interrupts():
+                counts = source.counts.to_json()
+                summary = dict(frames=counts["processed"], fruit=n_fruit, **counts, seconds=round(seconds, 3),
+                               fps=round(counts["processed"] / seconds, 2) if seconds > 0 else 0.0)
+                if failure is not None:
+                    output.keep_incomplete(error=" ".join(str(failure).split())[:300], **summary)
+                else:
+                    output.finish(ended=ended, **summary)
     finally:
         source.close()
     if failure is not None:

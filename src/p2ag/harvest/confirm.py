@@ -27,6 +27,7 @@ from p2ag.harvest.observe import Perception
 from p2ag.harvest.robot import Robot
 from p2ag.mapping.semantic_map import SemanticMap
 from p2ag.mapping.viewpoints import look_from
+from p2ag.jsontypes import JsonObject
 from p2ag.types import Frame, Fruit, HarvestPlan
 
 
@@ -43,7 +44,7 @@ class Confirmation:
     wall_s: float = 0.0
     perception_s: float = 0.0
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         return {"ok": self.ok, "reason": self.reason,
                 "offset_m": None if self.offset_m is None else round(self.offset_m, 4),
                 "p_ripe": None if self.p_ripe is None else round(self.p_ripe, 4),

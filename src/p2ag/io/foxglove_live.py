@@ -20,14 +20,36 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Protocol, Sequence
 
 import cv2
 import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.io.overlay import LABEL_COLOURS
-from p2ag.types import Frame, FruitObservation
+from p2ag.jsontypes import JsonValue
+from p2ag.types import Frame, Fruit, FruitObservation
+
+
+class CycleCapture(Protocol):
+    """One view of a perception cycle (``p2ag.harvest.observe.Capture``), as the live view reads it."""
+
+    name: str
+    frame: Frame
+    observations: list[FruitObservation]
+
+
+class FruitMap(Protocol):
+    """A map of fused fruit (``p2ag.mapping.semantic_map.SemanticMap``)."""
+
+    def fruits(self) -> list[Fruit]: ...
+
+
+class CycleLook(Protocol):
+    """A perception cycle (``p2ag.harvest.observe.Look``): its views and its map."""
+
+    captures: Sequence[CycleCapture]
+    semantic_map: FruitMap
 
 DEFAULT_HOST = "127.0.0.1"
 TOPICS = ("/p2ag/overlay", "/p2ag/detections", "/tf", "/p2ag/map", "/p2ag/grasp")
@@ -101,7 +123,7 @@ class FoxgloveLive:
 
     # ------------------------------------------------------------------ a run's sink
     def add(self, frame: Frame, observations: list[FruitObservation], overlay_rgb: np.ndarray | None,
-            extras: dict[str, Any] | None = None) -> None:
+            extras: Mapping[str, JsonValue] | None = None) -> None:
         m = foxglove().messages
         extras = extras or {}
         stamp_ns = int(extras.get("stamp_ns", time.time_ns()))
@@ -147,7 +169,7 @@ class FoxgloveLive:
                                    color=m.Color(r=1.0, g=1.0, b=1.0, a=1.0), text=caption)])
 
     # ------------------------------------------------------------------ the map and the plan (demo, plan)
-    def publish_map(self, fruits: Iterable[Any], grasp_poses: Sequence[np.ndarray] = (), stamp_ns: int | None = None) -> None:
+    def publish_map(self, fruits: Iterable[object], grasp_poses: Sequence[np.ndarray] = (), stamp_ns: int | None = None) -> None:
         """The fused map (anything with ``id``, ``center_base_m``/``xyz_base_m``, ``radius_m``/``width_m``,
         ``label``) and, for a plan, its grasp poses (4x4, base frame)."""
         from p2ag.io.rosbag import matrix_to_quat_xyzw
@@ -174,7 +196,7 @@ class FoxgloveLive:
         if poses or grasp_poses is not None:
             self.grasp.log(m.PosesInFrame(timestamp=ts, frame_id=self.base_frame, poses=poses), log_time=stamp_ns)
 
-    def log_cycle(self, look: Any, plan: Any) -> None:
+    def log_cycle(self, look: CycleLook, plan: object | None) -> None:
         """One perception cycle of ``p2ag demo`` / ``plan``: each view (overlay, detections, camera pose),
         then the map and the plan's pre-grasp and grasp poses."""
         from p2ag.io.overlay import draw_overlay

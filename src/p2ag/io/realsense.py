@@ -26,7 +26,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
 import cv2
 import numpy as np
@@ -34,7 +34,11 @@ import numpy as np
 from p2ag.errors import InputError
 from p2ag.geometry.distortion import Lens
 from p2ag.io.registration import ColourDepthGeometry
+from p2ag.jsontypes import JsonObject
 from p2ag.types import CameraIntrinsics, Frame
+
+if TYPE_CHECKING:
+    import pyrealsense2 as rs
 
 INSTALL_HINT = ("install it with: pip install 'p2ag[realsense]' (pyrealsense2; on Debian/Ubuntu also "
                 "apt-get install libusb-1.0-0)")
@@ -63,13 +67,13 @@ def _first_line(exc: BaseException) -> str:
     return text[:300] if text else type(exc).__name__
 
 
-def camera_of(intr: Any) -> CameraIntrinsics:
+def camera_of(intr: "rs.intrinsics") -> CameraIntrinsics:
     """CameraIntrinsics of an ``rs.intrinsics`` (ppx/ppy: the principal point, pixel centres at integers)."""
     return CameraIntrinsics(fx=float(intr.fx), fy=float(intr.fy), cx=float(intr.ppx), cy=float(intr.ppy),
                             width=int(intr.width), height=int(intr.height))
 
 
-def lens_of(intr: Any, where: str) -> Lens | None:
+def lens_of(intr: "rs.intrinsics", where: str) -> Lens | None:
     """The lens of an ``rs.intrinsics``: Brown-Conrady (either way round) is plumb_bob and
     Kannala-Brandt is equidistant, as the RealSense ROS driver publishes them; other models with
     non-zero coefficients are refused."""
@@ -77,7 +81,7 @@ def lens_of(intr: Any, where: str) -> Lens | None:
     return Lens.from_model(model, list(intr.coeffs)[:5] if model != "kannala_brandt4" else list(intr.coeffs)[:4], where)
 
 
-def extrinsics_matrix(ext: Any) -> np.ndarray:
+def extrinsics_matrix(ext: "rs.extrinsics") -> np.ndarray:
     """T_to_from of an ``rs.extrinsics`` (its rotation is column-major)."""
     T = np.eye(4)
     T[:3, :3] = np.asarray(ext.rotation, dtype=np.float64).reshape(3, 3, order="F")
@@ -260,7 +264,7 @@ class RealSenseSource:
     def notes(self) -> list[str]:
         return list(self._notes)
 
-    def frames(self, max_frames: int | None = None, duration_s: float | None = None) -> Iterator[tuple[Frame, dict[str, Any]]]:
+    def frames(self, max_frames: int | None = None, duration_s: float | None = None) -> Iterator[tuple[Frame, JsonObject]]:
         """Frames as they arrive, the newest when p2ag is behind (the rest counted as dropped),
         until the recording ends, ``max_frames`` were yielded or ``duration_s`` passed.
 

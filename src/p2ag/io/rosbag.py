@@ -29,7 +29,10 @@ import numpy as np
 
 from p2ag.errors import InputError
 from p2ag.geometry.distortion import Lens
+from p2ag.geometry.transforms import matrix_to_quat_xyzw, quat_slerp, quat_xyzw_to_matrix  # noqa: F401 (matrix_to_quat_xyzw: re-exported)
 from p2ag.io.registration import MAX_BASELINE_M, ColourDepthGeometry
+from p2ag.io.ros_msgs import CameraInfoMsg, CompressedImageMsg, ImageMsg, TFMessageMsg
+from p2ag.jsontypes import JsonObject
 from p2ag.types import MAX_TRANSLATION_M, CameraIntrinsics, Frame
 
 IMAGE = "sensor_msgs/msg/Image"
@@ -55,7 +58,7 @@ def _where(bag: Path, topic: str) -> str:
 
 
 # ----------------------------------------------------------------------------- decoding
-def decode_colour(msg: Any, msgtype: str, where: str) -> np.ndarray:
+def decode_colour(msg: ImageMsg | CompressedImageMsg, msgtype: str, where: str) -> np.ndarray:
     """RGB uint8 (H, W, 3) from an Image (rgb8/bgr8/rgba8/bgra8) or a CompressedImage."""
     if msgtype == COMPRESSED:
         data = np.asarray(msg.data, dtype=np.uint8)
@@ -72,7 +75,7 @@ def decode_colour(msg: Any, msgtype: str, where: str) -> np.ndarray:
     return np.ascontiguousarray(arr[..., ::-1] if bgr else arr)
 
 
-def decode_depth(msg: Any, where: str) -> np.ndarray:
+def decode_depth(msg: ImageMsg, where: str) -> np.ndarray:
     """float32 metres (H, W) from a 16UC1/mono16 (mm) or 32FC1 (m) Image; 0/NaN = no reading."""
     enc = str(msg.encoding)
     if enc not in DEPTH_ENCODINGS:
@@ -96,7 +99,7 @@ def _rows(msg: Any, channels: int, dtype: np.dtype, where: str) -> np.ndarray:
     return np.ascontiguousarray(rows).view(dtype)
 
 
-def camera_from_info(msg: Any, where: str) -> CameraIntrinsics:
+def camera_from_info(msg: CameraInfoMsg, where: str) -> CameraIntrinsics:
     """Intrinsics from a CameraInfo's K (ROS 2 ``k``, ROS 1 ``K``), checked."""
     K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else getattr(msg, "K"), dtype=np.float64).reshape(-1)
     if K.size != 9 or not np.all(np.isfinite(K)) or K[0] <= 0 or K[4] <= 0 or msg.width <= 0 or msg.height <= 0:
@@ -105,49 +108,6 @@ def camera_from_info(msg: Any, where: str) -> CameraIntrinsics:
 
 
 # ----------------------------------------------------------------------------- transforms
-def quat_slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
-    """Spherical linear interpolation of unit quaternions (any component order), shortest arc."""
-    q0 = np.asarray(q0, dtype=np.float64) / np.linalg.norm(q0)
-    q1 = np.asarray(q1, dtype=np.float64) / np.linalg.norm(q1)
-    d = float(q0 @ q1)
-    if d < 0.0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0 + s * (q1 - q0)
-        return q / np.linalg.norm(q)
-    theta = np.arccos(min(d, 1.0))
-    return (np.sin((1.0 - s) * theta) * q0 + np.sin(s * theta) * q1) / np.sin(theta)
-
-
-def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
-    R = np.asarray(R, dtype=np.float64)
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = np.zeros(4)
-        q[i] = 0.25 * s
-        q[j] = (R[j, i] + R[i, j]) / s
-        q[k] = (R[k, i] + R[i, k]) / s
-        q[3] = (R[k, j] - R[j, k]) / s
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
-
-
 def _T(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = quat_xyzw_to_matrix(q)
@@ -212,7 +172,7 @@ class TfBuffer:
         """One line per kind of transform that was left out."""
         return [f"{n} /tf or /tf_static {why} skipped" for why, n in sorted(self.skipped.items())]
 
-    def add_message(self, msg: Any, static: bool) -> None:
+    def add_message(self, msg: TFMessageMsg, static: bool) -> None:
         for tr in msg.transforms:
             tt, rr = tr.transform.translation, tr.transform.rotation
             self.add(tr.header.frame_id, tr.child_frame_id, _ns(tr.header.stamp), (tt.x, tt.y, tt.z), (rr.x, rr.y, rr.z, rr.w), static)
@@ -471,7 +431,7 @@ class BagFrames:
         """What the run should say once (no depth, no TF chain, ...)."""
         return list(self._notes)
 
-    def extras(self, name: str) -> dict[str, Any]:
+    def extras(self, name: str) -> JsonObject:
         """Fields added to the frame's JSON record."""
         m = self.colour[self.names.index(name)]
         return {"stamp_ns": m.stamp_ns, "frame_id": m.frame_id}
@@ -529,7 +489,7 @@ class BagFrames:
         return Frame(rgb=rgb, camera=self.camera, depth_m=depth, T_base_cam=self.poses.get(name), name=name)
 
 
-def lens_from_info(msg: Any, where: str) -> Lens | None:
+def lens_from_info(msg: CameraInfoMsg, where: str) -> Lens | None:
     """The distortion of a CameraInfo (``distortion_model`` and ``D``; ROS 1 ``D``), None when it has none."""
     model = getattr(msg, "distortion_model", "") or ""
     d = getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", [])
