@@ -108,15 +108,7 @@ def crops(name: str, spec: tuple[list[Source], str, bool], white_balance: str, l
     t = time.time()
     cs = CropSet.concat([load_crops(s, [FEATURES], split=split, ok_ng=ok_ng, transform=cast, white_balance=white_balance,
                                     illuminant_copies=copies) for s in srcs])
-    # copy index: each photo's crops come as copies + 1 runs of equal length
-    copy = np.zeros(len(cs), np.int64)
-    i = 0
-    while i < len(cs):
-        j = i
-        while j < len(cs) and cs.groups[j] == cs.groups[i]:
-            j += 1
-        copy[i:j] = np.arange(j - i) // max((j - i) // (copies + 1), 1)
-        i = j
+    copy = copy_index(cs.groups, copies)
     CACHE.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, X=cs.features[FEATURES], y=cs.y, groups=np.array(cs.groups), from_mask=cs.from_mask, copy=copy,
@@ -124,6 +116,20 @@ def crops(name: str, spec: tuple[list[Source], str, bool], white_balance: str, l
     tmp.replace(path)
     print(f"  {name} light={light} wb={white_balance} copies={copies}: {len(cs)} crops ({time.time() - t:.0f} s)", flush=True)
     return CropSet(cs.features, cs.y, cs.groups, cs.from_mask, 0, [{"copy": copy}], cs.feature_seconds, cs.damage_only)
+
+
+def copy_index(groups: list[str], copies: int) -> np.ndarray:
+    """Which copy of its photo each crop is (0 = as it is): each photo's crops come as copies + 1
+    runs of equal length."""
+    copy = np.zeros(len(groups), np.int64)
+    i = 0
+    while i < len(groups):
+        j = i
+        while j < len(groups) and groups[j] == groups[i]:
+            j += 1
+        copy[i:j] = np.arange(j - i) // max((j - i) // (copies + 1), 1)
+        i = j
+    return copy
 
 
 def canonical() -> None:

@@ -85,3 +85,30 @@ def test_table_equals_the_per_pixel_formula():
         if light.gamma != 1.0:
             lin = np.power(np.clip(lin, 0.0, 1.0), light.gamma)
         assert np.array_equal(apply_illuminant(img, light), _to_srgb(lin)), light
+
+
+def test_narrow_band_led_loses_the_green_of_green_fruit_not_the_red_of_red_ones():
+    from p2ag.colour import NARROW_BAND_LED
+
+    # linear RGB of a green and a red tomato under white light, as sRGB patches
+    lin = np.array([[[0.30, 0.40, 0.10], [0.60, 0.05, 0.03]]])
+    srgb = np.rint(np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055) * 255).astype(np.uint8)
+    out = apply_illuminant(srgb, NARROW_BAND_LED).astype(float)
+    back = np.where(out / 255 <= 0.04045, out / 255 / 12.92, ((out / 255 + 0.055) / 1.055) ** 2.4)
+    # the mix: R' = R - 0.15 G, G' = 0.15 R + 0.15 G + 0.2 B, B' = 0.07 R + B (no gains)
+    expect = np.array([[0.30 - 0.06, 0.045 + 0.06 + 0.02, 0.021 + 0.10], [0.60 - 0.0075, 0.09 + 0.0075 + 0.006, 0.042 + 0.03]])
+    assert np.allclose(back[0], expect, atol=0.004)
+    green_rg, red_rg = np.log(back[0, :, 0] / back[0, :, 1])
+    assert green_rg > 0.5 and red_rg > 1.6  # the green fruit now has more red than green; the red one stays red
+
+
+def test_narrow_band_share_leaves_the_default_draws_alone():
+    from p2ag.colour import narrow_band_led
+
+    a = [random_illuminant(np.random.default_rng(7)) for _ in range(3)]
+    b = [random_illuminant(np.random.default_rng(7), narrow_band_share=0.0) for _ in range(3)]
+    assert a == b and all(x.mix is None for x in a)
+    led = random_illuminant(np.random.default_rng(7), narrow_band_share=1.0)
+    assert led.mix is not None and led.name == "narrow_band_led"
+    c = narrow_band_led(np.random.default_rng(1))
+    assert c == narrow_band_led(np.random.default_rng(1)) and 0.05 <= c.mix[1][1] <= 0.30

@@ -279,9 +279,10 @@ def train_classifier(
     two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
     white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit). The shipped models use shades_of_grey."),
     illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
+    narrow_band_share: float = typer.Option(0.0, "--narrow-band-share", help="Share (0..1) of the --illuminant-copies lights that are narrow-band red+blue LED grow lights (p2ag.colour.narrow_band_led: most of the green reflectance lost); the shipped models use 1."),
     calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
     init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped src/p2ag/models/ripeness_lr.npz)."),
-    calibrate_strength: float = typer.Option(0.3, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more; 0.3 did best with 24-48 crops of a new camera, README)."),
+    calibrate_strength: Optional[float] = typer.Option(None, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more); default: chosen by leave-one-photo-out cross-validation on your crops."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos, or adapt one to your own (--calibrate)."""
     from p2ag.classification.commands import run_train_classifier
@@ -289,7 +290,11 @@ def train_classifier(
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
                                ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage, white_balance=white_balance,
                                illuminant_copies=illuminant_copies, calibrate=calibrate, init=init,
-                               strength=calibrate_strength)
+                               strength=calibrate_strength, narrow_band_share=narrow_band_share)
+    if calibrate:
+        from p2ag.classification.commands import calibration_report
+
+        _stderr(calibration_report(rep))
     _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
 
 def _depth_modes(text: str) -> list[str]:

@@ -5,6 +5,14 @@ channel applied in linear RGB, then an optional exposure gamma, back to sRGB. Th
 the lights a harvester meets: warm and cool white, a green cast from the canopy, dim light, and
 the magenta / pink of red+blue LED grow lights (strong red and blue, weak green).
 
+A real LED grow light is not a cast: it emits two narrow bands (red near 660 nm, blue near 450 nm)
+and almost no green, so a camera's green channel sees only what leaks into it from those two
+bands, and a fruit's green reflectance (what makes an unripe tomato green) is mostly lost.  No
+per-channel gain undoes that.  :func:`narrow_band_led` models it as a channel mix in linear RGB
+(an :class:`Illuminant` with ``mix``): the green channel keeps a small share of its own signal plus
+leaks from the red and blue channels; red and blue keep theirs, less what the narrow bands miss.
+:data:`NARROW_BAND_LED` is a fixed light of that kind (the middle of the random ranges).
+
     from p2ag.colour import ILLUMINANTS, apply_illuminant, random_illuminant
     cast = apply_illuminant(rgb, ILLUMINANTS["led_purple"])
 """
@@ -21,11 +29,15 @@ from p2ag.errors import InputError
 
 @dataclass(frozen=True)
 class Illuminant:
-    """Per-channel gains in linear RGB (R, G, B) and a gamma applied after them (1 = none)."""
+    """Per-channel gains in linear RGB (R, G, B) and a gamma applied after them (1 = none).
+
+    ``mix`` (a 3 x 3 matrix, rows = output R, G, B), when given, is applied to the linear RGB before
+    the gains: a narrow-band light that mixes what the channels see (:func:`narrow_band_led`)."""
 
     name: str
     gains: tuple[float, float, float]
     gamma: float = 1.0
+    mix: tuple[tuple[float, float, float], ...] | None = None
 
 
 #: The fixed illuminants of the robustness benchmark (``none`` is the untouched image).
@@ -72,6 +84,8 @@ def apply_illuminant(rgb: np.ndarray, illuminant: Illuminant) -> np.ndarray:
     rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    if illuminant.mix is not None:
+        return _apply_mixed(rgb, illuminant)
     if illuminant.gains == (1.0, 1.0, 1.0) and illuminant.gamma == 1.0:
         return rgb.copy()
     # every output value depends only on its channel and input value: one 256-entry table per
@@ -82,9 +96,67 @@ def apply_illuminant(rgb: np.ndarray, illuminant: Illuminant) -> np.ndarray:
     return cv2.LUT(np.ascontiguousarray(rgb), np.ascontiguousarray(_to_srgb(lin).reshape(256, 1, 3)))
 
 
-def random_illuminant(rng: np.random.Generator, led_share: float = 0.3) -> Illuminant:
+def _apply_mixed(rgb: np.ndarray, illuminant: Illuminant) -> np.ndarray:
+    """:func:`apply_illuminant` for a light with a channel ``mix`` (per pixel, not a table)."""
+    rgb = np.ascontiguousarray(rgb)
+    lut = np.ascontiguousarray(np.repeat(_to_linear(np.arange(256, dtype=np.uint8))[:, None], 3, axis=1).reshape(256, 1, 3))
+    lin = cv2.LUT(rgb, lut)  # float32 linear RGB
+    m = np.asarray(illuminant.mix, np.float32) * np.asarray(illuminant.gains, np.float32)[:, None]
+    out = cv2.transform(lin, m)
+    np.clip(out, 0.0, 1.0, out=out)
+    if illuminant.gamma != 1.0:
+        cv2.pow(out, float(illuminant.gamma), out)
+    # back to sRGB through a fine table (4096 steps in linear light: exact to the uint8 step but for the darkest)
+    idx = (out * 4095.0 + 0.5).astype(np.int16)
+    return _lut_to_srgb_fine()[idx]
+
+
+_FINE_LUT = None
+
+
+def _lut_to_srgb_fine() -> np.ndarray:
+    global _FINE_LUT
+    if _FINE_LUT is None:
+        _FINE_LUT = _to_srgb(np.linspace(0.0, 1.0, 4096))
+    return _FINE_LUT
+
+
+def narrow_band_led(rng: np.random.Generator | None = None) -> Illuminant:
+    """A red + blue narrow-band LED grow light (see the module docs); ``None``: :data:`NARROW_BAND_LED`.
+
+    In linear RGB, before the light's own colour (``gains``: red 1, blue 0.5-1.5, green 0.6-1.4 of
+    what is left, times an exposure):
+
+    - green keeps 5-30 % of its own signal and gains 5-25 % of red's and 5-35 % of blue's (the camera's
+      green filter sees the edges of both bands);
+    - red loses 0-30 % of green's signal (the 660 nm band misses the orange-yellow part of a fruit's
+      reflectance that a broad red filter sees under white light), blue gains 0-15 % of red's.
+    """
+    if rng is None:
+        g_keep, g_r, g_b, r_g, b_r = 0.15, 0.15, 0.2, 0.15, 0.07
+        gains = (1.0, 1.0, 1.0)
+    else:
+        g_keep, g_r, g_b = (float(rng.uniform(0.05, 0.30)), float(rng.uniform(0.05, 0.25)), float(rng.uniform(0.05, 0.35)))
+        r_g, b_r = float(rng.uniform(0.0, 0.30)), float(rng.uniform(0.0, 0.15))
+        exposure = float(np.exp(rng.uniform(np.log(0.5), np.log(1.5))))
+        gains = (exposure, exposure * float(rng.uniform(0.6, 1.4)), exposure * float(rng.uniform(0.5, 1.5)))
+    mix = ((1.0, -r_g, 0.0), (g_r, g_keep, g_b), (b_r, 0.0, 1.0))
+    gamma = 1.0 if rng is None else float(rng.uniform(0.9, 1.1))
+    return Illuminant("narrow_band_led", gains, gamma, mix)
+
+
+NARROW_BAND_LED = narrow_band_led()
+"""The fixed narrow-band LED light: the middle of :func:`narrow_band_led`'s ranges, no colour of its own
+(a white balance divides a light's colour out; what it cannot undo is the mix)."""
+
+
+def random_illuminant(rng: np.random.Generator, led_share: float = 0.3, narrow_band_share: float = 0.0) -> Illuminant:
     """A random light for training: mostly white-balance errors and exposure, ``led_share`` of the
-    time a red+blue LED cast (green gain 0.3-0.75, blue 0.6-1.0)."""
+    time a red+blue LED cast (green gain 0.3-0.75, blue 0.6-1.0), and ``narrow_band_share`` of the
+    time (drawn first, only when it is above 0, so the default draws stay as they were) a
+    narrow-band LED light (:func:`narrow_band_led`)."""
+    if narrow_band_share > 0 and rng.random() < narrow_band_share:
+        return narrow_band_led(rng)
     if rng.random() < led_share:
         gains = (1.0, float(rng.uniform(0.3, 0.75)), float(rng.uniform(0.6, 1.0)))
     else:

@@ -49,9 +49,11 @@ def test_calibration_errors() -> None:
         calibrate(fit_model("knn", X, y, "colour"), X, y)
 
 
-def _photos(root: Path, tint: tuple[int, int, int], n: int = 3) -> Path:
+def _photos(root: Path, tint: tuple[int, int, int], n: int = 3, red_green: bool = False) -> Path:
     (root / "img").mkdir(parents=True)
     colours = {"b_fully_ripened": (200, 30, 30), "b_half_ripened": (220, 140, 40), "b_green": (60, 170, 50)}
+    if red_green:
+        colours = {"red": (200, 30, 30), "green": (60, 170, 50)}
     images, anns = [], []
     for i in range(n):
         img = np.full((80, 120, 3), (60, 110, 50), np.uint8)
@@ -82,9 +84,65 @@ def test_calibrate_command(tmp_path: Path, run_cli) -> None:
     assert r.returncode == 0, r.stderr
     cal = RipenessClassifier.load(out)
     assert cal.white_balance == "grey_world" and cal.meta["calibration"]["crops"] == 9
+    assert cal.meta["calibration"]["strength_chosen_by"] == "cross-validation"
+    assert "chosen by leave-one-photo-out cross-validation" in r.stderr and "half_ripe" in r.stderr
+    # a red/green data set: a ripe/unripe model, the per-class report names only those; a strength set by hand is kept
+    rg = _photos(tmp_path / "rg", (255, 120, 230), red_green=True)
+    r = run_cli("train", "classifier", "--calibrate", f"{rg}:{tmp_path / 'rg' / 'img'}", "--init", base,
+                "--calibrate-strength", "2", "--out", tmp_path / "rg.npz")
+    assert r.returncode == 0, r.stderr
+    rgm = RipenessClassifier.load(tmp_path / "rg.npz")
+    assert rgm.labels == ("ripe", "unripe") and rgm.meta["calibration"]["strength"] == 2.0
+    assert "classes of the new model: ripe, unripe" in r.stderr and "half_ripe" not in r.stderr and "set by --calibrate-strength" in r.stderr
     r = run_cli("train", "classifier", "--calibrate", f"{mine}:{tmp_path / 'mine' / 'img'}", "--data",
                 f"{base_ann}:{tmp_path / 'base' / 'img'}", "--out", tmp_path / "x.npz")
     assert r.returncode == 2 and "leave out --data" in r.stderr and not (tmp_path / "x.npz").exists()
     r = run_cli("train", "classifier", "--data", f"{base_ann}:{tmp_path / 'base' / 'img'}", "--white-balance", "retinex",
                 "--out", tmp_path / "y.npz")
     assert r.returncode == 2 and "--white-balance" in r.stderr
+
+
+def test_a_red_green_dataset_gives_a_ripe_unripe_model() -> None:
+    from p2ag import LABELS
+    from p2ag.classification.train import fit_classifier
+
+    rng = np.random.default_rng(4)
+    centres = rng.normal(0, 1.0, (4, D))
+    X = np.concatenate([centres[c] + rng.normal(0, 1.0, (40, D)) for c in range(4)]).astype(np.float32)
+    y = np.repeat([0, 1, 2, 3], 40)
+    for base in (fit_model("lr", X, y, "colour"), fit_classifier("lr", X, y, "colour", two_stage=True)):
+        sel = np.isin(y, [0, 2])  # red -> ripe, green -> unripe
+        cal = calibrate(base, X[sel], y[sel], strength=1.0)
+        assert cal.classes.tolist() == [0, 2] and cal.gate is None and cal.labels == ("ripe", "unripe")
+        p = cal.predict_proba_features(X)
+        assert np.all(p[:, [LABELS.index("half_ripe"), LABELS.index("rotten")]] == 0)
+        assert np.allclose(p.sum(1), 1) and cal.meta["calibration"]["classes"] == ["ripe", "unripe"]
+    # rotten crops with a two-stage base: the gate stays
+    two = fit_classifier("lr", X, y, "colour", two_stage=True)
+    keep = calibrate(two, X[y != 1], y[y != 1], strength=1.0)
+    assert keep.gate is two.gate and keep.classes.tolist() == [0, 2]
+    with pytest.raises(InputError, match="two classes"):
+        calibrate(base, X[y == 0], y[y == 0])
+
+
+def test_the_strength_is_chosen_by_leave_one_photo_out_cross_validation() -> None:
+    from p2ag.classification.train import STRENGTHS, choose_strength, cross_validate
+
+    base = fit_model("lr", *_domain(200, np.zeros(D), 0), "colour")
+    centres = np.random.default_rng(99).normal(0, 1.0, (3, D))
+    # a new light that moves every class a long way: the crops must be trusted (a small strength)
+    Xs, ys = _domain(16, 1.2 * (centres[1] - centres[0]), 3)
+    photos = np.arange(ys.size) % 6
+    st, scores = choose_strength(base, Xs, ys, photos)
+    assert set(scores) == set(STRENGTHS) and st <= 1.0 and scores[st] > scores[100.0] + 0.1, scores
+    # the base model's own domain with shuffled labels: the crops teach nothing, stay near the base model
+    Xn, yn = _domain(16, np.zeros(D), 4)
+    yn = np.random.default_rng(0).permutation(yn)
+    st, scores = choose_strength(base, Xn, yn, photos)
+    assert st >= 10.0, scores
+    # every crop is predicted by a fit that did not see its photo: hold one photo's crops' labels out
+    preds = cross_validate(base, Xs, ys, photos, (0.1,))
+    ys2 = ys.copy()
+    ys2[photos == 0] = np.where(ys2[photos == 0] == 0, 1, 0)  # mislabel photo 0 only: its own predictions do not follow
+    again = cross_validate(base, Xs, ys2, photos, (0.1,))
+    assert np.array_equal(preds[0.1][photos == 0], again[0.1][photos == 0])

@@ -169,3 +169,27 @@ def test_every_shipped_model_loads():
     assert paths
     for p in paths:
         RipenessClassifier.load(p)  # raises on a file the loader's checks refuse
+
+
+def test_the_simulated_camera_model_predicts_as_it_always_did() -> None:
+    """ripeness_simcam_lr.npz (colour_texture, v1 file, no white balance) gives the probabilities it
+    gave before the chromaticity feature sets were added (measured with the code of c1edf3b)."""
+    import cv2
+
+    from p2ag.models import MODELS_DIR
+
+    rng = np.random.default_rng(5)
+    img = np.clip(np.full((120, 160, 3), (70, 110, 60), int) + rng.integers(-20, 20, (120, 160, 3)), 0, 255).astype(np.uint8)
+    masks = np.zeros((4, 120, 160), bool)
+    for i, c in enumerate([(200, 40, 30), (220, 140, 50), (90, 170, 60), (120, 90, 70)]):
+        m = np.zeros((120, 160), np.uint8)
+        cv2.circle(m, (25 + 36 * i, 60), 14, 1, -1)
+        masks[i] = m > 0
+        img[masks[i]] = c
+    boxes = np.array([[11 + 36 * i, 46, 40 + 36 * i, 75] for i in range(4)], np.float32)
+    clf = RipenessClassifier.load(MODELS_DIR / "ripeness_simcam_lr.npz")
+    assert clf.name == "lr-colour_texture"
+    p = clf.predict_proba(img, Instances(masks=masks, boxes=boxes, scores=np.ones(4, np.float32)))
+    expected = [[0.996936, 0.003064, 0.0, 0.0], [0.872714, 0.127286, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                [0.866146, 0.133854, 0.0, 0.0]]
+    assert np.allclose(p, expected, atol=2e-6)

@@ -108,13 +108,15 @@ def load_crops(
     white_balance: str = "none",
     illuminant_copies: int = 0,
     seed: int = 0,
+    narrow_band_share: float = 0.0,
 ) -> CropSet:
     """Feature vectors of every mapped annotation of ``source`` on ``split`` (train|val|all).
 
     ``transform`` (RGB uint8 -> RGB uint8 of the same size, e.g. a colour cast) is applied to every
     photo before its crops are cut.  ``illuminant_copies`` adds that many copies of every crop, each
     photo seen under a random light (:func:`augmentation_lights`: training augmentation); then the
-    per-image ``white_balance`` (see :mod:`p2ag.classification.features`) comes before the features.
+    per-image ``white_balance`` (see :mod:`p2ag.classification.features`) comes before the features;
+    ``narrow_band_share`` of those lights are narrow-band LED grow lights (:func:`p2ag.colour.narrow_band_led`).
     ``feature_seconds`` includes the white balance's share."""
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
@@ -132,7 +134,7 @@ def load_crops(
         images = [im for im in images if rule(im.file_name) == split]
     with single_threaded_cv():
         _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform,
-                   white_balance, illuminant_copies, seed)
+                   white_balance, illuminant_copies, seed, narrow_band_share)
     from p2ag.classification.features import feature_dim
 
     return CropSet(
@@ -150,7 +152,7 @@ def load_crops(
 
 
 def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, seconds, progress, transform=None,  # noqa: ANN001
-               white_balance: str = "none", copies: int = 0, seed: int = 0) -> None:
+               white_balance: str = "none", copies: int = 0, seed: int = 0, narrow_band_share: float = 0.0) -> None:
     """The body of :func:`load_crops`: read each photo, crop every annotation, time the features."""
     for n, im in enumerate(images):
         path = ds.image_path(im, source.images)
@@ -162,7 +164,8 @@ def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, s
         anns = ds.annotations(im.id)
         masks = [ds.mask(ann) for ann in anns]
         boxes = np.array([ann.bbox_xyxy for ann in anns], np.float64).reshape(-1, 4)
-        for variant in [rgb] + [apply_illuminant(rgb, light) for light in augmentation_lights(im.file_name, copies, seed)]:
+        for variant in [rgb] + [apply_illuminant(rgb, light) for light in augmentation_lights(im.file_name, copies, seed,
+                                                                                                  narrow_band_share)]:
             t = time.perf_counter()
             variant = balanced_image(variant, white_balance, masks, boxes)
             balance_s = (time.perf_counter() - t) / max(len(anns), 1)
@@ -178,10 +181,11 @@ def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, s
             progress(n + 1, len(images))
 
 
-def augmentation_lights(name: str, copies: int, seed: int = 0) -> list[Illuminant]:
-    """The ``copies`` random lights (:func:`p2ag.colour.random_illuminant`) of the photo ``name``:
-    the same for a given name and seed whatever order the photos are read in."""
+def augmentation_lights(name: str, copies: int, seed: int = 0, narrow_band_share: float = 0.0) -> list[Illuminant]:
+    """The ``copies`` random lights (:func:`p2ag.colour.random_illuminant`, ``narrow_band_share`` of
+    them narrow-band LED lights) of the photo ``name``: the same for a given name and seed whatever
+    order the photos are read in."""
     if copies <= 0:
         return []
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
-    return [random_illuminant(rng) for _ in range(copies)]
+    return [random_illuminant(rng, narrow_band_share=narrow_band_share) for _ in range(copies)]

@@ -24,7 +24,18 @@ mask (or, when there is no mask, its box):
      histogram of uniform 8-neighbour local binary patterns, mean / std / quantiles of the Sobel
      gradient magnitude and of the absolute Laplacian, the share of dark (V < 0.35) and of pale
      (S < 0.35) pixels, the standard deviations of L, a, b and the mean absolute step of a along
-     the rows (125 numbers).
+     the rows (125 numbers);
+   - ``chroma_texture``: light-strength invariant chromaticity plus the texture statistics: per pixel
+     of the 32 x 32 crop's mask, in linear RGB, ``log(R/G)`` and ``log(B/G)`` (each + 0.002 first;
+     scaling the light scales R, G and B alike, so these do not change), their mean, standard
+     deviation and 10/25/50/75/90 % quantiles, their 6 x 4 joint histogram (log(R/G) over -1.5..3,
+     log(B/G) over -3..1), the r and g chromaticities' (R/(R+G+B), G/(R+G+B)) mean and standard
+     deviation, and an 18-bin hue histogram in which each pixel counts by its saturation (a
+     near-grey pixel, whose hue is noise, counts for little); then the ``colour_texture`` texture
+     statistics of the 64 x 64 crop (73 + 27 = 100 numbers).  With a per-image white balance
+     (below) the ratios are relative to the scene's own light (the foliage and background), and a
+     per-channel light change cancels out of them exactly;
+   - ``colour_chroma_texture``: ``colour_texture`` plus the 73 chromaticity numbers (198).
 
 3. **White balance (optional, per image).**  A model may name a white balance of
    :data:`p2ag.colour.WHITE_BALANCES`: before any crop is cut, the whole image is corrected for
@@ -59,7 +70,14 @@ LBP_BINS = 10
 TEXTURE_DIM = LBP_BINS + 17
 COLOUR_TEXTURE_DIM = COLOUR_DIM + TEXTURE_DIM
 
-FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture")
+CHROMA_EPS = 0.002  # added to linear R, G, B before the log ratios (a black pixel gives 0, not -inf)
+RG_RANGE, BG_RANGE = (-1.5, 3.0), (-3.0, 1.0)
+RG_BINS, BG_BINS = 6, 4
+CHROMA_DIM = 2 * (2 + len(QUANTILES)) + RG_BINS * BG_BINS + 4 + HUE_BINS
+CHROMA_TEXTURE_DIM = CHROMA_DIM + TEXTURE_DIM
+COLOUR_CHROMA_TEXTURE_DIM = COLOUR_DIM + CHROMA_DIM + TEXTURE_DIM
+
+FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture")
 
 
 def feature_dim(feature_set: str) -> int:
@@ -68,6 +86,10 @@ def feature_dim(feature_set: str) -> int:
         return COLOUR_DIM
     if feature_set == "colour_texture":
         return COLOUR_TEXTURE_DIM
+    if feature_set == "chroma_texture":
+        return CHROMA_TEXTURE_DIM
+    if feature_set == "colour_chroma_texture":
+        return COLOUR_CHROMA_TEXTURE_DIM
     m = re.fullmatch(r"raw(\d+)", feature_set)
     if m and 4 <= int(m.group(1)) <= 64:
         return int(m.group(1)) ** 2 * 3
@@ -182,6 +204,44 @@ def colour_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     return out
 
 
+_LINEAR = None
+
+
+def _linear_table() -> np.ndarray:
+    global _LINEAR
+    if _LINEAR is None:
+        c = np.arange(256, dtype=np.float64) / 255.0
+        _LINEAR = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return _LINEAR
+
+
+def chroma_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
+    """Chromaticity of the fruit pixels of a crop (float32, :data:`CHROMA_DIM` numbers; see the
+    module docs): log ratios in linear RGB, their joint histogram, r/g chromaticities, and a
+    saturation-weighted hue histogram."""
+    m = np.asarray(crop_mask, bool)
+    out = np.zeros(CHROMA_DIM, np.float32)
+    if not m.any():
+        return out
+    crop = np.ascontiguousarray(crop, np.uint8)
+    px = crop[m]
+    lin = _linear_table()[px] + CHROMA_EPS
+    lrg = np.log(lin[:, 0] / lin[:, 1])
+    lbg = np.log(lin[:, 2] / lin[:, 1])
+    n = px.shape[0]
+    ratios = np.stack([lrg, lbg], axis=1)
+    q = np.quantile(ratios, QUANTILES, axis=0).T.reshape(-1)
+    ri = np.clip(((lrg - RG_RANGE[0]) / (RG_RANGE[1] - RG_RANGE[0]) * RG_BINS).astype(int), 0, RG_BINS - 1)
+    bi = np.clip(((lbg - BG_RANGE[0]) / (BG_RANGE[1] - BG_RANGE[0]) * BG_BINS).astype(int), 0, BG_BINS - 1)
+    joint = np.bincount(ri * BG_BINS + bi, minlength=RG_BINS * BG_BINS) / n
+    rg = lin[:, :2] / lin.sum(axis=1, keepdims=True)
+    hsv = cv2.cvtColor(px.reshape(1, -1, 3), cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.float64)
+    hbin = np.minimum((hsv[:, 0] * HUE_BINS / 180.0).astype(int), HUE_BINS - 1)
+    hue_w = np.bincount(hbin, weights=hsv[:, 1] / 255.0, minlength=HUE_BINS) / n
+    out[:] = np.concatenate([ratios.mean(0), ratios.std(0), q, joint, rg.mean(0), rg.std(0), hue_w])
+    return out
+
+
 def _lbp_uniform_table() -> np.ndarray:
     table = np.empty(256, np.int64)
     for v in range(256):
@@ -251,11 +311,14 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
     if feature_set == "colour":
         crop, cmask = masked_crop(rgb, mask, box, COLOUR_CROP)
         return colour_features(crop, cmask)
-    if feature_set == "colour_texture":
+    if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture"):
         crop, cmask = masked_crop(rgb, mask, box, TEXTURE_CROP)
         small = cv2.resize(crop, (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA)
         smask = cv2.resize(cmask.astype(np.float32), (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA) > 0.5
-        return np.concatenate([colour_features(small, smask), texture_features(crop, cmask)])
+        parts = [colour_features(small, smask)] if feature_set.startswith("colour_") else []
+        if "chroma" in feature_set:
+            parts.append(chroma_features(small, smask))
+        return np.concatenate(parts + [texture_features(crop, cmask)])
     crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
     return raw_features(crop)
 

@@ -16,6 +16,7 @@ from typing import Any
 import warnings
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from p2ag import LABELS
 from p2ag.classification.model import KINDS, RipenessClassifier
@@ -186,44 +187,39 @@ def fit_classifier(
                      sample_weight=sample_weight, **options)
 
 
-def calibrate(
-    base: RipenessClassifier,
-    X: np.ndarray,
-    y: np.ndarray,
-    strength: float = 1.0,
-    meta: dict[str, Any] | None = None,
-) -> RipenessClassifier:
-    """Adapt a trained LR model to a few labelled crops from a new camera or light (X (N, D) computed
-    with ``base``'s feature set and white balance, y indices into LABELS).
+STRENGTHS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+"""The calibration strengths that :func:`choose_strength` tries."""
 
-    The new coefficients minimise the class-balanced cross-entropy on the crops plus a pull back
-    towards the base model's: ``strength / 2 * (|W - W0|^2 + |b - b0|^2)``.  The base model's
-    standardiser, classes and white balance are kept, so a class missing from the crops stays
-    close to what the base model knew; a small ``strength`` trusts the crops more.  A two-stage
-    model's rotten gate is kept as it is (the crops adapt the ripeness part).
-    """
-    from scipy.optimize import minimize
 
-    if base.kind != "lr":
-        raise InputError(f"calibration adapts an LR model; {base.name} is {base.kind}")
-    if not strength > 0:
-        raise InputError(f"the calibration strength must be positive, got {strength}")
-    X = np.asarray(X, np.float64).reshape(-1, base.scaler_mean.size)
-    y = np.asarray(y, np.int64).reshape(-1)
-    known = base.classes.tolist()
-    if base.gate is not None:  # rotten crops speak to the gate, which stays as it is
-        sel = y != LABELS.index("rotten")
-        X, y = X[sel], y[sel]
+def _calibration_target(base: RipenessClassifier, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int], bool]:
+    """The crops a calibration fits (rotten ones left out when ``base``'s gate keeps them), the
+    classes of the calibrated model's main part, and whether the gate is kept."""
+    rot = LABELS.index("rotten")
+    known = set(base.classes.tolist()) | ({rot} if base.gate is not None else set())
     unknown = sorted({LABELS[c] for c in y.tolist()} - {LABELS[c] for c in known})
     if unknown:
         raise InputError(f"calibration crops hold classes the model does not know: {', '.join(unknown)}")
     if y.size == 0:
         raise InputError("no calibration crops")
-    Z = (X - base.scaler_mean.astype(np.float64)) / base.scaler_scale.astype(np.float64)
-    yi = np.searchsorted(np.asarray(known), y)
+    present = sorted(set(y.tolist()))
+    keep_gate = base.gate is not None and rot in present
+    if keep_gate:  # rotten crops speak to the gate, which stays as it is
+        sel = y != rot
+        X, y = X[sel], y[sel]
+        present = [c for c in present if c != rot]
+    if len(present) < 2:
+        raise InputError(f"calibration needs crops of at least two classes (besides rotten); got {[LABELS[c] for c in present]}")
+    return X, y, present, keep_gate
+
+
+def _fit_calibration(Z: np.ndarray, yi: np.ndarray, W0: np.ndarray, b0: np.ndarray, strength: float,
+                     start: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients minimising the class-balanced cross-entropy on standardised crops Z (labels yi
+    into the rows of W0) plus ``strength / 2 * (|W - W0|^2 + |b - b0|^2)``, searched from ``start``
+    (default the base coefficients; the optimum does not depend on it, only the time it takes)."""
+    from scipy.optimize import minimize
+
     w = balanced_weights(yi)  # sums to the number of crops: more crops, more trust
-    W0 = base.params["coef"].astype(np.float64)
-    b0 = base.params["intercept"].astype(np.float64)
     c, d = W0.shape
     onehot = np.eye(c)[yi]
 
@@ -239,12 +235,102 @@ def calibrate(
         reg = 0.5 * strength * (float(((W - W0) ** 2).sum()) + float(((b - b0) ** 2).sum()))
         return ce + reg, np.concatenate([dW.reshape(-1), db])
 
-    res = minimize(loss, np.concatenate([W0.reshape(-1), b0]), jac=True, method="L-BFGS-B", options={"maxiter": 500})
-    W, b = res.x[: c * d].reshape(c, d), res.x[c * d :]
+    W_start, b_start = (W0, b0) if start is None else start
+    with threadpool_limits(1):  # tiny matrices: BLAS threads only cost (4x slower on a busy 2-core machine)
+        res = minimize(loss, np.concatenate([W_start.reshape(-1), b_start]), jac=True, method="L-BFGS-B",
+                       options={"maxiter": 500})
+    return res.x[: c * d].reshape(c, d), res.x[c * d :]
+
+
+def _prepared(base: RipenessClassifier, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[int], bool]:
+    X = np.asarray(X, np.float64).reshape(-1, base.scaler_mean.size)
+    y = np.asarray(y, np.int64).reshape(-1)
+    X, y, present, keep_gate = _calibration_target(base, X, y)
+    Z = (X - base.scaler_mean.astype(np.float64)) / base.scaler_scale.astype(np.float64)
+    rows = [base.classes.tolist().index(c) for c in present]
+    return Z, np.searchsorted(np.asarray(present), y), base.params["coef"].astype(np.float64)[rows], \
+        base.params["intercept"].astype(np.float64)[rows], present, keep_gate
+
+
+def cross_validate(base: RipenessClassifier, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
+                   strengths: tuple[float, ...] = STRENGTHS) -> dict[float, np.ndarray]:
+    """Leave-one-group-out (one photo at a time) predictions of the calibration at each strength:
+    ``{strength: labels (N,) into LABELS}`` for the crops the calibration fits (rotten ones left
+    out when the base model's gate keeps them, as :func:`calibrate` does), every crop predicted by a
+    model that did not see its photo.  With a single photo, every crop is its own group."""
+    X = np.asarray(X, np.float64).reshape(-1, base.scaler_mean.size)
+    y = np.asarray(y, np.int64).reshape(-1)
+    groups = np.asarray(groups)
+    if base.gate is not None and (y == LABELS.index("rotten")).any():
+        sel = y != LABELS.index("rotten")
+        X, y, groups = X[sel], y[sel], groups[sel]
+    Z, yi, W0, b0, present, _ = _prepared(base, X, y)
+    uniq = np.unique(groups)
+    if uniq.size < 2:
+        groups, uniq = np.arange(y.size), np.arange(y.size)
+    out: dict[float, np.ndarray] = {}
+    last: dict = {}  # each fold's solution at the previous (larger) strength: the start of the next search
+    for st in sorted(strengths, reverse=True):
+        pred = np.zeros(y.size, np.int64)
+        for g in uniq:
+            test = groups == g
+            train = ~test
+            if np.unique(yi[train]).size < 2:  # the other photos lack a class: it stays as the base model had it
+                W, b = W0, b0
+            else:
+                W, b = _fit_calibration(Z[train], yi[train], W0, b0, st, last.get(g))
+            last[g] = (W, b)
+            pred[test] = np.asarray(present)[np.argmax(Z[test] @ W.T + b, axis=1)]
+        out[float(st)] = pred
+    return {st: out[float(st)] for st in strengths}
+
+
+def choose_strength(base: RipenessClassifier, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
+                    strengths: tuple[float, ...] = STRENGTHS) -> tuple[float, dict[float, float]]:
+    """The strength of :data:`STRENGTHS` with the best leave-one-photo-out class-balanced accuracy
+    (:func:`cross_validate`; ties go to the larger strength, the one nearer the base model), and
+    every strength's score."""
+    preds = cross_validate(base, X, y, groups, strengths)
+    y = np.asarray(y, np.int64).reshape(-1)
+    if base.gate is not None:
+        y = y[y != LABELS.index("rotten")]
+    scores = {st: round(float(np.mean([(p[y == c] == c).mean() for c in np.unique(y)])), 6) for st, p in preds.items()}
+    best = max(scores.values())
+    return max(st for st, v in scores.items() if v == best), scores
+
+
+def calibrate(
+    base: RipenessClassifier,
+    X: np.ndarray,
+    y: np.ndarray,
+    strength: float = 1.0,
+    meta: dict[str, Any] | None = None,
+) -> RipenessClassifier:
+    """Adapt a trained LR model to a few labelled crops from a new camera or light (X (N, D) computed
+    with ``base``'s feature set and white balance, y indices into LABELS).
+
+    The new coefficients minimise the class-balanced cross-entropy on the crops plus a pull back
+    towards the base model's: ``strength / 2 * (|W - W0|^2 + |b - b0|^2)``; a small ``strength``
+    trusts the crops more (:func:`choose_strength` picks one by cross-validation).  The base
+    model's standardiser and white balance are kept.  The calibrated model knows the classes of the
+    crops only: a red/green data set (red -> ripe, green -> unripe) gives a ripe/unripe model (no
+    half_ripe, no rotten), whose two rows start from the base model's rows of those classes.  A
+    two-stage model's rotten gate is kept as it is when the crops hold rotten fruit, and dropped
+    when they hold none.
+    """
+    if base.kind != "lr":
+        raise InputError(f"calibration adapts an LR model; {base.name} is {base.kind}")
+    if not strength > 0:
+        raise InputError(f"the calibration strength must be positive, got {strength}")
+    y_all = np.asarray(y, np.int64).reshape(-1)
+    Z, yi, W0, b0, present, keep_gate = _prepared(base, X, y_all)
+    W, b = _fit_calibration(Z, yi, W0, b0, strength)
     info = dict(base.meta)
-    info["calibration"] = {**dict(meta or {}), "crops": int(y.size), "strength": float(strength),
-                           "counts": {LABELS[k]: int((y == k).sum()) for k in np.unique(y)},
+    info["calibration"] = {**dict(meta or {}), "crops": int(y_all.size), "strength": float(strength),
+                           "counts": {LABELS[k]: int((y_all == k).sum()) for k in np.unique(y_all)},
+                           "classes": [LABELS[c] for c in present] + (["rotten"] if keep_gate else []),
                            "base_trained_utc": base.meta.get("trained_utc"),
                            "calibrated_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
     params = {"coef": W.astype(np.float32), "intercept": b.astype(np.float32)}
-    return dataclasses.replace(base, params=params, meta=info, path=None)
+    return dataclasses.replace(base, classes=np.asarray(present, np.int64), params=params, meta=info, path=None,
+                               gate=base.gate if keep_gate else None)

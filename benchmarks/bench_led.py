@@ -1,0 +1,466 @@
+"""Ripeness under narrow-band LED grow light: the default models, the simulated light, and calibration on eight photos.
+
+Data, and what each is for:
+
+- training (the shipped defaults): Laboro ``train`` split (``laboro_split``) + extra-640 + OK/NG
+  ``train`` split (``okng_split``), each photo also seen under ``--copies`` random narrow-band LED
+  lights (:func:`p2ag.colour.narrow_band_led`) when a recipe asks for them;
+- tuning: the Laboro val split (untouched, and under the fixed :data:`p2ag.colour.NARROW_BAND_LED`
+  and ``led_purple`` lights) and the OK/NG val split: the recipe is chosen on these;
+- the grower's data: ``tomato-plant-factory-calib`` (8 photos under purple LED light, 167 boxes
+  green -> unripe, red -> ripe). The default models never see it in training or in the choice of
+  recipe; their figures on it are a look, not a held-out score. The calibrated model is scored by
+  leave-one-photo-out cross-validation over the 8 photos (every photo is scored by a model that did
+  not see it, its strength chosen by an inner cross-validation over the other seven).
+
+Reported: exact (red = ripe, green = unripe), red/green (ripe or half-ripe = red), the share of
+green fruit called ripe or half-ripe, and confusion matrices; a colour table of the simulated light
+against the eight photos, and a picture (docs/images/led_simulated_vs_real.png).
+
+    python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
+
+Features are cached in runs/led/ (``--refresh`` recomputes them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from p2ag import LABELS  # noqa: E402
+from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
+from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, TEXTURE_DIM  # noqa: E402
+from p2ag.colour import ILLUMINANTS, NARROW_BAND_LED, apply_illuminant  # noqa: E402
+from bench_robustness import copy_index, red_green  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data"
+CACHE = ROOT / "runs" / "led"
+ALL = "colour_chroma_texture"  # extracted once; the other two sets are column slices of it
+CACHE_VERSION = "1"
+RIPE, HALF, UNRIPE, ROTTEN = (LABELS.index(n) for n in ("ripe", "half_ripe", "unripe", "rotten"))
+CALIB = "tomato-plant-factory-calib"
+
+
+def columns(feature_set: str) -> np.ndarray:
+    """Columns of a ``colour_chroma_texture`` vector that make up ``feature_set``."""
+    colour = np.arange(COLOUR_DIM)
+    chroma = COLOUR_DIM + np.arange(CHROMA_DIM)
+    texture = COLOUR_DIM + CHROMA_DIM + np.arange(TEXTURE_DIM)
+    return {"colour_texture": np.concatenate([colour, texture]), "chroma_texture": np.concatenate([chroma, texture]),
+            "colour_chroma_texture": np.arange(COLOUR_DIM + CHROMA_DIM + TEXTURE_DIM)}[feature_set]
+
+
+def _src(rel: str, whole: bool = False) -> Source:
+    return Source(DATA / rel / "annotations.json", DATA / rel / "images", whole)
+
+
+TRAIN = {"laboro_train": (_src("laboro-tomato/train"), "train", False),
+         "laboro_extra640": (_src("laboro-tomato/extra-640", True), "train", False),
+         "okng_train": (_src("tomato-ok-ng/train"), "train", True)}
+VAL = {"laboro_val": (_src("laboro-tomato/train"), "val", False), "okng_val": (_src("tomato-ok-ng/train"), "val", True)}
+GROWER = (_src(CALIB), "all", False)
+
+
+def crops(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str = "none", copies: int = 0,
+          refresh: bool = False) -> CropSet:
+    """Features (``colour_chroma_texture``) of one crop set, cached; ``sources[0]['copy']`` gives
+    each crop's copy (0 = the photo as it is, 1.. = under a random narrow-band LED light)."""
+    src, split, ok_ng = spec
+    key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies])
+    path = CACHE / f"{name}__{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
+    if path.is_file() and not refresh:
+        z = np.load(path, allow_pickle=False)
+        return CropSet({ALL: z["X"]}, z["y"], list(z["groups"]), None, 0, [{"copy": z["copy"]}], {ALL: float(z["seconds"])},
+                       z["damage"])
+    il = {"narrow_band_led": NARROW_BAND_LED, **ILLUMINANTS}[light]
+    cast = None if light == "none" else (lambda rgb: apply_illuminant(rgb, il))
+    t = time.time()
+    cs = load_crops(src, [ALL], split=split, ok_ng=ok_ng, transform=cast, white_balance=white_balance,
+                    illuminant_copies=copies, narrow_band_share=1.0)
+    copy = copy_index(cs.groups, copies)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, X=cs.features[ALL], y=cs.y, groups=np.array(cs.groups), copy=copy, seconds=np.array(cs.feature_seconds[ALL]),
+             damage=cs.damage_only)
+    tmp.replace(path)
+    print(f"  {name} light={light} wb={white_balance} copies={copies}: {len(cs)} crops ({time.time() - t:.0f} s)", flush=True)
+    return CropSet(cs.features, cs.y, cs.groups, None, 0, [{"copy": copy}], cs.feature_seconds, cs.damage_only)
+
+
+def training(white_balance: str, copies: int, cached_copies: int, feature_set: str) -> tuple[np.ndarray, ...]:
+    Xs, ys, ds = [], [], []
+    for name, spec in TRAIN.items():
+        cs = crops(name, spec, white_balance, "none", cached_copies)
+        keep = cs.sources[0]["copy"] <= copies
+        Xs.append(cs.features[ALL][keep][:, columns(feature_set)])
+        ys.append(cs.y[keep])
+        ds.append(cs.damage_only[keep])
+    return np.concatenate(Xs), np.concatenate(ys), np.concatenate(ds)
+
+
+# ----------------------------------------------------------------------------- the simulated light against the photos
+
+LIGHTS = ("none", "narrow_band_led", "led_purple")
+PICTURE = ROOT / "docs" / "images" / "led_simulated_vs_real.jpg"
+
+
+def _foliage(spec: tuple[Source, str, bool], white_balance: str, light: str) -> np.ndarray:
+    """Per photo: log(R/G), log(B/G) of the ``leaf`` estimate (median of the mid-bright non-fruit
+    pixels) of the white-balanced photo, i.e. the foliage's colour relative to the scene light."""
+    from p2ag.classification.features import balanced_image, fruit_region
+    from p2ag.colour import GRID_STRIDE, estimate_light
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.io.splits import laboro_split
+
+    src, split, _ = spec
+    ds = CocoDataset.load(src.annotations)
+    il = {"narrow_band_led": NARROW_BAND_LED, **ILLUMINANTS}[light]
+    out = []
+    for im in ds.images:
+        if split != "all" and laboro_split(im.file_name) != split:
+            continue
+        rgb = apply_illuminant(read_rgb(ds.image_path(im, src.images)), il)
+        anns = ds.annotations(im.id)
+        masks = [ds.mask(a) for a in anns]
+        boxes = np.array([a.bbox_xyxy for a in anns], np.float64).reshape(-1, 4)
+        bal = balanced_image(rgb, white_balance, masks, boxes)
+        est = estimate_light(bal, "leaf", fruit_region(rgb.shape[:2], masks, boxes, GRID_STRIDE))
+        if est is not None:
+            out.append([np.log(est[0] / est[1]), np.log(est[2] / est[1])])
+    return np.array(out)
+
+
+def colour_table(white_balance: str) -> list[dict]:
+    """Median (over crops) of each crop's median log(R/G) and log(B/G) in linear RGB after the white
+    balance, per class, and the foliage's (median over photos), on the Laboro val split under each
+    light and on the eight LED photos."""
+    from p2ag.classification.features import QUANTILES
+
+    med = len(QUANTILES) // 2
+    i_rg, i_bg = COLOUR_DIM + 4 + med, COLOUR_DIM + 4 + len(QUANTILES) + med  # in colour_chroma_texture
+    rows = []
+    sets = [(f"Laboro val, {light}", crops("laboro_val", VAL["laboro_val"], white_balance, light), VAL["laboro_val"], light)
+            for light in LIGHTS] + [("the 8 LED photos", crops("grower", GROWER, white_balance), GROWER, "none")]
+    for name, cs, spec, light in sets:
+        row = {"set": name}
+        for lab in ("ripe", "half_ripe", "unripe"):
+            sel = cs.y == LABELS.index(lab)
+            row[lab] = None if not sel.any() else [round(float(np.median(cs.features[ALL][sel, i_rg])), 2),
+                                                   round(float(np.median(cs.features[ALL][sel, i_bg])), 2)]
+        fol = _foliage(spec, white_balance, light)
+        row["foliage"] = [round(float(v), 2) for v in np.median(fol, axis=0)]
+        rows.append(row)
+    return rows
+
+
+def picture() -> None:
+    """docs/images/led_simulated_vs_real.jpg: a Laboro val photo as it is, under the simulated
+    narrow-band LED light and under the led_purple cast, and two of the eight LED photos."""
+    import cv2
+
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.io.splits import laboro_split
+
+    src = VAL["laboro_val"][0]
+    ds = CocoDataset.load(src.annotations)
+    im = next(i for i in ds.images if laboro_split(i.file_name) == "val" and len(ds.annotations(i.id)) >= 8)
+    rgb = read_rgb(ds.image_path(im, src.images))
+    tiles = [rgb, apply_illuminant(rgb, NARROW_BAND_LED), apply_illuminant(rgb, ILLUMINANTS["led_purple"])]
+    g = GROWER[0]
+    tiles += [read_rgb(g.images / n) for n in ("0273.jpg", "0342.jpg", "0161.jpg")]
+    tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for t in tiles]
+    labels = ["Laboro val photo", "simulated narrow-band LED", "led_purple cast (gains only)", "LED photo 0273", "LED photo 0342",
+              "LED photo 0161"]
+    for t, text in zip(tiles, labels):
+        cv2.putText(t, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
+    grid = np.concatenate([np.concatenate(tiles[:3], 1), np.concatenate(tiles[3:], 1)], 0)
+    PICTURE.parent.mkdir(parents=True, exist_ok=True)
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85])
+    PICTURE.write_bytes(buf.tobytes())
+    print(f"wrote {PICTURE} ({PICTURE.stat().st_size} bytes; image {im.file_name})")
+
+
+# ----------------------------------------------------------------------------- scores
+
+
+def grower_scores(y: np.ndarray, pred: np.ndarray) -> dict:
+    """Exact (red = ripe, green = unripe), red/green (ripe or half-ripe = red), green called
+    ripe or half-ripe, and the 2 x 4 confusion (rows: green, red; columns: LABELS)."""
+    green, red = y == UNRIPE, y == RIPE
+    called_red = np.isin(pred, [RIPE, HALF])
+    conf = [[int(((y == t) & (pred == p)).sum()) for p in range(len(LABELS))] for t in (UNRIPE, RIPE)]
+    return {"n": int(y.size), "exact": round(float((pred == y).mean()), 4),
+            "red_green": round(float(np.where(red, called_red, pred == UNRIPE).mean()), 4),
+            "green_called_red": int((green & called_red).sum()), "green": int(green.sum()),
+            "green_called_ripe": int((green & (pred == RIPE)).sum()),
+            "green_called_red_share": round(float(called_red[green].mean()), 4), "confusion": conf}
+
+
+def val_scores(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
+    from p2ag.classification.evaluate import metrics
+
+    out = {}
+    cols = columns(feature_set)
+    for light in ("none", "narrow_band_led", "led_purple"):
+        cs = crops("laboro_val", VAL["laboro_val"], white_balance, light)
+        pred = clf.predict_proba_features(cs.features[ALL][:, cols]).argmax(1)
+        out[f"laboro_val_{light}"] = {"accuracy": metrics(cs.y, pred)["accuracy"], "red_green": red_green(cs.y, pred),
+                                      "green_called_red_share": round(float(np.isin(pred[cs.y == UNRIPE], [RIPE, HALF]).mean()), 4)}
+    cs = crops("okng_val", VAL["okng_val"], white_balance)
+    pred = clf.predict_proba_features(cs.features[ALL][:, cols]).argmax(1)
+    m = metrics(cs.y, pred)
+    out["okng_val"] = {"accuracy": m["accuracy"], "rotten_vs_sound": m["rotten_vs_sound"]["accuracy"]}
+    g = crops("grower", GROWER, white_balance)
+    out["grower_look"] = grower_scores(g.y, clf.predict_proba_features(g.features[ALL][:, cols]).argmax(1))
+    return out
+
+
+def fit(kind: str, white_balance: str, copies: int, cached_copies: int, feature_set: str):  # noqa: ANN201
+    from p2ag.classification.train import fit_classifier
+
+    X, y, damage = training(white_balance, copies, cached_copies, feature_set)
+    meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
+            "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
+    return fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance), len(y)
+
+
+def compare(recipes: list[tuple[str, str, int]], cached_copies: int, kinds: list[str]) -> list[dict]:
+    runs = []
+    for kind in kinds:
+        for fs, wb, c in recipes:
+            t = time.time()
+            clf, n = fit(kind, wb, c, cached_copies, fs)
+            res = val_scores(clf, wb, fs)
+            run = {"model": kind, "features": fs, "white_balance": wb, "copies": c, "train_crops": n,
+                   "bytes": len(clf.to_bytes()), "fit_s": round(time.time() - t, 1), "val": res}
+            runs.append(run)
+            g = res["grower_look"]
+            print(f"{kind} {fs:22s} wb={wb:14s} c={c}: laboro {res['laboro_val_none']['accuracy']:.3f} "
+                  f"nbLED {res['laboro_val_narrow_band_led']['accuracy']:.3f}/{res['laboro_val_narrow_band_led']['red_green']:.3f} "
+                  f"purple {res['laboro_val_led_purple']['accuracy']:.3f} okng {res['okng_val']['accuracy']:.3f} | grower exact "
+                  f"{g['exact']:.3f} rg {g['red_green']:.3f} green->red {g['green_called_red']}/{g['green']} "
+                  f"({run['bytes']} B, {run['fit_s']} s)", flush=True)
+    return runs
+
+
+def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
+    """Nested leave-one-photo-out over the eight photos: each photo is scored by ``base`` calibrated
+    on the other seven, at the strength that an inner leave-one-photo-out over those seven chose (as
+    ``p2ag train classifier --calibrate`` chooses it)."""
+    from p2ag.classification.train import calibrate, choose_strength
+
+    g = crops("grower", GROWER, white_balance)
+    X, y, photos = g.features[ALL][:, columns(feature_set)], g.y, np.array(g.groups)
+    pred = np.zeros(y.size, np.int64)
+    chosen = {}
+    t = time.process_time()
+    for p in np.unique(photos):
+        train = photos != p
+        st, _ = choose_strength(base, X[train], y[train], photos[train])
+        cal = calibrate(base, X[train], y[train], strength=st)
+        pred[~train] = cal.predict_proba_features(X[~train]).argmax(1)
+        chosen[str(p)] = st
+    cpu = time.process_time() - t
+    t = time.process_time()
+    st_all, scores = choose_strength(base, X, y, photos)
+    calibrate(base, X, y, strength=st_all)
+    return {**grower_scores(y, pred), "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
+            "nested_cv_cpu_s": round(cpu, 1), "one_calibration_cpu_s": round(time.process_time() - t, 1)}
+
+
+def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
+    """Why green fruit of the eight photos come out red under ``clf``: the features that push the green
+    crops it calls ripe or half-ripe towards those classes most (weight difference times the
+    standardised feature's distance from the Laboro val green crops' mean), with their z-scores."""
+    from p2ag.classification.features import AB_BINS, HUE_BINS, QUANTILES, SAT_BINS, VAL_BINS
+
+    names = ([f"hue bin {i} ({10 * i}-{10 * i + 10} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
+             + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
+             + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
+             + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
+    cols = columns(feature_set)
+    g = crops("grower", GROWER, white_balance)
+    v = crops("laboro_val", VAL["laboro_val"], white_balance)
+    X = g.features[ALL][:, cols]
+    pred = clf.predict_proba_features(X).argmax(1)
+    bad = (g.y == UNRIPE) & np.isin(pred, [RIPE, HALF])
+    z = (X - clf.scaler_mean) / clf.scaler_scale
+    zv = ((v.features[ALL][:, cols] - clf.scaler_mean) / clf.scaler_scale)[v.y == UNRIPE].mean(0)
+    k = clf.classes.tolist()
+    W = clf.params["coef"]
+    push = (z[bad].mean(0) - zv) * (np.maximum(W[k.index(RIPE)], W[k.index(HALF)]) - W[k.index(UNRIPE)])
+    top = np.argsort(-push)[:6]
+    label = lambda i: names[i] if i < len(names) else f"texture {i - len(names)}"  # noqa: E731
+    return {"green_called_red": int(bad.sum()), "green": int((g.y == UNRIPE).sum()), "push_total": round(float(push.sum()), 1),
+            "top": [{"feature": label(int(i)), "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
+                     "z_laboro_green": round(float(zv[i]), 2)} for i in top]}
+
+
+def ship(recipe: tuple[str, str, int], cached_copies: int, kinds: list[str]) -> list[dict]:
+    """Train the shipped models with ``recipe`` and write src/p2ag/models/ripeness_{kind}.npz."""
+    fs, wb, copies = recipe
+    out = []
+    for kind in kinds:
+        clf, n = fit(kind, wb, copies, cached_copies, fs)
+        res = val_scores(clf, wb, fs)
+        clf.meta["validation"] = {k: v for k, v in res.items() if k != "grower_look"}
+        clf.meta["validation"]["note"] = "tuning data: the recipe was chosen on these val splits; the 8 LED photos were not used"
+        path = ROOT / "src" / "p2ag" / "models" / f"ripeness_{kind}.npz"
+        nbytes = clf.save(path)
+        out.append({"model": kind, "bytes": nbytes, "train_crops": n, "val": res})
+        print(f"shipped {path} ({nbytes} bytes)", flush=True)
+    return out
+
+
+def _conf(c: list[list[int]]) -> str:
+    return "green: " + " / ".join(str(v) for v in c[0]) + "; red: " + " / ".join(str(v) for v in c[1])
+
+
+def markdown(res: dict) -> str:
+    from results_md import machine_description
+
+    today, new = res["today"], res["default"]
+    lines = [
+        f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs, {res['date_utc']} UTC.",
+        "",
+        "**Which data is which.** Training: the Laboro train split + extra-640 + the OK/NG train split (and, where a row says",
+        "so, copies of those photos under random simulated narrow-band LED light). Tuning: the Laboro val split (405 crops,",
+        "untouched, under the simulated narrow-band LED `NARROW_BAND_LED` and under the `led_purple` gains) and the OK/NG val",
+        "split (1001 crops): the recipe was chosen on these. The grower's data: the 8 photos of `tomato-plant-factory-calib`",
+        "(167 boxes: 75 green -> unripe, 92 red -> ripe), never used to train or choose a default model: **default-model",
+        "figures on them are a look, not a held-out score**; the calibrated model's figures come from leave-one-photo-out",
+        "cross-validation over the 8 photos (each photo scored by a model calibrated on the other 7, its strength chosen by",
+        "an inner leave-one-photo-out over those 7), so no photo is scored by a model that saw it. The issue's targets are for",
+        "64 other photos of the same place, which are not here: they cannot be judged here.",
+        "",
+        "Grower's columns: exact (red = ripe, green = unripe), red/green (ripe or half-ripe counts as red), green fruit",
+        "called ripe or half-ripe. Confusion: rows green / red, columns ripe / half_ripe / unripe / rotten.",
+        "",
+        "| model | data | exact | red/green | green called ripe or half-ripe | green called ripe | confusion |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, g, data in (("shipped before (`lr-colour_texture-shades_of_grey`)", today["val"]["grower_look"], "8 photos (a look)"),
+                           (f"shipped now (`{new['name']}`)", new["val"]["grower_look"], "8 photos (a look)"),
+                           ("before, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out"),
+                           ("now, `--calibrate` on the 8 photos", res["calibrated_default"], "leave-one-photo-out")):
+        lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
+                     f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
+    cd = res["calibrated_default"]
+    lines += ["", f"Calibration strengths chosen per left-out photo (inner cross-validation): "
+              + ", ".join(f"{k} {v:g}" for k, v in cd["strengths"].items())
+              + f"; on all 8 photos: {cd['strength_all_photos']:g}. CPU time of one calibration's strength search and fit"
+              f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s; "
+              f"the whole command: {res.get('command_s', '?')} s wall (features included, on the loaded machine).", ""]
+    lines += ["**Tuning figures** (LR; Laboro val accuracy untouched / under the simulated narrow-band LED / under `led_purple`,",
+              "red/green under the narrow-band LED, OK/NG val accuracy; then the grower's look):", "",
+              "| features | white balance | LED copies | Laboro | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["runs"]:
+        v = r["val"]
+        g = v["grower_look"]
+        lines.append(f"| {r['features']} | {r['white_balance']} | {r['copies']} | {v['laboro_val_none']['accuracy']:.3f} | "
+                     f"{v['laboro_val_narrow_band_led']['accuracy']:.3f} | {v['laboro_val_led_purple']['accuracy']:.3f} | "
+                     f"{v['laboro_val_narrow_band_led']['red_green']:.3f} | {v['okng_val']['accuracy']:.3f} | {r['bytes']} | "
+                     f"{g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} |")
+    d = res["diagnosis"]
+    lines += ["", f"**Diagnosis** (the model shipped before, on the {d['green']} green fruit of the 8 photos, {d['green_called_red']} of"
+              " them called ripe or half-ripe): the features that push those crops towards ripe / half-ripe most (LR weight",
+              "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
+              "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
+    for t in d["top"]:
+        lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
+    lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
+              "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
+              "photo, median over photos). Picture: [docs/images/led_simulated_vs_real.jpg](images/led_simulated_vs_real.jpg)",
+              "(a Laboro val photo as it is, under the simulated narrow-band LED, under the `led_purple` gains; three of the 8 photos).", "",
+              "| set | ripe | half_ripe | unripe (green) | foliage | green - foliage | ripe - foliage |", "|---|---|---|---|---|---|---|"]
+    fmt = lambda v: "-" if v is None else f"{v[0]:+.2f}, {v[1]:+.2f}"  # noqa: E731
+    for row in res["colour_table"]:
+        f = row["foliage"]
+        rel = lambda v: None if v is None else [v[0] - f[0], v[1] - f[1]]  # noqa: E731
+        lines.append(f"| {row['set']} | {fmt(row['ripe'])} | {fmt(row['half_ripe'])} | {fmt(row['unripe'])} | {fmt(f)} | "
+                     f"{fmt(rel(row['unripe']))} | {fmt(rel(row['ripe']))} |")
+    return "\n".join(lines)
+
+
+def time_command(white_balance: str) -> float:
+    """Wall seconds of ``p2ag train classifier --calibrate`` on the eight photos (features included)."""
+    import os
+    import subprocess
+    import tempfile
+
+    src = GROWER[0]
+    with tempfile.TemporaryDirectory() as d:
+        t = time.time()
+        subprocess.run([sys.executable, "-m", "p2ag.cli", "train", "classifier", "--calibrate", f"{src.annotations}:{src.images}",
+                        "--out", str(Path(d) / "mine.npz")], check=True, env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
+        return round(time.time() - t, 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--copies", type=int, default=2, help="narrow-band LED copies of every training photo (cached)")
+    ap.add_argument("--white-balances", default="shades_of_grey", help="comma-separated white balances to extract and compare")
+    ap.add_argument("--recipes", default="", help="FEATURES:WB:COPIES,... to compare (default: every feature set x wb x {0, copies})")
+    ap.add_argument("--kinds", default="lr")
+    ap.add_argument("--default", help="FEATURES:WB:COPIES: the recipe of the default models (chosen on the tuning rows)")
+    ap.add_argument("--ship", action="store_true", help="write src/p2ag/models/ripeness_{kind}.npz with --default")
+    ap.add_argument("--ship-kinds", default="lr,svm,knn")
+    ap.add_argument("--no-results", action="store_true")
+    args = ap.parse_args()
+    wbs = args.white_balances.split(",")
+    for wb in wbs:  # fill the cache
+        crops("grower", GROWER, wb)
+        for light in ("none", "narrow_band_led", "led_purple"):
+            crops("laboro_val", VAL["laboro_val"], wb, light)
+        crops("okng_val", VAL["okng_val"], wb)
+        for name, spec in TRAIN.items():
+            crops(name, spec, wb, "none", args.copies)
+    if args.recipes:
+        recipes = [(r.split(":")[0], r.split(":")[1], int(r.split(":")[2])) for r in args.recipes.split(",")]
+    else:
+        recipes = [(fs, wb, c) for fs in ("colour_texture", "chroma_texture", "colour_chroma_texture") for wb in wbs
+                   for c in (0, args.copies)]
+    res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"), "runs": compare(recipes, args.copies,
+                                                                                                       args.kinds.split(","))}
+    (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
+    if not args.default:
+        return
+    fs, wb, c = args.default.split(":")
+    default = (fs, wb, int(c))
+    today_clf, _ = fit("lr", "shades_of_grey", 0, args.copies, "colour_texture")  # the recipe shipped before
+    new_clf, _ = fit("lr", wb, int(c), args.copies, fs)
+    res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, "shades_of_grey", "colour_texture")}
+    res["default"] = {"name": new_clf.name, "recipe": list(default), "val": val_scores(new_clf, wb, fs)}
+    res["calibrated_today"] = calibrated(today_clf, "shades_of_grey", "colour_texture")
+    res["calibrated_default"] = calibrated(new_clf, wb, fs)
+    res["diagnosis"] = diagnosis(today_clf, "shades_of_grey", "colour_texture")
+    res["colour_table"] = colour_table("shades_of_grey")
+    picture()
+    if args.ship:
+        res["shipped"] = ship(default, args.copies, args.ship_kinds.split(","))
+        res["command_s"] = time_command(wb)
+    (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
+    md = markdown(res)
+    print(md)
+    if not args.no_results:
+        from results_md import update_section
+
+        update_section("Ripeness under LED grow light", md)
+
+
+if __name__ == "__main__":
+    main()
