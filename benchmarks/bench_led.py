@@ -72,13 +72,18 @@ VAL = {"laboro_val": (_src("laboro-tomato/train"), "val", False), "okng_val": (_
 GROWER = (_src(CALIB), "all", False)
 
 
+def _cache_path(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str, copies: int) -> Path:
+    src, split, ok_ng = spec
+    key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies])
+    return CACHE / f"{name}__{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
+
+
 def crops(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str = "none", copies: int = 0,
           refresh: bool = False) -> CropSet:
     """Features (``colour_chroma_texture``) of one crop set, cached; ``sources[0]['copy']`` gives
     each crop's copy (0 = the photo as it is, 1.. = under a random narrow-band LED light)."""
     src, split, ok_ng = spec
-    key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies])
-    path = CACHE / f"{name}__{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
+    path = _cache_path(name, spec, white_balance, light, copies)
     if path.is_file() and not refresh:
         z = np.load(path, allow_pickle=False)
         return CropSet({ALL: z["X"]}, z["y"], list(z["groups"]), None, 0, [{"copy": z["copy"]}], {ALL: float(z["seconds"])},
@@ -101,7 +106,9 @@ def crops(name: str, spec: tuple[Source, str, bool], white_balance: str, light: 
 def training(white_balance: str, copies: int, cached_copies: int, feature_set: str) -> tuple[np.ndarray, ...]:
     Xs, ys, ds = [], [], []
     for name, spec in TRAIN.items():
-        cs = crops(name, spec, white_balance, "none", cached_copies)
+        # without LED copies, a cache made without them will do (it is the copy-0 part of one made with them)
+        cc = 0 if copies == 0 and not _cache_path(name, spec, white_balance, "none", cached_copies).is_file() else cached_copies
+        cs = crops(name, spec, white_balance, "none", cc)
         keep = cs.sources[0]["copy"] <= copies
         Xs.append(cs.features[ALL][keep][:, columns(feature_set)])
         ys.append(cs.y[keep])
@@ -352,10 +359,16 @@ def markdown(res: dict) -> str:
         "| model | data | exact | red/green | green called ripe or half-ripe | green called ripe | confusion |",
         "|---|---|---|---|---|---|---|",
     ]
-    for label, g, data in (("shipped before (`lr-colour_texture-shades_of_grey`)", today["val"]["grower_look"], "8 photos (a look)"),
-                           (f"shipped now (`{new['name']}`)", new["val"]["grower_look"], "8 photos (a look)"),
-                           ("before, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out"),
-                           ("now, `--calibrate` on the 8 photos", res["calibrated_default"], "leave-one-photo-out")):
+    rows = [(f"shipped default `ripeness_lr.npz` (`{today['name']}`), no calibration", today["val"]["grower_look"], "8 photos (a look)"),
+            ("the same, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out")]
+    if res["default"]["recipe"] != ["colour_texture", "shades_of_grey", 0]:
+        rows += [(f"new recipe (`{new['name']}`, {new['recipe'][2]} LED copies), no calibration", new["val"]["grower_look"], "8 photos (a look)"),
+                 ("the same, `--calibrate` on the 8 photos", res["calibrated_default"], "leave-one-photo-out")]
+    if res.get("also"):
+        a = res["also"]
+        rows += [(f"recipe `{a['name']}` ({a['recipe'][2]} LED copies; not shipped), no calibration", a["val"]["grower_look"], "8 photos (a look)"),
+                 ("the same, `--calibrate` on the 8 photos", a["calibrated"], "leave-one-photo-out")]
+    for label, g, data in rows:
         lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
                      f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
     cd = res["calibrated_default"]
@@ -368,7 +381,9 @@ def markdown(res: dict) -> str:
               "red/green under the narrow-band LED, OK/NG val accuracy; then the grower's look):", "",
               "| features | white balance | LED copies | Laboro | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in res["runs"]:
+    shipped_row = {"features": "shipped `ripeness_lr.npz`", "white_balance": "shades_of_grey", "copies": 0,
+                   "bytes": res["today"].get("bytes", "-"), "val": today["val"]}
+    for r in [shipped_row] + res["runs"]:
         v = r["val"]
         g = v["grower_look"]
         lines.append(f"| {r['features']} | {r['white_balance']} | {r['copies']} | {v['laboro_val_none']['accuracy']:.3f} | "
@@ -420,20 +435,40 @@ def main() -> None:
     ap.add_argument("--ship", action="store_true", help="write src/p2ag/models/ripeness_{kind}.npz with --default")
     ap.add_argument("--ship-kinds", default="lr,svm,knn")
     ap.add_argument("--no-results", action="store_true")
+    ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved runs/led/bench_led.json")
+    ap.add_argument("--also-calibrate", help="FEATURES:WB:COPIES: one more base recipe to calibrate (nested leave-one-photo-out); "
+                    "its scores go to runs/led/also_calibrated.json and into the section")
     args = ap.parse_args()
+    also = CACHE / "also_calibrated.json"
+    if args.also_calibrate:
+        fs, wb, c = args.also_calibrate.split(":")
+        base, _ = fit("lr", wb, int(c), args.copies, fs)
+        also.write_text(json.dumps({"name": base.name, "recipe": [fs, wb, int(c)], "val": val_scores(base, wb, fs),
+                                    "calibrated": calibrated(base, wb, fs)}))
+        print(also.read_text())
+        return
+    if args.from_json:
+        from results_md import update_section
+
+        res = json.loads(args.from_json.read_text())
+        if also.is_file():
+            res["also"] = json.loads(also.read_text())
+        update_section("Ripeness under LED grow light", markdown(res))
+        return
     wbs = args.white_balances.split(",")
-    for wb in wbs:  # fill the cache
-        crops("grower", GROWER, wb)
-        for light in ("none", "narrow_band_led", "led_purple"):
-            crops("laboro_val", VAL["laboro_val"], wb, light)
-        crops("okng_val", VAL["okng_val"], wb)
-        for name, spec in TRAIN.items():
-            crops(name, spec, wb, "none", args.copies)
     if args.recipes:
         recipes = [(r.split(":")[0], r.split(":")[1], int(r.split(":")[2])) for r in args.recipes.split(",")]
     else:
         recipes = [(fs, wb, c) for fs in ("colour_texture", "chroma_texture", "colour_chroma_texture") for wb in wbs
                    for c in (0, args.copies)]
+    for wb in sorted({r[1] for r in recipes} | {"shades_of_grey"}):  # fill the cache
+        crops("grower", GROWER, wb)
+        for light in ("none", "narrow_band_led", "led_purple"):
+            crops("laboro_val", VAL["laboro_val"], wb, light)
+        crops("okng_val", VAL["okng_val"], wb)
+        with_copies = any(r[1] == wb and r[2] > 0 for r in recipes)
+        for name, spec in TRAIN.items():
+            crops(name, spec, wb, "none", args.copies if with_copies else 0)
     res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"), "runs": compare(recipes, args.copies,
                                                                                                        args.kinds.split(","))}
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
@@ -441,12 +476,18 @@ def main() -> None:
         return
     fs, wb, c = args.default.split(":")
     default = (fs, wb, int(c))
-    today_clf, _ = fit("lr", "shades_of_grey", 0, args.copies, "colour_texture")  # the recipe shipped before
+    from p2ag.classification import RipenessClassifier, shipped_model_path
+
+    today_clf = RipenessClassifier.load(shipped_model_path("lr"))  # the LR shipped when this runs (before --ship)
+    if (today_clf.feature_set, today_clf.white_balance) != ("colour_texture", "shades_of_grey"):
+        raise SystemExit(f"expected the shipped LR to be colour_texture / shades_of_grey, it is {today_clf.name}")
     new_clf, _ = fit("lr", wb, int(c), args.copies, fs)
-    res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, "shades_of_grey", "colour_texture")}
+    res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, "shades_of_grey", "colour_texture"),
+                    "bytes": today_clf.path.stat().st_size}
     res["default"] = {"name": new_clf.name, "recipe": list(default), "val": val_scores(new_clf, wb, fs)}
     res["calibrated_today"] = calibrated(today_clf, "shades_of_grey", "colour_texture")
-    res["calibrated_default"] = calibrated(new_clf, wb, fs)
+    same = default == ("colour_texture", "shades_of_grey", 0)
+    res["calibrated_default"] = res["calibrated_today"] if same else calibrated(new_clf, wb, fs)
     res["diagnosis"] = diagnosis(today_clf, "shades_of_grey", "colour_texture")
     res["colour_table"] = colour_table("shades_of_grey")
     picture()

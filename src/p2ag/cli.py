@@ -268,7 +268,7 @@ def train_classifier(
     data: list[str] = typer.Option([], "--data", help="Training data COCO_JSON:IMAGE_DIR (masks or boxes), repeatable; --split selects its photos."),
     data_whole: list[str] = typer.Option([], "--data-whole", help="Training data COCO_JSON:IMAGE_DIR used whole whatever --split says (train-only sets such as laboro extra-640), repeatable."),
     model: str = typer.Option("lr", "--model", help="Classifier: 'lr' (logistic regression, the default), 'svm' (RBF) or 'knn'."),
-    features: str = typer.Option("colour_texture", "--features", help="Feature set: 'colour_texture' (colour statistics plus texture in the mask), 'colour' (HSV/Lab statistics only) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
+    features: str = typer.Option("colour_texture", "--features", help="Feature set: 'colour_texture' (colour statistics plus texture in the mask), 'chroma_texture' (light-strength invariant log(R/G), log(B/G) chromaticity plus texture), 'colour_chroma_texture' (all three), 'colour' (HSV/Lab statistics only) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
     split: str = typer.Option("train", "--split", help="'train' (the project's fixed train split: laboro_split / okng_split), 'val', or 'all' photos."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
