@@ -294,7 +294,7 @@ def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN00
     standardised feature's distance from the Laboro val green crops' mean), with their z-scores."""
     from p2ag.classification.features import AB_BINS, HUE_BINS, QUANTILES, SAT_BINS, VAL_BINS
 
-    names = ([f"hue bin {i} ({10 * i}-{10 * i + 10} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
+    names = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
              + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
              + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
              + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
@@ -371,12 +371,28 @@ def markdown(res: dict) -> str:
     for label, g, data in rows:
         lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
                      f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
+    base_lab, base_ok = today["val"]["laboro_val_none"]["accuracy"], today["val"]["okng_val"]["accuracy"]
+    losses = [base_lab - r["val"]["laboro_val_none"]["accuracy"] for r in res["runs"] if r["copies"] > 0 or r["white_balance"] == "leaf"]
+    keep = [r for r in res["runs"] if r["val"]["laboro_val_none"]["accuracy"] >= base_lab - 0.01
+            and r["val"]["okng_val"]["accuracy"] >= base_ok - 0.01]
+    lines += ["", f"**What was shipped.** The shipped LR scores {base_lab:.3f} on Laboro val and {base_ok:.3f} on OK/NG val (tuning"
+              " data). Of the recipes below, those within a point of both: "
+              + (", ".join(f"{r['features']} / {r['white_balance']} / {r['copies']} copies (simulated narrow-band LED red/green "
+                           f"{r['val']['laboro_val_narrow_band_led']['red_green']:.3f})" for r in keep) or "none")
+              + f"; the shipped LR's simulated narrow-band LED red/green is {today['val']['laboro_val_narrow_band_led']['red_green']:.3f}."
+              f" The recipes with LED copies or the `leaf` white balance lose {100 * min(losses):.1f}-{100 * max(losses):.1f}"
+              " points on Laboro val; a recipe that stays within a point and gains under the simulated light but does worse"
+              " on the look at the 8 real photos (here chroma_texture, shades_of_grey, no copies) means the simulated light does not predict"
+              " this real light well enough to choose by (the colour table below shows why). So the shipped models were not"
+              " changed; the recipes can be trained with `p2ag train classifier --features ... --white-balance ..."
+              " --illuminant-copies N --narrow-band-share 1`."]
     cd = res["calibrated_default"]
     lines += ["", f"Calibration strengths chosen per left-out photo (inner cross-validation): "
               + ", ".join(f"{k} {v:g}" for k, v in cd["strengths"].items())
               + f"; on all 8 photos: {cd['strength_all_photos']:g}. CPU time of one calibration's strength search and fit"
-              f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s; "
-              f"the whole command: {res.get('command_s', '?')} s wall (features included, on the loaded machine).", ""]
+              f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s"
+              + (f"; the whole command: {res['command_s']} s wall (features included, on the loaded machine)." if res.get("command_s")
+                 else "."), ""]
     lines += ["**Tuning figures** (LR; Laboro val accuracy untouched / under the simulated narrow-band LED / under `led_purple`,",
               "red/green under the narrow-band LED, OK/NG val accuracy; then the grower's look):", "",
               "| features | white balance | LED copies | Laboro | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
@@ -397,6 +413,15 @@ def markdown(res: dict) -> str:
               "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
     for t in d["top"]:
         lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
+    lines += ["", "Reading: under this light a green fruit, white-balanced, is a pale lavender-grey (picture below). Its pixels"
+              " land in hue bins (blue, violet, magenta) and Lab a-b cells (a little red, a little blue) that Laboro fruit"
+              " almost never reach, so the standardiser, fitted on Laboro, puts them tens of standard deviations out, and"
+              " the LR's weights on those nearly unused features, never constrained by data, decide the class. It is an"
+              " extrapolation, not a colour the model learnt as ripe. Calibration on the grower's crops cannot pull those"
+              " weights far enough without unlearning the rest (the calibrated row of the shipped model). The log-ratio"
+              " table below shows what does carry over: green fruit's log(R/G) after the white balance is close to"
+              " Laboro's, and relative to the photo's own foliage both log ratios of green and red fruit are close to"
+              " Laboro's under white light; what the shades-of-grey balance leaves is a blue excess over the whole photo."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
               "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
               "photo, median over photos). Picture: [docs/images/led_simulated_vs_real.jpg](images/led_simulated_vs_real.jpg)",
