@@ -60,6 +60,33 @@ _BAG_OPTIONS = {
 }
 
 
+_FOLIAGE_HELP = ("How crowded the simulated plants are: 'sparse' (deleafed for the robot), 'normal' (the default; the plants "
+                 "of every earlier figure) or 'dense' (larger and more leaves, leaves in front of the trusses, trusses that "
+                 "touch: an unpruned crop); docs/SIMULATOR.md.")
+_VIEWPOINTS_HELP = ("Where the camera looks from: 'quarter-sphere' (the paper's four fixed views, the default), 'sphere8' (eight "
+                    "fixed views), 'random8' (the four, then random reachable poses) or 'nbv' (the four, then next-best views "
+                    "planned on an occupancy grid from the depth images, until the expected gain is small or --max-views).")
+_MAX_VIEWS_HELP = "Most views per look of random8 and nbv (default 8); shortens the fixed sources."
+
+
+def _foliage(text: str) -> str:
+    from p2ag.sim.plant import FOLIAGE_LEVELS
+
+    if text not in FOLIAGE_LEVELS:
+        raise InputError(f"--foliage must be one of {', '.join(FOLIAGE_LEVELS)}, got {text!r}")
+    return text
+
+
+def _viewpoint_source(text: str, max_views: Optional[int]) -> str:
+    from p2ag.harvest.viewpoints import VIEWPOINT_SOURCES
+
+    if text not in VIEWPOINT_SOURCES:
+        raise InputError(f"--viewpoints must be one of {', '.join(VIEWPOINT_SOURCES)}, got {text!r}")
+    if max_views is not None and max_views < 1:
+        raise InputError(f"--max-views must be at least 1, got {max_views}")
+    return text
+
+
 # ----------------------------------------------------------------------------- run
 @app.command()
 def run(
@@ -110,11 +137,14 @@ def plan(
     base_frame: Optional[str] = _BAG_OPTIONS["base_frame"],
     max_dt: Optional[float] = _BAG_OPTIONS["max_dt"],
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd): each view under its camera pose, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
+    viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help="Which recorded views to use: 'quarter-sphere' (all of them, in order: the default), 'random8' (the first, then random others) or 'nbv' (the first, then the recorded view of the largest expected gain, until it is small or --max-views); 'sphere8' needs an arm."),
+    max_views: Optional[int] = typer.Option(None, "--max-views", help="Most recorded views to use (random8, nbv; default: all)."),
 ) -> None:
     """Map the plant from recorded views and decide which fruit to pick: one perception cycle of the paper, no arm."""
     from p2ag.harvest.plan import parse_views, run_plan
 
     run_plan(frames, out, segmenter=segmenter, pick_model=pick_model, views=parse_views(views), model_path=model,
+             viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views,
              classifier_path=classifier, threads=threads, log=_stderr, bag=bag, rerun_path=rerun, rgb_topic=rgb_topic,
              depth_topic=depth_topic, camera_info_topic=camera_info_topic, base_frame=base_frame, max_dt_s=max_dt)
 
@@ -155,11 +185,15 @@ def demo(
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the simulated camera: ideal, noisy or stereo."),
     perception: str = typer.Option("auto", "--perception", help="'pipeline' (default segmenter + classifier), 'gt' (the renderer's masks and true labels) or 'auto' (pipeline once the YOLACT model and the classifier are shipped, else gt)."),
     rerun: Optional[Path] = typer.Option(None, "--rerun", help="Also write a rerun 3D recording (FILE.rrd) of every cycle: the views under their camera poses, the map's fruits, the plan's poses. Open it with `rerun FILE.rrd`."),
+    foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
+    viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help=_VIEWPOINTS_HELP),
+    max_views: Optional[int] = typer.Option(None, "--max-views", help=_MAX_VIEWS_HELP),
 ) -> None:
     """Run the whole pipeline on a simulated plant: four views, map, plan and harvest; writes results and pictures."""
     from p2ag.demo import run_demo
 
-    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun)
+    run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun, foliage=_foliage(foliage),
+             viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views)
 
 
 # ----------------------------------------------------------------------------- simulate
@@ -179,13 +213,15 @@ def simulate(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out if it exists and is not empty."),
     bag: Optional[Path] = typer.Option(None, "--bag", help="Also (or instead of --out) write the views as a new ROS 2 bag folder (MCAP) with RealSense topics (/camera/color/image_raw, /camera/aligned_depth_to_color/image_raw, /camera/color/camera_info) and the arm's /tf, /tf_static; one view a second."),
     light_colours: bool = typer.Option(False, "--light-colours", help="Light each plant's scene with a random colour and intensity (white, warm, cool, LED magenta or pink grow light; recorded in ground_truth.json plants[].lighting), for robustness training data."),
+    foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from p2ag.sim.dataset import write_dataset, write_dataset_bag
 
     options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
-                   radius=radius, camera_effects=camera_effects, overwrite=overwrite, light_colours=light_colours)
+                   radius=radius, camera_effects=camera_effects, overwrite=overwrite, light_colours=light_colours,
+                   foliage=_foliage(foliage))
     if out is None and bag is None:
         raise InputError("give --out DIR (a frame folder), --bag DIR (a ROS 2 bag) or both")
     if bag is not None:
@@ -319,6 +355,9 @@ def eval_harvest(
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="Also run the direct baseline (one look from the centre, nearest fruit labelled ripe)."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier for the pipeline perception instead of the one calibrated for the simulated camera (src/p2ag/models/ripeness_simcam_lr.npz, else the shipped default)."),
     pick_threshold: Optional[float] = typer.Option(None, "--pick-threshold", help="Pick probability below which the answer is \"no pick\" (default: the pick model's own threshold)."),
+    foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
+    viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help=_VIEWPOINTS_HELP),
+    max_views: Optional[int] = typer.Option(None, "--max-views", help=_MAX_VIEWS_HELP),
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -329,7 +368,8 @@ def eval_harvest(
     mode = _depth_mode(depth)
     if perception not in ("pipeline", "gt"):
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
-    rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline, classifier=classifier, threshold=pick_threshold)
+    rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline, classifier=classifier, threshold=pick_threshold,
+                           foliage=_foliage(foliage), viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views)
     h = rep["harvest"]
     _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['picked_ripe_reachable']}/{rep['ripe_reachable']} ripe reachable fruit "
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")
@@ -392,6 +432,7 @@ def bench(
     seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="First plant seed."),
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the saved frames: ideal, noisy or stereo."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
+    foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision) on saved simulated frames."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -400,7 +441,7 @@ def bench(
     mode = _depth_mode(depth)
     if plants < 1 or repeats < 1:
         raise InputError("--plants and --repeats must be at least 1")
-    rep = run_bench(out, plants, repeats, seed, mode, threads)
+    rep = run_bench(out, plants, repeats, seed, mode, threads, foliage=_foliage(foliage))
     _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median ({rep['segmenter']}) -> {out}")
 
 

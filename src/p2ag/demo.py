@@ -35,7 +35,8 @@ from p2ag.sim.scene import SimWorld
 
 
 def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: str = "auto",
-             rerun_path: Path | None = None) -> dict[str, Any]:
+             rerun_path: Path | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
+             max_views: int | None = None) -> dict[str, Any]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out must be a folder", out)
@@ -54,8 +55,8 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
     pipe = sim_pipeline() if perception == "pipeline" else None
     description = perception_description(perception, pipe)
     model = default_pick_model()
-    cfg = HarvestConfig(depth_mode=depth_mode, max_cycles=8)
-    plant = generate_plant(seed)
+    cfg = HarvestConfig(depth_mode=depth_mode, max_cycles=8, foliage=foliage, viewpoints=viewpoints, max_views=max_views)
+    plant = generate_plant(seed, foliage=foliage)
     first: dict[str, Any] = {}
 
     def on_look(cycle: int, look: Any, choice: Any) -> None:

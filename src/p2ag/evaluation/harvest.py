@@ -28,6 +28,8 @@ from p2ag.harvest.observe import Look, observe_views
 from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
 from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.replay import ReplayRobot
+from p2ag.harvest.viewpoints import make_viewpoint_source
+from p2ag.evaluation.visibility import first_look_record, visibility_blocks
 from p2ag.io.atomic import write_json
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline, load_classifier
@@ -148,6 +150,7 @@ class TrialRecord:
     pick_rows: list[dict[str, Any]] = field(default_factory=list)  # the first decision's rows, for pick-model metrics
     loss_by_fruit: dict[int, str] = field(default_factory=dict)  # ripe reachable fruit not picked -> why (LOSS_REASONS)
     wrong_pick_kinds: list[str] = field(default_factory=list)  # what each wrong pick's target really was (wrong_pick_kind)
+    first_look: dict[str, Any] | None = None  # the first look's views and what they saw of the ripe reachable fruit
 
     @property
     def ripe_reachable_ids(self) -> list[int]:
@@ -163,7 +166,8 @@ class TrialRecord:
                "ripe_left": self.ripe_left, "map": self.map,
                "losses": {k: sum(v == k for v in self.loss_by_fruit.values()) for k in LOSS_REASONS},
                "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())},
-               "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))}}
+               "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))},
+               "first_look": self.first_look}
         if with_pick_rows:
             out["pick_rows"] = self.pick_rows
         return out
@@ -218,6 +222,7 @@ class TrialScorer(LoopListener):
         rec, match = map_record(fruits, [g.center for g in gt], [g.radius for g in gt], [g.cls for g in gt],
                                 [g.id in seen for g in gt])
         self.trial.map = rec
+        self.trial.first_look = first_look_record(self.robot, look, [g.id for g in gt if g.ripe_reachable], look.planned_views)
         dec = choice.decision
         if dec is not None:
             gt_by_idx = {i: gt[j] for i, j, _ in match.pairs}
@@ -319,7 +324,7 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
     cfg = config or HarvestConfig()
     own_world = world is None
     if world is None:
-        world = SimWorld(generate_plant(plant_seed), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
+        world = SimWorld(generate_plant(plant_seed, foliage=cfg.foliage), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
     try:
         robot = SimRobot(world, cfg, seed=plant_seed)
         planner = GraspPlanner(robot.grasp_config)
@@ -333,7 +338,11 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         else:
             raise ValueError(f"mode must be 'map' or 'direct', got {mode!r}")
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
-        loop = HarvestLoop(robot, make_perception(perception, robot, pipeline), policy, vps, max_cycles=cfg.max_cycles,
+        source: Any = vps
+        if mode == "map":
+            source = make_viewpoint_source(cfg.viewpoints, world.plant.centroid_base_m, robot, radius=cfg.view_radius_m,
+                                           max_views=cfg.max_views, seed=plant_seed)
+        loop = HarvestLoop(robot, make_perception(perception, robot, pipeline), policy, source, max_cycles=cfg.max_cycles,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer)
         run = loop.run()
         trial.loss_by_fruit = scorer.losses(run.ended)
@@ -349,12 +358,13 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
 def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
                      pick_model: str | PickModel | None = None, baseline: bool = True,
                      progress: Any | None = None, classifier: Path | None = None,
-                     threshold: float | None = None) -> dict[str, Any]:
+                     threshold: float | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
+                     max_views: int | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
     pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
-    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold)
+    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views)
     t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):
@@ -376,6 +386,9 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "plants": plants,
         "seed": seed,
         "depth": depth_mode,
+        "foliage": foliage,
+        "viewpoints": viewpoints,
+        "max_views": max_views,
         "perception": perception_description(perception, pipe),
         "pick_model_name": model.name,
         "pick_threshold": thr,
@@ -386,6 +399,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                        "positives": int(sum(y)),
                        "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
+        **visibility_blocks([t["first_look"] for t in trials]),
         "cycle_s": {
             "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles]),
             "total_median": _median([c["total_s"] for c in cycles]),
@@ -403,7 +417,8 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
 
 
 def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
-                     baseline: bool = True, classifier: Path | None = None, threshold: float | None = None) -> dict[str, Any]:
+                     baseline: bool = True, classifier: Path | None = None, threshold: float | None = None,
+                     foliage: str = "normal", viewpoints: str = "quarter-sphere", max_views: int | None = None) -> dict[str, Any]:
     """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -418,12 +433,14 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
     with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
         rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
-                               progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold)
+                               progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold,
+                               foliage=foliage, viewpoints=viewpoints, max_views=max_views)
     write_json(out, rep)
     return rep
 
 
-def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2) -> dict[str, Any]:
+def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2,
+              foliage: str = "normal") -> dict[str, Any]:
     """``p2ag bench``: render each plant's four views once, then time the per-view stages, the
     fusion and the decision on those saved frames (replayed through :func:`observe_views`; no
     rendering or physics in the numbers)."""
@@ -435,7 +452,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
     saved = []
     for k in range(plants):
         s = seed + k
-        with SimWorld(generate_plant(s), scene_seed=s) as world:
+        with SimWorld(generate_plant(s, foliage=foliage), scene_seed=s) as world:
             robot = SimRobot(world, cfg, seed=s)
             vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
             frames = []
@@ -473,7 +490,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
         "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning), on saved simulated frames",
         "segmenter": type(pipe.segmenter).__name__,
         "classifier": type(pipe.classifier).__name__ if pipe.classifier is not None else "none",
-        "pick_model": model.name, "depth": depth_mode,
+        "pick_model": model.name, "depth": depth_mode, "foliage": foliage,
         "image_size": list(cfg.image_size), "plants": plants, "repeats": repeats, "threads": threads,
         "stage_ms_median": {k: round(1000 * float(np.median(v)), 2) for k, v in stages.items()},
         "cycle_ms_median": round(1000 * float(np.median(cycles)), 2),

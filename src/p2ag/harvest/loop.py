@@ -24,10 +24,11 @@ from typing import Sequence
 
 import numpy as np
 
-from p2ag.harvest.observe import Look, Perception, observe_views
+from p2ag.harvest.observe import Look, Perception
 from p2ag.harvest.policy import Choice, FailureMemory, Policy
 from p2ag.harvest.records import CycleRecord, PickReport
 from p2ag.harvest.robot import Robot
+from p2ag.harvest.viewpoints import FixedViewpoints, ViewpointSource, observe_source
 from p2ag.mapping.viewpoints import Viewpoint
 
 
@@ -72,11 +73,13 @@ class HarvestRun:
 class HarvestLoop:
     """``HarvestLoop(robot, perception, policy, viewpoints)``: harvest one plant until "no pick".
 
-    ``viewpoints``: where the camera looks from (:func:`p2ag.mapping.viewpoints.quarter_sphere_viewpoints`
-    around the plant, or the recorded views of a replay); the policy's ``views`` pick among them by name.
+    ``viewpoints``: where the camera looks from: a :class:`~p2ag.harvest.viewpoints.ViewpointSource`
+    (fixed views or a next-best-view planner, :func:`~p2ag.harvest.viewpoints.make_viewpoint_source`),
+    or a list of viewpoints (:func:`p2ag.mapping.viewpoints.quarter_sphere_viewpoints` around the plant,
+    or the recorded views of a replay) among which the policy's ``views`` pick by name.
     """
 
-    def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint],
+    def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint] | ViewpointSource,
                  max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
                  listener: LoopListener | None = None):
         if max_cycles < 1:
@@ -84,12 +87,17 @@ class HarvestLoop:
         self.robot = robot
         self.perception = perception
         self.policy = policy
-        self.viewpoints = list(viewpoints)
-        by_name = {v.name: v for v in self.viewpoints}
-        missing = [n for n in policy.views if n not in by_name]
-        if missing:
-            raise ValueError(f"the policy needs views {missing} that are not among the viewpoints {sorted(by_name)}")
-        self.looks = [by_name[n] for n in policy.views]
+        if isinstance(viewpoints, ViewpointSource):
+            self.source: ViewpointSource = viewpoints
+            self.viewpoints = list(viewpoints.viewpoints)
+        else:
+            self.viewpoints = list(viewpoints)
+            by_name = {v.name: v for v in self.viewpoints}
+            missing = [n for n in policy.views if n not in by_name]
+            if missing:
+                raise ValueError(f"the policy needs views {missing} that are not among the viewpoints {sorted(by_name)}")
+            self.source = FixedViewpoints([by_name[n] for n in policy.views], "fixed")
+        self.looks = list(self.source.viewpoints)
         self.view_positions = {v.name: v.eye_base_m for v in self.viewpoints}
         self.max_cycles = int(max_cycles)
         self.max_refusals = int(max_refusals)
@@ -99,7 +107,7 @@ class HarvestLoop:
         self.listener = listener or LoopListener()
 
     def look(self) -> Look:
-        return observe_views(self.robot, self.perception, self.looks, seed=int(self.rng.integers(1 << 31)))
+        return observe_source(self.robot, self.perception, self.source, seed=int(self.rng.integers(1 << 31)))
 
     def decide(self, look: Look) -> tuple[Choice, list[int]]:
         """The policy's choice after ``look``, re-decided while the arm refuses the plan's poses;

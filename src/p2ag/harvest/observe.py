@@ -47,6 +47,33 @@ class Look:
     semantic_map: SemanticMap
     perception_s: float  # perception + fusion (the robot's compute)
     capture_s: float  # moving and capturing (rendering in simulation)
+    planning_s: float = 0.0  # choosing the viewpoints (a next-best-view source; 0 for fixed views)
+    planned_views: int = 0  # views a planner chose after its initial ones
+    planning_cpu_s: float = 0.0  # the same in CPU time of this process (fairer on a shared machine)
+
+
+def capture_view(robot: Robot, perception: Perception, vp: Viewpoint, smap: SemanticMap) -> tuple[ViewCapture, float, float]:
+    """Move to ``vp``, capture, perceive, add to ``smap``: ``(capture, capture_s, perception_s)``."""
+    t0 = time.perf_counter()
+    reached = robot.move_camera(vp.T_base_cam)
+    frame = robot.capture()
+    t1 = time.perf_counter()
+    result = perception.process(frame, view=vp.name)
+    t2 = time.perf_counter()
+    smap.add(vp.name, result.observations, T_base_cam=frame.T_base_cam, camera=frame.camera)
+    t3 = time.perf_counter()
+    timings = {**result.timings_s, "fusion_add": t3 - t2}
+    return ViewCapture(vp.name, frame, result.instances, result.observations, timings, bool(reached)), t1 - t0, t3 - t1
+
+
+def finish_look(captures: list[ViewCapture], smap: SemanticMap, perception_s: float, capture_s: float) -> Look:
+    """The map's final fusion (timed into the last capture's ``fusion``) and the :class:`Look`."""
+    t0 = time.perf_counter()
+    smap.fruits()
+    fusion = time.perf_counter() - t0
+    if captures:
+        captures[-1].timings_s["fusion"] = fusion
+    return Look(captures, smap, perception_s + fusion, capture_s)
 
 
 def observe_views(robot: Robot, perception: Perception, viewpoints: Sequence[Viewpoint], seed: int = 0) -> Look:
@@ -59,21 +86,8 @@ def observe_views(robot: Robot, perception: Perception, viewpoints: Sequence[Vie
     captures: list[ViewCapture] = []
     perception_s = capture_s = 0.0
     for vp in viewpoints:
-        t0 = time.perf_counter()
-        reached = robot.move_camera(vp.T_base_cam)
-        frame = robot.capture()
-        t1 = time.perf_counter()
-        result = perception.process(frame, view=vp.name)
-        t2 = time.perf_counter()
-        smap.add(vp.name, result.observations, T_base_cam=frame.T_base_cam, camera=frame.camera)
-        t3 = time.perf_counter()
-        timings = {**result.timings_s, "fusion_add": t3 - t2}
-        captures.append(ViewCapture(vp.name, frame, result.instances, result.observations, timings, bool(reached)))
-        capture_s += t1 - t0
-        perception_s += t3 - t1
-    t0 = time.perf_counter()
-    smap.fruits()
-    fusion = time.perf_counter() - t0
-    if captures:
-        captures[-1].timings_s["fusion"] = fusion
-    return Look(captures, smap, perception_s + fusion, capture_s)
+        cap, dc, dp = capture_view(robot, perception, vp, smap)
+        captures.append(cap)
+        capture_s += dc
+        perception_s += dp
+    return finish_look(captures, smap, perception_s, capture_s)

@@ -20,6 +20,7 @@ from p2ag.harvest.observe import Look
 from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.harvest.policy import MapPolicy
 from p2ag.harvest.replay import ReplayRobot
+from p2ag.harvest.viewpoints import recorded_source
 from p2ag.io.atomic import write_image, write_json
 from p2ag.io.overlay import draw_overlay
 from p2ag.io.rerun_log import check_rrd_path
@@ -28,10 +29,13 @@ from p2ag.pipeline import FrameResult, Pipeline, check_input_options
 from p2ag.types import HarvestPlan
 
 
-def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, model: PickModel, seed: int = 0) -> tuple[Look, HarvestPlan]:
-    """The look and the decision of one cycle on a replayed recording: ``(look, plan)``."""
+def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, model: PickModel, seed: int = 0, viewpoints: str = "quarter-sphere",
+                  max_views: int | None = None) -> tuple[Look, HarvestPlan]:
+    """The look and the decision of one cycle on a replayed recording: ``(look, plan)``; ``viewpoints``
+    picks among the recorded views (:func:`~p2ag.harvest.viewpoints.recorded_source`)."""
     policy = MapPolicy(model, GraspPlanner(robot.grasp_config), views=robot.view_names)
-    loop = HarvestLoop(robot, pipeline, policy, robot.viewpoints(), max_cycles=1, seed=seed)
+    source = recorded_source(viewpoints, robot.viewpoints(), max_views, seed=seed)
+    loop = HarvestLoop(robot, pipeline, policy, source, max_cycles=1, seed=seed)
     look = loop.look()
     choice, _refused = loop.decide(look)
     return look, choice.plan
@@ -72,7 +76,8 @@ def open_recording(frames_dir: Path | None = None, bag: Path | None = None, view
 def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pick_model: str | None = None,
              views: Sequence[str] | None = None, model_path: Path | None = None, classifier_path: Path | None = None,
              threads: int = 2, log: Callable[[str], None] | None = None, bag: Path | None = None,
-             rerun_path: Path | None = None, **bag_options) -> HarvestPlan:
+             rerun_path: Path | None = None, viewpoints: str = "quarter-sphere", max_views: int | None = None,
+             **bag_options) -> HarvestPlan:
     """``p2ag plan``: every input is checked before anything is written."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -82,13 +87,14 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
     robot = open_recording(frames_dir, bag, views, **bag_options)
     model = resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
     pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
-    look, plan = plan_recorded(robot, pipeline, model)
+    recorded_source(viewpoints, robot.viewpoints(), max_views)  # a bad choice fails before anything is written
+    look, plan = plan_recorded(robot, pipeline, model, viewpoints=viewpoints, max_views=max_views)
     out_dir.mkdir(parents=True, exist_ok=True)
     for cap in look.captures:
         write_json(out_dir / f"{cap.name}.json", FrameResult(cap.frame, cap.instances, cap.observations).to_json())
         write_image(out_dir / f"{cap.name}_overlay.png", draw_overlay(cap.frame.rgb, cap.observations, cap.instances.masks))
     write_cycle_outputs(out_dir, look, plan, {"pick_model": model.name, "perception": pipeline.description,
-                                              "views": list(robot.view_names)})
+                                              "views": [c.name for c in look.captures], "viewpoints": viewpoints})
     if rerun_path is not None:
         with CycleRecording(rerun_path) as rec:
             rec.log(0, look, plan)

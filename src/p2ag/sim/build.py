@@ -41,6 +41,8 @@ _ALT_QPOS = np.array([-0.45, 1.1, 2.28, 2.91, -1.12, 0.0])
 FRUIT_GROUP = 2
 # Camera offset on the tool: above the approach axis so the fingers stay out of view.
 CAMERA_OFFSET_TOOL = np.array([0.0, -0.075, 0.03])
+#: The grasp site (between the finger pads) in the tool frame; it has the tool's axes, as the camera does.
+GRASP_SITE_TOOL = np.array([0.0, 0.0, 0.085])
 
 
 # ----------------------------------------------------------------------------- building
@@ -179,7 +181,7 @@ def _add_robot(spec) -> None:
         a.forcelimited = 1
     s = tool.add_site()
     s.name = "grasp_site"
-    s.pos = [0, 0, 0.085]
+    s.pos = GRASP_SITE_TOOL
     cv = tool.add_site()
     cv.name = "camera_cv"
     cv.pos = CAMERA_OFFSET_TOOL
@@ -273,7 +275,7 @@ def _add_greenhouse(spec, rng: np.random.Generator, plant: PlantSpec, neighbours
         for dx, dys in ((0.0, (-0.5, 0.5, -1.0, 1.0)), (1.6, (-0.75, -0.25, 0.25, 0.75))):
             for dy in dys:
                 nb = generate_plant(int(rng.integers(0, 2**31)), base_m=plant.base_m + np.array([dx, dy + rng.normal(0, 0.04), 0]),
-                                    n_trusses=(0, 0), towards_robot_deg=180.0)
+                                    n_trusses=(0, 0), towards_robot_deg=180.0, foliage=plant.foliage)
                 body = wb.add_body()
                 body.name = f"neighbour_{k}"
                 _add_plant_geometry(spec, body, nb, f"nb{k}_", n_leaf_textures=3, with_trusses=False, leaflet_grid=(5, 3))

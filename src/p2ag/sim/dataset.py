@@ -102,6 +102,7 @@ def write_dataset(
     overwrite: bool = False,
     progress: bool = True,
     light_colours: bool = False,
+    foliage: str = "normal",
 ) -> DatasetSummary:
     """Simulate ``plants`` plants from ``seed`` and write them as a frame folder at ``out``.
     ``light_colours`` lights each plant's scene with a random colour and intensity (see
@@ -121,7 +122,7 @@ def write_dataset(
         raise InputError(f"cannot create the output folder here: {exc.strerror or exc}", parent) from None
     try:
         summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
-                         camera_effects, progress, light_colours)
+                         camera_effects, progress, light_colours, foliage)
         if out.is_dir() and any(out.iterdir()) and not overwrite:  # another simulate finished meanwhile
             raise InputError("was written by another run while this one rendered; choose a new folder or pass --overwrite", out)
         if out.exists():
@@ -206,7 +207,7 @@ def plant_seeds(seed: int, index: int) -> tuple[int, int, int]:
 
 def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plant: int | None, depth: str,
            width: int, height: int, fov_deg: float, radius: float, neighbours: bool, camera_effects: bool,
-           progress: bool, light_colours: bool = False) -> DatasetSummary:
+           progress: bool, light_colours: bool = False, foliage: str = "normal") -> DatasetSummary:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from p2ag.io.atomic import write_image, write_json
@@ -239,7 +240,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
         task = bar.add_task("views", total=n_plants * k)
         for pi in range(n_plants):
             plant_seed, scene_seed, view_seed = plant_seeds(seed, pi)
-            plant = generate_plant(plant_seed, first_fruit_id=next_fruit_id)
+            plant = generate_plant(plant_seed, first_fruit_id=next_fruit_id, foliage=foliage)
             if next_fruit_id + len(plant.fruits) > 65535:
                 raise InputError(f"--plants {n_plants}: more than 65535 fruit do not fit the uint16 masks; write fewer plants per folder")
             next_fruit_id += len(plant.fruits)

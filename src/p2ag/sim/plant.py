@@ -51,6 +51,47 @@ ALBEDO_HUE_OFFSET = {"ripe": 1.0, "half_ripe": 4.5, "unripe": 0.0}
 DIAMETER_RANGE_M = {"normal": (0.055, 0.090), "cherry": (0.018, 0.035)}
 
 
+@dataclass(frozen=True)
+class Foliage:
+    """How crowded a plant is (``--foliage``): multipliers and counts on the generator's draws.
+
+    ``normal`` is the plant as it always was (every multiplier 1, nothing added; the same seed
+    gives the same plant, bit for bit); ``dense`` is a crop nobody pruned for the robot: larger
+    leaflets and more of them, a leaf kept on every truss node, trusses nearer each other and
+    turned towards the robot (clusters in front of clusters), more fruit per truss, and extra
+    leaflets hung in front of the trusses; ``sparse`` is a crop deleafed for the robot.
+    """
+
+    name: str = "normal"
+    leaf_size: float = 1.0  # leaflet length multiplier
+    extra_leaflet_pairs: int = 0  # added to the 3-5 pairs of every compound leaf
+    truss_leaf_skip: float = 0.4  # probability that a truss node carries no leaf
+    node_spacing: float = 1.0  # multiplier on the 6-10 cm between nodes
+    truss_spread: float = 1.0  # multiplier on the trusses' azimuth spread around the robot direction
+    n_trusses: tuple[int, int] = (2, 4)
+    extra_fruit: int = 0  # added to the most fruit a truss can carry
+    front_leaflets: tuple[int, int] = (0, 0)  # leaflets hung between each truss and the robot (min, max)
+    front_offset_m: tuple[float, float] = (0.05, 0.1)  # how far in front of the cluster they hang
+
+
+FOLIAGE = {
+    "sparse": Foliage("sparse", leaf_size=0.75, extra_leaflet_pairs=-1, truss_leaf_skip=0.8),
+    "normal": Foliage(),
+    "dense": Foliage("dense", leaf_size=1.35, extra_leaflet_pairs=2, truss_leaf_skip=0.0, node_spacing=0.75,
+                     truss_spread=0.45, n_trusses=(3, 5), extra_fruit=2, front_leaflets=(3, 6)),
+}
+FOLIAGE_LEVELS = tuple(FOLIAGE)
+
+
+def foliage_of(level: "str | Foliage") -> Foliage:
+    """The :class:`Foliage` of a level name (``sparse``, ``normal``, ``dense``) or the object itself."""
+    if isinstance(level, Foliage):
+        return level
+    if level not in FOLIAGE:
+        raise ValueError(f"foliage must be one of {', '.join(FOLIAGE_LEVELS)}, got {level!r}")
+    return FOLIAGE[level]
+
+
 def hsv_cv_to_rgb(h: float, s: float, v: float) -> np.ndarray:
     """OpenCV-scale HSV (H [0,180), S, V [0,255]) to RGB floats in [0, 1]."""
     return np.array(colorsys.hsv_to_rgb((h % 180.0) / 180.0, min(max(s, 0.0), 255.0) / 255.0, min(max(v, 0.0), 255.0) / 255.0))
@@ -134,6 +175,7 @@ class PlantSpec:
     fruits: list[FruitSpec]
     stem_rgba: np.ndarray
     leaf_rgba: np.ndarray
+    foliage: str = "normal"  # the level it was made with (Foliage.name)
 
     @property
     def centroid_base_m(self) -> np.ndarray:
@@ -175,9 +217,10 @@ def generate_plant(
     variety: str | None = None,
     first_fruit_id: int = 1,
     fruit_zone_z: tuple[float, float] = (-0.15, 0.45),
-    n_trusses: tuple[int, int] = (2, 4),
+    n_trusses: tuple[int, int] | None = None,
     rotten_probability: float = 0.08,
     towards_robot_deg: float = 180.0,
+    foliage: "str | Foliage" = "normal",
 ) -> PlantSpec:
     """Draw one plant from ``seed`` (the same seed gives the same plant).
 
@@ -185,7 +228,12 @@ def generate_plant(
     ``normal`` or ``cherry`` (default: drawn, 65 % normal); fruit ids run from
     ``first_fruit_id``; trusses hang in ``fruit_zone_z`` (base-frame heights) and face the
     robot (``towards_robot_deg``: azimuth of the robot seen from the plant, 180 = -x).
+    ``foliage`` (a :data:`FOLIAGE` level or a :class:`Foliage`) sets how crowded the plant is;
+    ``n_trusses`` overrides the level's range of trusses.
     """
+    fol = foliage_of(foliage)
+    if n_trusses is None:
+        n_trusses = fol.n_trusses
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7A3C]))
     base = np.asarray(base_m, dtype=np.float64).reshape(3)
     if variety is None:
@@ -208,7 +256,7 @@ def generate_plant(
     s = (fruit_zone_z[0] - 0.15 - base[2]) / (top_z - base[2])
     while s < 0.98:
         nodes.append(_polyline_point(stem, max(s, 0.02)))
-        s += rng.uniform(0.06, 0.1) / stem_len
+        s += rng.uniform(0.06, 0.1) * fol.node_spacing / stem_len
     nodes_arr = np.array(nodes)
 
     toward = math.radians(towards_robot_deg)
@@ -228,7 +276,7 @@ def generate_plant(
     next_id = int(first_fruit_id)
     for t_idx, node in enumerate(truss_nodes):
         n0 = nodes_arr[node]
-        az = toward + rng.uniform(-1.1, 1.1)
+        az = toward + rng.uniform(-1.1, 1.1) * fol.truss_spread
         d = np.array([math.cos(az), math.sin(az), 0.0])
         length = rng.uniform(0.10, 0.17) if variety == "normal" else rng.uniform(0.12, 0.2)
         m = 7
@@ -240,7 +288,7 @@ def generate_plant(
         # maturity: lower trusses riper; fruit nearer the stem riper than distal ones
         maturity = np.clip(1.0 - (n0[2] - fruit_zone_z[0]) / (fruit_zone_z[1] - fruit_zone_z[0] + 1e-9), 0, 1)
         maturity = float(np.clip(maturity + rng.normal(0, 0.3), 0, 1))
-        n_fruit = int(rng.integers(2, 9)) if variety == "cherry" else int(rng.integers(2, 7))
+        n_fruit = int(rng.integers(2, 9 + fol.extra_fruit)) if variety == "cherry" else int(rng.integers(2, 7 + fol.extra_fruit))
         dmin, dmax = DIAMETER_RANGE_M[variety]
         mean_d = rng.uniform(dmin + 0.2 * (dmax - dmin), dmax - 0.15 * (dmax - dmin))
         for j in range(n_fruit):
@@ -287,7 +335,7 @@ def generate_plant(
     # ---- compound leaves on every node that is not a truss (and a few that are)
     leaves: list[Leaf] = []
     for i, n0 in enumerate(nodes_arr):
-        if i in truss_nodes and rng.random() < 0.4:
+        if i in truss_nodes and rng.random() < fol.truss_leaf_skip:
             continue
         az = phyllo + i * math.radians(137.5)
         d = np.array([math.cos(az), math.sin(az), 0.0])
@@ -298,7 +346,7 @@ def generate_plant(
         ts = np.linspace(0, 1, m)
         rachis = n0 + np.outer(ts * length, d) + np.outer(up * ts - droop * ts**2 * length, [0, 0, 1])
         leaf = Leaf(i, rachis)
-        n_pairs = int(rng.integers(3, 6))
+        n_pairs = int(rng.integers(3 + fol.extra_leaflet_pairs, 6 + fol.extra_leaflet_pairs))
         positions = [(0.2 + 0.7 * p / max(n_pairs - 1, 1), side, 1.0) for p in range(n_pairs) for side in (-1, 1)] + [(1.0, 0, 1.0)]
         positions += [(0.2 + 0.7 * (p + 0.5) / max(n_pairs - 1, 1), side, 0.45) for p in range(n_pairs - 1) for side in (-1, 1)]
         size_scale = rng.uniform(0.8, 1.25)
@@ -306,7 +354,7 @@ def generate_plant(
             p = _polyline_point(rachis, min(s_pos, 1.0))
             tangent = _polyline_point(rachis, min(s_pos + 0.02, 1.0)) - _polyline_point(rachis, max(s_pos - 0.02, 0.0))
             tangent /= np.linalg.norm(tangent) + 1e-12
-            half_len = small * size_scale * rng.uniform(0.035, 0.06) * (1.15 if side == 0 else 1.0)
+            half_len = small * size_scale * rng.uniform(0.035, 0.06) * (1.15 if side == 0 else 1.0) * fol.leaf_size
             radii = np.array([half_len, half_len * rng.uniform(0.4, 0.55), 0.0012])
             # leaflet axis: sideways from the rachis (terminal one along it), drooping, rolled
             side_dir = _cross(np.array([0.0, 0.0, 1.0]), tangent)
@@ -325,8 +373,54 @@ def generate_plant(
             col[:3] = np.clip(col[:3] * rng.uniform(0.8, 1.2) + rng.normal(0, 0.02, 3), 0, 1)
             leaf.leaflets.append(Leaflet(center, radii, R, col, int(rng.integers(0, 3))))
         leaves.append(leaf)
+    if fol.front_leaflets[1] > 0:
+        leaves += _front_leaves(seed, fol, nodes_arr, trusses, fruits, toward, leaf_base)
 
     return PlantSpec(
         seed=int(seed), variety=variety, base_m=base, stem_base_m=stem, stem_radius_m=float(stem_radius),
         node_base_m=nodes_arr, leaves=leaves, trusses=trusses, fruits=fruits, stem_rgba=stem_rgba, leaf_rgba=leaf_base,
+        foliage=fol.name,
     )
+
+
+def _front_leaves(seed: int, fol: Foliage, nodes: np.ndarray, trusses: list[Truss], fruits: list[FruitSpec],
+                  toward: float, leaf_base: np.ndarray) -> list[Leaf]:
+    """Leaves that hang between each truss and the robot (``Foliage.front_leaflets``): a rachis from
+    the node above the truss, drooping over the cluster, with broad leaflets facing the robot.
+    Drawn from their own stream of ``seed``, after the plant, so the rest of the plant is unchanged."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7A3C, 0xF0]))
+    by_id = {f.id: f for f in fruits}
+    out: list[Leaf] = []
+    for t in trusses:
+        cl = [by_id[i].center_base_m for i in t.fruit_ids if i in by_id]
+        if not cl:
+            continue
+        c = np.mean(cl, axis=0)
+        node = min(t.node + 1, len(nodes) - 1)
+        n0 = nodes[node]
+        az = math.atan2(c[1] - n0[1], c[0] - n0[0]) + rng.normal(0, 0.25)
+        toward_dir = np.array([math.cos(toward), math.sin(toward), 0.0])
+        front = c + toward_dir * rng.uniform(*fol.front_offset_m) + np.array([0, 0, rng.uniform(-0.01, 0.04)])
+        mid = 0.5 * (n0 + front) + np.array([0, 0, rng.uniform(0.02, 0.06)])
+        ts = np.linspace(0, 1, 8)[:, None]
+        rachis = (1 - ts) ** 2 * n0 + 2 * (1 - ts) * ts * mid + ts**2 * front
+        leaf = Leaf(node, rachis)
+        k = int(rng.integers(fol.front_leaflets[0], fol.front_leaflets[1] + 1))
+        side = np.array([-math.sin(toward), math.cos(toward), 0.0])
+        for _ in range(k):
+            half_len = rng.uniform(0.045, 0.075) * fol.leaf_size
+            radii = np.array([half_len, half_len * rng.uniform(0.45, 0.6), 0.0012])
+            center = front + side * rng.uniform(-0.08, 0.08) + np.array([0, 0, rng.uniform(-0.07, 0.05)]) \
+                + toward_dir * rng.uniform(-0.02, 0.02)
+            # a leaflet hanging down, its face turned to the robot (normal along toward_dir, tilted)
+            ang = rng.uniform(-0.9, 0.9)
+            axis = np.array([0.0, 0.0, -1.0]) * math.cos(ang) + side * math.sin(ang)
+            normal = toward_dir + rng.normal(0, 0.25, 3) * np.array([1, 1, 0.5])
+            normal -= axis * (normal @ axis)
+            normal /= np.linalg.norm(normal) + 1e-12
+            R = np.column_stack([axis, _cross(normal, axis), normal])
+            col = leaf_base.copy()
+            col[:3] = np.clip(col[:3] * rng.uniform(0.8, 1.2) + rng.normal(0, 0.02, 3), 0, 1)
+            leaf.leaflets.append(Leaflet(center, radii, R, col, int(rng.integers(0, 3))))
+        out.append(leaf)
+    return out

@@ -38,7 +38,7 @@ from p2ag.geometry.measure import measure
 from p2ag.harvest.records import PickReport
 from p2ag.models import MODELS_DIR
 from p2ag.pipeline import FrameResult, Pipeline
-from p2ag.sim.build import _ALT_QPOS, GRIPPER_OPEN_M, READY_QPOS
+from p2ag.sim.build import _ALT_QPOS, CAMERA_OFFSET_TOOL, GRASP_SITE_TOOL, GRIPPER_OPEN_M, READY_QPOS
 from p2ag.sim.gl import mujoco
 from p2ag.sim.render import RenderResult
 from p2ag.sim.scene import SimWorld
@@ -74,6 +74,9 @@ class HarvestConfig:
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)
     scene_seed: int | None = None  # default: the plant seed
+    foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
+    viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
+    max_views: int | None = None  # views per look of random8 / nbv (default 8)
 
     @property
     def camera(self) -> CameraIntrinsics:
@@ -285,6 +288,9 @@ class SimRobot:
         self.grasp_config = sim_grasp_config()
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xA11]))
         self.last_pick: PickPhysics | None = None
+        #: the tool (grasp site) in the camera frame: ``T_base_tool = T_base_cam @ T_cam_tool`` (same axes)
+        self.T_cam_tool = np.eye(4)
+        self.T_cam_tool[:3, 3] = GRASP_SITE_TOOL - CAMERA_OFFSET_TOOL
         self._renders: list[tuple[Frame, RenderResult]] = []
 
     # ------------------------------------------------------------------ Robot
