@@ -76,6 +76,9 @@ def cell_row(rep: dict) -> str:
     per_view = views.get("planning_s_per_planned_view_median")
     per_view_cpu = views.get("planning_cpu_s_per_planned_view_median")
     plan = "-" if per_view is None else f"{1000 * per_view:.0f} ({1000 * per_view_cpu:.0f} CPU)"
+    all_cpu = views.get("all_looks_planning_cpu_s_per_planned_view")
+    if all_cpu is not None:
+        plan += f"; all looks {1000 * views['all_looks_planning_s_per_planned_view']:.0f} ({1000 * all_cpu:.0f} CPU)"
     cyc = rep["cycle_s"]["total_median"]
     return (f"| {rep['foliage']} | {VIEWS_LABEL.get(rep['viewpoints'], rep['viewpoints'])} | {views['per_look_mean']} | "
             f"{pct(d['rate'])} ({d['ripe_reachable_detected']} / {d['ripe_reachable']}) | {pct(m['recall'])} | {pct(m['precision'])} | "
@@ -138,8 +141,10 @@ def main() -> int:
                 "2200..2219), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
                 "reachable fruit in at least one view's segmentation (first look). Map recall / precision: the first look's map "
                 "against the truth. Harvest: ripe reachable fruit picked. Cycle: median seconds per cycle (moving, rendering, "
-                "perception, planning, picking). Planning: median milliseconds of next-best-view planning per planned view "
-                "(occupancy-grid integration, gain of every candidate, and the IK reach checks).", "",
+                "perception, planning, picking). Planning: milliseconds of view planning per planned view, wall (CPU of the process): "
+                "the median over the plants' first looks, then over every look of every plant (the IK reach answers are kept "
+                "from one look to the next); it includes the occupancy-grid integration, the gain of every candidate and the IK "
+                "reach checks.", "",
                 "| foliage | views | views per look | detected | map recall | map precision | harvest | wrong picks | cycle s | planning ms / view |",
                 "|---|---|---|---|---|---|---|---|---|---|", *[cell_row(r) for r in reports]]
         if n < 20:

@@ -5,7 +5,10 @@
 - ``sim_quarter_sphere.png``: the four quarter-sphere views (left, centre, right, top) of one
   plant, side by side, with the instance masks outlined;
 - ``sim_depth_modes.png``: one view's RGB and its depth in the three modes (ideal, noisy,
-  stereo), colour-mapped over the same range (black = no reading).
+  stereo), colour-mapped over the same range (black = no reading);
+- ``sim_foliage.png``: one plant (``--foliage-seed``, a tuning plant) at each ``--foliage`` level
+  (rows sparse, normal, dense), seen from the four quarter-sphere views of the harvest (radius
+  0.45 m), instance masks outlined.
 """
 
 from __future__ import annotations
@@ -55,10 +58,35 @@ def colour_depth(d: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return img
 
 
+def foliage_figure(seed: int) -> Path:
+    """``sim_foliage.png`` (see the module doc)."""
+    from p2ag.sim.plant import FOLIAGE_LEVELS
+
+    cam = CameraIntrinsics.from_fov(640, 480, math.radians(58.0))
+    rows = []
+    for level in FOLIAGE_LEVELS:
+        plant = generate_plant(seed, foliage=level)
+        with SimWorld(plant, seed) as world:
+            tiles = []
+            for vp in quarter_sphere_viewpoints(plant.centroid_base_m, radius=0.45):
+                res = world.move_camera_to(vp.T_base_cam)
+                rr = world.render(cam, "ideal")
+                tiles.append(label(outline(rr.rgb, rr.instance_ids), f"{level}: {vp.name}" + ("" if res.ok else " (unreachable)")))
+        rows.append(np.hstack([cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]))
+    path = OUT / "sim_foliage.png"
+    write_image(path, np.vstack(rows))
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=6, help="dataset seed whose first plant is shown (6: a normal-size plant with ripe, half-ripe and unripe fruit)")
+    ap.add_argument("--foliage-seed", type=int, default=2200, help="plant seed of sim_foliage.png (a foliage tuning plant)")
+    ap.add_argument("--only-foliage", action="store_true", help="only sim_foliage.png")
     args = ap.parse_args()
+    print(f"wrote {foliage_figure(args.foliage_seed)}")
+    if args.only_foliage:
+        return
     ps, ss, _ = plant_seeds(args.seed, 0)
     plant = generate_plant(ps)
     cam = CameraIntrinsics.from_fov(640, 480, math.radians(58.0))

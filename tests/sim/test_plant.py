@@ -82,3 +82,65 @@ def test_hsv_conversion_matches_opencv():
     rgb = hsv_cv_to_rgb(10, 200, 150)
     ref = cv2.cvtColor(np.uint8([[[10, 200, 150]]]), cv2.COLOR_HSV2RGB)[0, 0] / 255.0
     assert np.allclose(rgb, ref, atol=2 / 255)
+
+
+# ----------------------------------------------------------------------------- foliage levels
+def plant_digest(p) -> str:
+    """A hash of every number of a plant (stem, leaves, trusses, fruit)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    arrs = [p.stem_base_m, p.node_base_m, p.stem_rgba, p.leaf_rgba, np.array([p.stem_radius_m])]
+    for leaf in p.leaves:
+        arrs.append(leaf.rachis_base_m)
+        for lf in leaf.leaflets:
+            arrs += [lf.center_base_m, lf.radii_m, lf.R_base_leaflet, lf.rgba, np.array([lf.texture])]
+    for t in p.trusses:
+        arrs += [t.peduncle_base_m, np.array(t.fruit_ids)]
+    for f in p.fruits:
+        arrs += [f.center_base_m, f.radii_m, f.R_base_fruit, f.attach_base_m, f.rgba, f.calyx_rgba,
+                 np.array([f.specular, f.shininess, f.id, f.truss])]
+        h.update(f.cls.encode())
+        h.update(f.texture.encode())
+    for a in arrs:
+        h.update(np.ascontiguousarray(np.asarray(a, np.float64)).tobytes())
+    h.update(p.variety.encode())
+    return h.hexdigest()[:16]
+
+
+def test_normal_foliage_is_the_plant_of_every_earlier_figure():
+    # digests of the generator before the foliage levels existed (commit c1edf3b): same seeds, same plants, bit for bit
+    pinned = {0: "072b38543f617fd3", 7: "b87d329d70ba7275", 1234: "b0a41bcb36d1b6bc"}
+    for seed, digest in pinned.items():
+        assert plant_digest(generate_plant(seed)) == digest
+        assert plant_digest(generate_plant(seed, foliage="normal")) == digest
+
+
+def test_dense_plants_are_crowded_and_sparse_ones_deleafed():
+    from p2ag.sim.plant import FOLIAGE
+
+    def leaf_area(p):
+        return sum(float(np.prod(lf.radii_m[:2])) for leaf in p.leaves for lf in leaf.leaflets)
+
+    seeds = range(20, 23)
+    dense = [generate_plant(s, foliage="dense") for s in seeds]
+    normal = [generate_plant(s) for s in seeds]
+    sparse = [generate_plant(s, foliage=FOLIAGE["sparse"]) for s in seeds]
+    assert all(p.foliage == "dense" for p in dense) and normal[0].foliage == "normal"
+    assert sum(map(leaf_area, dense)) > 2 * sum(map(leaf_area, normal)) > 2 * sum(map(leaf_area, sparse))
+    assert np.mean([len(p.trusses) for p in dense]) > np.mean([len(p.trusses) for p in normal])
+    # leaves in front of the trusses: leaflets between the clusters and the robot (the robot is along -x)
+    for p in dense:
+        for t in p.trusses:
+            c = np.mean([p.fruit(i).center_base_m for i in t.fruit_ids], axis=0) if t.fruit_ids else None
+            if c is None:
+                continue
+            front = [lf for leaf in p.leaves for lf in leaf.leaflets
+                     if lf.center_base_m[0] < c[0] - 0.02 and np.linalg.norm(lf.center_base_m[1:] - c[1:]) < 0.12]
+            assert front, f"plant {p.seed} truss {t.id}: no leaflet in front"
+    assert plant_digest(generate_plant(3, foliage="dense")) == plant_digest(generate_plant(3, foliage="dense"))
+
+
+def test_unknown_foliage_is_refused():
+    with pytest.raises(ValueError, match="foliage"):
+        generate_plant(1, foliage="jungle")

@@ -29,7 +29,7 @@ from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
 from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.replay import ReplayRobot
 from p2ag.harvest.viewpoints import make_viewpoint_source
-from p2ag.evaluation.visibility import first_look_record, visibility_blocks
+from p2ag.evaluation.visibility import add_planning, first_look_record, visibility_blocks
 from p2ag.io.atomic import write_json
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline, load_classifier
@@ -151,6 +151,7 @@ class TrialRecord:
     loss_by_fruit: dict[int, str] = field(default_factory=dict)  # ripe reachable fruit not picked -> why (LOSS_REASONS)
     wrong_pick_kinds: list[str] = field(default_factory=list)  # what each wrong pick's target really was (wrong_pick_kind)
     first_look: dict[str, Any] | None = None  # the first look's views and what they saw of the ripe reachable fruit
+    planning: dict[str, float] = field(default_factory=dict)  # every look's view planning, summed (add_planning)
 
     @property
     def ripe_reachable_ids(self) -> list[int]:
@@ -167,7 +168,7 @@ class TrialRecord:
                "losses": {k: sum(v == k for v in self.loss_by_fruit.values()) for k in LOSS_REASONS},
                "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())},
                "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))},
-               "first_look": self.first_look}
+               "first_look": self.first_look, "planning": self.planning}
         if with_pick_rows:
             out["pick_rows"] = self.pick_rows
         return out
@@ -212,6 +213,7 @@ class TrialScorer(LoopListener):
 
     def on_choice(self, cycle: int, look: Look, choice: Choice) -> None:
         gt = self.gt
+        add_planning(self.trial, look)
         self.target_gt = nearest_gt_id(choice.target_point_base_m, gt) if choice.plan.pick else None
         if self._on_look is not None:
             self._on_look(cycle, look, choice)
@@ -399,7 +401,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                        "positives": int(sum(y)),
                        "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
-        **visibility_blocks([t["first_look"] for t in trials]),
+        **visibility_blocks([t["first_look"] for t in trials], [t["planning"] for t in trials]),
         "cycle_s": {
             "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles]),
             "total_median": _median([c["total_s"] for c in cycles]),

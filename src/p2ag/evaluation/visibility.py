@@ -105,7 +105,15 @@ def first_look_record(robot: SimRobot, look: Look, ripe_reachable_ids: Sequence[
                        "detected": v.id in found} for v in vis]}
 
 
-def visibility_blocks(records: Sequence[dict[str, Any] | None]) -> dict[str, Any]:
+def add_planning(trial: Any, look: Look) -> None:
+    """Add a look's view planning (views, planned views, wall and CPU seconds) to ``trial.planning``."""
+    p = trial.planning
+    for k, v in (("looks", 1), ("views", len(look.captures)), ("planned_views", look.planned_views),
+                 ("planning_s", look.planning_s), ("planning_cpu_s", look.planning_cpu_s)):
+        p[k] = p.get(k, 0) + v
+
+
+def visibility_blocks(records: Sequence[dict[str, Any] | None], planning: Sequence[dict[str, float]] = ()) -> dict[str, Any]:
     """The ``visibility``, ``detection`` and ``views`` blocks of ``p2ag eval harvest`` from the
     trials' :func:`first_look_record` (the first look of every plant, the fruit ripe and reachable then)."""
     recs = [r for r in records if r is not None]
@@ -117,4 +125,14 @@ def visibility_blocks(records: Sequence[dict[str, Any] | None]) -> dict[str, Any
             "detection": detection_summary(sum(bool(f["detected"]) for f in fruit), len(fruit)),
             "views": {"per_look_mean": round(float(np.mean(views)), 2) if views else None,
                       "planning_s_per_planned_view_median": round(float(np.median(planned)), 4) if planned else None,
-                      "planning_cpu_s_per_planned_view_median": round(float(np.median(planned_cpu)), 4) if planned_cpu else None}}
+                      "planning_cpu_s_per_planned_view_median": round(float(np.median(planned_cpu)), 4) if planned_cpu else None,
+                      **_all_looks(planning)}}
+
+
+def _all_looks(planning: Sequence[dict[str, float]]) -> dict[str, Any]:
+    """Planning over every look of every trial: seconds per planned view (wall, CPU) and views per look."""
+    tot = {k: sum(p.get(k, 0) for p in planning) for k in ("looks", "views", "planned_views", "planning_s", "planning_cpu_s")}
+    n = tot["planned_views"]
+    return {"all_looks_views_per_look": round(tot["views"] / tot["looks"], 2) if tot["looks"] else None,
+            "all_looks_planning_s_per_planned_view": round(tot["planning_s"] / n, 4) if n else None,
+            "all_looks_planning_cpu_s_per_planned_view": round(tot["planning_cpu_s"] / n, 4) if n else None}

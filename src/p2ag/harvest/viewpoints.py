@@ -216,7 +216,8 @@ class NextBestView(_CandidatePicker):
     voxels weigh by where fruit can hang: ``zone_weight`` anywhere in the band of heights the
     fruit seen so far hang in (+- ``zone_margin_m``), plus ``exp(-d^2 / 2 sigma^2)`` at distance
     ``d`` from the nearest fruit point seen (a truss carries several: hidden fruit hang near
-    seen ones). The candidates are ranked by :meth:`OccupancyGrid.expected_gain` and the first
+    seen ones), and nothing farther than ``plant_radius_m`` from the plant's axis ``plant_xy_m``
+    (when given: the neighbours' leaves hide no fruit of this plant). The candidates are ranked by :meth:`OccupancyGrid.expected_gain` and the first
     one the arm reaches is the next view; the look ends when the best gain is below ``min_gain_m3``
     or at ``max_views``. ``stats`` keeps each choice's gain and planning time.
     """
@@ -226,12 +227,15 @@ class NextBestView(_CandidatePicker):
     def __init__(self, initial: Sequence[Viewpoint], candidates: Sequence[Viewpoint], box: GridBox,
                  reach: Callable[[np.ndarray], bool] | None = None, max_views: int = DEFAULT_MAX_VIEWS,
                  min_gain_m3: float = 6e-4, sigma_m: float = 0.08, zone_weight: float = 0.1,
-                 zone_margin_m: float = 0.1, step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
+                 zone_margin_m: float = 0.1, plant_xy_m: Sequence[float] | None = None, plant_radius_m: float = 0.3,
+                 step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
                  known: Sequence[Viewpoint] | None = None):
         super().__init__(initial, candidates, reach, max_views, known)
         self.box = box
         self.min_gain_m3 = float(min_gain_m3)
         self.sigma_m, self.zone_weight, self.zone_margin_m = float(sigma_m), float(zone_weight), float(zone_margin_m)
+        self.plant_xy_m = None if plant_xy_m is None else np.asarray(plant_xy_m, float).reshape(2)
+        self.plant_radius_m = float(plant_radius_m)
         self.step_px, self.gain_rays, self.max_reach_checks = int(step_px), tuple(gain_rays), int(max_reach_checks)
         self._cand_T = np.stack([c.T_base_cam for c in self.candidates]) if self.candidates else np.zeros((0, 4, 4))
         self.grid = OccupancyGrid(box, step_px)
@@ -265,7 +269,10 @@ class NextBestView(_CandidatePicker):
         else:
             d = distance_transform_edt(seeds) * self.box.voxel_m
             near = np.exp(-0.5 * (d.reshape(-1) / self.sigma_m) ** 2)
-        return (self.zone_weight * band + near).astype(np.float32)
+        w = self.zone_weight * band + near
+        if self.plant_xy_m is not None:  # fruit hang on this plant: not in the neighbours' leaves
+            w = w * (np.linalg.norm(self._centers[:, :2] - self.plant_xy_m, axis=1) <= self.plant_radius_m)
+        return w.astype(np.float32)
 
     def choose(self, captures: Sequence[ViewCapture]) -> Viewpoint | None:
         t0 = time.perf_counter()
@@ -321,7 +328,7 @@ def make_viewpoint_source(kind: str, centroid_base_m: np.ndarray, robot: Robot |
     if kind == "random8":
         return RandomViewpoints(quarter, cands, reach, budget, seed=seed)
     kw = {} if min_gain_m3 is None else {"min_gain_m3": float(min_gain_m3)}
-    return NextBestView(quarter, cands, plant_box(c), reach, budget, **kw)
+    return NextBestView(quarter, cands, plant_box(c), reach, budget, plant_xy_m=c[:2], **kw)
 
 
 def recorded_source(kind: str, viewpoints: Sequence[Viewpoint], max_views: int | None = None, seed: int = 0) -> ViewpointSource:

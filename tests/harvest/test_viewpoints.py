@@ -1,0 +1,107 @@
+"""Viewpoint sources: fixed spheres, random and next-best views, with the fake robot of test_loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.errors import InputError
+from p2ag.harvest.loop import HarvestLoop
+from p2ag.harvest.policy import MapPolicy
+from p2ag.harvest.viewpoints import (FixedViewpoints, NextBestView, RandomViewpoints, ViewpointSource, candidate_viewpoints,
+                                     make_viewpoint_source, observe_source, plant_box, recorded_source, sphere8_viewpoints)
+from p2ag.mapping.viewpoints import QUARTER_SPHERE_NAMES, quarter_sphere_viewpoints
+from p2ag.types import Frame
+
+from tests.harvest.test_loop import CAM, PLANT, FakePerception, FakeRobot, always_pick_ripe, sphere_fruits
+
+
+class DepthRobot(FakeRobot):
+    """The fake robot with a depth image: a wall 0.3 m in front of the camera on the image's left half."""
+
+    def capture(self):
+        depth = np.zeros((CAM.height, CAM.width), np.float32)
+        depth[:, : CAM.width // 2] = 0.3
+        return Frame(rgb=np.zeros((48, 64, 3), np.uint8), camera=CAM, depth_m=depth, T_base_cam=self.T.copy(), name="fake")
+
+
+def test_fixed_sources_hand_out_their_views_in_order():
+    src = make_viewpoint_source("quarter-sphere", PLANT)
+    assert isinstance(src, ViewpointSource) and [v.name for v in src.viewpoints] == list(QUARTER_SPHERE_NAMES)
+    robot = FakeRobot(sphere_fruits())
+    look = observe_source(robot, FakePerception(robot), src)
+    assert [c.name for c in look.captures] == list(QUARTER_SPHERE_NAMES) and look.planned_views == 0
+    s8 = sphere8_viewpoints(PLANT)
+    assert len(s8) == 8 and len({v.name for v in s8}) == 8 and [v.name for v in s8[:4]] == list(QUARTER_SPHERE_NAMES)
+    src8 = make_viewpoint_source("sphere8", PLANT)
+    assert len(observe_source(robot, FakePerception(robot), src8).captures) == 8
+    assert [v.name for v in src8.viewpoints] == list(QUARTER_SPHERE_NAMES)  # the decision approaches from the four
+    assert len(make_viewpoint_source("sphere8", PLANT, max_views=5).views) == 5
+
+
+def test_random8_is_seeded_reachable_and_keeps_the_budget():
+    robot = FakeRobot(sphere_fruits())
+    names = []
+    for _ in range(2):
+        src = make_viewpoint_source("random8", PLANT, robot, seed=3)
+        look = observe_source(robot, FakePerception(robot), src)
+        names.append([c.name for c in look.captures])
+    assert names[0] == names[1] and len(names[0]) == 8 and names[0][:4] == list(QUARTER_SPHERE_NAMES)
+    assert len(set(names[0])) == 8
+    other = observe_source(robot, FakePerception(robot), make_viewpoint_source("random8", PLANT, robot, seed=4))
+    assert [c.name for c in other.captures] != names[0]
+
+
+def test_nbv_plans_reachable_views_up_to_the_budget_and_never_repeats_one():
+    robot = DepthRobot(sphere_fruits())
+    cands = candidate_viewpoints(PLANT)
+    refused = {c.name for c in cands[::2]}
+    by_pose = {c.name: c.T_base_cam for c in cands}
+    reach = lambda T: not any(np.allclose(T, by_pose[n]) for n in refused)  # noqa: E731
+    src = NextBestView(quarter_sphere_viewpoints(PLANT), cands, plant_box(PLANT), reach, max_views=7, min_gain_m3=0.0)
+    look = observe_source(robot, FakePerception(robot), src)
+    names = [c.name for c in look.captures]
+    assert len(names) == 7 and names[:4] == list(QUARTER_SPHERE_NAMES) and len(set(names)) == 7
+    assert look.planned_views == 3 and look.planning_s > 0
+    assert not set(names[4:]) & refused and all(n.startswith("nbv_") for n in names[4:])
+    assert src.grid.counts()["free"] > 0 and src.grid.counts()["occupied"] > 0
+    # a threshold above every gain ends the look after the initial views
+    high = NextBestView(quarter_sphere_viewpoints(PLANT), cands, plant_box(PLANT), None, max_views=8, min_gain_m3=1e3)
+    assert len(observe_source(robot, FakePerception(robot), high).captures) == 4
+
+
+def test_nbv_weights_follow_the_fruit_seen():
+    robot = DepthRobot(sphere_fruits())
+    src = make_viewpoint_source("nbv", PLANT, robot)
+    look = observe_source(robot, FakePerception(robot), src)
+    w = src.weights(look.captures)
+    centers = src.box.centers().reshape(-1, 3)
+    at_fruit = w[int(np.argmin(np.linalg.norm(centers - sphere_fruits()[1][0], axis=1)))]
+    far = w[int(np.argmin(np.linalg.norm(centers - (PLANT + [0.3, 0.4, 0.4]), axis=1)))]
+    assert at_fruit > 0.9 and far < 0.2
+
+
+def test_the_loop_takes_a_source():
+    robot = DepthRobot(sphere_fruits())
+    policy = MapPolicy(always_pick_ripe(), GraspPlanner(robot.grasp_config))
+    src = make_viewpoint_source("nbv", PLANT, robot, max_views=6)
+    loop = HarvestLoop(robot, FakePerception(robot), policy, src, max_cycles=8)
+    assert set(loop.view_positions) == set(QUARTER_SPHERE_NAMES)
+    run = loop.run()
+    assert run.picked == 2 and run.ended == "no pick"
+
+
+def test_recorded_sources_and_bad_choices():
+    vps = quarter_sphere_viewpoints(PLANT)
+    assert [v.name for v in recorded_source("quarter-sphere", vps).views] == list(QUARTER_SPHERE_NAMES)
+    nbv = recorded_source("nbv", vps, max_views=3)
+    assert isinstance(nbv, NextBestView) and nbv.max_views == 3 and len(nbv.viewpoints) == 4
+    assert isinstance(recorded_source("random8", vps), RandomViewpoints)
+    with pytest.raises(InputError, match="sphere8"):
+        recorded_source("sphere8", vps)
+    with pytest.raises(InputError, match="--viewpoints"):
+        make_viewpoint_source("octo", PLANT)
+    with pytest.raises(InputError, match="--max-views"):
+        make_viewpoint_source("nbv", PLANT, max_views=0)
+    assert isinstance(FixedViewpoints(vps), ViewpointSource)
