@@ -7,7 +7,7 @@ docs/RESULTS.md.
         [--sources quarter-sphere sphere8 random8 nbv] [--visibility-plants 20] [--from-json]
 
 Seeds: the foliage levels and the planner (threshold, weights, candidate poses) were tuned on
-plants 2200..2219 (``--seed 2200``); the figures in docs/RESULTS.md are on held-out plants 6000..
+plants 2200..2205 (NBV also on 2203..2205 with the ground-truth perception); the figures in docs/RESULTS.md are on held-out plants 6000..
 (used for nothing else). Every cell is ``p2ag eval harvest --foliage F --viewpoints V --max-views 8``
 with the shipped pipeline (YOLACT + the classifier calibrated for the simulated camera), ideal depth,
 no baseline. Reports go to out/bench/viewpoints_*.json; a cell whose report exists is not rerun.
@@ -67,7 +67,7 @@ def quarter_visibility(seeds: range, foliage: str) -> dict:
 def visibility_row(label: str, v: dict) -> str:
     h = v["views_histogram"]
     le1 = None if h["0"] is None else h["0"] + h["1"]
-    return (f"| {label} | {v['n']} | {pct(h['0'])} | {pct(h['1'])} | {pct(h['2'])} | {pct(h['3+'])} | {pct(le1)} | "
+    return (f"| {label} | {v['seeds']} | {v['n']} | {pct(h['0'])} | {pct(h['1'])} | {pct(h['2'])} | {pct(h['3+'])} | {pct(le1)} | "
             f"{v['mean_visible_fraction']:.2f} |")
 
 
@@ -86,6 +86,40 @@ def cell_row(rep: dict) -> str:
             f"{cyc:.1f} | {plan} |")
 
 
+def targets(reports: list[dict]) -> list[str]:
+    """The issue's targets, judged on the reports at hand (dense and normal plants)."""
+    by = {(r["foliage"], r["viewpoints"]): r for r in reports}
+    out = ["Targets of issue 22, on these plants:"]
+    dn, dq = by.get(("dense", "nbv")), by.get(("dense", "quarter-sphere"))
+    if dn and dq:
+        a, b = dn["detection"]["rate"], dq["detection"]["rate"]
+        out.append(f"- dense: NBV detects {pct(a)} of the ripe reachable fruit within 8 views (target >= 95 %: "
+                   f"{'met' if a >= 0.95 else 'missed'}), the four fixed views {pct(b)} (target <= 80 %: {'met' if b <= 0.8 else 'missed'}).")
+        h = dn["harvest"]
+        ok = (h["success_rate"] or 0) >= 0.9 and h["wrong_picks"] == 0
+        out.append(f"- dense: harvest success with NBV {pct(h['success_rate'])}, {h['wrong_picks']} wrong picks "
+                   f"(target >= 90 % and 0: {'met' if ok else 'missed'}).")
+        cpu = dn["views"].get("all_looks_planning_cpu_s_per_planned_view")
+        wall = dn["views"].get("all_looks_planning_s_per_planned_view")
+        if cpu is not None:
+            out.append(f"- NBV planning per planned view: {1000 * cpu:.0f} ms CPU, {1000 * wall:.0f} ms wall on the loaded machine "
+                       f"(target <= 50 ms: {'met' if cpu <= 0.05 else 'missed'} in CPU time).")
+    nn, nq = by.get(("normal", "nbv")), by.get(("normal", "quarter-sphere"))
+    if nn and nq:
+        worse = []
+        for name, a, b, higher in (("detected", nn["detection"]["rate"], nq["detection"]["rate"], True),
+                                   ("map recall", nn["map"]["recall"], nq["map"]["recall"], True),
+                                   ("map precision", nn["map"]["precision"], nq["map"]["precision"], True),
+                                   ("harvest", nn["harvest"]["success_rate"], nq["harvest"]["success_rate"], True),
+                                   ("wrong picks", nn["harvest"]["wrong_picks"], nq["harvest"]["wrong_picks"], False),
+                                   ("cycle s", nn["cycle_s"]["total_median"], nq["cycle_s"]["total_median"], False)):
+            if a is not None and b is not None and ((a < b) if higher else (a > b)):
+                worse.append(name)
+        out.append(f"- normal: NBV no worse than the four fixed views except in views used: "
+                   f"{'met' if not worse else 'missed (worse in ' + ', '.join(worse) + ')'}.")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=6000)
@@ -96,21 +130,21 @@ def main() -> int:
     ap.add_argument("--visibility-seed", type=int, default=None, help="first plant of the visibility table (default --seed)")
     ap.add_argument("--no-harvest", action="store_true", help="only the visibility table")
     ap.add_argument("--no-visibility", action="store_true", help="only the harvest cells")
+    ap.add_argument("--only-sparse-visibility", action="store_true",
+                    help="compute the visibility table's own runs for sparse only (normal and dense come from their quarter-sphere cells)")
     ap.add_argument("--from-json", action="store_true", help="only rebuild the sections from out/bench/viewpoints_*.json")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.evaluation.harvest import run_eval_harvest
 
     vseed = args.seed if args.visibility_seed is None else args.visibility_seed
-    vis = []
-    for level in ("sparse", "normal", "dense"):
+    levels = ["sparse"] if args.only_sparse_visibility else ["sparse", "normal", "dense"]
+    for level in levels:
         path = OUT / f"viewpoints_visibility_{level}_{vseed}_{args.visibility_plants}.json"
         if not path.exists() and not args.from_json and not args.no_visibility:
             t = time.perf_counter()
             path.write_text(json.dumps(quarter_visibility(range(vseed, vseed + args.visibility_plants), level), indent=1))
             print(f"visibility {level}: {time.perf_counter() - t:.0f} s", flush=True)
-        if path.exists():
-            vis.append((level, json.loads(path.read_text())))
     reports = []
     for foliage in args.foliage:
         for source in args.sources:
@@ -123,22 +157,32 @@ def main() -> int:
                 print(f"  {time.perf_counter() - t:.0f} s", flush=True)
             if path.exists():
                 reports.append(json.loads(path.read_text()))
+    # the visibility table: a level's own visibility file, else the first look of its quarter-sphere harvest cell
+    vis = []
+    for level in ("sparse", "normal", "dense"):
+        path = OUT / f"viewpoints_visibility_{level}_{vseed}_{args.visibility_plants}.json"
+        cell = next((r for r in reports if r["foliage"] == level and r["viewpoints"] == "quarter-sphere"), None)
+        if path.exists():
+            v = json.loads(path.read_text())
+            vis.append((level, {**v, "seeds": f"{v['seeds'][0]}..{v['seeds'][1]}"}))
+        elif cell is not None:
+            vis.append((level, {**cell["visibility"], "seeds": f"{cell['seed']}..{cell['seed'] + cell['plants'] - 1}"}))
     if vis:
         body = [machine_line() + " 2 CPU cores, shared with other jobs.", "",
-                f"`benchmarks/bench_viewpoints.py`: the ripe reachable fruit of held-out plants {vseed}..{vseed + args.visibility_plants - 1} "
-                "(`--foliage` levels tuned on plants 2200..2219) and how many of the paper's four quarter-sphere views see each one "
+                "`benchmarks/bench_viewpoints.py`: the ripe reachable fruit of held-out plants (column plants; "
+                "`--foliage` levels tuned on plants 2200..2205) and how many of the paper's four quarter-sphere views see each one "
                 "(at least 40 pixels of its id in the renderer's instance mask); the visible fraction is its visible pixels over "
                 "its unoccluded silhouette, averaged over the four views. Pictures: docs/SIMULATOR.md.", "",
-                "| foliage | ripe reachable fruit | seen in 0 views | 1 | 2 | 3+ | at most 1 | mean visible fraction |",
-                "|---|---|---|---|---|---|---|---|", *[visibility_row(level, v) for level, v in vis]]
+                "| foliage | plants | ripe reachable fruit | seen in 0 views | 1 | 2 | 3+ | at most 1 | mean visible fraction |",
+                "|---|---|---|---|---|---|---|---|---|", *[visibility_row(level, v) for level, v in vis]]
         update_section("Viewpoints: per-fruit visibility", "\n".join(body))
     if reports:
         n = reports[0]["plants"]
         body = [machine_line() + " 2 CPU cores, shared with other jobs (load average 6-12 while measuring: wall times are "
                 "inflated; the planning column gives CPU time of the process beside the wall time).", "",
                 f"`benchmarks/bench_viewpoints.py`: `p2ag eval harvest --plants {n} --seed {args.seed} --foliage F --viewpoints V "
-                f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the planner was tuned on plants "
-                "2200..2219), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
+                f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the foliage and the planner were tuned on plants "
+                "2200..2205), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
                 "reachable fruit in at least one view's segmentation (first look). Map recall / precision: the first look's map "
                 "against the truth. Harvest: ripe reachable fruit picked. Cycle: median seconds per cycle (moving, rendering, "
                 "perception, planning, picking). Planning: milliseconds of view planning per planned view, wall (CPU of the process): "
@@ -149,6 +193,7 @@ def main() -> int:
                 "|---|---|---|---|---|---|---|---|---|---|", *[cell_row(r) for r in reports]]
         if n < 20:
             body += ["", f"{n} plants per cell, not 20: a cell of 20 plants takes most of an hour on the shared 2 cores."]
+        body += ["", *targets(reports)]
         update_section("Viewpoints: fixed, random and planned views", "\n".join(body))
     return 0
 

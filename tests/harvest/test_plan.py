@@ -115,3 +115,16 @@ def test_plan_needs_exactly_one_input(tmp_path, recorded, capsys):
     assert run(["plan", "--frames", str(recorded), "--rgb-topic", "/x", "--out", str(tmp_path / "o")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 3 and not (tmp_path / "o").exists()
+
+
+def test_plan_viewpoints_choose_among_the_recorded_views(recorded, tmp_path, capsys):
+    out = tmp_path / "nbv"
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--viewpoints", "nbv", "--max-views", "3",
+                "--segmenter", "classical"]) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["viewpoints"] == "nbv" and len(plan["views"]) <= 3 and plan["views"][0] == "p000_centre"
+    assert len(set(plan["views"])) == len(plan["views"])
+    capsys.readouterr()
+    assert run(["plan", "--frames", str(recorded), "--out", str(tmp_path / "s8"), "--viewpoints", "sphere8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sphere8" in err[0] and not (tmp_path / "s8").exists()

@@ -5,6 +5,9 @@
 - :mod:`p2ag.harvest.observe`: :func:`observe_views`, one look from a set of viewpoints through
   the per-view perception into a semantic map (used by the loop, ``p2ag plan``, ``p2ag bench``
   and the demo);
+- :mod:`p2ag.harvest.viewpoints`: where to look from: the :class:`ViewpointSource` protocol, fixed
+  spheres (the paper's quarter sphere, ``sphere8``), random views and the next-best-view planner,
+  and :func:`observe_source`, one look with a source;
 - :mod:`p2ag.harvest.policy`: what to pick: :class:`MapPolicy` (the paper's: four views, the map,
   the pick model, the grasp planner) and :class:`DirectPolicy` (the baseline: one look, nearest
   fruit labelled ripe);

@@ -2,8 +2,9 @@
 
 One cycle:
 
-1. the camera visits the policy's viewpoints (:func:`~p2ag.harvest.observe.observe_views`) and
-   the semantic map fuses what the perception found;
+1. the camera visits the viewpoints a :class:`~p2ag.harvest.viewpoints.ViewpointSource` hands out
+   one at a time (:func:`~p2ag.harvest.viewpoints.observe_source`: fixed views, or planned from
+   what the views so far captured) and the semantic map fuses what the perception found;
 2. the policy chooses a target and a grasp (or "no pick", which ends the plant);
 3. the robot has the last word on reach: when the arm cannot reach a plan's pre-grasp or grasp
    pose, the policy's other approach directions to the same fruit are tried, and when none is
