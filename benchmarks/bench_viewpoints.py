@@ -178,7 +178,7 @@ def main() -> int:
         update_section("Viewpoints: per-fruit visibility", "\n".join(body))
     if reports:
         n = reports[0]["plants"]
-        body = [machine_line() + " 2 CPU cores, shared with other jobs (load average 6-12 while measuring: wall times are "
+        body = [machine_line() + " 2 CPU cores, shared with other jobs (load average 10-20 while measuring: wall times are "
                 "inflated; the planning column gives CPU time of the process beside the wall time).", "",
                 f"`benchmarks/bench_viewpoints.py`: `p2ag eval harvest --plants {n} --seed {args.seed} --foliage F --viewpoints V "
                 f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the foliage and the planner were tuned on plants "
