@@ -193,6 +193,10 @@ def main() -> int:
                 "|---|---|---|---|---|---|---|---|---|---|", *[cell_row(r) for r in reports]]
         if n < 20:
             body += ["", f"{n} plants per cell, not 20: a cell of 20 plants takes most of an hour on the shared 2 cores."]
+        have = {(r["foliage"], r["viewpoints"]) for r in reports}
+        missing = [f"{f} / {v}" for f in args.foliage for v in args.sources if (f, v) not in have]
+        if missing:
+            body += ["", f"Cells not measured yet (no report in out/bench): {', '.join(missing)}."]
         body += ["", *targets(reports)]
         update_section("Viewpoints: fixed, random and planned views", "\n".join(body))
     return 0
