@@ -29,6 +29,8 @@ from p2ag.harvest.observe import Look, observe_views
 from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
 from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.replay import ReplayRobot
+from p2ag.harvest.viewpoints import make_viewpoint_source
+from p2ag.evaluation.visibility import add_planning, first_look_record, visibility_blocks
 from p2ag.io.atomic import write_json
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline, load_classifier
@@ -150,6 +152,8 @@ class TrialRecord:
     pick_rows: list[dict[str, Any]] = field(default_factory=list)  # the first decision's rows, for pick-model metrics
     loss_by_fruit: dict[int, str] = field(default_factory=dict)  # ripe reachable fruit not picked -> why (LOSS_REASONS)
     wrong_pick_kinds: list[str] = field(default_factory=list)  # what each wrong pick's target really was (wrong_pick_kind)
+    first_look: dict[str, Any] | None = None  # the first look's views and what they saw of the ripe reachable fruit
+    planning: dict[str, float] = field(default_factory=dict)  # every look's view planning, summed (add_planning)
 
     @property
     def ripe_reachable_ids(self) -> list[int]:
@@ -165,7 +169,8 @@ class TrialRecord:
                "ripe_left": self.ripe_left, "map": self.map,
                "losses": {k: sum(v == k for v in self.loss_by_fruit.values()) for k in LOSS_REASONS},
                "loss_by_fruit": {str(k): v for k, v in sorted(self.loss_by_fruit.items())},
-               "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))}}
+               "wrong_pick_kinds": {k: self.wrong_pick_kinds.count(k) for k in sorted(set(self.wrong_pick_kinds))},
+               "first_look": self.first_look, "planning": self.planning}
         if with_pick_rows:
             out["pick_rows"] = self.pick_rows
         return out
@@ -211,6 +216,7 @@ class TrialScorer(LoopListener):
 
     def on_choice(self, cycle: int, look: Look, choice: Choice) -> None:
         gt = self.gt
+        add_planning(self.trial, look)
         self.target_gt = nearest_gt_id(choice.target_point_base_m, gt) if choice.plan.pick else None
         if self._on_look is not None:
             self._on_look(cycle, look, choice)
@@ -221,6 +227,7 @@ class TrialScorer(LoopListener):
         rec, match = map_record(fruits, [g.center for g in gt], [g.radius for g in gt], [g.cls for g in gt],
                                 [g.id in seen for g in gt])
         self.trial.map = rec
+        self.trial.first_look = first_look_record(self.robot, look, [g.id for g in gt if g.ripe_reachable], look.planned_views)
         dec = choice.decision
         if dec is not None:
             gt_by_idx = {i: gt[j] for i, j, _ in match.pairs}
@@ -330,7 +337,7 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
     cfg = config or HarvestConfig()
     own_world = world is None
     if world is None:
-        world = SimWorld(generate_plant(plant_seed), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
+        world = SimWorld(generate_plant(plant_seed, foliage=cfg.foliage), scene_seed=cfg.scene_seed if cfg.scene_seed is not None else plant_seed)
     try:
         robot = SimRobot(world, cfg, seed=plant_seed)
         planner = GraspPlanner(robot.grasp_config)
@@ -346,7 +353,11 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
         perceive = make_perception(perception, robot, pipeline)
         confirm = ConfirmingLook(perceive, min_p_ripe=model.gate.min_view_p_ripe) if mode == "map" and cfg.confirm else None
-        loop = HarvestLoop(robot, perceive, policy, vps, max_cycles=cfg.max_cycles,
+        source: Any = vps
+        if mode == "map":
+            source = make_viewpoint_source(cfg.viewpoints, world.plant.centroid_base_m, robot, radius=cfg.view_radius_m,
+                                           max_views=cfg.max_views, seed=plant_seed)
+        loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
                            confirm=confirm)
         run = loop.run()
@@ -363,12 +374,13 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
 def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
                      pick_model: str | PickModel | None = None, baseline: bool = True,
                      progress: Any | None = None, classifier: Path | None = None,
-                     threshold: float | None = None) -> dict[str, Any]:
+                     threshold: float | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
+                     max_views: int | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
     pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
-    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold)
+    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views)
     t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):
@@ -390,6 +402,9 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "plants": plants,
         "seed": seed,
         "depth": depth_mode,
+        "foliage": foliage,
+        "viewpoints": viewpoints,
+        "max_views": max_views,
         "perception": perception_description(perception, pipe),
         "pick_model_name": model.name,
         "pick_threshold": thr,
@@ -400,6 +415,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                        "positives": int(sum(y)),
                        "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
+        **visibility_blocks([t["first_look"] for t in trials], [t["planning"] for t in trials]),
         "cycle_s": {
             "perception_median": _median([c["perception_s"] + c["decision_s"] for c in cycles]),
             "total_median": _median([c["total_s"] for c in cycles]),
@@ -417,7 +433,8 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
 
 
 def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
-                     baseline: bool = True, classifier: Path | None = None, threshold: float | None = None) -> dict[str, Any]:
+                     baseline: bool = True, classifier: Path | None = None, threshold: float | None = None,
+                     foliage: str = "normal", viewpoints: str = "quarter-sphere", max_views: int | None = None) -> dict[str, Any]:
     """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -432,12 +449,14 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
     with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
         rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
-                               progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold)
+                               progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold,
+                               foliage=foliage, viewpoints=viewpoints, max_views=max_views)
     write_json(out, rep)
     return rep
 
 
-def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2) -> dict[str, Any]:
+def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2,
+              foliage: str = "normal") -> dict[str, Any]:
     """``p2ag bench``: render each plant's four views once, then time the per-view stages, the
     fusion and the decision on those saved frames (replayed through :func:`observe_views`; no
     rendering or physics in the numbers)."""
@@ -450,7 +469,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
     saved = []
     for k in range(plants):
         s = seed + k
-        with SimWorld(generate_plant(s), scene_seed=s) as world:
+        with SimWorld(generate_plant(s, foliage=foliage), scene_seed=s) as world:
             robot = SimRobot(world, cfg, seed=s)
             vps = quarter_sphere_viewpoints(world.plant.centroid_base_m, radius=cfg.view_radius_m)
             frames = []
@@ -504,7 +523,7 @@ def run_bench(out: Any, plants: int, repeats: int, seed: int, depth_mode: str, t
         "what": "median milliseconds per four-view cycle (4 frames: segmentation, classification, measurement summed over the views; fusion = map association + sphere fits; decision = pick model + grasp planning; confirming_look = the close-up's perception and checks, from the first target's pre-grasp pose), on saved simulated frames",
         "segmenter": type(pipe.segmenter).__name__,
         "classifier": type(pipe.classifier).__name__ if pipe.classifier is not None else "none",
-        "pick_model": model.name, "depth": depth_mode,
+        "pick_model": model.name, "depth": depth_mode, "foliage": foliage,
         "image_size": list(cfg.image_size), "plants": plants, "repeats": repeats, "threads": threads,
         "stage_ms_median": {k: round(1000 * float(np.median(v)), 2) for k, v in stages.items()},
         "cycle_ms_median": round(1000 * float(np.median(cycles)), 2),
