@@ -30,6 +30,9 @@ from p2ag.pipeline import FrameResult, Pipeline, check_input_options, write_resu
 from p2ag.types import HarvestPlan
 
 
+PLAN_SUFFIXES = (JSON_SUFFIX, OVERLAY_SUFFIX)
+
+
 def plan_recorded(robot: ReplayRobot, pipeline: Pipeline, model: PickModel, seed: int = 0, viewpoints: str = "quarter-sphere",
                   max_views: int | None = None) -> tuple[Look, HarvestPlan]:
     """The look and the decision of one cycle on a replayed recording: ``(look, plan)``; ``viewpoints``

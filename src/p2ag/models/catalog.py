@@ -2,6 +2,8 @@
 
 A model's card is ``STEM.md`` beside it, or else the card of its family, ``FAMILY_MODEL_CARD.md``
 (the family is the name up to the first ``_``: ``ripeness_lr.npz`` -> ``ripeness_MODEL_CARD.md``).
+A quantized copy (``STEM_int8``) shares the card of its float model (``yolact_tomato_int8.onnx`` ->
+``yolact_tomato.md``, which has a section on it).
 """
 
 from __future__ import annotations
@@ -37,11 +39,19 @@ def sha256_of(path: Path, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+#: the stem suffix of a quantized copy of a shipped model
+QUANTIZED_SUFFIX = "_int8"
+
+
 def model_card(model: Path) -> Path | None:
     """The model card of ``model`` (see the module documentation), or None."""
     own = model.with_suffix(".md")
     if own.is_file():
         return own
+    if model.stem.endswith(QUANTIZED_SUFFIX):
+        float_card = model.with_name(model.stem[: -len(QUANTIZED_SUFFIX)] + ".md")
+        if float_card.is_file():
+            return float_card
     family = model.parent / f"{model.stem.split('_', 1)[0]}_MODEL_CARD.md"
     return family if family.is_file() else None
 
