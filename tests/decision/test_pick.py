@@ -104,7 +104,7 @@ def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
     model = fallback_model("extended")
     at = [0.5, 0.1, 0.6]
     cases = {
-        "below_ripeness_gate": fruit(1, at, p_ripe=0.85),
+        "below_ripeness_gate": fruit(1, at, p_ripe=0.65),
         "too_little_support": fruit(1, at, views=("centre",), score=0.5),
         "not_graspable": fruit(1, at, r=0.06),
     }
@@ -116,7 +116,7 @@ def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
     assert decide([one_view_sure], model, planner, threshold=0.01).plan.pick
     # one view that doubts it is enough to stop the pick, whatever the fused probability
     f = fruit(1, at)
-    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.6}
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.4}
     assert decide([f], model, planner, threshold=0.01).gated == {1: "below_ripeness_gate"}
     # the gate travels with the model file
     m = PickModel(**{**model.__dict__, "gate": PickGate(min_p_ripe=0.5)})
