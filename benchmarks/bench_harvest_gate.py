@@ -77,12 +77,15 @@ def main() -> int:
               "figures are the rows *now* of the section \"Harvest: where the ripe fruit went\" (ideal 73 % (35 / 48), "
               "6 wrong picks, all half-ripe; stereo 67 % (32 / 48), 11 wrong picks: 6 half-ripe, 5 on no fruit).",
               "- *gate only*: the map changes and the pick gate, without the confirming look and the cone of approaches.",
-              "- The gate was chosen on the first looks of the tuning plants: there it stops every half-ripe fruit "
-              "labelled ripe. Later looks (after picks) can still show one above it: the gate-only row's one wrong pick.",
+              "- *gate 0.90 / 0.80* (fused / least-ripe view ripe probability): chosen on the first looks of the tuning "
+              "plants, where it stops every half-ripe fruit labelled ripe. Later looks (after picks) can still show one "
+              "above it. On the held-out plants it cost most of the harvest (`below_ripeness_gate`).",
+              "- *gate 0.70 / 0.50* (the shipped default, src/p2ag/models/pick_MODEL_CARD.md): chosen on the tuning "
+              "plants with the whole loop; the held-out rows with it were run after it was chosen.",
               "- *ripe reachable* is the oracle's: the arm reaches one of the approaches the planner would try. The cone "
               "of approaches adds candidates, so rows with it may count more fruit as reachable.",
-              "- Wall times: the shared machine ran at a load average of 15 to 20 during these runs (about 18 min per "
-              "run, against about 100 s alone)."]
+              "- Wall times: the tuning rows ran on a machine shared with other jobs (load average 15 to 20: about 18 min "
+              "per run, against about 4 min alone); the held-out rows at a load average of 1 to 3."]
     update_section("Harvest: wrong picks, the pick gate and the confirming look", "\n".join(lines))
     print("updated docs/RESULTS.md: Harvest: wrong picks, the pick gate and the confirming look")
     return 0
