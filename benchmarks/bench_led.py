@@ -15,7 +15,8 @@ Data, and what each is for:
 
 Reported: exact (red = ripe, green = unripe), red/green (ripe or half-ripe = red), the share of
 green fruit called ripe or half-ripe, and confusion matrices; a colour table of the simulated light
-against the eight photos, and a picture (docs/images/led_simulated_vs_real.png).
+against the eight photos, and a picture (out/bench/led_simulated_vs_real.jpg: it shows a Laboro photo and
+calibration photos, which stay out of the repository).
 
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
 
@@ -119,7 +120,7 @@ def training(white_balance: str, copies: int, cached_copies: int, feature_set: s
 # ----------------------------------------------------------------------------- the simulated light against the photos
 
 LIGHTS = ("none", "narrow_band_led", "led_purple")
-PICTURE = ROOT / "docs" / "images" / "led_simulated_vs_real.jpg"
+PICTURE = ROOT / "out" / "bench" / "led_simulated_vs_real.jpg"  # made of dataset photos: kept out of the repository
 
 
 def _foliage(spec: tuple[Source, str, bool], white_balance: str, light: str) -> np.ndarray:
@@ -173,7 +174,7 @@ def colour_table(white_balance: str) -> list[dict]:
 
 
 def picture() -> None:
-    """docs/images/led_simulated_vs_real.jpg: a Laboro val photo as it is, under the simulated
+    """out/bench/led_simulated_vs_real.jpg: a Laboro val photo as it is, under the simulated
     narrow-band LED light and under the led_purple cast, and two of the eight LED photos."""
     import cv2
 
@@ -424,7 +425,7 @@ def markdown(res: dict) -> str:
               " Laboro's under white light; what the shades-of-grey balance leaves is a blue excess over the whole photo."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
               "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
-              "photo, median over photos). Picture: [docs/images/led_simulated_vs_real.jpg](images/led_simulated_vs_real.jpg)",
+              "photo, median over photos). Picture: `out/bench/led_simulated_vs_real.jpg`, written by this benchmark (it is made of dataset photos, so it stays out of the repository)",
               "(a Laboro val photo as it is, under the simulated narrow-band LED, under the `led_purple` gains; three of the 8 photos).", "",
               "| set | ripe | half_ripe | unripe (green) | foliage | green - foliage | ripe - foliage |", "|---|---|---|---|---|---|---|"]
     fmt = lambda v: "-" if v is None else f"{v[0]:+.2f}, {v[1]:+.2f}"  # noqa: E731

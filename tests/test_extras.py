@@ -8,14 +8,10 @@ import subprocess
 import sys
 import textwrap
 
-import numpy as np
 import pytest
 
 from p2ag.errors import InputError
 from p2ag.extras import EXTRAS, missing_extra_message, require
-from p2ag.io.frames import FrameFolderWriter
-from p2ag.synthetic import Sphere, render_spheres
-from p2ag.types import CameraIntrinsics
 
 # the import names of every optional package (the extras' modules and what they pull in)
 BLOCKED = ("mujoco", "mink", "rosbags", "rerun", "ray", "torch", "torchvision", "onnx", "onnxscript", "mcap", "mcap_ros2")
@@ -33,15 +29,9 @@ def run_without_extras(*args: str, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=cwd)
 
 
-@pytest.fixture(scope="module")
-def frames(tmp_path_factory):
-    root = tmp_path_factory.mktemp("frames")
-    cam = CameraIntrinsics.from_fov(320, 240, np.deg2rad(58))
-    frame, _ = render_spheres([Sphere((0.0, 0.0, 0.5), 0.035, "ripe"), Sphere((0.1, 0.05, 0.6), 0.03, "ripe")], cam, seed=1, name="f0")
-    w = FrameFolderWriter(root, cam)
-    w.add("f0", frame.rgb, frame.depth_m, frame.T_base_cam)
-    w.close()
-    return root
+@pytest.fixture
+def frames(sphere_frames):
+    return sphere_frames
 
 
 def test_require_names_the_extra_of_a_missing_module(monkeypatch):

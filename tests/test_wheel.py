@@ -20,14 +20,10 @@ import zipfile
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
 import pytest
 import tomllib
 from packaging.requirements import Requirement
 
-from p2ag.io.frames import FrameFolderWriter
-from p2ag.synthetic import Sphere, render_spheres
-from p2ag.types import CameraIntrinsics
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "src" / "p2ag" / "models"
@@ -92,16 +88,7 @@ def _clean_env() -> dict[str, str]:
     return env
 
 
-def make_frames(root: Path) -> Path:
-    cam = CameraIntrinsics.from_fov(320, 240, np.deg2rad(58))
-    frame, _ = render_spheres([Sphere((0.0, 0.0, 0.5), 0.035, "ripe"), Sphere((0.1, 0.05, 0.6), 0.03, "ripe")], cam, seed=1, name="f0")
-    w = FrameFolderWriter(root, cam)
-    w.add("f0", frame.rgb, frame.depth_m, frame.T_base_cam)
-    w.close()
-    return root
-
-
-def check_installed(venv: Path, work: Path) -> None:
+def check_installed(venv: Path, work: Path, frames_src: Path) -> None:
     """From ``work`` (outside the checkout): the installed p2ag is the wheel's, runs, and names the ros extra."""
     bindir = venv / "bin"
     env = _clean_env()
@@ -123,7 +110,7 @@ def check_installed(venv: Path, work: Path) -> None:
     assert [m["name"] for m in got] == shipped
     assert all(Path(m["path"]).parent == models_dir and m["card"] for m in got)
 
-    frames = make_frames(work / "frames")
+    frames = Path(shutil.copytree(frames_src, work / "frames"))
     res = run(bindir / "p2ag", "run", "--frames", "frames", "--out", "out")
     assert res.returncode == 0, res.stderr
     data = json.loads((work / "out" / "f0.json").read_text())
@@ -140,7 +127,7 @@ def check_installed(venv: Path, work: Path) -> None:
     assert not (work / "out2").exists()
 
 
-def test_the_wheel_holds_every_shipped_model_and_runs_outside_the_checkout(tmp_path):
+def test_the_wheel_holds_every_shipped_model_and_runs_outside_the_checkout(tmp_path, sphere_frames):
     wheel = build_wheel(tmp_path / "dist")
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"p2ag/models/{p.name}" for p in SHIPPED.iterdir() if p.is_file() and p.suffix != ".pyc"}
@@ -164,11 +151,11 @@ def test_the_wheel_holds_every_shipped_model_and_runs_outside_the_checkout(tmp_p
     assert res.returncode == 0, res.stderr
     work = tmp_path / "elsewhere"
     work.mkdir()
-    check_installed(venv, work)
+    check_installed(venv, work, sphere_frames)
 
 
 @pytest.mark.slow
-def test_pip_install_of_the_wheel_resolves_the_core_from_the_index(tmp_path):
+def test_pip_install_of_the_wheel_resolves_the_core_from_the_index(tmp_path, sphere_frames):
     wheel = build_wheel(tmp_path / "dist")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300, env=_clean_env())
@@ -180,4 +167,4 @@ def test_pip_install_of_the_wheel_resolves_the_core_from_the_index(tmp_path):
     assert res.returncode == 0, res.stderr
     work = tmp_path / "elsewhere"
     work.mkdir()
-    check_installed(venv, work)
+    check_installed(venv, work, sphere_frames)

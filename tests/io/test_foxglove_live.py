@@ -57,7 +57,7 @@ async def _client(url: str, publish, want: set[str], timeout: float = 20.0) -> d
 
 def test_parse_address():
     assert parse_address("8765") == ("127.0.0.1", 8765)
-    assert parse_address("0.0.0.0:9000") == ("0.0.0.0", 9000)
+    assert parse_address("127.0.0.5:9000") == ("127.0.0.5", 9000)  # a given host is used as given
     assert parse_address("[::1]:9000") == ("::1", 9000)
     for bad in ("x", "70000", "host:"):
         with pytest.raises(InputError, match="--foxglove"):
