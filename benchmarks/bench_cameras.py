@@ -150,7 +150,7 @@ def registration_rows(tmp: Path, plants: int) -> tuple[list[str], dict]:
 # ----------------------------------------------------------------------------- 3. speed
 def speed_rows(tmp: Path, stream_frames: int) -> list[str]:
     from p2ag.io.realsense import write_recording
-    from p2ag.stream import run_realsense
+    from p2ag.commands.run import run_realsense
 
     rng = np.random.default_rng(0)
     z = rng.uniform(0.3, 1.0, (480, 640)).astype(np.float32)

@@ -48,7 +48,8 @@ def main() -> int:
     ap.add_argument("--bench-only", action="store_true", help="rerun only `p2ag bench` (stage timings), keep the cached harvest reports")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
-    from p2ag.evaluation.harvest import run_bench, run_eval_harvest
+    from p2ag.commands.bench import run_bench
+    from p2ag.commands.evaluate import run_eval_harvest
 
     reports = {}
     for perc in args.perception:

@@ -52,7 +52,7 @@ def main() -> int:
         label, _, plants = head.partition(":")
         reports.append((label, plants or "plants", json.loads(Path(path).read_text())))
     if not args.report:
-        from p2ag.evaluation.harvest import run_eval_harvest
+        from p2ag.commands.evaluate import run_eval_harvest
 
         for depth in args.depth:
             path = OUT / f"gate_{depth}_{args.seed}.json"

@@ -29,7 +29,7 @@ OUT = HERE.parent / "out" / "bench"
 
 from results_md import machine_line, update_section  # noqa: E402
 
-from p2ag.evaluation.harvest import LOSS_REASONS as REASONS  # noqa: E402
+from p2ag.evaluation.harvest_metrics import LOSS_REASONS as REASONS  # noqa: E402
 
 
 def pct(v):
@@ -59,7 +59,7 @@ def main() -> int:
     ap.add_argument("--from-json", action="store_true", help="only rebuild the section from out/bench/losses_*.json")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
-    from p2ag.evaluation.harvest import run_eval_harvest
+    from p2ag.commands.evaluate import run_eval_harvest
 
     reports = []
     for spec in args.before:

@@ -40,7 +40,8 @@ def cache_looks(depth: str, seed: int, plants: int) -> Path:
     from p2ag.sim.oracle import ground_truth
     from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
     from p2ag.sim.plant import generate_plant
-    from p2ag.sim.robot import HarvestConfig, SimRobot, sim_pipeline
+    from p2ag.sim.config import HarvestConfig, sim_pipeline
+    from p2ag.sim.robot import SimRobot
     from p2ag.sim.scene import SimWorld
 
     pipe = sim_pipeline()

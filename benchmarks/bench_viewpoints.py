@@ -46,7 +46,8 @@ def quarter_visibility(seeds: range, foliage: str) -> dict:
     from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
     from p2ag.sim.oracle import ground_truth
     from p2ag.sim.plant import generate_plant
-    from p2ag.sim.robot import HarvestConfig, SimRobot
+    from p2ag.sim.config import HarvestConfig
+    from p2ag.sim.robot import SimRobot
     from p2ag.sim.scene import SimWorld
 
     fruit = []
@@ -135,7 +136,7 @@ def main() -> int:
     ap.add_argument("--from-json", action="store_true", help="only rebuild the sections from out/bench/viewpoints_*.json")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
-    from p2ag.evaluation.harvest import run_eval_harvest
+    from p2ag.commands.evaluate import run_eval_harvest
 
     vseed = args.seed if args.visibility_seed is None else args.visibility_seed
     levels = ["sparse"] if args.only_sparse_visibility else ["sparse", "normal", "dense"]

@@ -9,7 +9,10 @@ from pathlib import Path
 
 import pytest
 
+# Tests that skip without MuJoCo import it (pytest.importorskip) before p2ag.sim.gl can choose its
+# OpenGL back end, so the suite chooses it first, as p2ag.sim.gl would.
 os.environ.setdefault("MUJOCO_GL", "egl")
+
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"

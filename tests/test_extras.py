@@ -72,10 +72,10 @@ def test_run_on_a_frame_folder_needs_no_extra(frames, tmp_path):
 
 @pytest.mark.parametrize("args, line", [
     (["run", "--bag", "x", "--out", "{out}"], "p2ag run --bag needs the 'ros' extra: pip install 'p2ag[ros]'"),
-    (["run", "--frames", "{frames}", "--out", "{out}", "--out-bag", "{tmp}/b"], "p2ag run --out-bag needs the 'ros' extra: pip install 'p2ag[ros]'"),
-    (["run", "--frames", "{frames}", "--out", "{out}", "--rerun", "{tmp}/r.rrd"], "p2ag run --rerun needs the 'rerun' extra: pip install 'p2ag[rerun]'"),
+    (["run", "--frames", "{frames}", "--out", "{out}", "--out-bag", "{tmp}/b"], "--out-bag needs the 'ros' extra: pip install 'p2ag[ros]'"),
+    (["run", "--frames", "{frames}", "--out", "{out}", "--rerun", "{tmp}/r.rrd"], "--rerun needs the 'rerun' extra: pip install 'p2ag[rerun]'"),
     (["plan", "--bag", "x", "--out", "{out}"], "p2ag plan --bag needs the 'ros' extra: pip install 'p2ag[ros]'"),
-    (["batch", "--inputs", "{frames}", "--out", "{out}", "--engine", "ray"], "p2ag batch --engine ray needs the 'ray' extra: pip install 'p2ag[ray]'"),
+    (["batch", "--inputs", "{frames}", "--out", "{out}", "--engine", "ray"], "--engine ray needs the 'ray' extra: pip install 'p2ag[ray]'"),
     (["simulate", "--out", "{out}", "--plants", "1"], "p2ag simulate needs the 'sim' extra: pip install 'p2ag[sim]'"),
     (["demo", "--out", "{out}"], "p2ag demo needs the 'sim' extra: pip install 'p2ag[sim]'"),
     (["eval", "harvest", "--out", "{tmp}/r.json"], "p2ag eval harvest needs the 'sim' extra: pip install 'p2ag[sim]'"),

@@ -11,12 +11,12 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "p2ag"
 ROBOT_AGNOSTIC = ("harvest", "decision", "mapping")
-ABOVE_THEM = ("p2ag.sim", "p2ag.evaluation", "p2ag.batch", "p2ag.cli", "p2ag.demo")
+ABOVE_THEM = ("p2ag.sim", "p2ag.evaluation", "p2ag.batch", "p2ag.cli", "p2ag.commands")
 
 # The layers of docs/DESIGN.md, bottom first: a module imports only from its own group or from lower
 # layers; within a layer, only the pairs in SIDEWAYS.
 LAYERS: list[tuple[str, ...]] = [
-    ("p2ag.errors",),
+    ("p2ag.errors", "p2ag.choices"),
     ("p2ag.types", "p2ag.jsontypes", "p2ag.extras", "p2ag.models", "p2ag.colour"),
     ("p2ag", "p2ag.geometry", "p2ag.metrics"),
     ("p2ag.io", "p2ag.synthetic"),
@@ -24,7 +24,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("p2ag.pipeline", "p2ag.mapping", "p2ag.decision"),
     ("p2ag.harvest", "p2ag.stream"),  # stream: p2ag run on a live or played-back camera, above the pipeline
     ("p2ag.sim", "p2ag.batch", "p2ag.evaluation"),
-    ("p2ag.demo",),
+    ("p2ag.commands",),  # what the CLI orchestrates: one module per command
     ("p2ag.cli",),
 ]
 SIDEWAYS = {("p2ag.evaluation", "p2ag.sim")}  # evaluation scores simulated trials; sim never imports evaluation
@@ -185,3 +185,84 @@ def test_the_layer_check_can_fail(monkeypatch):
         test_no_stage_imports_evaluation()
     with pytest.raises(AssertionError):
         test_imports_run_one_way_down_the_layers()
+
+
+# ----------------------------------------------------------------------------- one home for each setting
+def _literal_tuples(path: Path) -> list[tuple[str, ...]]:
+    """Every tuple or list literal of two or more strings in a file."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, (ast.Tuple, ast.List)) and len(node.elts) >= 2 and all(
+                isinstance(e, ast.Constant) and isinstance(e.value, str) for e in node.elts):
+            out.append(tuple(e.value for e in node.elts))
+    return out
+
+
+def test_every_choice_list_is_defined_once():
+    """The choice lists (ripeness labels, depth modes, perceptions, segmenters, viewpoint sources, engines)
+    are spelled out in p2ag.choices only; everything else imports them."""
+    from p2ag import choices
+
+    lists = {name: tuple(v) for name, v in vars(choices).items() if name.isupper() and isinstance(v, tuple)}
+    assert len(lists) >= 8
+    found = []
+    for path in SRC.rglob("*.py"):
+        if path.name == "choices.py" and path.parent == SRC:
+            continue
+        for t in _literal_tuples(path):
+            for name, choice in lists.items():
+                if set(t) == set(choice):
+                    found.append(f"{path.relative_to(SRC)}: {t} spells out choices.{name}")
+    assert not found, "\n".join(found)
+
+
+def test_mujoco_gl_is_set_in_one_place():
+    """MuJoCo's OpenGL back end is chosen in p2ag.sim.gl only (before mujoco is imported)."""
+    setters = []
+    for path in SRC.rglob("*.py"):
+        text = path.read_text()
+        for node in ast.walk(ast.parse(text, str(path))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n == "mujoco" or n.startswith("mujoco.") for n in names) and path.relative_to(SRC).as_posix() != "sim/gl.py":
+                setters.append(f"{path.relative_to(SRC)} imports mujoco itself")
+        if 'environ.setdefault("MUJOCO_GL"' in text or "environ['MUJOCO_GL']" in text or 'environ["MUJOCO_GL"] =' in text:
+            setters.append(str(path.relative_to(SRC)))
+    assert setters == ["sim/gl.py"]
+
+
+#: modules below the command layer that are allowed a flag in a string: their own ``python -m`` command
+#: lines (argparse), and the pick model card, which quotes the command that trained the model
+OWN_COMMAND_LINES = {"segmentation/yolact/export.py", "segmentation/yolact/quantize.py", "decision/train.py"}
+
+
+def test_domain_packages_name_no_flag():
+    """Only p2ag.cli and p2ag.commands spell command-line flags: a domain error names the parameter at
+    fault (InputError ``option`` / ``mentions``), and the CLI spells it as the flag."""
+    import re
+
+    flag_re = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]+")
+    found = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        if rel == "cli.py" or rel.startswith("commands/") or rel in OWN_COMMAND_LINES:
+            continue
+        tree = ast.parse(path.read_text(), str(path))
+        docstrings = {id(n.value) for n in ast.walk(tree) if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant)}
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings
+                    and flag_re.search(node.value)):
+                found.append(f"{rel}:{node.lineno}: {flag_re.findall(node.value)}")
+    assert not found, "\n".join(found)
+
+
+def test_the_cli_spells_a_domain_parameter_as_its_flag():
+    from p2ag.cli import flag
+    from p2ag.errors import InputError
+
+    exc = InputError("must be at least 1, got 0", option="max_views")
+    assert str(exc) == "`max_views` must be at least 1, got 0"
+    assert exc.render(flag) == "--max-views must be at least 1, got 0"
+    exc = InputError("already exists; pass `overwrite`", "out/x", mentions=("overwrite",))
+    assert exc.render(flag) == "out/x: already exists; pass --overwrite"
+    assert InputError("no pairs", option="max_dt_s").render(flag) == "--max-dt no pairs"

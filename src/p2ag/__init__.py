@@ -6,5 +6,4 @@ The pipeline's order lives in :mod:`p2ag.pipeline`; the data passed between stag
 
 __version__ = "0.1.0"
 
-LABELS: tuple[str, ...] = ("ripe", "half_ripe", "unripe", "rotten")
-"""The four ripeness classes, in the order used by every model and JSON file."""
+from p2ag.choices import LABELS  # noqa: F401 - the four ripeness classes, in the order of every model and JSON file

@@ -16,6 +16,7 @@ import typer
 
 os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")  # before cv2 loads: faults are reported in one line
 
+from p2ag.choices import DEPTH_MODES, PERCEPTIONS  # noqa: E402
 from p2ag.errors import InputError  # noqa: E402
 
 app = typer.Typer(
@@ -86,7 +87,7 @@ def _foliage(text: str) -> str:
 
 
 def _viewpoint_source(text: str, max_views: Optional[int]) -> str:
-    from p2ag.harvest.viewpoints import VIEWPOINT_SOURCES
+    from p2ag.choices import VIEWPOINT_SOURCES
 
     if text not in VIEWPOINT_SOURCES:
         raise InputError(f"--viewpoints must be one of {', '.join(VIEWPOINT_SOURCES)}, got {text!r}")
@@ -100,7 +101,7 @@ def _viewpoint_source(text: str, max_views: Optional[int]) -> str:
 def run(
     frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm). Give this or --bag."),
     out: str = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame, and run.json (created if needed; not inside the input)."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'yolact-int8' (the same model quantized to int8), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),
@@ -133,18 +134,18 @@ def run(
     common = dict(segmenter=segmenter, model_path=model, classifier_path=classifier, classify=not no_classifier, threads=threads,
                   overlays=overlays)
     if realsense is not None or realsense_file is not None:
-        from p2ag.pipeline import make_sinks
-        from p2ag.stream import check_realsense_inputs, run_realsense
+        from p2ag.io.sinks import make_sinks
+        from p2ag.commands.run import check_realsense_inputs, run_realsense
 
         check_realsense_inputs(realsense, realsense_file, frames=frames, bag=bag, rgb_topic=rgb_topic, depth_topic=depth_topic,
                                camera_info_topic=camera_info_topic, max_dt=max_dt, depth_camera_info_topic=depth_camera_info_topic,
                                allow_corrupt_jpeg=allow_corrupt_jpeg or None)
-        sinks = make_sinks(out_bag, rerun, base_frame or "base_link", "p2ag run", foxglove)
+        sinks = make_sinks(out_bag, rerun, base_frame or "base_link", foxglove)
         run_realsense(Path(out), serial=realsense or None, file=realsense_file, align=realsense_align, all_frames=all_frames,
                       width=width, height=height, fps=fps, max_frames=max_frames, duration_s=duration, sinks=sinks,
                       log=_stderr, **common)
         return
-    from p2ag.pipeline import run_command
+    from p2ag.commands.run import run_command
 
     given = [f for f, v in (("--realsense-align", realsense_align != "librealsense"), ("--all-frames", all_frames),
                             ("--max-frames", max_frames), ("--duration", duration), ("--width", width != 640),
@@ -161,7 +162,7 @@ def run(
 def plan(
     frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder of recorded views: camera.json with a T_base_cam per frame, rgb/NAME.png|jpg, depth/NAME.png (uint16 mm). Give this or --bag."),
     out: Path = typer.Option(..., "--out", help="Output folder: NAME.json + NAME_overlay.png per view (as p2ag run), map.json, map.png, plan.json, figure5.png."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact', 'classical', or 'auto' (yolact when its model is present, else classical)."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact', 'yolact-int8' (the same model quantized to int8), 'classical', or 'auto' (yolact when its model is present, else classical)."),
     pick_model: str = typer.Option("default", "--pick-model", help="Pick model: 'default' (the better shipped one), 'extended', 'paper', or a pick-model JSON file."),
     views: Optional[str] = typer.Option(None, "--views", help="Comma-separated frame names to use as the views, in that order (default: every frame; a bag's frames are 000000, 000001, ...)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
@@ -178,7 +179,7 @@ def plan(
     max_views: Optional[int] = typer.Option(None, "--max-views", help="Most recorded views to use (random8, nbv; default: all)."),
 ) -> None:
     """Map the plant from recorded views and decide which fruit to pick: one perception cycle of the paper, no arm."""
-    from p2ag.harvest.plan import parse_views, run_plan
+    from p2ag.commands.plan import parse_views, run_plan
 
     run_plan(frames, out, segmenter=segmenter, pick_model=pick_model, views=parse_views(views), model_path=model,
              viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views,
@@ -196,7 +197,7 @@ def batch(
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes / Ray actors, each with one pipeline (default: the CPU cores here)."),
     ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Join this Ray cluster (HOST:PORT or 'auto') instead of starting a local one of --workers CPUs."),
     force: bool = typer.Option(False, "--force", help="Redo inputs the manifest says are finished."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="As for 'p2ag run': yolact, classical or auto."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="As for 'p2ag run': yolact, yolact-int8 (the shipped model quantized to int8), classical or auto."),
     model: Optional[Path] = typer.Option(None, "--model", help="As for 'p2ag run': segmenter model file (ONNX)."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="As for 'p2ag run': ripeness classifier model file."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="As for 'p2ag run': skip ripeness classification."),
@@ -254,7 +255,7 @@ def demo(
     _require("sim", "p2ag demo")
     if rerun is not None:
         _require("rerun", "p2ag demo --rerun")
-    from p2ag.demo import run_demo
+    from p2ag.commands.demo import run_demo
 
     run_demo(out, seed=seed, depth_mode=_depth_mode(depth), perception=perception, rerun_path=rerun, foxglove=foxglove,
              foliage=_foliage(foliage), viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views)
@@ -280,21 +281,14 @@ def simulate(
     foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
 ) -> None:
     """Render procedural tomato plants in a MuJoCo greenhouse from the robot's wrist camera: a frame folder with ground truth, or a ROS 2 bag."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     _require("sim", "p2ag simulate")
     if bag is not None:
         _require("ros", "p2ag simulate --bag")
-    from p2ag.sim.dataset import write_dataset, write_dataset_bag
+    from p2ag.commands.simulate import run_simulate
 
-    options = dict(viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth, width=width, height=height, fov_deg=fov,
-                   radius=radius, camera_effects=camera_effects, overwrite=overwrite, light_colours=light_colours,
-                   foliage=_foliage(foliage))
-    if out is None and bag is None:
-        raise InputError("give --out DIR (a frame folder), --bag DIR (a ROS 2 bag) or both")
-    if bag is not None:
-        summary = write_dataset_bag(bag, plants, seed, out=out, **options)
-    else:
-        summary = write_dataset(out, plants, seed, **options)
+    summary = run_simulate(out, bag, plants, seed, viewpoints=viewpoints, views_per_plant=views_per_plant, depth=depth,
+                           width=width, height=height, fov_deg=fov, radius=radius, camera_effects=camera_effects,
+                           overwrite=overwrite, light_colours=light_colours, foliage=_foliage(foliage))
     _stderr(f"p2ag simulate: {summary.frames} frames, {summary.fruits} fruit, {summary.annotations} masks, "
             f"{summary.unreachable} unreachable viewpoint(s) -> {summary.out}" + (f", bag {bag}" if bag is not None and out is not None else ""))
 
@@ -314,13 +308,12 @@ def train_pick(
     depth: str = typer.Option("ideal,stereo", "--depth", help="Comma-separated depth modes, used in turn across plants: ideal, noisy, stereo."),
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     _require("sim", "p2ag train pick")
-    from p2ag.sim.survey import run_train_pick
+    from p2ag.commands.train import run_train_pick
 
     modes = _depth_modes(depth)
     kinds = [p.strip() for p in perception.split(",") if p.strip()]
-    bad = [p for p in kinds if p not in ("pipeline", "gt")]
+    bad = [p for p in kinds if p not in PERCEPTIONS]
     if not kinds or bad or len(set(kinds)) != len(kinds):
         raise InputError(f"--perception must be 'pipeline', 'gt' or both comma-separated, got {perception!r}")
     rep = run_train_pick(plants, seed, out, perception=kinds, depth_modes=modes)
@@ -357,9 +350,9 @@ def train_segmenter(
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
     _require("train", "p2ag train segmenter")
-    from p2ag.segmentation.yolact.train import run_train_cli
+    from p2ag.commands.train import run_train_segmenter
 
-    run_train_cli(train, val, backbone=backbone, pretrained=pretrained, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
+    run_train_segmenter(train, val, backbone=backbone, pretrained=pretrained, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
                   minutes=minutes, batch=batch, lr=lr, seed=seed, threads=threads, eval_minutes=eval_minutes,
                   checkpoint_minutes=checkpoint_minutes, colour_aug=colour_aug, scale_aug=scale_aug, copy_paste=copy_paste,
                   workers=workers, warmup=warmup, freeze_blocks=freeze_blocks)
@@ -393,21 +386,21 @@ def train_classifier(
     calibrate_strength: Optional[float] = typer.Option(None, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more); default: chosen by leave-one-photo-out cross-validation on your crops."),
 ) -> None:
     """Train a ripeness classifier (LR, SVM or kNN) on crops from annotated photos, or adapt one to your own (--calibrate)."""
-    from p2ag.classification.commands import run_train_classifier
+    from p2ag.commands.classifier import run_train_classifier
 
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
                                ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage, white_balance=white_balance,
                                illuminant_copies=illuminant_copies, calibrate=calibrate, init=init,
                                strength=calibrate_strength, narrow_band_share=narrow_band_share)
     if calibrate:
-        from p2ag.classification.commands import calibration_report
+        from p2ag.commands.classifier import calibration_report
 
         _stderr(calibration_report(rep))
     _stderr(f"p2ag train classifier: {rep['name']} on {rep['crops']} crops {rep['counts']}, {rep['bytes']} bytes -> {out}")
 
 def _depth_modes(text: str) -> list[str]:
     modes = [m.strip() for m in text.split(",") if m.strip()]
-    bad = [m for m in modes if m not in ("ideal", "noisy", "stereo")]
+    bad = [m for m in modes if m not in DEPTH_MODES]
     if not modes or bad:
         raise InputError(f"--depth must name ideal, noisy or stereo, got {text!r}")
     return modes
@@ -437,14 +430,13 @@ def eval_harvest(
     max_views: Optional[int] = typer.Option(None, "--max-views", help=_MAX_VIEWS_HELP),
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     _require("sim", "p2ag eval harvest")
-    from p2ag.evaluation.harvest import run_eval_harvest
+    from p2ag.commands.evaluate import run_eval_harvest
 
     if plants < 1:
         raise InputError(f"--plants must be at least 1, got {plants}")
     mode = _depth_mode(depth)
-    if perception not in ("pipeline", "gt"):
+    if perception not in PERCEPTIONS:
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
     rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline, classifier=classifier, threshold=pick_threshold,
                            foliage=_foliage(foliage), viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views)
@@ -496,7 +488,7 @@ def eval_classification(
     illuminant: str = typer.Option("none", "--illuminant", help=_ILLUMINANT_HELP),
 ) -> None:
     """Accuracy of ripeness classifiers on ground-truth crops of annotated images."""
-    from p2ag.classification.commands import run_eval_classification
+    from p2ag.commands.classifier import run_eval_classification
 
     rep = run_eval_classification(images, annotations, out, model=model, split=split, class_map=class_map, ok_ng=ok_ng,
                                   illuminant=illuminant)
@@ -514,9 +506,8 @@ def bench(
     foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision, confirming look) on saved simulated frames."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     _require("sim", "p2ag bench")
-    from p2ag.evaluation.harvest import run_bench
+    from p2ag.commands.bench import run_bench
 
     mode = _depth_mode(depth)
     if plants < 1 or repeats < 1:
@@ -537,6 +528,22 @@ def _usage_line(exc: Exception) -> str:
 def _terminate(signum: int, frame: object) -> None:
     """SIGTERM: unwind like Ctrl-C, so that the commands' cleanup (temporary folders, partial outputs) runs."""
     raise KeyboardInterrupt
+
+
+#: The flag of each domain parameter whose name is not the flag's (``max_dt_s`` is ``--max-dt``); any
+#: other parameter ``name`` is ``--name`` with hyphens. Domain errors name parameters
+#: (:class:`p2ag.errors.InputError` ``option`` / ``mentions``), and :func:`flag` spells them here.
+FLAGS = {
+    "max_dt_s": "--max-dt", "duration_s": "--duration", "frames_dir": "--frames", "out_dir": "--out", "fov_deg": "--fov",
+    "rerun_path": "--rerun", "model_path": "--model", "classifier_path": "--classifier", "align": "--realsense-align",
+    "serial": "--realsense", "file": "--realsense-file", "feature_set": "--features", "kind": "--model",
+    "strength": "--calibrate-strength", "threshold": "--pick-threshold", "train_specs": "--train",
+}
+
+
+def flag(parameter: str) -> str:
+    """The command-line flag of a domain parameter (:data:`FLAGS`, else ``--name`` with hyphens)."""
+    return FLAGS.get(parameter, "--" + parameter.replace("_", "-"))
 
 
 OPTIONAL_VALUE = {"--realsense": ""}
@@ -581,7 +588,7 @@ def main(argv: list[str] | None = None) -> None:
         _stderr("p2ag: interrupted")
         sys.exit(130)
     except InputError as exc:
-        _stderr(f"p2ag: error: {' '.join(str(exc).split())}")
+        _stderr(f"p2ag: error: {' '.join(exc.render(flag).split())}")
         sys.exit(2)
     except OSError as exc:  # unwritable output folder, full disk, ...
         _stderr(f"p2ag: error: {exc.filename or ''}: {exc.strerror or exc}".replace(": : ", ": "))

@@ -29,13 +29,17 @@ EXTRAS: dict[str, str] = {
 }
 
 
-def missing_extra_message(extra: str, what: str) -> str:
-    """The one line for a missing extra: ``WHAT needs the 'EXTRA' extra: pip install 'p2ag[EXTRA]'``."""
-    return f"{what} needs the '{extra}' extra: pip install 'p2ag[{extra}]'"
+def missing_extra_message(extra: str, what: str | None) -> str:
+    """The one line for a missing extra: ``WHAT needs the 'EXTRA' extra: pip install 'p2ag[EXTRA]'``
+    (without ``WHAT`` when the error's ``option`` stands before it)."""
+    return f"{what + ' ' if what else ''}needs the '{extra}' extra: pip install 'p2ag[{extra}]'"
 
 
-def require(extra: str, what: str, module: str | None = None) -> ModuleType:
-    """Import the module of ``extra`` (or ``module``, one of that extra's packages) for the option ``what``.
+def require(extra: str, what: str | None = None, module: str | None = None, option: str | None = None,
+            mentions: tuple[str, ...] = ()) -> ModuleType:
+    """Import the module of ``extra`` (or ``module``, one of that extra's packages) for ``what`` (a
+    command, in words) or for the parameter ``option`` (a domain function's, which the CLI spells as
+    its flag: :class:`~p2ag.errors.InputError`; ``mentions`` as there, for parameters ``what`` names).
 
     Returns the module. A module that is not installed raises :class:`InputError` with
     :func:`missing_extra_message`; one that is installed but fails to import says so in one line.
@@ -47,12 +51,12 @@ def require(extra: str, what: str, module: str | None = None) -> ModuleType:
         return importlib.import_module(name)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (exc.name == name.split(".")[0] or name.startswith(exc.name + ".")):
-            raise InputError(missing_extra_message(extra, what)) from None
-        raise InputError(f"{what}: the '{extra}' extra is installed but {name} cannot be imported "
-                         f"(missing {exc.name}); reinstall it: pip install 'p2ag[{extra}]'") from None
+            raise InputError(missing_extra_message(extra, what), option=option, mentions=mentions) from None
+        raise InputError(f"{what + ': ' if what else ''}the '{extra}' extra is installed but {name} cannot be imported "
+                         f"(missing {exc.name}); reinstall it: pip install 'p2ag[{extra}]'", option=option, mentions=mentions) from None
     except ImportError as exc:
-        raise InputError(f"{what}: the '{extra}' extra is installed but {name} cannot be imported "
-                         f"({' '.join(str(exc).split())}); reinstall it: pip install 'p2ag[{extra}]'") from None
+        raise InputError(f"{what + ': ' if what else ''}the '{extra}' extra is installed but {name} cannot be imported "
+                         f"({' '.join(str(exc).split())}); reinstall it: pip install 'p2ag[{extra}]'", option=option, mentions=mentions) from None
 
 
 def available(extra: str) -> bool:

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Callable, Mapping, Protocol, Sequence, TypedDi
 import numpy as np
 
 from p2ag.errors import InputError
-from p2ag.extras import require
 from p2ag.geometry.measure import measure
 from p2ag.io.run_output import RunOutput, SinkFactory
 from p2ag.io.source import FrameSource
@@ -227,74 +226,3 @@ def run_frames(
     return RunSummary(n_frames, n_fruit, pipeline.segmenter.name, out_dir)
 
 
-def make_sinks(out_bag: Path | None, rerun_path: Path | None, base_frame: str = "base_link",
-               command: str = "p2ag run", foxglove: str | None = None) -> list[SinkFactory]:
-    """The ``--out-bag`` (MCAP detections), ``--rerun`` (3D recording) and ``--foxglove`` (live view) sinks of one input, checked
-    now (extra installed, path new) and opened by :class:`~p2ag.io.run_output.RunOutput` later."""
-    sinks: list[SinkFactory] = []
-    if out_bag is not None:
-        require("ros", f"{command} --out-bag")
-        from p2ag.io.rosbag_write import DetectionBagWriter, check_new_bag_path
-
-        check_new_bag_path(out_bag)
-        sinks.append(lambda: DetectionBagWriter(out_bag, base_frame))
-    if rerun_path is not None:
-        require("rerun", f"{command} --rerun")
-        from p2ag.io.rerun_log import RerunRecording, check_rrd_path
-
-        check_rrd_path(rerun_path)
-        sinks.append(lambda: RerunRecording(rerun_path))
-    if foxglove is not None:
-        require("foxglove", f"{command} --foxglove")
-        from p2ag.io.foxglove_live import FoxgloveLive, parse_address
-
-        host, port = parse_address(foxglove)
-        sinks.append(lambda: FoxgloveLive(host, port, base_frame))
-    return sinks
-
-
-def check_input_options(frames_dir: Path | None, bag: Path | None, rgb_topic: str | None = None,
-                        depth_topic: str | None = None, camera_info_topic: str | None = None,
-                        base_frame: str | None = None, max_dt_s: float | None = None) -> None:
-    """Exactly one of ``--frames`` / ``--bag``; the bag's options only with ``--bag``."""
-    if (frames_dir is None) == (bag is None):
-        raise InputError("give exactly one input: --frames DIR, --bag BAG, --realsense [SERIAL] or --realsense-file FILE")
-    if frames_dir is not None:
-        given = [f for f, v in (("--rgb-topic", rgb_topic), ("--depth-topic", depth_topic), ("--camera-info-topic", camera_info_topic),
-                                ("--base-frame", base_frame), ("--max-dt", max_dt_s)) if v is not None]
-        if given:
-            raise InputError(f"{', '.join(given)}: only with --bag")
-
-
-def run_command(
-    out_dir: Path,
-    frames_dir: Path | None = None,
-    bag: Path | None = None,
-    rgb_topic: str | None = None,
-    depth_topic: str | None = None,
-    camera_info_topic: str | None = None,
-    base_frame: str | None = None,
-    max_dt_s: float | None = None,
-    depth_camera_info_topic: str | None = None,
-    out_bag: Path | None = None,
-    rerun_path: Path | None = None,
-    allow_corrupt_jpeg: bool = False,
-    foxglove: str | None = None,
-    **run_kwargs: Unpack[RunOptions],
-) -> RunSummary:
-    """``p2ag run``: a frame folder (``--frames``) or a ROS bag (``--bag``), with the optional
-    ``--out-bag`` (MCAP detections) and ``--rerun`` (3D recording) outputs. Everything is checked
-    before anything is written."""
-    check_input_options(frames_dir, bag, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s)
-    if frames_dir is not None and depth_camera_info_topic is not None:
-        raise InputError("--depth-camera-info-topic: only with --bag")
-    if bag is not None:
-        require("ros", "p2ag run --bag")
-    sinks = make_sinks(out_bag, rerun_path, base_frame or "base_link", "p2ag run", foxglove)
-    if frames_dir is not None:
-        return run_frame_folder(frames_dir, out_dir, allow_corrupt_jpeg=allow_corrupt_jpeg, sinks=sinks, **run_kwargs)
-    from p2ag.io.rosbag import DEFAULT_MAX_DT_S, BagFrames
-
-    source = BagFrames.open(bag, rgb_topic, depth_topic, camera_info_topic, base_frame or "base_link",
-                            DEFAULT_MAX_DT_S if max_dt_s is None else max_dt_s, depth_camera_info_topic=depth_camera_info_topic)
-    return run_frames(source, out_dir, sinks=sinks, input_path=Path(bag), **run_kwargs)

@@ -76,9 +76,9 @@ def warm_up(pipeline: Pipeline, camera: Any) -> None:
 
 def check_stream_options(max_frames: int | None, duration_s: float | None) -> None:
     if max_frames is not None and max_frames < 1:
-        raise InputError(f"--max-frames must be at least 1, got {max_frames}")
+        raise InputError(f"must be at least 1, got {max_frames}", option="max_frames")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration_s}")
+        raise InputError(f"must be a positive number of seconds, got {duration_s}", option="duration_s")
 
 
 def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, duration_s: float | None = None,
@@ -141,26 +141,3 @@ def run_stream(source: Any, out_dir: Path, *, max_frames: int | None = None, dur
     return StreamSummary(c.received, c.processed, c.dropped, n_fruit, seconds, ended, out_dir)
 
 
-def run_realsense(out_dir: Path, serial: str | None = None, file: Path | None = None, *, align: str = "librealsense",
-                  all_frames: bool = False, width: int = 640, height: int = 480, fps: int = 30, **kwargs: Any) -> StreamSummary:
-    """``p2ag run --realsense [SERIAL]`` (live) or ``--realsense-file FILE`` (playback): one code path."""
-    from p2ag.io.realsense import RealSenseSource
-
-    check_stream_options(kwargs.get("max_frames"), kwargs.get("duration_s"))
-    if file is not None:
-        source = RealSenseSource.open_file(file, align=align, all_frames=all_frames)
-    else:
-        source = RealSenseSource.open_device(serial, width, height, fps, align=align)
-    return run_stream(source, out_dir, input_path=None, **kwargs)
-
-
-def check_realsense_inputs(serial: str | None, file: Path | None, **others: Any) -> None:
-    """``--realsense`` or ``--realsense-file``, alone: no other input and none of the bag's options."""
-    if serial is not None and file is not None:
-        raise InputError("give exactly one input: --realsense [SERIAL] or --realsense-file FILE, not both")
-    inputs = [f"--{k.replace('_', '-')}" for k in ("frames", "bag") if others.get(k) is not None]
-    if inputs:
-        raise InputError(f"give exactly one input: {', '.join(inputs)} and --realsense{'-file' if file else ''} were given")
-    given = [f"--{k.replace('_', '-')}" for k, v in others.items() if v is not None and k not in ("frames", "bag")]
-    if given:
-        raise InputError(f"{', '.join(given)}: only with --bag or --frames, not with a RealSense stream")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, TypedDict
 
 import numpy as np
 
@@ -285,6 +285,19 @@ class FruitObservation:
         return out
 
 
+class ViewFacts(TypedDict):
+    """One view's evidence for a map fruit (``per_view`` of :class:`Fruit` and of ``map.json``)."""
+
+    area_px: float
+    valid_depth_px: int
+    valid_depth_frac: float
+    score: float
+    depth_m: float | None
+    visibility: float | None
+    label: str | None
+    fit: str
+
+
 @dataclass
 class Fruit:
     """One fruit of the semantic map, fused over views (base frame)."""
@@ -296,11 +309,24 @@ class Fruit:
     label_probs: dict[str, float]
     observations: list[FruitObservation] = field(default_factory=list)
     pick_probability: float | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
+    #: what the fusion found, per view that saw the fruit
+    per_view: dict[str, ViewFacts] = field(default_factory=dict)
+    visibility: float | None = None  # the best view's visible share of the fruit's disc (0..1)
+    width_m: float | None = None  # median measured width over the views
+    fit_rms_m: float | None = None  # rms of the sphere fit (None: no fit, the centre is from the points)
+    n_fitted: int = 0  # views whose points went into the fit
+    dist_to_points_m: float | None = None  # from the centre to the nearest observed 3D point
+    position: str | None = None  # how the centre was bounded (semantic_map: a note, None when not needed)
+    best_view: str | None = None  # the view of the largest visibility (then area)
 
     @property
     def views(self) -> list[str]:
         return sorted({o.view for o in self.observations})
+
+    @property
+    def n_views(self) -> int:
+        """How many views saw the fruit."""
+        return len(self.per_view) or len(self.views)
 
 
 @dataclass

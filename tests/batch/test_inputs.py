@@ -52,3 +52,18 @@ def test_fingerprint_changes_with_any_file(tmp_path):
     assert second != first
     (tmp_path / "rgb" / "b.png").write_bytes(b"")
     assert fingerprint(tmp_path) not in (first, second)
+
+
+def test_every_segmenter_of_p2ag_run_is_accepted(tmp_path):
+    """The batch takes the segmenter names p2ag run takes (p2ag.choices), the int8 model included."""
+    from p2ag.batch.runner import check_settings
+    from p2ag.batch.worker import RunSettings
+    from p2ag.choices import SEGMENTER_CHOICES
+    from p2ag.errors import InputError
+
+    assert "yolact-int8" in SEGMENTER_CHOICES
+    for name in SEGMENTER_CHOICES:
+        check_settings("local", 1, name, RunSettings(name, None, None, True, False))
+    with pytest.raises(InputError) as info:
+        check_settings("local", 1, "yolo", RunSettings("yolo", None, None, True, False))
+    assert info.value.option == "segmenter" and "got 'yolo'" in str(info.value)

@@ -21,7 +21,7 @@ def fruit(i, c, label="ripe", r=0.03, area=3000.0, depth=0.4, p_ripe=None, views
                             depth_m=depth, width_m=2 * r, label=label, label_probs=probs) for v in views]
     per_view = {v: {"score": score, "valid_depth_frac": depth_frac} for v in views}
     return Fruit(id=i, center_base_m=np.array(c, float), radius_m=r, label=label, label_probs=probs, observations=obs,
-                 extras={"visibility": 0.8, "width_m": 2 * r, "n_views": len(views), "per_view": per_view})
+                 visibility=0.8, width_m=2 * r, per_view=per_view)
 
 
 def synthetic_rows(rng, n=300):

@@ -56,7 +56,7 @@ def test_segmentation_eval_casts_every_image(tmp_path, monkeypatch, name):
 
 
 def test_classification_eval_casts_the_crops(tmp_path):
-    from p2ag.classification.commands import run_eval_classification
+    from p2ag.commands.classifier import run_eval_classification
     from p2ag.classification.data import Source, load_crops
 
     ann, _ = _one_image(tmp_path)
@@ -86,7 +86,7 @@ def test_cli_help_names_every_illuminant():
 def test_classification_eval_reads_each_models_white_balance(tmp_path):
     """The eval's crops go through the model's own white balance, as RipenessClassifier.predict does."""
     from p2ag.classification import RipenessClassifier
-    from p2ag.classification.commands import run_eval_classification
+    from p2ag.commands.classifier import run_eval_classification
     from p2ag.classification.data import CropSet
     from p2ag.classification.evaluate import evaluate
     from p2ag.classification.train import fit_model

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from p2ag.geometry.camera import backproject, project
@@ -71,3 +71,30 @@ def test_look_at_points_the_optical_axis():
     top = look_at([0.0, 0.0, 2.0], [0.0, 0.0, 0.0])  # straight down: still a rotation
     np.testing.assert_allclose(top[:3, :3] @ top[:3, :3].T, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(top[:3, 2], [0, 0, -1], atol=1e-12)
+
+
+def _angle(R: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+@settings(max_examples=60)
+@given(angles, angles, angles, vec, angles, angles, vec, st.floats(0.0, 1.0))
+def test_interpolate_pose_moves_on_the_line_and_the_shortest_arc(a, b, c, t1, d, e, t2, s):
+    from p2ag.geometry.transforms import interpolate_pose
+
+    A = make_transform(rot_z(a) @ rot_y(b) @ rot_x(c), t1)
+    B = make_transform(rot_z(d) @ rot_x(e), t2)
+    T = interpolate_pose(A, B, s)
+    assert np.allclose(T[:3, 3], (1 - s) * np.asarray(t1) + s * np.asarray(t2), atol=1e-9)
+    assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    whole = _angle(A[:3, :3].T @ B[:3, :3])
+    assume(whole < 3.0)  # near a half turn the shortest arc is ill-defined and arccos loses precision
+    assert abs(_angle(A[:3, :3].T @ T[:3, :3]) - s * whole) < 1e-6  # a constant rate along the arc
+    assert np.allclose(interpolate_pose(A, B, 0.0), A, atol=1e-9) and np.allclose(interpolate_pose(A, B, 1.0), B, atol=1e-9)
+
+
+def test_interpolate_pose_half_a_quarter_turn():
+    from p2ag.geometry.transforms import interpolate_pose
+
+    T = interpolate_pose(np.eye(4), make_transform(rot_z(np.pi / 2), [0.2, 0.0, 0.0]), 0.5)
+    assert np.allclose(T[:3, :3], rot_z(np.pi / 4), atol=1e-12) and np.allclose(T[:3, 3], [0.1, 0.0, 0.0])

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from p2ag.cli import main  # noqa: E402
 from p2ag.harvest.replay import ReplayRobot  # noqa: E402
-from p2ag.sim.robot import sim_grasp_config  # noqa: E402
+from p2ag.sim.config import sim_grasp_config  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +120,7 @@ def test_plan_needs_exactly_one_input(tmp_path, recorded, capsys):
 
 
 def test_plan_writes_through_the_one_writer_and_a_failure_leaves_nothing(recorded, tmp_path, monkeypatch):
-    import p2ag.harvest.plan as plan_mod
+    import p2ag.commands.plan as plan_mod
 
     out = tmp_path / "out"
     assert run(["plan", "--frames", str(recorded), "--out", str(out), "--segmenter", "classical"]) == 0

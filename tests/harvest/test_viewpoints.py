@@ -100,8 +100,8 @@ def test_recorded_sources_and_bad_choices():
     assert isinstance(recorded_source("random8", vps), RandomViewpoints)
     with pytest.raises(InputError, match="sphere8"):
         recorded_source("sphere8", vps)
-    with pytest.raises(InputError, match="--viewpoints"):
+    with pytest.raises(InputError, match="`viewpoints` must be one of"):
         make_viewpoint_source("octo", PLANT)
-    with pytest.raises(InputError, match="--max-views"):
+    with pytest.raises(InputError, match="`max_views` must be at least 1"):
         make_viewpoint_source("nbv", PLANT, max_views=0)
     assert isinstance(FixedViewpoints(vps), ViewpointSource)

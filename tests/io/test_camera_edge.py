@@ -13,7 +13,8 @@ from p2ag.errors import InputError
 from p2ag.geometry.distortion import Lens, distort_image
 from p2ag.io.rosbag import BagFrames
 from p2ag.io.rosbag_write import FIRST_STAMP_NS, BagWriter, Msgs
-from p2ag.pipeline import run_command, run_frames
+from p2ag.commands.run import run_command
+from p2ag.pipeline import run_frames
 from p2ag.synthetic import Sphere, render_spheres
 
 from tests.io.realsense_scene import surface_error as truth_error
@@ -120,9 +121,9 @@ def test_registration_errors_are_one_line(tmp_path):
     no_info = write_bag(tmp_path / "no_info", colour.rgb, depth_d, depth_topic=DEPTH_TOPIC, depth_frame=DEPTH_FRAME,
                         T_colour_depth=T_COLOUR_DEPTH)
     with pytest.raises(InputError, match=r"depth is not aligned to colour .* no /camera/camera/depth/camera_info .*"
-                                         "set --depth-camera-info-topic"):
+                                         "set `depth_camera_info_topic`"):
         BagFrames.open(no_info)
-    with pytest.raises(InputError, match="--depth-camera-info-topic /nope: no such topic"):
+    with pytest.raises(InputError, match="`depth_camera_info_topic` /nope: no such topic"):
         run_command(tmp_path / "o", bag=no_info, depth_camera_info_topic="/nope", **{k: v for k, v in RUN.items() if k != "log"})
     far = np.eye(4)
     far[0, 3] = 5.0

@@ -60,7 +60,7 @@ def test_parse_address():
     assert parse_address("127.0.0.5:9000") == ("127.0.0.5", 9000)  # a given host is used as given
     assert parse_address("[::1]:9000") == ("::1", 9000)
     for bad in ("x", "70000", "host:"):
-        with pytest.raises(InputError, match="--foxglove"):
+        with pytest.raises(InputError, match="`foxglove` "):
             parse_address(bad)
 
 

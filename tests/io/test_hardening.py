@@ -90,7 +90,7 @@ def test_a_corrupt_jpeg_is_an_error_unless_allowed_and_libjpeg_stays_quiet(tmp_p
     else:
         pytest.fail("no flip gave a corrupt-data warning")
     capfd.readouterr()
-    with pytest.raises(InputError, match="--allow-corrupt-jpeg"):
+    with pytest.raises(InputError, match="pass `allow_corrupt_jpeg` to accept it"):
         read_rgb(p)
     assert read_rgb(p, allow_corrupt_jpeg=True).shape == (72, 96, 3)
     assert capfd.readouterr().err == ""  # libjpeg's own lines were captured, not printed

@@ -16,7 +16,8 @@ from p2ag.io.frames import FrameFolderWriter
 from p2ag.io.rosbag import BagFrames, TfBuffer, matrix_to_quat_xyzw, pair_by_stamp, quat_slerp, read_bag_frames
 from p2ag.io.rosbag_write import (CAMERA_INFO_TOPIC, DEPTH_TOPIC, FIRST_STAMP_NS, OPTICAL_FRAME, RGB_TOPIC, BagWriter, Msgs,
                                   write_frames_bag)
-from p2ag.pipeline import run_command, run_frame_folder, run_frames
+from p2ag.commands.run import run_command
+from p2ag.pipeline import run_frame_folder, run_frames
 from p2ag.synthetic import R_BASE_CAM_FORWARD, Sphere, render_spheres
 from p2ag.types import CameraIntrinsics
 
@@ -248,7 +249,7 @@ def test_bad_inputs_name_the_topic_or_file(scene, tmp_path):
                 if conn.topic == RGB_TOPIC:
                     w.write("/camera/color/image_raw/compressed", Msgs(w.ts).compressed(t, OPTICAL_FRAME, f[0].rgb, "png"), t)
     cases["two colour topics"] = (tmp_path / "two_colour", "2 colour image topics (/camera/color/image_raw, "
-                                  "/camera/color/image_raw/compressed) (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set --rgb-topic")
+                                  "/camera/color/image_raw/compressed) (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set `rgb_topic`")
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"this is not a bag")
     cases["junk .bag"] = (junk, "cannot be read as a bag")

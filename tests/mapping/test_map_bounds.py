@@ -62,7 +62,7 @@ def assert_bounded(smap: SemanticMap):
         # within the bound of at least one observation (all of them when the fused centre was kept) and 5 cm
         assert min(dists) <= cfg.bound_m(f.radius_m, max(o.depth_m for o in f.observations)) + 1e-9, dists
         assert min(dists) <= 0.05
-        assert abs(f.extras["dist_to_points_m"] - min(dists)) < 1e-9
+        assert abs(f.dist_to_points_m - min(dists)) < 1e-9
 
 
 EYES = {"left": [0.15, 0.3, 0.8], "centre": [0.15, 0.0, 0.8], "right": [0.15, -0.3, 0.8], "top": [0.2, 0.0, 1.15]}
@@ -100,7 +100,7 @@ def test_thin_single_view_patch_falls_back_to_the_surface(seed, half_angle):
     f = m.fruits()
     assert len(f) <= 1
     for fr in f:
-        assert fr.extras["per_view"]["centre"]["fit"] != "fit"
+        assert fr.per_view["centre"]["fit"] != "fit"
         ray = (obs.xyz_base_m - T[:3, 3]) / np.linalg.norm(obs.xyz_base_m - T[:3, 3])
         assert np.allclose(fr.center_base_m, obs.xyz_base_m + ray * fr.radius_m)
     assert_bounded(m)

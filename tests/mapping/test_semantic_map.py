@@ -55,7 +55,7 @@ def test_one_fruit_seen_in_four_views_becomes_one():
     assert np.linalg.norm(f.center_base_m - c) < 0.003
     assert abs(f.radius_m - 0.03) < 0.003
     assert f.label == "ripe" and abs(sum(f.label_probs.values()) - 1) < 1e-6
-    assert f.extras["visibility"] is not None and f.extras["visibility"] > 0.5
+    assert f.visibility is not None and f.visibility > 0.5
 
 
 def test_two_touching_fruits_stay_two_and_do_not_swap():

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

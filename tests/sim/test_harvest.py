@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -13,12 +11,13 @@ mujoco = pytest.importorskip("mujoco")
 
 from p2ag.decision.grasp import GraspPlanner  # noqa: E402
 from p2ag.decision.pick import default_pick_model  # noqa: E402
-from p2ag.evaluation.harvest import run_trial  # noqa: E402
+from p2ag.evaluation.trial import run_trial  # noqa: E402
 from p2ag.harvest.robot import Robot  # noqa: E402
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints  # noqa: E402
 from p2ag.sim.oracle import ground_truth, score_pick  # noqa: E402
 from p2ag.sim.plant import generate_plant  # noqa: E402
-from p2ag.sim.robot import HarvestConfig, SimRobot  # noqa: E402
+from p2ag.sim.config import HarvestConfig  # noqa: E402
+from p2ag.sim.robot import SimRobot  # noqa: E402
 from p2ag.sim.scene import SimWorld  # noqa: E402
 from p2ag.types import Fruit  # noqa: E402
 
@@ -139,21 +138,22 @@ def test_harvest_loop_picks_on_an_easy_plant_until_no_pick():
 
 
 def test_losses_name_every_ripe_reachable_fruit_not_picked():
-    from p2ag.evaluation.harvest import LOSS_REASONS, harvest_summary
+    from p2ag.evaluation.harvest_metrics import LOSS_REASONS, harvest_summary
 
-    trial = run_trial(EASY_SEED, default_pick_model(), "gt", HarvestConfig(max_cycles=1)).to_json(with_pick_rows=False)
+    record = run_trial(EASY_SEED, default_pick_model(), "gt", HarvestConfig(max_cycles=1))
+    trial = record.to_json(with_pick_rows=False)
     assert trial["ripe_reachable"] >= 2  # one cycle cannot pick them all: the rest are lost to the cycle limit
     losses = trial["losses"]
     assert set(losses) == set(LOSS_REASONS)
     assert sum(losses.values()) == trial["ripe_reachable"] - trial["picked_ripe_reachable"]
     assert losses["loop_ended"] >= 1
     assert set(trial["loss_by_fruit"].values()) <= set(LOSS_REASONS)
-    assert harvest_summary([trial])["losses"] == losses
+    assert harvest_summary([record])["losses"] == losses and harvest_summary([record])["ripe_left"] == trial["ripe_left"]
     assert sum(trial["wrong_pick_kinds"].values()) == trial["wrong_picks"]
 
 
 def test_wrong_pick_kinds():
-    from p2ag.evaluation.harvest import wrong_pick_kind
+    from p2ag.evaluation.trial import wrong_pick_kind
     from p2ag.sim.oracle import GTFruit
 
     g = GTFruit(1, "ripe", np.zeros(3), 0.03, reachable=False, clearance_m=0.01, graspable=True)

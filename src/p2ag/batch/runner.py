@@ -21,6 +21,7 @@ from p2ag.batch.inputs import count_frames, expand_inputs, fingerprint, output_n
 from p2ag.batch.results import BatchSummary, BatchTotals, InputResult, InputStatus
 from p2ag.batch.summary import write_summary
 from p2ag.batch.worker import InputJob, RunSettings
+from p2ag.choices import ENGINES, SEGMENTER_CHOICES
 from p2ag.errors import InputError
 from p2ag.extras import require
 from p2ag.io.atomic import write_json
@@ -28,8 +29,6 @@ from p2ag.io.jsonfile import read_json
 from p2ag.jsontypes import JsonObject
 
 MANIFEST = "batch_manifest.json"
-ENGINES = ("local", "ray")
-SEGMENTERS = ("auto", "yolact", "classical")
 
 
 def available_cores() -> int:
@@ -97,20 +96,20 @@ class _Tracker:
 
 def check_settings(engine: str, workers: int, segmenter: str, settings: RunSettings) -> None:
     if engine not in ENGINES:
-        raise InputError(f"--engine must be 'local' or 'ray', got {engine!r}")
+        raise InputError(f"must be 'local' or 'ray', got {engine!r}", option="engine")
     if workers < 1:
-        raise InputError(f"--workers must be at least 1, got {workers}")
-    if segmenter not in SEGMENTERS:
-        raise InputError(f"--segmenter must be one of {', '.join(SEGMENTERS)}, got {segmenter!r}")
+        raise InputError(f"must be at least 1, got {workers}", option="workers")
+    if segmenter not in SEGMENTER_CHOICES:
+        raise InputError(f"must be one of {', '.join(SEGMENTER_CHOICES)}, got {segmenter!r}", option="segmenter")
     for p in (settings.model_path, settings.classifier_path):
         if p is not None and not Path(p).is_file():
             raise InputError("model file not found", p)
     if engine == "ray":
-        require("ray", "p2ag batch --engine ray")
+        require("ray", "`engine` ray", mentions=("engine",))
     if settings.out_bag:
-        require("ros", "p2ag batch --out-bag")
+        require("ros", option="out_bag")
     if settings.rerun:
-        require("rerun", "p2ag batch --rerun")
+        require("rerun", option="rerun")
 
 
 def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int | None = None, ray_address: str | None = None,
@@ -130,7 +129,7 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
         raise InputError("output path exists and is not a folder", out)
     paths = expand_inputs(inputs)
     if not paths:
-        raise InputError("no inputs given (--inputs PATH [PATH ...])")
+        raise InputError("no inputs given (`inputs` PATH [PATH ...])", mentions=("inputs",))
     manifest = read_manifest(out / MANIFEST)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -142,7 +141,7 @@ def run_batch(inputs: list[str], out: Path, engine: str = "local", workers: int 
         old = manifest.get(name)
         if not force and old and all(old.get(k) == v for k, v in entries[i].items()) and (out / name).is_dir():
             records[i] = InputResult.from_json({**old["result"], "input": str(path), "status": "skipped", "seconds": 0.0})
-            say(f"skipped {path}: finished before with the same files and settings (--force redoes it)")
+            say(f"skipped {path}: finished before with the same files and settings (force it to redo it)")
         else:
             jobs.append(InputJob(i, str(path), name, str(out / name)))
     expected = {j.index: count_frames(Path(j.input)) for j in jobs}

@@ -30,7 +30,8 @@ from p2ag.io.run_output import JSON_SUFFIX, OVERLAY_SUFFIX, RunOutput
 from p2ag.io.source import FrameSource
 from p2ag.jsontypes import JsonObject
 from p2ag.mapping.semantic_map import SemanticMap
-from p2ag.pipeline import Pipeline, make_sinks, process_and_write
+from p2ag.pipeline import Pipeline, process_and_write
+from p2ag.io.sinks import make_sinks
 
 BAG_NAME = "bag"  # OUT/NAME/bag/: the input's detections (``out_bag``)
 RERUN_NAME = "recording.rrd"  # OUT/NAME/recording.rrd (``rerun``)
@@ -140,8 +141,7 @@ class InputWorker:
             output.open()
             self.output = output
             _remove_old_sink_outputs(out_dir)
-            output.add_sinks(make_sinks(out_dir / BAG_NAME if s.out_bag else None, out_dir / RERUN_NAME if s.rerun else None,
-                                        command="p2ag batch"))
+            output.add_sinks(make_sinks(out_dir / BAG_NAME if s.out_bag else None, out_dir / RERUN_NAME if s.rerun else None))
         except Exception as exc:  # noqa: BLE001 - one bad input never stops the others
             return self._fail(exc)
         self.source: FrameSource | None = source

@@ -41,7 +41,7 @@ class Source:
     def parse(cls, spec: str, whole: bool = False) -> "Source":
         """``COCO_JSON:IMAGE_DIR`` (the last ':' separates them)."""
         if ":" not in spec:
-            raise InputError(f"--data must be COCO_JSON:IMAGE_DIR, got {spec!r}")
+            raise InputError(f"must be COCO_JSON:IMAGE_DIR, got {spec!r}", option="data")
         ann, img = spec.rsplit(":", 1)
         src = cls(Path(ann), Path(img), whole)
         if not src.images.is_dir():

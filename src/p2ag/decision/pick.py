@@ -61,12 +61,12 @@ def fruit_features(fruit: Fruit, grasp: GraspCandidate | None, planner: GraspPla
     """Every feature of :data:`ALL_FEATURES` for one fruit (NaN-free: missing values get neutral fill)."""
     ref = reference_observation(fruit)
     depth = float(ref.depth_m) if ref is not None and ref.depth_m is not None else 1.0
-    width = fruit.extras.get("width_m")
+    width = fruit.width_m
     if width is None and ref is not None and ref.width_m is not None:
         width = ref.width_m
     width = float(width) if width is not None else 2 * fruit.radius_m
     area = float(ref.area_px) if ref is not None else 0.0
-    vis = fruit.extras.get("visibility")
+    vis = fruit.visibility
     shoulder = np.asarray(planner.config.shoulder_base_m)
     dist = float(np.linalg.norm(np.asarray(fruit.center_base_m) - shoulder))
     margin = min(planner.config.reach_max_m - dist, dist - planner.config.reach_min_m)
@@ -107,11 +107,11 @@ class PickGate:
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
         ``not_graspable``), or None."""
-        per_view = fruit.extras.get("per_view") or {}
+        per_view = fruit.per_view
         probs = [float(o.label_probs.get("ripe", 0.0)) for o in fruit.observations if o.label_probs]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
             return "below_ripeness_gate"
-        n_views = int(fruit.extras.get("n_views", len({o.view for o in fruit.observations})))
+        n_views = fruit.n_views
         if n_views < self.min_views:
             views = list(per_view.values())
             ok = bool(views) and all(v["score"] >= self.single_view_min_score and v["valid_depth_frac"] >= self.single_view_min_depth_frac

@@ -72,7 +72,7 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
     cand = [r for r in rows if r["label"] == "ripe"]
     plants = sorted({r["plant"] for r in cand})
     if len(plants) < 4:
-        raise InputError(f"pick training needs candidate fruit on at least 4 plants, got {len(plants)} (use more --plants)")
+        raise InputError(f"pick training needs candidate fruit on at least 4 plants, got {len(plants)} (use more `plants`)", mentions=("plants",))
     rng = np.random.default_rng(seed)
     rng.shuffle(plants)
     n_test = max(1, len(plants) // 4)
@@ -108,7 +108,7 @@ def fit_models(rows: Sequence[dict[str, Any]], seed: int = 0, metadata: dict[str
 def write_models(paper: PickModel, extended: PickModel, report: dict[str, Any], out_dir: Path) -> list[Path]:
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out must be a folder", out_dir)
+        raise InputError("must be a folder", out_dir, option="out_dir")
     p1, p2 = out_dir / "pick_paper.json", out_dir / "pick_extended.json"
     paper.save(p1)
     extended.save(p2)

@@ -82,7 +82,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
     if not annotations.is_file():
         raise InputError("annotation file not found", annotations)
     if split not in (None, "train", "val", "all"):
-        raise InputError(f"--split must be train, val or all, got '{split}'")
+        raise InputError(f"must be train, val or all, got '{split}'", option="split")
     light = illuminant_named(illuminant)
     gt = read_coco(annotations)
     _check_gt(gt, annotations)
@@ -150,7 +150,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             try:
                 return map_category(name, cmap)
             except KeyError:
-                raise InputError(f"class '{name}' maps to no ripeness label (give --class-map)", annotations) from None
+                raise InputError(f"class '{name}' maps to no ripeness label (give `class_map`)", annotations, mentions=("class_map",)) from None
 
         inv = {id(p): k for k, p in preds.items()}
 

@@ -125,3 +125,11 @@ def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
         q[3] = (R[k, j] - R[j, k]) / s
     q /= np.linalg.norm(q)
     return -q if q[3] < 0 else q
+
+
+def interpolate_pose(A: np.ndarray, B: np.ndarray, t: float) -> np.ndarray:
+    """The pose a fraction ``t`` (0..1) of the way from ``A`` to ``B`` (4x4): the translation on the
+    straight line, the rotation on the shortest arc (slerp)."""
+    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+    q = quat_slerp(matrix_to_quat_xyzw(A[:3, :3]), matrix_to_quat_xyzw(B[:3, :3]), float(t))
+    return make_transform(quat_xyzw_to_matrix(q), (1.0 - t) * A[:3, 3] + t * B[:3, 3])

@@ -53,9 +53,9 @@ class ReplayRobot:
         names = list(folder.names) if not views else list(views)
         unknown = [n for n in names if n not in folder.rgb_paths]
         if unknown:
-            raise InputError(f"--views names frame(s) {unknown} that are not in rgb/ (frames: {', '.join(folder.names)})", root)
+            raise InputError(f"names frame(s) {unknown} that are not in rgb/ (frames: {', '.join(folder.names)})", root, option="views")
         if len(set(names)) != len(names):
-            raise InputError(f"--views names a frame twice: {names}", root)
+            raise InputError(f"names a frame twice: {names}", root, option="views")
         cam_json = root / "camera.json"
         missing = [n for n in names if n not in folder.poses]
         if missing:

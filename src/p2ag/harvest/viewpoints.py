@@ -24,6 +24,7 @@ from typing import Callable, Protocol, Sequence, runtime_checkable
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from p2ag.choices import VIEWPOINT_SOURCES
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.errors import InputError
 from p2ag.harvest.observe import Look, Perception, ViewCapture, capture_view, finish_look
@@ -32,7 +33,6 @@ from p2ag.mapping.occupancy import GridBox, OccupancyGrid
 from p2ag.mapping.semantic_map import SemanticMap
 from p2ag.mapping.viewpoints import Viewpoint, look_from, quarter_sphere_viewpoints, sphere_point
 
-VIEWPOINT_SOURCES = ("quarter-sphere", "sphere8", "random8", "nbv")
 DEFAULT_MAX_VIEWS = 8
 
 
@@ -312,9 +312,9 @@ def make_viewpoint_source(kind: str, centroid_base_m: np.ndarray, robot: Robot |
     """The source ``kind`` (:data:`VIEWPOINT_SOURCES`) around a plant centroid; ``robot`` gives the
     reach of the planned poses; ``max_views`` caps random8 and nbv (default 8) and shortens the fixed ones."""
     if kind not in VIEWPOINT_SOURCES:
-        raise InputError(f"--viewpoints must be one of {', '.join(VIEWPOINT_SOURCES)}, got {kind!r}")
+        raise InputError(f"must be one of {', '.join(VIEWPOINT_SOURCES)}, got {kind!r}", option="viewpoints")
     if max_views is not None and max_views < 1:
-        raise InputError(f"--max-views must be at least 1, got {max_views}")
+        raise InputError(f"must be at least 1, got {max_views}", option="max_views")
     c = np.asarray(centroid_base_m, float).reshape(3)
     quarter = quarter_sphere_viewpoints(c, radius=radius, towards_robot=towards_robot)
     if kind in ("quarter-sphere", "sphere8"):
@@ -339,9 +339,9 @@ def recorded_source(kind: str, viewpoints: Sequence[Viewpoint], max_views: int |
     if kind == "quarter-sphere":
         return FixedViewpoints(vps[:max_views] if max_views else vps, kind)
     if kind == "sphere8":
-        raise InputError("--viewpoints sphere8 needs an arm to move the camera; recorded views allow quarter-sphere, random8 or nbv")
+        raise InputError("sphere8 needs an arm to move the camera; recorded views allow quarter-sphere, random8 or nbv", option="viewpoints")
     if kind not in VIEWPOINT_SOURCES:
-        raise InputError(f"--viewpoints must be one of {', '.join(VIEWPOINT_SOURCES)}, got {kind!r}")
+        raise InputError(f"must be one of {', '.join(VIEWPOINT_SOURCES)}, got {kind!r}", option="viewpoints")
     budget = len(vps) if max_views is None else min(int(max_views), len(vps))
     if kind == "random8":
         return RandomViewpoints(vps[:1], vps[1:], None, budget, seed=seed, known=vps)

@@ -343,11 +343,11 @@ class CocoDataset:
                 unmapped.append(name)
         if unmapped:
             found = ", ".join(sorted({category_names[c] for c in used}))
-            hint = " (for tomato-ok-ng use --ok-ng)" if any(n.upper() in OK_NG_MAP for n in unmapped) else ""
+            hint = " (for tomato-ok-ng use `ok_ng`)" if any(n.upper() in OK_NG_MAP for n in unmapped) else ""
             raise InputError(
                 f"class name(s) {', '.join(sorted(unmapped))} map to no ripeness label; names found: {found}; "
-                f'give --class-map FILE.json {{"name": "ripe"|"half_ripe"|"unripe"|"rotten"|null}}{hint}',
-                path,
+                f'give `class_map` FILE.json {{"name": "ripe"|"half_ripe"|"unripe"|"rotten"|null}}{hint}',
+                path, mentions=("class_map", "ok_ng"),
             )
 
         ds = cls(path, images, category_names, category_labels, info=data.get("info") or {})

@@ -60,7 +60,7 @@ def foxglove():
     try:
         import foxglove  # noqa: PLC0415 - optional extra
     except ImportError:
-        raise InputError("--foxglove needs foxglove-sdk: pip install 'p2ag[foxglove]'") from None
+        raise InputError("needs foxglove-sdk: pip install 'p2ag[foxglove]'", option="foxglove") from None
     return foxglove
 
 
@@ -72,9 +72,9 @@ def parse_address(text: str) -> tuple[str, int]:
     try:
         p = int(port)
     except ValueError:
-        raise InputError(f"--foxglove takes [HOST:]PORT, got {text!r}") from None
+        raise InputError(f"takes [HOST:]PORT, got {text!r}", option="foxglove") from None
     if not 0 <= p <= 65535:
-        raise InputError(f"--foxglove: port must be 0..65535, got {p}")
+        raise InputError(f"port must be 0..65535, got {p}", option="foxglove")
     return host, p
 
 
@@ -106,7 +106,7 @@ class FoxgloveLive:
         try:
             self.server = fg.start_server(name=name, host=host, port=port, context=self.context)
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types for bind faults
-            raise InputError(f"--foxglove {host}:{port}: cannot serve there ({' '.join(str(exc).split())[:200]})") from None
+            raise InputError(f"{host}:{port}: cannot serve there ({' '.join(str(exc).split())[:200]})", option="foxglove") from None
         self.port = int(self.server.port)
         self.host = host
         sys.stderr.write(f"note: Foxglove live view at {self.url} (Foxglove: Open connection, Foxglove WebSocket)\n")

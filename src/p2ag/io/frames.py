@@ -128,7 +128,7 @@ def _decode(path: Path, what: str, allow_corrupt_jpeg: bool, expect_size: tuple[
         detail = f" ({codec}: {said})" if said else ""
         raise InputError(f"cannot be read as {_article(what)} (corrupt or not an image){detail}", path)
     if said and fmt != "PNG" and not allow_corrupt_jpeg:
-        raise InputError(f"corrupt JPEG data ({codec}: {said}); pass --allow-corrupt-jpeg to accept it", path)
+        raise InputError(f"corrupt JPEG data ({codec}: {said}); pass `allow_corrupt_jpeg` to accept it", path, mentions=("allow_corrupt_jpeg",))
     if img.shape[1] != w or img.shape[0] != h:
         raise InputError(f"{what} decodes to {img.shape[1]}x{img.shape[0]} but its header says {w}x{h}", path)
     return img

@@ -58,7 +58,7 @@ def pyrealsense2():
         import pyrealsense2 as rs  # noqa: PLC0415 - optional extra
     except ImportError as exc:
         why = "libusb-1.0 is missing" if "libusb" in str(exc) else "it is not installed"
-        raise InputError(f"--realsense needs pyrealsense2, and {why}: {INSTALL_HINT}") from None
+        raise InputError(f"needs pyrealsense2, and {why}: {INSTALL_HINT}", option="realsense") from None
     return rs
 
 
@@ -159,12 +159,12 @@ class RealSenseSource:
         try:
             devices = list(ctx.query_devices())
         except RuntimeError as exc:
-            raise InputError(f"--realsense: cannot list cameras ({_first_line(exc)})") from None
+            raise InputError(f"cannot list cameras ({_first_line(exc)})", option="realsense") from None
         serials = [d.get_info(rs.camera_info.serial_number) if d.supports(rs.camera_info.serial_number) else "?" for d in devices]
         if not devices:
-            raise InputError("--realsense: no RealSense camera is connected (check the USB cable, and udev rules for non-root users)")
+            raise InputError("no RealSense camera is connected (check the USB cable, and udev rules for non-root users)", option="realsense")
         if serial and serial not in serials:
-            raise InputError(f"--realsense {serial}: no camera with this serial number (connected: {', '.join(serials)})")
+            raise InputError(f"{serial}: no camera with this serial number (connected: {', '.join(serials)})", option="realsense")
         device = devices[serials.index(serial) if serial else 0]
         name = f"realsense:{serials[devices.index(device)]}"
 
@@ -175,8 +175,8 @@ class RealSenseSource:
                     if (v is not None and p.stream_type() == kind and p.format() == fmt and p.fps() == fps
                             and (v.width(), v.height()) == (width, height)):
                         return sensor, p
-            raise InputError(f"--realsense: the camera has no {width}x{height} at {fps} frames/s {str(kind).rsplit('.', 1)[-1]} "
-                             "mode (see --width, --height, --fps)")
+            raise InputError(f"the camera has no {width}x{height} at {fps} frames/s {str(kind).rsplit('.', 1)[-1]} "
+                             "mode (see `width`, `height`, `fps`)", option="realsense", mentions=("width", "height", "fps"))
 
         return cls._check(rs, ctx, device, [mode(rs.stream.depth, rs.format.z16), mode(rs.stream.color, rs.format.rgb8)], name,
                           live=True, align=align, all_frames=False)
@@ -393,7 +393,7 @@ class RealSenseSource:
 
 def _check_align(align: str) -> None:
     if align not in ALIGN_MODES:
-        raise InputError(f"--realsense-align must be {' or '.join(ALIGN_MODES)}, got {align!r}")
+        raise InputError(f"must be {' or '.join(ALIGN_MODES)}, got {align!r}", option="align")
 
 
 # ----------------------------------------------------------------------------- recording without a camera

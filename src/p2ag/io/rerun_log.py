@@ -54,15 +54,15 @@ def _caption(label: str | None, probs: dict[str, float] | None, prefix: str = ""
     return text
 
 
-def check_rrd_path(path: Path, flag: str = "--rerun") -> None:
+def check_rrd_path(path: Path, option: str = "rerun_path") -> None:
     """Fail before any work when the recording cannot be written there."""
     path = Path(path)
     if path.suffix != ".rrd":
-        raise InputError(f"{flag}: the recording file must end in .rrd", path)
+        raise InputError("the recording file must end in .rrd", path, option=option)
     if path.is_dir():
-        raise InputError(f"{flag}: is a folder", path)
+        raise InputError("is a folder", path, option=option)
     if not path.absolute().parent.is_dir():
-        raise InputError(f"{flag}: parent folder does not exist", path.absolute().parent)
+        raise InputError("parent folder does not exist", path.absolute().parent, option=option)
 
 
 class RerunRecording(AtomicOutput):

@@ -331,7 +331,7 @@ class BagFrames:
              max_dt_s: float = DEFAULT_MAX_DT_S, depth_camera_info_topic: str | None = None) -> "BagFrames":
         path = Path(path)
         if not (max_dt_s >= 0):
-            raise InputError(f"--max-dt must be zero or more seconds, got {max_dt_s}")
+            raise InputError(f"must be zero or more seconds, got {max_dt_s}", option="max_dt_s")
         reader = _open_reader(path)
         try:
             return cls._index(reader, path, rgb_topic, depth_topic, camera_info_topic, base_frame, max_dt_s, depth_camera_info_topic)
@@ -401,7 +401,7 @@ class BagFrames:
             unpaired = sum(j is None for j in depth_for)
             if unpaired:
                 notes.append(f"{unpaired} of {len(colour)} colour frame(s) have no depth on {depth_topic} within "
-                             f"{max_dt_s * 1000:g} ms (--max-dt): their 3D fields are null")
+                             f"{max_dt_s * 1000:g} ms (the pairing tolerance): their 3D fields are null")
 
         poses: dict[str, np.ndarray] = {}
         for name, m in zip(names, colour):
@@ -419,7 +419,7 @@ class BagFrames:
         if not poses:
             have = ", ".join(tf.frames) or "none"
             notes.append(f"{path}: no TF chain from '{base_frame}' to '{colour[0].frame_id}' (frames in /tf, /tf_static: {have}; "
-                         "see --base-frame): xyz_base_m will be null")
+                         "check the base frame asked for): xyz_base_m will be null")
         elif len(poses) < len(names):
             notes.append(f"{len(names) - len(poses)} of {len(names)} frame(s) have no TF chain from '{base_frame}' at their stamp: "
                          "their xyz_base_m is null")
@@ -502,7 +502,7 @@ def _geometry(reader, path: Path, topics: dict, info: Any, info_topic: str, came
     then its CameraInfo (``depth_info_topic`` or the one beside the depth topic) too."""
     colour_lens = lens_from_info(info, _where(path, info_topic))
     if depth_info_topic is not None:
-        _check_named(path, topics, depth_info_topic, (CAMERA_INFO,), "--depth-camera-info-topic")
+        _check_named(path, topics, depth_info_topic, (CAMERA_INFO,), "depth_camera_info_topic")
     if not depth_topic:
         return ColourDepthGeometry(camera, colour_lens)
     first_rgb = _first(reader, topics[rgb_topic].connections, _where(path, rgb_topic))
@@ -519,7 +519,7 @@ def _geometry(reader, path: Path, topics: dict, info: Any, info_topic: str, came
             why = (f"its frame '{depth_frame}' is not the colour's '{colour_frame}'" if colour_frame != depth_frame else
                    f"it is {first_depth.width}x{first_depth.height}, the colour image {camera.width}x{camera.height}")
             raise InputError(f"depth is not aligned to colour ({why}) and there is no {beside} to register it with; "
-                             "set --depth-camera-info-topic", _where(path, depth_topic))
+                             "set `depth_camera_info_topic`", _where(path, depth_topic), mentions=("depth_camera_info_topic",))
         depth_info_topic = beside
     where = _where(path, depth_info_topic)
     dinfo = _first(reader, topics[depth_info_topic].connections, where)
@@ -563,11 +563,11 @@ def pair_by_stamp(colour_ns: list[int], depth_ns: list[int], max_dt_s: float) ->
 
 
 # ----------------------------------------------------------------------------- topic selection
-def _check_named(path: Path, topics: dict, topic: str, types: tuple[str, ...], flag: str) -> None:
+def _check_named(path: Path, topics: dict, topic: str, types: tuple[str, ...], option: str) -> None:
     if topic not in topics:
-        raise InputError(f"{flag} {topic}: no such topic in the bag (it has: {_listing(topics)})", path)
+        raise InputError(f"{topic}: no such topic in the bag (it has: {_listing(topics)})", path, option=option)
     if topics[topic].msgtype not in types:
-        raise InputError(f"{flag}: topic is {topics[topic].msgtype}, expected {' or '.join(types)}", _where(path, topic))
+        raise InputError(f"topic is {topics[topic].msgtype}, expected {' or '.join(types)}", _where(path, topic), option=option)
 
 
 def _image_encoding(reader, path: Path, topic: str, info) -> str | None:
@@ -577,7 +577,7 @@ def _image_encoding(reader, path: Path, topic: str, info) -> str | None:
 
 def _pick_colour(reader, path: Path, topics: dict, chosen: str | None) -> tuple[str, str]:
     if chosen:
-        _check_named(path, topics, chosen, (IMAGE, COMPRESSED), "--rgb-topic")
+        _check_named(path, topics, chosen, (IMAGE, COMPRESSED), "rgb_topic")
         return chosen, topics[chosen].msgtype
     cands, unknown = [], []
     for t, info in sorted(topics.items()):
@@ -595,14 +595,14 @@ def _pick_colour(reader, path: Path, topics: dict, chosen: str | None) -> tuple[
                          _where(path, t))
     if len(cands) != 1:
         what = "no colour image topic" if not cands else f"{len(cands)} colour image topics ({', '.join(cands)})"
-        raise InputError(f"{what} (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set --rgb-topic. "
-                         f"The bag has: {_listing(topics)}", path)
+        raise InputError(f"{what} (Image rgb8/bgr8/rgba8/bgra8 or CompressedImage); set `rgb_topic`. "
+                         f"The bag has: {_listing(topics)}", path, mentions=("rgb_topic",))
     return cands[0], topics[cands[0]].msgtype
 
 
 def _pick_depth(reader, path: Path, topics: dict, chosen: str | None) -> str | None:
     if chosen:
-        _check_named(path, topics, chosen, (IMAGE,), "--depth-topic")
+        _check_named(path, topics, chosen, (IMAGE,), "depth_topic")
         return chosen
     cands = [t for t, info in sorted(topics.items())
              if info.msgtype == IMAGE and _image_encoding(reader, path, t, info) in DEPTH_ENCODINGS]
@@ -610,13 +610,13 @@ def _pick_depth(reader, path: Path, topics: dict, chosen: str | None) -> str | N
         aligned = [t for t in cands if "aligned_depth_to_color" in t]
         if len(aligned) == 1:
             return aligned[0]
-        raise InputError(f"{len(cands)} depth image topics ({', '.join(cands)}); set --depth-topic", path)
+        raise InputError(f"{len(cands)} depth image topics ({', '.join(cands)}); set `depth_topic`", path, mentions=("depth_topic",))
     return cands[0] if cands else None
 
 
 def _pick_camera_info(path: Path, topics: dict, rgb_topic: str, chosen: str | None) -> str:
     if chosen:
-        _check_named(path, topics, chosen, (CAMERA_INFO,), "--camera-info-topic")
+        _check_named(path, topics, chosen, (CAMERA_INFO,), "camera_info_topic")
         return chosen
     infos = sorted(t for t, i in topics.items() if i.msgtype == CAMERA_INFO)
     base = rgb_topic[: -len("/compressed")] if rgb_topic.endswith("/compressed") else rgb_topic
@@ -627,7 +627,7 @@ def _pick_camera_info(path: Path, topics: dict, rgb_topic: str, chosen: str | No
     if len(infos) == 1:
         return infos[0]
     what = "no CameraInfo topic" if not infos else f"no {beside} and {len(infos)} CameraInfo topics ({', '.join(infos)})"
-    raise InputError(f"{what} for colour topic {rgb_topic}; set --camera-info-topic", path)
+    raise InputError(f"{what} for colour topic {rgb_topic}; set `camera_info_topic`", path, mentions=("camera_info_topic",))
 
 
 # ----------------------------------------------------------------------------- plain functions

@@ -46,13 +46,13 @@ FIRST_STAMP_NS = 1_700_000_000 * 1_000_000_000  # stamps of bags written from fr
 DEFAULT_FRUIT_SIZE_M = 0.06
 
 
-def check_new_bag_path(out: Path, flag: str = "--out-bag") -> None:
+def check_new_bag_path(out: Path, option: str = "out_bag") -> None:
     """A bag folder is only ever created new: fail before any work when it cannot be."""
     out = Path(out)
     if out.exists():
-        raise InputError(f"{flag}: already exists (a bag is written to a new folder)", out)
+        raise InputError("already exists (a bag is written to a new folder)", out, option=option)
     if not out.absolute().parent.is_dir():
-        raise InputError(f"{flag}: parent folder does not exist", out.absolute().parent)
+        raise InputError("parent folder does not exist", out.absolute().parent, option=option)
 
 
 class BagWriter(AtomicOutput):

@@ -123,7 +123,7 @@ class RunOutput:
     def check(self) -> None:
         out = self.out_dir
         if self.input_dir is not None and is_inside(out, self.input_dir):
-            raise InputError(f"--out may not be inside the input folder {self.input_dir}", out)
+            raise InputError(f"may not be inside the input folder {self.input_dir}", out, option="out_dir")
         if out.exists() and not out.is_dir():
             raise InputError("output path exists and is not a folder", out)
         limit = name_max(out)
@@ -163,7 +163,7 @@ class RunOutput:
         except OSError:
             holder = "?"
         raise InputError(f"another p2ag run (pid {holder}) is writing into this folder; wait for it or choose "
-                         "another --out", self.out_dir) from None
+                         "another `out_dir`", self.out_dir, mentions=("out_dir",)) from None
 
     # ------------------------------------------------------------------ lock
     def _acquire(self) -> None:

@@ -23,7 +23,7 @@ points of the observations it was fused from.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -265,9 +265,9 @@ class SemanticMap:
                 if len({p.obs.view for p in track}) < self.config.min_views:
                     continue
                 f = self._fuse(len(fruits), track)
-                if f.extras["n_views"] == 1 and (
+                if f.n_views == 1 and (
                         (self.config.drop_single_view_slivers and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4)
-                        or min(v["valid_depth_frac"] for v in f.extras["per_view"].values()) < self.config.min_single_view_depth_frac):
+                        or min(v["valid_depth_frac"] for v in f.per_view.values()) < self.config.min_single_view_depth_frac):
                     self.dropped.append(f)
                     continue
                 fruits.append(f)
@@ -353,19 +353,12 @@ class SemanticMap:
                 "fit": p.fit,
             }
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
-        extras = {
-            "n_views": len(per_view),
-            "per_view": per_view,
-            "visibility": float(max(vis_values)) if vis_values else None,
-            "width_m": float(np.median(widths)) if widths else None,
-            "fit_rms_m": rms,
-            "n_fitted": len(fitted),
-            "dist_to_points_m": dist_obs,
-            "position": bound_note,
-            "best_view": max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])),
-        }
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
-                     label_probs=label_probs, observations=[p.obs for p in track], extras=extras)
+                     label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
+                     visibility=float(max(vis_values)) if vis_values else None,
+                     width_m=float(np.median(widths)) if widths else None, fit_rms_m=rms, n_fitted=len(fitted),
+                     dist_to_points_m=dist_obs, position=bound_note,
+                     best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])))
 
     def _bounded(self, center: np.ndarray, radius: float, track: list[_Placed], clouds: list[np.ndarray]) -> bool | None:
         """True when ``center`` lies within :meth:`MapConfig.bound_m` of every observation's points, else None."""
@@ -415,12 +408,12 @@ class SemanticMap:
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},
                 "pick_probability": None if f.pick_probability is None else round(float(f.pick_probability), 4),
                 "views": f.views,
-                "n_views": f.extras.get("n_views"),
-                "visibility": None if f.extras.get("visibility") is None else round(f.extras["visibility"], 4),
-                "width_m": None if f.extras.get("width_m") is None else round(f.extras["width_m"], 5),
-                "fit_rms_m": None if f.extras.get("fit_rms_m") is None else round(f.extras["fit_rms_m"], 6),
-                "dist_to_points_m": round(float(f.extras["dist_to_points_m"]), 5),
-                "per_view": f.extras.get("per_view"),
+                "n_views": f.n_views,
+                "visibility": None if f.visibility is None else round(f.visibility, 4),
+                "width_m": None if f.width_m is None else round(f.width_m, 5),
+                "fit_rms_m": None if f.fit_rms_m is None else round(f.fit_rms_m, 6),
+                "dist_to_points_m": None if f.dist_to_points_m is None else round(float(f.dist_to_points_m), 5),
+                "per_view": f.per_view,
                 "observations": obs_json,
             })
         return {"frame": "base", "units": "metres", "labels": list(LABELS), "views": views,

@@ -7,7 +7,7 @@ from pathlib import Path
 from p2ag.errors import InputError
 from p2ag.segmentation.base import Segmenter
 
-SEGMENTERS = ("yolact", "yolact-int8", "classical")
+from p2ag.choices import SEGMENTERS
 
 
 def make_segmenter(name: str, model_path: str | Path | None = None, threads: int | None = None) -> Segmenter:

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from p2ag.choices import DEPTH_MODES
 from p2ag.geometry.transforms import rot_x
 from p2ag.sim.assets import (_add_material, _noise, _add_static_mesh_geom, _add_texture, _MeshBuilder, _quat, calyx_mesh,
                              fruit_texture, leaf_texture, leaflet_mesh, tube_mesh)
@@ -29,7 +30,6 @@ GRIPPER_JOINTS = ("finger_left", "finger_right")
 GRIPPER_ACTUATORS = GRIPPER_JOINTS
 GRIPPER_OPEN_M = 0.045
 STEREO_BASELINE_M = 0.05
-DEPTH_MODES = ("ideal", "noisy", "stereo")
 # Firm finger-fruit contacts: the default soft contact lets a light fruit sink 12 mm into the
 # pads and creep out of the grip. The physics settings live here only (integrator and no-slip
 # in build_spec; the fingers are force actuators, ctrl in newtons).

@@ -30,11 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+from p2ag.choices import DATASET_VIEWPOINTS, LABELS
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import read_json
-from p2ag.sim.plant import FRUIT_CLASSES
 
-VIEWPOINT_MODES = ("quarter-sphere", "random")
 MAX_SIZE = 4096
 
 
@@ -58,23 +57,23 @@ def check_arguments(out: Path, plants: int, views_per_plant: int | None, viewpoi
     from p2ag.sim.scene import DEPTH_MODES
 
     if plants < 1:
-        raise InputError(f"--plants must be at least 1, got {plants}")
-    if viewpoints not in VIEWPOINT_MODES:
-        raise InputError(f"--viewpoints must be one of {', '.join(VIEWPOINT_MODES)}, got {viewpoints!r}")
+        raise InputError(f"must be at least 1, got {plants}", option="plants")
+    if viewpoints not in DATASET_VIEWPOINTS:
+        raise InputError(f"must be one of {', '.join(DATASET_VIEWPOINTS)}, got {viewpoints!r}", option="viewpoints")
     if views_per_plant is not None:
         if views_per_plant < 1:
-            raise InputError(f"--views-per-plant must be at least 1, got {views_per_plant}")
+            raise InputError(f"must be at least 1, got {views_per_plant}", option="views_per_plant")
         if viewpoints == "quarter-sphere" and views_per_plant > 4:
-            raise InputError(f"--views-per-plant: the quarter sphere has 4 viewpoints (left, centre, right, top), got {views_per_plant}; use --viewpoints random for more")
+            raise InputError(f"the quarter sphere has 4 viewpoints (left, centre, right, top), got {views_per_plant}; use `viewpoints` random for more", option="views_per_plant", mentions=("viewpoints",))
     if depth not in DEPTH_MODES:
-        raise InputError(f"--depth must be one of {', '.join(DEPTH_MODES)}, got {depth!r}")
-    for name, v in (("--width", width), ("--height", height)):
+        raise InputError(f"must be one of {', '.join(DEPTH_MODES)}, got {depth!r}", option="depth")
+    for name, v in (("width", width), ("height", height)):
         if not (16 <= v <= MAX_SIZE):
-            raise InputError(f"{name} must be between 16 and {MAX_SIZE} pixels, got {v}")
+            raise InputError(f"must be between 16 and {MAX_SIZE} pixels, got {v}", option=name)
     if not (10.0 <= fov_deg <= 120.0):
-        raise InputError(f"--fov must be between 10 and 120 degrees, got {fov_deg}")
+        raise InputError(f"must be between 10 and 120 degrees, got {fov_deg}", option="fov_deg")
     if not (0.15 <= radius <= 1.0):
-        raise InputError(f"--radius must be between 0.15 and 1.0 m, got {radius}")
+        raise InputError(f"must be between 0.15 and 1.0 m, got {radius}", option="radius")
     if out.exists() and not out.is_dir():
         raise InputError("exists and is not a folder", out)
 
@@ -110,7 +109,7 @@ def write_dataset(
     out = Path(out)
     check_arguments(out, plants, views_per_plant, viewpoints, depth, width, height, fov_deg, radius)
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise InputError("already exists and is not empty; choose a new folder or pass --overwrite", out)
+        raise InputError("already exists and is not empty; choose a new folder or pass `overwrite`", out, mentions=("overwrite",))
     parent = out.absolute().parent
     if not parent.is_dir():
         raise InputError("parent folder does not exist", parent)
@@ -124,7 +123,7 @@ def write_dataset(
         summary = _write(tmp, plants, seed, viewpoints, views_per_plant, depth, width, height, fov_deg, radius, neighbours,
                          camera_effects, progress, light_colours, foliage)
         if out.is_dir() and any(out.iterdir()) and not overwrite:  # another simulate finished meanwhile
-            raise InputError("was written by another run while this one rendered; choose a new folder or pass --overwrite", out)
+            raise InputError("was written by another run while this one rendered; choose a new folder or pass `overwrite`", out, mentions=("overwrite",))
         if out.exists():
             old = parent / f"{_temp_prefix(out.name, 'old')}{os.getpid()}-{uuid.uuid4().hex[:6]}"
             os.replace(out, old)
@@ -151,7 +150,7 @@ def write_dataset_bag(bag: str | Path, plants: int, seed: int, out: str | Path |
     from p2ag.io.rosbag_write import check_new_bag_path, write_frame_folder_bag
 
     bag = Path(bag)
-    check_new_bag_path(bag, "--bag")
+    check_new_bag_path(bag, "bag")
     if out is not None:
         summary = write_dataset(out, plants, seed, **kwargs)
         write_frame_folder_bag(out, bag, names=list(load_ground_truth(out)["views"]))  # in the order they were taken
@@ -213,7 +212,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
     from p2ag.io.atomic import write_image, write_json
     from p2ag.decision.grasp import grasp_config_to_json
     from p2ag.io.frames import FrameFolderWriter
-    from p2ag.sim.robot import sim_grasp_config
+    from p2ag.sim.config import sim_grasp_config
     from p2ag.mapping.viewpoints import QUARTER_SPHERE_NAMES, quarter_sphere_viewpoints, random_viewpoints
     from p2ag.sim.plant import generate_plant
     from p2ag.sim.scene import STEREO_BASELINE_M, SimWorld
@@ -226,7 +225,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
     (root / "masks").mkdir()
     if depth == "stereo":
         (root / "rgb_right").mkdir()
-    categories = [{"id": i + 1, "name": c, "supercategory": "tomato"} for i, c in enumerate(FRUIT_CLASSES)]
+    categories = [{"id": i + 1, "name": c, "supercategory": "tomato"} for i, c in enumerate(LABELS)]
     cat_id = {c["name"]: c["id"] for c in categories}
     coco_images: list[dict] = []
     coco_anns: list[dict] = []
@@ -242,7 +241,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
             plant_seed, scene_seed, view_seed = plant_seeds(seed, pi)
             plant = generate_plant(plant_seed, first_fruit_id=next_fruit_id, foliage=foliage)
             if next_fruit_id + len(plant.fruits) > 65535:
-                raise InputError(f"--plants {n_plants}: more than 65535 fruit do not fit the uint16 masks; write fewer plants per folder")
+                raise InputError(f"{n_plants}: more than 65535 fruit do not fit the uint16 masks; write fewer plants per folder", option="plants")
             next_fruit_id += len(plant.fruits)
             view_rng = np.random.default_rng(view_seed)
             world = SimWorld(plant, scene_seed, neighbours=neighbours, max_size=(width, height), light_colours=light_colours)
@@ -313,7 +312,7 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
     writer.close(extra=extra)
     write_json(root / "ground_truth.json", {
         "format": "p2ag-sim-ground-truth/1", "seed": int(seed), "depth_mode": depth, "viewpoints": viewpoints,
-        "camera": camera.to_dict(), "classes": list(FRUIT_CLASSES), "plants": gt_plants, "views": gt_views,
+        "camera": camera.to_dict(), "classes": list(LABELS), "plants": gt_plants, "views": gt_views,
         "unreachable": unreachable, "fruits": gt_fruits,
     })
     write_json(root / "annotations.json", {

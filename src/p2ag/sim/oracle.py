@@ -15,7 +15,8 @@ from scipy.optimize import linear_sum_assignment
 
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.harvest.observe import Look
-from p2ag.sim.robot import PickPhysics, SimRobot
+from p2ag.sim.physics import PickPhysics
+from p2ag.sim.robot import SimRobot
 from p2ag.types import Fruit
 
 VISIBLE_MIN_PX = 40  # a true fruit counts as seen in a view with at least this many pixels

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from p2ag.choices import LABELS as FRUIT_CLASSES
 from p2ag.geometry.transforms import rot_x, rot_y, rot_z
 
-FRUIT_CLASSES = ("ripe", "half_ripe", "unripe", "rotten")
 VARIETIES = ("normal", "cherry")
 
 # Per-fruit median colour in OpenCV HSV (H in [0,180), S, V in [0,255]); mean and standard

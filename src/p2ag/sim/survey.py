@@ -9,22 +9,20 @@ the next perception, so that every (perception, depth) pair gets about the same 
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import decide, fallback_model
-from p2ag.decision.train import fit_models, model_card, write_models
-from p2ag.errors import InputError
 from p2ag.harvest.observe import observe_views
-from p2ag.io.atomic import atomic_path
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline
 from p2ag.sim.oracle import ground_truth, match_to_gt
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import HarvestConfig, SimRobot, make_perception, perception_description, sim_pipeline
+from p2ag.sim.config import HarvestConfig
+from p2ag.sim.perception import make_perception
+from p2ag.sim.robot import SimRobot
 from p2ag.sim.scene import SimWorld
 
 def survey_plant(plant_seed: int, perception: str, config: HarvestConfig | None = None,
@@ -72,28 +70,3 @@ def collect_rows(seeds: Sequence[int], perception: str | Sequence[str], depth_mo
     return rows
 
 
-def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequence[str] = "gt",
-                   depth_modes: Sequence[str] = ("ideal", "stereo")) -> dict[str, Any]:
-    """``p2ag train pick``: survey ``plants`` simulated plants, fit both models, write them
-    (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``.
-    ``perception``: ``"gt"``, ``"pipeline"`` or several of them, taking turns across plants."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    if plants < 4:
-        raise InputError(f"--plants must be at least 4, got {plants}")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out must be a folder", out_dir)
-    kinds = [perception] if isinstance(perception, str) else list(perception)
-    pipe = sim_pipeline() if "pipeline" in kinds else None
-    description = " and ".join(perception_description(k, pipe) for k in kinds)
-    seeds = list(range(seed, seed + plants))
-    with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
-        task = prog.add_task("", total=plants)
-        rows = collect_rows(seeds, kinds, depth_modes, progress=lambda k: prog.update(task, completed=k), pipeline=pipe)
-    meta = {"perception": description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
-    paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
-    write_models(paper, extended, report, out_dir)
-    with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
-        tmp.write_text(model_card(report, description, seeds, depth_modes, n_perceptions=len(kinds)))
-    return report

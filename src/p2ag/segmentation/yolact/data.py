@@ -13,6 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from p2ag.choices import LABELS
 from p2ag.errors import InputError
 from p2ag.io.coco import check_coco
 from p2ag.io.frames import read_rgb  # noqa: F401 - the one image reader (re-exported for train/eval)
@@ -21,7 +22,6 @@ from p2ag.io.splits import laboro_split
 from p2ag.segmentation.yolact import boxes as bx
 from p2ag.segmentation.yolact.config import YolactConfig
 
-RIPENESS = ("ripe", "half_ripe", "unripe", "rotten")
 
 
 @dataclass

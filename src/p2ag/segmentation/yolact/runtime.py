@@ -40,7 +40,7 @@ class YolactOnnxSegmenter:
         from p2ag.segmentation.yolact.config import YolactConfig
 
         path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-        hint = " (the shipped default model is missing: train one, or use --segmenter classical)" if model_path is None else ""
+        hint = " (the shipped default model is missing: train one, or use the classical segmenter)" if model_path is None else ""
         check_regular_file(path, f"model file not found{hint}", "model")
         so = ort.SessionOptions()
         if threads is not None:

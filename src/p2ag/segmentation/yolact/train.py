@@ -74,7 +74,7 @@ def load_matching_weights(model: Any, state: dict[str, Any]) -> tuple[int, list[
     own = model.state_dict()
     keep = {k: v for k, v in state.items() if k in own and tuple(own[k].shape) == tuple(v.shape)}
     if not keep:
-        raise InputError("--init checkpoint shares no weights with this model (another backbone or size of heads?)")
+        raise InputError("checkpoint shares no weights with this model (another backbone or size of heads?)", option="init")
     model.load_state_dict(keep, strict=False)
     return len(keep), [k for k in own if k not in keep]
 
@@ -151,7 +151,7 @@ def _done(opt: TrainOptions, it: int, elapsed: float) -> bool:
 def train(opt: TrainOptions) -> Path:
     """Train; returns the path of the best (or last) checkpoint. Logs to OUT/log.jsonl."""
     if opt.pretrained and opt.init is not None and not opt.resume:
-        raise InputError("give --pretrained or --init, not both")
+        raise InputError("give `pretrained` or `init`, not both", mentions=("pretrained", "init"))
     if opt.pretrained and not (opt.resume and (Path(opt.out) / "last.pt").exists()):
         from p2ag.segmentation.yolact.pretrained import pretrained_file
 
@@ -255,7 +255,7 @@ def train(opt: TrainOptions) -> Path:
 
         initial_weights = describe_weights(cfg.backbone)
     elif opt.init is not None:
-        initial_weights = f"--init {opt.init}"
+        initial_weights = f"checkpoint {opt.init}"
 
     def save(path: Path, extra: dict | None = None) -> None:
         with atomic_path(path) as tmp:
@@ -340,32 +340,3 @@ def train(opt: TrainOptions) -> Path:
     log_f.close()
     console.log(f"done: {state['iter']} iterations in {state['elapsed'] / 60:.1f} min; best val AP {state['best_ap']}")
     return best_path if best_path.exists() else last_path
-
-
-def run_train_cli(train_specs: list[str], val_spec: str | None, *, classes: str = "tomato", colour_aug: str = "strong",
-                  scale_aug: str = "strong", copy_paste: float = 0.5, **kw: Any) -> Path:
-    """``p2ag train segmenter``: parse the dataset specs (``...*N`` repeats a set) and train."""
-    from p2ag.segmentation.yolact.data import RIPENESS, parse_spec
-
-    specs, repeat = [], []
-    for t in train_specs:
-        rep = 1
-        if "*" in t:
-            t, _, r = t.rpartition("*")
-            if not r.isdigit() or int(r) < 1:
-                raise InputError(f"--train repeat must be a positive whole number, got '*{r}'")
-            rep = int(r)
-        specs.append(parse_spec(t))
-        repeat.append(rep)
-    if classes == "tomato":
-        names = ["tomato"]
-    elif classes == "ripeness":
-        names = list(RIPENESS)
-    else:
-        raise InputError(f"--classes must be 'tomato' or 'ripeness', got '{classes}'")
-    # ripeness classes are colours: keep the hue jitter as small as the basic augmentation's
-    augment = AugmentOptions(colour=colour_aug, scale=scale_aug, copy_paste=copy_paste,
-                             hue_deg=10.0 if len(names) == 1 else 5.0)
-    opt = TrainOptions(train=specs, val=parse_spec(val_spec) if val_spec else None, classes=names, repeat=repeat,
-                       augment=augment, **kw)
-    return train(opt)

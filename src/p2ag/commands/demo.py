@@ -23,14 +23,16 @@ from typing import Any
 
 import numpy as np
 
+from p2ag.choices import PERCEPTIONS
 from p2ag.decision.pick import default_pick_model
 from p2ag.errors import InputError
-from p2ag.evaluation.harvest import perception_description, run_trial
+from p2ag.evaluation.trial import run_trial
 from p2ag.harvest.outputs import CycleRecording, write_cycle_outputs
 from p2ag.io.atomic import write_json
 from p2ag.pipeline import load_classifier, resolve_segmenter_name
 from p2ag.sim.plant import generate_plant
-from p2ag.sim.robot import HarvestConfig, sim_pipeline
+from p2ag.sim.config import HarvestConfig, sim_pipeline
+from p2ag.sim.perception import perception_description
 from p2ag.sim.scene import SimWorld
 
 
@@ -55,7 +57,7 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
             perception = "gt"
             note = ("  (no shipped YOLACT model and ripeness classifier pair yet: the classical segmenter finds few of the "
                     "simulated fruit, so the demo uses the renderer's masks and labels; --perception pipeline forces the pipeline)")
-    if perception not in ("pipeline", "gt"):
+    if perception not in PERCEPTIONS:
         raise InputError(f"--perception must be auto, pipeline or gt, got {perception!r}")
     pipe = sim_pipeline() if perception == "pipeline" else None
     description = perception_description(perception, pipe)

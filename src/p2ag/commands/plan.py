@@ -26,7 +26,8 @@ from p2ag.harvest.viewpoints import recorded_source
 from p2ag.io.rerun_log import check_rrd_path
 from p2ag.io.rosbag import DEFAULT_MAX_DT_S, read_bag_frames
 from p2ag.io.run_output import JSON_SUFFIX, OVERLAY_SUFFIX, RunOutput
-from p2ag.pipeline import FrameResult, Pipeline, check_input_options, write_result
+from p2ag.commands.run import check_input_options
+from p2ag.pipeline import FrameResult, Pipeline, write_result
 from p2ag.types import HarvestPlan
 
 

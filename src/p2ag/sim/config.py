@@ -1,0 +1,68 @@
+"""The simulated robot's settings: sensor, views, gripper physics and the loop's limits
+(:class:`HarvestConfig`), its arm's reach (:func:`sim_grasp_config`) and its per-view pipeline
+(:func:`sim_pipeline`, with the classifier calibrated for its camera)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from p2ag.decision.grasp import GraspConfig
+from p2ag.models import MODELS_DIR
+from p2ag.pipeline import Pipeline
+from p2ag.types import CameraIntrinsics
+
+CRATE_Z = -5.0
+#: The approach and the pull are straight tool lines, solved by IK every LINE_STEP_M at most.
+LINE_STEP_M = 0.01
+#: A joint that moves more than this between neighbouring waypoints means a change of configuration.
+MAX_JOINT_STEP_RAD = 0.25
+#: The ripeness classifier calibrated for the simulated robot's camera and light (trained on its own
+#: quarter-sphere views of plants that no evaluation uses; src/p2ag/models/ripeness_MODEL_CARD.md). The
+#: pipeline on this robot uses it when it is shipped, as a harvester team would calibrate theirs.
+CAMERA_CLASSIFIER = MODELS_DIR / "ripeness_simcam_lr.npz"
+
+
+@dataclass
+class HarvestConfig:
+    """The simulated robot's sensor, views and gripper physics, and the loop's limits."""
+
+    depth_mode: str = "ideal"
+    image_size: tuple[int, int] = (640, 480)
+    fov_y_deg: float = 58.0
+    view_radius_m: float = 0.45
+    break_force_per_kg: float = 60.0  # the peduncle gives way above this force per kg of fruit
+    break_force_min_n: float = 3.0  # (own weight included; clipped to 3..15 N)
+    close_force_n: float = 15.0  # per finger
+    approach_s: float = 0.6
+    close_s: float = 0.35
+    retreat_s: float = 0.8
+    max_cycles: int = 12
+    finger_clearance_m: float = 0.010  # open the pads this much wider than the expected fruit radius
+    min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
+    threshold: float | None = None  # pick threshold (model's own when None)
+    confirm: bool = True  # the map loop's confirming look from the pre-grasp pose (p2ag.harvest.confirm)
+    scene_seed: int | None = None  # default: the plant seed
+    foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
+    viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
+    max_views: int | None = None  # views per look of random8 / nbv (default 8)
+
+    @property
+    def camera(self) -> CameraIntrinsics:
+        return CameraIntrinsics.from_fov(self.image_size[0], self.image_size[1], math.radians(self.fov_y_deg))
+
+
+def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
+    """The per-view pipeline of the simulated robot: the default segmenter and the classifier
+    calibrated for its camera (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
+    if classifier is None and CAMERA_CLASSIFIER.is_file():
+        classifier = CAMERA_CLASSIFIER
+    return Pipeline.default(threads=threads, classifier_path=classifier)
+
+
+def sim_grasp_config() -> GraspConfig:
+    """Reach limits of the UR5e-like arm of :mod:`p2ag.sim.build`, for a horizontal grasp."""
+    return GraspConfig(shoulder_base_m=(0.0, 0.0, 0.1625), reach_min_m=0.3, reach_max_m=0.98, standoff_m=0.12,
+                       min_height_m=-0.45)
+
