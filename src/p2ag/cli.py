@@ -504,6 +504,8 @@ def bench(
     depth: str = typer.Option("ideal", "--depth", help="Depth sensor of the saved frames: ideal, noisy or stereo."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),
     foliage: str = typer.Option("normal", "--foliage", help=_FOLIAGE_HELP),
+    viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help=_VIEWPOINTS_HELP + " A planning source chooses its views in one live look per plant; its planning time is reported per planned view."),
+    max_views: Optional[int] = typer.Option(None, "--max-views", help=_MAX_VIEWS_HELP),
 ) -> None:
     """Time the perception cycle per stage (segmentation, classification, measurement, fusion, decision, confirming look) on saved simulated frames."""
     _require("sim", "p2ag bench")
@@ -512,9 +514,12 @@ def bench(
     mode = _depth_mode(depth)
     if plants < 1 or repeats < 1:
         raise InputError("--plants and --repeats must be at least 1")
-    rep = run_bench(out, plants, repeats, seed, mode, threads, foliage=_foliage(foliage))
-    _stderr(f"p2ag bench: four-view cycle {rep['cycle_ms_median']:.0f} ms median, with the confirming look "
-            f"{rep['cycle_with_confirming_look_ms_median']:.0f} ms ({rep['segmenter']}) -> {out}")
+    rep = run_bench(out, plants, repeats, seed, mode, threads, foliage=_foliage(foliage),
+                    viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views)
+    planning = rep["planning_cpu_ms_per_planned_view_median"]
+    _stderr(f"p2ag bench: {rep['views_per_cycle_median']:g}-view cycle {rep['cycle_ms_median']:.0f} ms median, with the confirming look "
+            f"{rep['cycle_with_confirming_look_ms_median']:.0f} ms ({rep['segmenter']})"
+            + ("" if planning is None else f"; planning {planning:.0f} ms CPU per planned view") + f" -> {out}")
 
 
 def _usage_line(exc: Exception) -> str:

@@ -11,8 +11,8 @@ from p2ag.io.atomic import write_json
 
 
 def run_bench(out: Path, plants: int, repeats: int, seed: int, depth_mode: str, threads: int = 2,
-              foliage: str = "normal") -> dict[str, Any]:
+              foliage: str = "normal", viewpoints: str = "quarter-sphere", max_views: int | None = None) -> dict[str, Any]:
     """``p2ag bench``: :func:`~p2ag.evaluation.cycle_timing.time_cycles`, written to ``out``."""
-    rep = time_cycles(plants, repeats, seed, depth_mode, threads, foliage=foliage)
+    rep = time_cycles(plants, repeats, seed, depth_mode, threads, foliage=foliage, viewpoints=viewpoints, max_views=max_views)
     write_json(Path(out), rep)
     return rep

@@ -41,6 +41,12 @@ def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 
+#: solve_ik gives up a start after STALL_ITERS iterations that took off less than STALL_GAIN of the
+#: error, while the error is still over STALL_FAR tolerances (an unreachable pose used to take every
+#: start's whole budget of iterations).
+STALL_ITERS, STALL_GAIN, STALL_FAR = 12, 0.02, 20.0
+
+
 def solve_ik(world: MjWorld, T_target: np.ndarray, site_id: int | None = None, q_start: np.ndarray | None = None,
              tol_pos: float = 5e-4, tol_rot: float = math.radians(0.3), max_iter: int = 150, restarts: int = 6,
              damping: float = 0.03) -> IKResult:
@@ -64,13 +70,21 @@ def solve_ik(world: MjWorld, T_target: np.ndarray, site_id: int | None = None, q
     for qi in starts:
         q = np.clip(np.array(qi, dtype=np.float64), lo, hi)
         it = 0
+        history: list[float] = []
         for it in range(max_iter):
             d.qpos[world.arm_qpos_adr] = q
             mujoco.mj_kinematics(model, d)
             mujoco.mj_comPos(model, d)
             e_p = T_target[:3, 3] - d.site_xpos[site_id]
             e_r = rotation_error(T_target[:3, :3], d.site_xmat[site_id].reshape(3, 3))
-            if np.linalg.norm(e_p) < tol_pos * 0.2 and np.linalg.norm(e_r) < tol_rot * 0.2:
+            err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            if err_p < tol_pos * 0.2 and err_r < tol_rot * 0.2:
+                break
+            # a start stuck far from the target (out of reach, or a joint limit in the way) stops
+            # early: STALL_ITERS iterations that took off less than STALL_GAIN of the error
+            history.append(err_p + 0.1 * err_r)
+            if (len(history) > STALL_ITERS and history[-1] > STALL_FAR * (tol_pos + 0.1 * tol_rot)
+                    and history[-1] > (1.0 - STALL_GAIN) * history[-1 - STALL_ITERS]):
                 break
             mujoco.mj_jacSite(model, d, jacp, jacr, site_id)
             J = np.vstack([jacp[:, world.arm_dof_adr], jacr[:, world.arm_dof_adr] * 0.3])
