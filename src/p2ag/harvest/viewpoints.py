@@ -280,7 +280,11 @@ class NextBestView(_CandidatePicker):
         cands = self.open_candidates()
         if not cands or not captures:
             return None
-        keep = np.array([c.name not in self.taken for c in self.candidates])
+        # taken views, and those the arm is already known not to reach, need no gain
+        keep = np.array([c.name not in self.taken and self._reach_cache.get(c.name, True) for c in self.candidates])
+        if not keep.any():
+            self.stats.append({"view": "", "gain_m3": 0.0, "planning_s": time.perf_counter() - t0, "reach_checks": 0, "reach_s": 0.0})
+            return None
         gains = np.full(len(self.candidates), -1.0)
         gains[keep] = self.grid.expected_gain(self.weights(captures), self._cand_T[keep], captures[-1].frame.camera,
                                               rays=self.gain_rays)
