@@ -49,7 +49,9 @@ def main() -> int:
         rows.append((label, rep))
         print(label, json.dumps({k: rep[k] for k in ("views_per_cycle_median", "planning_cpu_ms_per_planned_view_median",
                                                      "planning_cpu_ms_per_look_median", "cycle_ms_median")}), flush=True)
-    lines = [machine_line() + " The 2 cores were shared with other jobs while it ran: CPU times of the planning process.", "",
+    load = os.getloadavg()[1]
+    lines = [machine_line() + f" Load average {load:.1f} (5 min) when it finished; the figures are CPU times of the "
+             "planning process, which a shared machine inflates.", "",
              f"`p2ag bench --viewpoints nbv --max-views 8 --foliage {args.foliage} --plants {args.plants} --seed {args.seed}` "
              "(held-out plants; one live look per plant, ideal depth). Planning = choosing each view after the first four: "
              "integrating the depth images into the occupancy grid, the fruit-zone weights, the expected gain of every "
