@@ -193,3 +193,47 @@ def test_a_second_attempt_after_a_miss_comes_from_another_direction():
     make_loop(robot, listener=Spy()).run()
     tries = [d for fid, d in dirs if fid == 1]
     assert len(tries) == 2 and not np.allclose(tries[0], tries[1])
+
+
+class PlanRecorder(LoopListener):
+    def __init__(self):
+        self.choices = []
+
+    def on_choice(self, cycle, look, choice):
+        self.choices.append((len(look.semantic_map.fruits()), choice))
+
+
+def crowded_truss(front_label):
+    """Fruit 1, and fruit 2 just in front of it (towards the arm), on its only approach line."""
+    return {1: (PLANT.copy(), 0.03, "ripe"), 2: (PLANT + [-0.065, 0.0, 0.0], 0.03, front_label)}
+
+
+def radial_only_robot(fruits):
+    robot = FakeRobot(fruits)
+    robot.grasp_config = GraspConfig(extra_azimuths_deg=(), extra_elevations_deg=())  # the radial and the views' approaches
+    return robot
+
+
+def test_the_ripe_blocker_goes_first_and_the_next_look_frees_the_fruit_behind_it():
+    robot = radial_only_robot(crowded_truss("ripe"))
+    rec = PlanRecorder()
+    run = make_loop(robot, listener=rec).run()
+    assert robot.executed == [2, 1] and run.picked == 2 and run.ended == "no pick"
+    (n0, first), (n1, second) = rec.choices[:2]
+    assert n0 == 2 and "in the way of fruit" in first.plan.reason
+    assert first.decision.crowded and all(c.freeable for c in first.decision.crowded.values())
+    assert n1 == 1 and second.plan.pick  # a fresh look after the pick: the map holds only the fruit left
+    (crowd,) = run.cycles[0].to_json()["crowded"]
+    assert crowd["freeable"] and crowd["blockers"] == [first.plan.fruit_id] and crowd["clearance_m"] < 0
+    assert run.cycles[1].to_json()["crowded"] == []
+
+
+def test_a_fruit_behind_an_unripe_one_is_never_pushed_through():
+    robot = radial_only_robot(crowded_truss("unripe"))
+    rec = PlanRecorder()
+    run = make_loop(robot, listener=rec).run()
+    assert robot.executed == [] and run.ended == "no pick"
+    dec = rec.choices[-1][1].decision
+    assert len(dec.blocked) == 1 and "blocked" in rec.choices[-1][1].plan.reason
+    (crowd,) = dec.crowded.values()
+    assert not crowd.freeable and len(crowd.blockers) == 1

@@ -158,7 +158,16 @@ class GraspPlanner:
 
     def clearance(self, center: np.ndarray, approach: np.ndarray, radius: float,
                   others: Sequence[tuple[np.ndarray, float]]) -> float:
-        """Smallest gap between the fingers' swept volume and any other fruit (negative: collision).
+        """Smallest gap between the fingers' swept volume and any other fruit (negative: collision);
+        1.0 with no other fruit. The gaps one by one: :meth:`gaps`."""
+        if not others:
+            return 1.0
+        gap = float(np.min(self.gaps(center, approach, radius, others)))
+        return float(gap if math.isfinite(gap) else 1.0)
+
+    def gaps(self, center: np.ndarray, approach: np.ndarray, radius: float,
+             others: Sequence[tuple[np.ndarray, float]]) -> np.ndarray:
+        """The gap between the fingers' swept volume and each of ``others`` (negative: collision).
 
         The fingers are two pads beside the fruit (tool x), from ``radius + finger_gap_m`` to
         ``radius + finger_gap_m + pad_thickness_m`` off the approach axis, ``pad_half_height_m``
@@ -182,15 +191,14 @@ class GraspPlanner:
         palm_c = np.array([0.0, 0.0, 0.5 * (pz0 + pz1)])
         palm_half = np.array([c.palm_half_width_m, c.palm_half_height_m, 0.5 * (pz1 - pz0)])
         if not others:
-            return 1.0
+            return np.zeros(0)
         C = np.array([np.asarray(oc, float) for oc, _ in others]).reshape(-1, 3)
         rad = np.array([float(r) for _, r in others])
-        P = (C - center) @ R  # obstacle centres in the tool frame
+        P = (C - np.asarray(center, float)) @ R  # obstacle centres in the tool frame
         P[:, 0] = np.abs(P[:, 0])  # the two pads mirror each other across the tool's y-z plane
         d_pad = np.linalg.norm(np.maximum(np.abs(P - pad_c) - pad_half, 0.0), axis=1)
         d_palm = np.linalg.norm(np.maximum(np.abs(P - palm_c) - palm_half, 0.0), axis=1)
-        gap = float(np.min(np.minimum(d_pad, d_palm) - rad - c.safety_m))
-        return float(gap if math.isfinite(gap) else 1.0)
+        return np.minimum(d_pad, d_palm) - rad - c.safety_m
 
     def candidates(self, fruit: Fruit, others: Sequence[Fruit],
                    view_positions: Mapping[str, np.ndarray] | None = None) -> list[GraspCandidate]:

@@ -33,6 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from p2ag.decision.grasp import GraspCandidate, GraspPlanner
+from p2ag.decision.order import COMFORT_M, Crowding, crowded_fruit, first_pick, frees
 from p2ag.errors import InputError
 from p2ag.io.jsonfile import read_json
 from p2ag.models import MODELS_DIR
@@ -319,20 +320,24 @@ class Decision:
     grasps: dict[int, GraspCandidate | None]
     blocked: set[int] = field(default_factory=set)  # fruit whose best approach is not clear (``min_clearance_m``)
     gated: dict[int, str] = field(default_factory=dict)  # fruit labelled ripe that the PickGate stopped, and why
+    crowded: dict[int, Crowding] = field(default_factory=dict)  # candidates with less than 1 cm to spare (p2ag.decision.order)
 
 
 def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
            view_positions: Mapping[str, np.ndarray] | None = None, threshold: float | None = None,
-           exclude: set[int] | None = None, min_clearance_m: float | None = None) -> Decision:
+           exclude: set[int] | None = None, min_clearance_m: float | None = None,
+           crowded_first: bool = True) -> Decision:
     """Score every fruit, set ``Fruit.pick_probability``, and plan the best one (or "no pick").
 
     With ``min_clearance_m``, a fruit whose best approach corridor has less clearance (another
     fruit in the way) is not picked now: picking its neighbours first may free it, where pushing
-    through would knock them off."""
+    through would knock them off. With ``crowded_first``, among the fruit over the threshold one
+    in the way of a crowded candidate goes first (:mod:`p2ag.decision.order`)."""
     thr = model.threshold if threshold is None else float(threshold)
     exclude = exclude or set()
     feats: dict[int, dict[str, float]] = {}
     grasps: dict[int, GraspCandidate | None] = {}
+    ranked: dict[int, list[GraspCandidate]] = {}
     gated: dict[int, str] = {}
     for f in fruits:
         if model.ripe_gate and f.label == "ripe":
@@ -340,7 +345,9 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
             if why is not None:
                 gated[f.id] = why
         # with the ripeness gate a fruit not labelled ripe (or stopped by the gate) scores 0 whatever its approach
-        g = planner.best(f, fruits, view_positions) if (not model.ripe_gate or (f.label == "ripe" and f.id not in gated)) else None
+        if not model.ripe_gate or (f.label == "ripe" and f.id not in gated):
+            ranked[f.id] = planner.ranked(f, fruits, view_positions)
+        g = ranked[f.id][0] if ranked.get(f.id) else None
         grasps[f.id] = g
         feats[f.id] = fruit_features(f, g, planner)
     probs_arr = model.score_rows([feats[f.id] for f in fruits], [f.label for f in fruits])
@@ -355,6 +362,9 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
         probs[f.id] = float(p)
     if not fruits:
         return Decision(HarvestPlan(None, 0.0, reason="no fruit in the map"), probs, feats, grasps, blocked, gated)
+    still = {k: v for k, v in ranked.items() if k not in exclude and (not model.ripe_gate or k not in gated)}
+    crowded = crowded_fruit(fruits, still, planner, {k for k, p in probs.items() if p >= thr and p > 0.0}, COMFORT_M) \
+        if crowded_first else {}
     best = max(fruits, key=lambda f: probs[f.id])
     if probs[best.id] < thr:
         n_ripe = sum(f.label == "ripe" for f in fruits)
@@ -363,9 +373,13 @@ def decide(fruits: Sequence[Fruit], model: PickModel, planner: GraspPlanner,
             why = "every fruit labelled ripe is blocked by other fruit, was given up or did not pass the pick gate"
         elif n_ripe and all(f.id in gated for f in fruits if f.label == "ripe"):
             why = "no fruit labelled ripe passes the pick gate (" + ", ".join(sorted(set(gated.values()))) + ")"
-        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps, blocked, gated)
-    plan = planner.plan(best, probs[best.id], fruits, view_positions, reason=f"highest pick probability ({model.name})")
-    return Decision(plan, probs, feats, grasps, blocked, gated)
+        return Decision(HarvestPlan(None, probs[best.id], reason=why), probs, feats, grasps, blocked, gated, crowded)
+    best = first_pick(fruits, probs, thr, crowded) or best
+    freed = frees(best.id, crowded)
+    reason = f"highest pick probability ({model.name})" if not freed else \
+        f"in the way of fruit {', '.join(map(str, freed))}, so first (pick probability {probs[best.id]:.2f}, {model.name})"
+    plan = planner.plan(best, probs[best.id], fruits, view_positions, reason=reason, grasp=grasps[best.id])
+    return Decision(plan, probs, feats, grasps, blocked, gated, crowded)
 
 
 def binary_metrics(y_true: Sequence[int], y_pred: Sequence[int]) -> dict[str, float]:

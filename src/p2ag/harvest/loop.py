@@ -166,7 +166,8 @@ class HarvestLoop:
         rec = CycleRecord(cycle=index, n_map=len(look.semantic_map.fruits()), plan=choice.plan, report=report,
                           perception_s=look.perception_s, decision_s=t2 - t1, capture_s=look.capture_s,
                           pick_s=t3 - t2, total_s=t3 - t0, refused=refused, dropped=dropped,
-                          confirm=None if confirmation is None else confirmation.to_json())
+                          confirm=None if confirmation is None else confirmation.to_json(),
+                          crowded=[] if choice.decision is None else [c.to_json() for c in choice.decision.crowded.values()])
         self.listener.on_cycle(rec, look, choice)
         return CycleResult(rec, look, choice)
 
