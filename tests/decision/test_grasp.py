@@ -107,3 +107,17 @@ def test_a_truss_open_only_from_below_is_approached_steeply_from_below():
     assert math.degrees(math.asin(best.approach[2])) >= 40  # + = the tool moves up: it comes from below
     level = [g for g in planner.candidates(target, fruits) if abs(g.approach[2]) < 1e-9]
     assert level and all(g.clearance_m < 0 for g in level)
+
+
+def test_a_small_neighbour_in_front_between_the_pads_blocks_the_pull():
+    """A cherry-sized neighbour just in front of the target (toward the arm) and a little below lies
+    between the open pads, clear of the palm: only the held target, pulled back, runs into it."""
+    target = fruit(0, [0.55, 0.0, 0.6], r=0.015)
+    front = fruit(1, [0.525, 0.0, 0.58], r=0.013)
+    g = [c for c in GraspPlanner().candidates(target, [target, front]) if c.viewpoint is None][0]
+    old = [c for c in GraspPlanner(GraspConfig(carry_target=False)).candidates(target, [target, front]) if c.viewpoint is None][0]
+    assert old.clearance_m > 0 > g.clearance_m
+    # touching it at rest, beside or behind, is not in the way of the pull
+    beside = fruit(2, [0.55, 0.0, 0.6 - 0.015 - 0.013 - 0.001], r=0.013)
+    g = [c for c in GraspPlanner().candidates(target, [target, beside]) if c.viewpoint is None][0]
+    assert g.clearance_m > 0

@@ -48,10 +48,10 @@ def test_a_blocker_that_is_not_ripe_leaves_the_fruit_blocked():
 
 
 def test_a_crowded_fruit_waits_for_the_ripe_neighbour_in_its_corridor():
-    """The target has a way in (7.6 mm of clearance, from below) and the higher probability; its
-    neighbour in front has room to spare. The neighbour goes first: the target's corridor is then free."""
+    """The target has a way in (under 1 cm of clearance, from below) and the higher probability; its
+    neighbour in front and above has room to spare. The neighbour goes first: the target's corridor is then free."""
     target = fruit(1, C, depth=0.30)
-    front = fruit(2, C - [0.06, 0.0, 0.0], depth=0.45)
+    front = fruit(2, C + [-0.065, 0.0, 0.02], depth=0.45)
     planner = GraspPlanner()
     fruits = [target, front]
     d = decide(fruits, nearer_is_better(), planner, min_clearance_m=0.0)
@@ -64,7 +64,7 @@ def test_a_crowded_fruit_waits_for_the_ripe_neighbour_in_its_corridor():
 
 def test_a_fruit_not_over_the_threshold_never_goes_first_because_it_blocks():
     target = fruit(1, C, depth=0.30)
-    front = fruit(2, C - [0.06, 0.0, 0.0], depth=0.45)
+    front = fruit(2, C + [-0.065, 0.0, 0.02], depth=0.45)
     planner = GraspPlanner()
     d = decide([target, front], nearer_is_better(), planner, min_clearance_m=0.0)
     probs = dict(d.probabilities)

@@ -92,6 +92,9 @@ class GraspConfig:
     # truss is often open from below, so the tilts from below go steeper
     extra_elevations_deg: tuple[float, ...] = (-60.0, -45.0, -30.0, -15.0, 15.0, 30.0)
     min_height_m: float = 0.05
+    # the target, once held, is pulled straight back to the pre-grasp pose: a fruit it would run into
+    # (its centre nearer the pull's line than the two radii, on the side the pull goes) blocks the approach
+    carry_target: bool = True
 
 
 ARM_KEYS = ("shoulder_base_m", "reach_min_m", "reach_max_m", "standoff_m", "min_height_m")
@@ -173,8 +176,11 @@ class GraspPlanner:
         ``radius + finger_gap_m + pad_thickness_m`` off the approach axis, ``pad_half_height_m``
         above and below it; they sweep along the approach from the pre-grasp pose to the grasp,
         reaching ``pad_ahead_m`` beyond the fruit's centre plane and ``pad_behind_m`` behind the
-        grasp point; the palm (``palm_*``) sweeps behind them. Leaves and stems yield, so only
-        fruit count as obstacles.
+        grasp point; the palm (``palm_*``) sweeps behind them. With ``carry_target`` the target
+        itself counts too: the pull carries it straight back to the pre-grasp pose, so a fruit that
+        lies toward the arm, nearer the pull's line than the two radii, is in the way (one it merely
+        touches at rest, beside or behind, is not: the pull moves the target away from it).
+        Leaves and stems yield, so only fruit count as obstacles.
         """
         c = self.config
         T = tool_pose(center, approach, keep_tilt=True)
@@ -198,7 +204,14 @@ class GraspPlanner:
         P[:, 0] = np.abs(P[:, 0])  # the two pads mirror each other across the tool's y-z plane
         d_pad = np.linalg.norm(np.maximum(np.abs(P - pad_c) - pad_half, 0.0), axis=1)
         d_palm = np.linalg.norm(np.maximum(np.abs(P - palm_c) - palm_half, 0.0), axis=1)
-        return np.minimum(d_pad, d_palm) - rad - c.safety_m
+        gap = np.minimum(d_pad, d_palm) - rad - c.safety_m
+        if c.carry_target:
+            # the held fruit's path: its centre runs from the grasp point back to the pre-grasp pose (z <= 0)
+            along = np.clip(P[:, 2], -(c.standoff_m + radius), 0.0)
+            d_line = np.linalg.norm(P - np.column_stack([np.zeros(len(P)), np.zeros(len(P)), along]), axis=1)
+            carried = np.where(P[:, 2] < 0.0, d_line - radius - rad, np.inf)
+            gap = np.minimum(gap, carried)
+        return gap
 
     def candidates(self, fruit: Fruit, others: Sequence[Fruit],
                    view_positions: Mapping[str, np.ndarray] | None = None) -> list[GraspCandidate]:
