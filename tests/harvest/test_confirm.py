@@ -39,7 +39,9 @@ class CloseUpPerception(FakePerception):
             what = self.close_up.get(fid, "same")
             if what is None:
                 continue
-            if isinstance(what, str) and what != "same":
+            if isinstance(what, tuple):  # ("width", metres): the close-up measures another size
+                o.width_m = float(what[1])
+            elif isinstance(what, str) and what != "same":
                 o.label, o.label_probs = what, {k: float(k == what) for k in o.label_probs}
             elif not isinstance(what, str):
                 o.xyz_base_m = o.xyz_base_m + np.asarray(what, float)
@@ -97,3 +99,50 @@ def test_the_look_goes_through_the_robot_protocol():
     to_target = np.asarray(choice.plan.grasp_center_base_m) - eye
     assert np.allclose(to_target / np.linalg.norm(to_target), a, atol=1e-6)
     assert np.allclose(robot.T[:3, 2], a, atol=1e-6) and conf.ok
+
+
+def test_the_close_up_radius_sets_the_opening_and_one_too_big_drops_the_target():
+    robot = FakeRobot(sphere_fruits())  # every fruit 3 cm in radius
+    loop, _ = loop_with(robot, {1: ("width", 0.08), 2: ("width", 0.08)})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    assert abs(choice.plan.target_radius_m - 0.03) < 1e-6
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and not dropped and abs(conf.radius_m - 0.04) < 1e-6
+    assert abs(after.plan.target_radius_m - 0.04) < 1e-6  # the fingers open for what the close-up saw
+    loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("width", 0.12), 2: ("width", 0.12)})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert {d["fruit_id"] for d in dropped} == {f.id for f in look.semantic_map.fruits() if f.label == "ripe"}
+    assert all("not what the gripper holds" in d["reason"] for d in dropped) and not after.plan.pick
+    # a smaller close-up radius never narrows the fingers
+    loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("width", 0.03), 2: ("width", 0.03)})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, _, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and abs(conf.radius_m - 0.015) < 1e-6 and abs(after.plan.target_radius_m - 0.03) < 1e-6
+    # within min_radius_change_m the map's radius stays
+    loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("width", 0.064), 2: ("width", 0.064)})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, _, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and abs(after.plan.target_radius_m - 0.03) < 1e-6
+
+
+def test_a_wider_close_up_is_checked_again_against_the_map():
+    """The fingers open for the close-up's radius: a neighbour beside the pads that was clear of
+    them for the map's radius is in the way of the wider ones."""
+    from dataclasses import replace
+
+    robot = FakeRobot({1: (PLANT + [0.0, 0.10, 0.0], 0.03, "ripe")})
+    loop, _ = loop_with(robot, {})
+    choice, _ = loop.decide(loop.look())
+    x = np.asarray(choice.plan.T_base_grasp)[:3, 0]  # the fingers close along the tool's x
+    robot.fruits[2] = (robot.fruits[1][0] + 0.093 * x, 0.03, "unripe")
+    look = loop.look()
+    (target,) = [f for f in look.semantic_map.fruits() if f.label == "ripe"]
+    plan = replace(choice.plan, fruit_id=target.id)
+    assert loop.still_clear(look, plan)  # the map's radius: 8 mm to spare
+    assert loop.still_clear(look, replace(plan, target_radius_m=0.031))
+    assert not loop.still_clear(look, replace(plan, target_radius_m=0.045))

@@ -11,8 +11,13 @@ the per-view perception on the close-up, places what it sees with the map's own 
   gate's per-view minimum;
 
 then refines the grasp centre to the close-up's estimate (the nearer view measures depth better),
-keeping the approach direction. Otherwise the target is dropped, and the loss reason of a ripe
-fruit lost so is ``dropped_at_confirming_look`` (docs/FORMATS.md).
+keeping the approach direction, and takes the close-up's radius when it is larger than the map's by
+more than ``min_radius_change_m`` (the gripper opens to fit it: a stereo map can make a fruit
+half its size; a smaller close-up radius is not taken, since fingers opened too narrow push the
+fruit, and one partly hidden in the close-up measures small). A close-up radius larger than the
+gripper holds drops the target. Otherwise too the
+target is dropped, and the loss reason of a ripe fruit lost so is ``dropped_at_confirming_look``
+(docs/FORMATS.md). The harvest loop checks the refined plan's corridor against the map again.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from p2ag.decision.pick import GRASP_RADIUS_RANGE_M
 from p2ag.harvest.observe import Perception
 from p2ag.harvest.robot import Robot
 from p2ag.mapping.semantic_map import SemanticMap
@@ -40,6 +46,7 @@ class Confirmation:
     plan: HarvestPlan
     offset_m: float | None = None  # from the map's centre to the close-up's
     p_ripe: float | None = None
+    radius_m: float | None = None  # the close-up's estimate of the target's radius
     frame: Frame | None = None
     wall_s: float = 0.0
     perception_s: float = 0.0
@@ -48,6 +55,7 @@ class Confirmation:
         return {"ok": self.ok, "reason": self.reason,
                 "offset_m": None if self.offset_m is None else round(self.offset_m, 4),
                 "p_ripe": None if self.p_ripe is None else round(self.p_ripe, 4),
+                "radius_m": None if self.radius_m is None else round(self.radius_m, 4),
                 "wall_s": round(self.wall_s, 3), "perception_s": round(self.perception_s, 3)}
 
 
@@ -55,12 +63,13 @@ class ConfirmingLook:
     """``ConfirmingLook(perception, min_p_ripe)``: look at a plan's target up close, confirm or drop it."""
 
     def __init__(self, perception: Perception, min_p_ripe: float = 0.8, max_offset_m: float = 0.02,
-                 look_back_m: float = 0.08, max_refine_m: float = 0.015):
+                 look_back_m: float = 0.08, max_refine_m: float = 0.015, min_radius_change_m: float = 0.003):
         self.perception = perception
         self.min_p_ripe = float(min_p_ripe)
         self.max_offset_m = float(max_offset_m)
         self.look_back_m = float(look_back_m)  # the camera stands this far behind the pre-grasp pose
         self.max_refine_m = float(max_refine_m)  # the grasp centre moves at most this far
+        self.min_radius_change_m = float(min_radius_change_m)  # smaller radius differences keep the map's
 
     def camera_pose(self, plan: HarvestPlan) -> np.ndarray:
         """The camera at the pre-grasp pose (moved back by ``look_back_m``) looking at the grasp centre."""
@@ -96,10 +105,17 @@ class ConfirmingLook:
         p_ripe = float(f.label_probs.get("ripe", 0.0))
         if f.label != "ripe" or p_ripe < self.min_p_ripe:
             return done(False, f"the close-up does not show it ripe ({f.label}, p_ripe {p_ripe:.2f})", offset_m=off, p_ripe=p_ripe)
-        return done(True, "confirmed", self.refined(plan, f.center_base_m), offset_m=off, p_ripe=p_ripe)
+        rf = float(f.radius_m)
+        lo, hi = GRASP_RADIUS_RANGE_M
+        if rf - r > self.min_radius_change_m and not lo <= rf <= hi:
+            return done(False, f"the close-up shows it {100 * rf:.1f} cm in radius: not what the gripper holds",
+                        offset_m=off, p_ripe=p_ripe, radius_m=rf)
+        return done(True, "confirmed", self.refined(plan, f.center_base_m, rf), offset_m=off, p_ripe=p_ripe, radius_m=rf)
 
-    def refined(self, plan: HarvestPlan, center: np.ndarray) -> HarvestPlan:
-        """``plan`` with its grasp centre moved toward ``center`` (at most ``max_refine_m``), same approach."""
+    def refined(self, plan: HarvestPlan, center: np.ndarray, radius: float | None = None) -> HarvestPlan:
+        """``plan`` with its grasp centre moved toward ``center`` (at most ``max_refine_m``), same
+        approach; with ``radius`` (the close-up's) larger than the plan's by more than
+        ``min_radius_change_m``, that radius (the fingers open wider, never narrower)."""
         c0 = np.asarray(plan.grasp_center_base_m, float)
         d = np.asarray(center, float) - c0
         n = float(np.linalg.norm(d))
@@ -110,4 +126,7 @@ class ConfirmingLook:
         T_p = np.asarray(plan.T_base_pregrasp, float).copy()
         T_g[:3, 3] += d
         T_p[:3, 3] += d
-        return replace(plan, grasp_center_base_m=c, T_base_grasp=T_g, T_base_pregrasp=T_p)
+        r = plan.target_radius_m
+        if radius is not None and (r is None or float(radius) - float(r) > self.min_radius_change_m):
+            r = float(radius)
+        return replace(plan, grasp_center_base_m=c, T_base_grasp=T_g, T_base_pregrasp=T_p, target_radius_m=r)

@@ -35,6 +35,7 @@ from p2ag.harvest.records import CycleRecord, PickReport
 from p2ag.harvest.robot import Robot
 from p2ag.harvest.viewpoints import FixedViewpoints, ViewpointSource, observe_source
 from p2ag.mapping.viewpoints import Viewpoint
+from p2ag.types import HarvestPlan
 
 
 class LoopListener:
@@ -179,6 +180,10 @@ class HarvestLoop:
         fruits = {f.id: f for f in look.semantic_map.fruits()}
         while self.confirm is not None and choice.plan.pick and len(dropped) < self.max_refusals:
             last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)))
+            if last.ok and not self.still_clear(look, last.plan):
+                last.ok = False
+                last.reason = (f"the close-up shows it {100 * float(last.plan.target_radius_m or 0.0):.1f} cm in radius: "
+                               "the map's other fruit are in the way of the wider fingers")
             if last.ok:
                 alt = Choice(last.plan, choice.decision, choice.target_point_base_m)
                 return (alt if self.reachable(alt) else choice), dropped, last
@@ -189,6 +194,18 @@ class HarvestLoop:
             choice, more = self.decide(look, exclude={d["fruit_id"] for d in dropped} | set(refused))
             refused.extend(more)
         return choice, dropped, last
+
+    def still_clear(self, look: Look, plan: HarvestPlan) -> bool:
+        """Whether a plan refined by the confirming look keeps its corridor clear of the map's other
+        fruit (checked again only when its radius changed; policies without a planner: True)."""
+        planner = getattr(self.policy, "planner", None)
+        target = next((f for f in look.semantic_map.fruits() if f.id == plan.fruit_id), None)
+        if planner is None or target is None or plan.target_radius_m is None or \
+                abs(float(plan.target_radius_m) - float(target.radius_m)) < 1e-9:
+            return True
+        others = [(f.center_base_m, f.radius_m) for f in look.semantic_map.fruits() if f.id != plan.fruit_id]
+        return bool(planner.clearance(np.asarray(plan.grasp_center_base_m, float), np.asarray(plan.approach_dir_base, float),
+                                      float(plan.target_radius_m), others) >= 0.0)
 
     def run(self) -> HarvestRun:
         run = HarvestRun()
