@@ -36,6 +36,27 @@ from results_md import machine_line, update_section  # noqa: E402
 SECTION = "Harvest: pick order in crowded trusses and cycle time"
 
 
+NOTES = [
+    "*before (6382f2c)*: the code before this change (the pick gate 0.70 / 0.50, the confirming look and the cone of "
+    "approaches of the section \"Harvest: wrong picks, the pick gate and the confirming look\"), run from its own "
+    "checkout. *pick order*: the pick order alone. *+ pull*: the clearance also counts the held target pulled straight "
+    "back along the approach (`GraspConfig.carry_target`): a fruit toward the arm nearer the pull's line than the two "
+    "radii blocks the approach. *now*: also the close-up's radius (the confirming look widens the fingers to the radius "
+    "it measures when it is more than 3 mm larger than the map's, never narrows them, drops a fruit it shows too big, "
+    "and the loop checks the corridor again).",
+    "Found with `--diagnose SEED ...` (the oracle names what stood in the way and what each target was): on plant 202 "
+    "(stereo) the pull of a 1.6 cm fruit knocked off a 1.3 cm ripe neighbour 3.3 cm away, toward the arm and below, "
+    "which the map had 1.15 cm clear of the fingers and palm; with the pull counted, the fruit is taken from above and "
+    "the neighbour stays. On plant 209 (stereo) the map had a fruit of 3.2 cm radius at 1.8 cm: the fingers opened too "
+    "narrow and pushed it off; the close-up measured 3.0 cm. There a second fruit measured 1.7 cm in the close-up for "
+    "3.3 cm: a close-up radius only ever widens the fingers.",
+    "Phantom targets: *wrong picks* in brackets give what each wrong pick's target really was (`wrong_pick_kinds`); "
+    "`no_fruit` would be an attempt on empty space or a non-fruit.",
+    "`no_clear_approach` is a fruit whose corridor stays blocked by map fruit that were not picked first (not ripe, "
+    "stopped by the gate, below the threshold): the arm never pushes through a fruit.",
+]
+
+
 class DecisionCounter:
     """Wraps ``p2ag.harvest.policy.decide`` and counts what the pick order did."""
 
@@ -77,7 +98,9 @@ def diagnose(seeds: list[int], depth: str) -> list[dict]:
     out = []
     for s in seeds:
         looks: list = []
-        trial = run_trial(s, model, "pipeline", cfg, mode="map", pipeline=pipe, on_look=lambda c, lk, ch: looks.append((lk, ch)))
+        records: list = []
+        trial = run_trial(s, model, "pipeline", cfg, mode="map", pipeline=pipe, on_look=lambda c, lk, ch: looks.append((lk, ch)),
+                          on_cycle=records.append)
         gt = trial.gt
 
         def true_of(fruits, fid):
@@ -101,10 +124,11 @@ def diagnose(seeds: list[int], depth: str) -> list[dict]:
                         "clearance_m": None if g is None else round(float(g.clearance_m), 4),
                         "blockers": [] if crowd is None else [true_of(fruits, b) for b in crowd.blockers],
                         "freeable": None if crowd is None else crowd.freeable})
-        for lk, ch in looks:
+        for (lk, ch), rec in zip(looks, records):
             if ch.plan.pick:
                 out.append({"seed": s, "attempt_on": true_of(lk.semantic_map.fruits(), ch.plan.fruit_id),
-                            "reason": ch.plan.reason})
+                            "reason": ch.plan.reason, "confirm": rec.confirm, "outcome": rec.outcome,
+                            "dropped": rec.dropped})
     return out
 
 
@@ -123,6 +147,10 @@ def row(label: str, rep: dict) -> str:
 
 
 def bench(plants: int, repeats: int, seed: int) -> dict:
+    """`p2ag bench` twice: as shipped (wall clock, 2 segmenter threads), then with one segmenter
+    thread and every ``time.perf_counter`` reading the process's CPU time instead: the CPU cost of
+    a cycle, which the other jobs on a shared machine do not inflate (on one free core it is the
+    wall time)."""
     from p2ag.evaluation.harvest import run_bench
 
     load0 = os.getloadavg()[0]
@@ -131,6 +159,15 @@ def bench(plants: int, repeats: int, seed: int) -> dict:
     rep["wall_s"] = time.perf_counter() - t0
     rep["cpu_s"] = time.process_time() - c0
     rep["load_average"] = [round(load0, 1), round(os.getloadavg()[0], 1)]
+    wall_clock = time.perf_counter
+    time.perf_counter = time.process_time  # every stage timer of the run now reads CPU seconds
+    try:
+        cpu = run_bench(OUT / "order_bench_cycle_cpu.json", plants, repeats, seed, "ideal", threads=1)
+    finally:
+        time.perf_counter = wall_clock
+    rep["cpu_one_thread"] = {k: cpu[k] for k in ("stage_ms_median", "cycle_ms_median", "cycle_ms_p90",
+                                                  "cycle_with_confirming_look_ms_median", "cycle_with_confirming_look_ms_p90")}
+    rep["load_average"].append(round(os.getloadavg()[0], 1))
     (OUT / "order_bench_cycle.json").write_text(json.dumps(rep, indent=1))
     return rep
 
@@ -145,6 +182,7 @@ def main() -> int:
     ap.add_argument("--bench-repeats", type=int, default=5)
     ap.add_argument("--no-harvest", action="store_true", help="tabulate the cached out/bench/order_*.json, run no harvest")
     ap.add_argument("--no-bench", action="store_true", help="reuse out/bench/order_bench_cycle.json")
+    ap.add_argument("--label", default="now", help="the row label of this run's reports")
     ap.add_argument("--diagnose", nargs="*", type=int, default=None, metavar="SEED",
                     help="only rerun these plants and print what blocked each no_clear_approach fruit (first --depth)")
     args = ap.parse_args()
@@ -174,7 +212,7 @@ def main() -> int:
             path.write_text(json.dumps(rep, indent=1))
             print(f"  {time.perf_counter() - t:.0f} s, {rep['order']}", flush=True)
         if path.exists():
-            reports.append(("pick order", json.loads(path.read_text())))
+            reports.append((args.label, json.loads(path.read_text())))
     b = None
     bench_path = OUT / "order_bench_cycle.json"
     if not args.no_bench:
@@ -195,6 +233,7 @@ def main() -> int:
              "order moved | " + " | ".join(LOSS_REASONS) + " | adds up | wall (s) |",
              "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]
     lines += [row(label, rep) for label, rep in reports]
+    lines += ["", "Notes:", ""] + [f"- {n}" for n in NOTES]
     if b is not None:
         s = b["stage_ms_median"]
         lines += ["", f"`p2ag bench --plants {b['plants']} --repeats {b['repeats']} --seed {args.seed}` (tuning plants, saved "
@@ -209,6 +248,17 @@ def main() -> int:
                   f"{s['decision']:.1f} | {s['confirming_look']:.1f} | {b['cycle_ms_median']:.0f} / {b['cycle_ms_p90']:.0f} | "
                   f"{b['cycle_with_confirming_look_ms_median']:.0f} / {b['cycle_with_confirming_look_ms_p90']:.0f} | "
                   f"<= 350 |"]
+        cpu = b.get("cpu_one_thread")
+        if cpu:
+            c = cpu["stage_ms_median"]
+            lines.append(f"| {c['segmentation']:.1f} | {c['classification']:.1f} | {c['measurement']:.1f} | {c['fusion']:.1f} | "
+                         f"{c['decision']:.1f} | {c['confirming_look']:.1f} | {cpu['cycle_ms_median']:.0f} / {cpu['cycle_ms_p90']:.0f} | "
+                         f"{cpu['cycle_with_confirming_look_ms_median']:.0f} / {cpu['cycle_with_confirming_look_ms_p90']:.0f} | "
+                         "CPU ms, 1 thread |")
+            lines += ["", "First row: wall-clock milliseconds as `p2ag bench` reports them (2 segmenter threads), inflated by "
+                      "the other jobs. Second row: the same run with one segmenter thread and every timer reading the "
+                      "process's CPU time (`time.process_time`): what a cycle costs on one free core, whatever the load "
+                      f"(the load average was {b['load_average'][-1]} after it)."]
     update_section(SECTION, "\n".join(lines))
     print(f"updated docs/RESULTS.md: {SECTION}")
     return 0
