@@ -39,17 +39,27 @@ SECTION = "Harvest: pick order in crowded trusses and cycle time"
 NOTES = [
     "*before (6382f2c)*: the code before this change (the pick gate 0.70 / 0.50, the confirming look and the cone of "
     "approaches of the section \"Harvest: wrong picks, the pick gate and the confirming look\"), run from its own "
-    "checkout. *pick order*: the pick order alone. *+ pull*: the clearance also counts the held target pulled straight "
-    "back along the approach (`GraspConfig.carry_target`): a fruit toward the arm nearer the pull's line than the two "
-    "radii blocks the approach. *now*: also the close-up's radius (the confirming look widens the fingers to the radius "
-    "it measures when it is more than 3 mm larger than the map's, never narrows them, drops a fruit it shows too big, "
-    "and the loop checks the corridor again).",
+    "checkout. *pick order*: the pick order alone (ideal depth only). *now*: the pick order; the clearance also counts "
+    "the held target pulled straight back along the approach (`GraspConfig.carry_target`: a fruit toward the arm nearer "
+    "the pull's line than the two radii blocks the approach); and the close-up's radius (the confirming look widens the "
+    "fingers to the radius it measures when it is more than 3 mm larger than the map's, never narrows them, drops a "
+    "fruit it shows too big, and the loop checks the corridor again).",
+    "`no_clear_approach` cost nothing on these plants before (0 in both depth modes, with the cone of approaches) and "
+    "nothing after. The order moved 4 to 6 of the 25 to 28 planned picks and changed no outcome alone (ideal: the same "
+    "24 / 35). The two other changes trade single fruit: ideal lost 2 and gained 1 (plant 205: the pull made another "
+    "approach the best one, and the close-up along it saw no fruit where the map had one, so the target was dropped; "
+    "plant 210: a fruit whose only corridors were within 3 mm of an unripe neighbour, which the map could not free, was "
+    "taken from above and the neighbour came off), stereo gained 2 and lost 1, and knock-offs went from 0 + 2 to 1 + 0 "
+    "(ideal + stereo). At 20 plants, differences of a fruit or two are noise.",
     "Found with `--diagnose SEED ...` (the oracle names what stood in the way and what each target was): on plant 202 "
     "(stereo) the pull of a 1.6 cm fruit knocked off a 1.3 cm ripe neighbour 3.3 cm away, toward the arm and below, "
     "which the map had 1.15 cm clear of the fingers and palm; with the pull counted, the fruit is taken from above and "
     "the neighbour stays. On plant 209 (stereo) the map had a fruit of 3.2 cm radius at 1.8 cm: the fingers opened too "
     "narrow and pushed it off; the close-up measured 3.0 cm. There a second fruit measured 1.7 cm in the close-up for "
     "3.3 cm: a close-up radius only ever widens the fingers.",
+    "Cycle time: the target (<= 0.35 s median for the four-view cycle plus the confirming look) cannot be judged on "
+    "this shared machine; the stage table says where the time goes (segmentation first, then classification and "
+    "fusion). The section \"Map, decision and harvest\" has the four-view cycle at 249 ms on a quieter day.",
     "Phantom targets: *wrong picks* in brackets give what each wrong pick's target really was (`wrong_pick_kinds`); "
     "`no_fruit` would be an attempt on empty space or a non-fruit.",
     "`no_clear_approach` is a fruit whose corridor stays blocked by map fruit that were not picked first (not ripe, "
@@ -257,8 +267,13 @@ def main() -> int:
                          "CPU ms, 1 thread |")
             lines += ["", "First row: wall-clock milliseconds as `p2ag bench` reports them (2 segmenter threads), inflated by "
                       "the other jobs. Second row: the same run with one segmenter thread and every timer reading the "
-                      "process's CPU time (`time.process_time`): what a cycle costs on one free core, whatever the load "
-                      f"(the load average was {b['load_average'][-1]} after it)."]
+                      "process's CPU time (`time.process_time`): less inflated by the other jobs than wall time, but not "
+                      "free of them (the cores' caches are shared; the load average was "
+                      f"{b['load_average'][-1]} after it). Over the CPU row, segmentation takes "
+                      f"{100 * c['segmentation'] / cpu['cycle_with_confirming_look_ms_median']:.0f} % of the cycle with the "
+                      f"confirming look, classification {100 * c['classification'] / cpu['cycle_with_confirming_look_ms_median']:.0f} %, "
+                      f"fusion {100 * c['fusion'] / cpu['cycle_with_confirming_look_ms_median']:.0f} %, the confirming look "
+                      f"{100 * c['confirming_look'] / cpu['cycle_with_confirming_look_ms_median']:.0f} %."]
     update_section(SECTION, "\n".join(lines))
     print(f"updated docs/RESULTS.md: {SECTION}")
     return 0
