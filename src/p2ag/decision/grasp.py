@@ -62,7 +62,8 @@ def tool_pose(center: np.ndarray, approach: np.ndarray, keep_tilt: bool = False)
     z /= np.linalg.norm(z)
     y = -UP + (UP @ z) * z
     y /= np.linalg.norm(y)
-    x = np.cross(y, z)
+    # y cross z, written out (np.cross costs more than the rest of the pose; the same products)
+    x = np.array([y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0]])
     return make_transform(np.column_stack([x, y, z]), np.asarray(center, float))
 
 
@@ -136,6 +137,7 @@ class GraspCandidate:
     reachable: bool
     T_base_grasp: np.ndarray
     T_base_pregrasp: np.ndarray
+    gaps: dict[int, float] | None = None  # the gap to each other map fruit, by id (GraspPlanner.gaps)
 
 
 class GraspPlanner:
@@ -239,13 +241,17 @@ class GraspPlanner:
                 e = math.radians(el)
                 tilted.append((f"{name or 'radial'}/el{el:+.0f}", math.cos(e) * a - math.sin(e) * UP))
         dirs += tilted
-        obstacles = [(o.center_base_m, o.radius_m) for o in others if o.id != fruit.id]
+        rest = [o for o in others if o.id != fruit.id]
+        obstacles = [(o.center_base_m, o.radius_m) for o in rest]
         out = []
         for name, a in dirs:
             T_g = tool_pose(center, a, keep_tilt=True)
             T_p = tool_pose(center - a * (self.config.standoff_m + fruit.radius_m), a, keep_tilt=True)
             ok = self.reachable(T_g) and self.reachable(T_p)
-            out.append(GraspCandidate(name, a, center, self.clearance(center, a, fruit.radius_m, obstacles), ok, T_g, T_p))
+            gaps = self.gaps(center, a, fruit.radius_m, obstacles) if obstacles else np.zeros(0)
+            gap = float(np.min(gaps)) if len(gaps) else 1.0
+            out.append(GraspCandidate(name, a, center, gap if math.isfinite(gap) else 1.0, ok, T_g, T_p,
+                                      {int(o.id): float(g) for o, g in zip(rest, gaps)}))
         return out
 
     def ranked(self, fruit: Fruit, others: Sequence[Fruit],

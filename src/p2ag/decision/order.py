@@ -60,8 +60,9 @@ def crowding(fruit: Fruit, fruits: Sequence[Fruit], candidates: Sequence[GraspCa
     obstacles = [(o.center_base_m, o.radius_m) for o in others]
     best: tuple[tuple[bool, int, float], tuple[int, ...]] | None = None
     for g in reach:
-        gaps = planner.gaps(g.center, g.approach, fruit.radius_m, obstacles)
-        ids = tuple(sorted(int(o.id) for o, gap in zip(others, gaps) if gap < comfort_m))
+        gaps = g.gaps if g.gaps is not None else \
+            {int(o.id): float(x) for o, x in zip(others, planner.gaps(g.center, g.approach, fruit.radius_m, obstacles))}
+        ids = tuple(sorted(k for k, gap in gaps.items() if gap < comfort_m))
         key = (not set(ids) <= pickable, len(ids), -float(g.clearance_m))
         if best is None or key < best[0]:
             best = (key, ids)
