@@ -57,9 +57,11 @@ NOTES = [
     "the neighbour stays. On plant 209 (stereo) the map had a fruit of 3.2 cm radius at 1.8 cm: the fingers opened too "
     "narrow and pushed it off; the close-up measured 3.0 cm. There a second fruit measured 1.7 cm in the close-up for "
     "3.3 cm: a close-up radius only ever widens the fingers.",
-    "Cycle time: the target (<= 0.35 s median for the four-view cycle plus the confirming look) cannot be judged on "
-    "this shared machine; the stage table says where the time goes (segmentation first, then classification and "
-    "fusion). The section \"Map, decision and harvest\" has the four-view cycle at 249 ms on a quieter day.",
+    "Cycle time: the target (<= 0.35 s median for the four-view cycle plus the confirming look) is missed on this "
+    "machine, and not only because of the other jobs: the CPU row (one thread) alone is about three times over it. "
+    "Segmentation costs most, then classification and fusion. The section \"Map, decision and harvest\" (2026-12-15, "
+    "a quieter machine, wall clock, 2 threads) had the four-view cycle at 249 ms with classification 48 ms and fusion "
+    "45 ms: those two stages grew most since (the classifier calibrated for the simulated camera, the map's checks).",
     "Phantom targets: *wrong picks* in brackets give what each wrong pick's target really was (`wrong_pick_kinds`); "
     "`no_fruit` would be an attempt on empty space or a non-fruit.",
     "`no_clear_approach` is a fruit whose corridor stays blocked by map fruit that were not picked first (not ripe, "
