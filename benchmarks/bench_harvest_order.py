@@ -61,7 +61,7 @@ NOTES = [
     "machine, and not only because of the other jobs: the CPU row (one thread) alone is about three times over it. "
     "Segmentation costs most, then classification and fusion. The section \"Map, decision and harvest\" (2026-12-15, "
     "a quieter machine, wall clock, 2 threads) had the four-view cycle at 249 ms with classification 48 ms and fusion "
-    "45 ms: those two stages grew most since (the classifier calibrated for the simulated camera, the map's checks).",
+    "45 ms: those two stages grew most since; which change made them grow was not measured here.",
     "Phantom targets: *wrong picks* in brackets give what each wrong pick's target really was (`wrong_pick_kinds`); "
     "`no_fruit` would be an attempt on empty space or a non-fruit.",
     "`no_clear_approach` is a fruit whose corridor stays blocked by map fruit that were not picked first (not ripe, "
