@@ -8,7 +8,7 @@ section "Harvest: pick order in crowded trusses and cycle time" of docs/RESULTS.
 Harvest: `p2ag eval harvest --plants N --seed SEED --depth D --no-baseline` with the shipped
 pipeline and pick model, on the TUNING plants 200..219 by default (the pick gate was chosen on
 them); held-out plants are not run here. While it runs, every decision of the map policy is
-counted (how many picks the order moved, how many candidates were crowded, how many blocked with
+counted (how many planned picks were of a fruit in a crowded fruit's way, how many candidates were crowded, how many blocked with
 a blocker that may not be picked) by wrapping the policy's `decide`: instrumentation only, the
 decisions are the same. `--report LABEL=FILE` adds an earlier report of the same plants (the code
 before the change, run from its own checkout) as a row.
@@ -45,7 +45,7 @@ NOTES = [
     "fingers to the radius it measures when it is more than 3 mm larger than the map's, never narrows them, drops a "
     "fruit it shows too big, and the loop checks the corridor again).",
     "`no_clear_approach` cost nothing on these plants before (0 in both depth modes, with the cone of approaches) and "
-    "nothing after. The order moved 4 to 6 of the 25 to 28 planned picks and changed no outcome alone (ideal: the same "
+    "nothing after. 4 to 6 of the 25 to 28 planned picks were of a fruit in a crowded fruit's way; the order changed no outcome alone (ideal: the same "
     "24 / 35). The two other changes trade single fruit: ideal lost 2 and gained 1 (plant 205: the pull made another "
     "approach the best one, and the close-up along it saw no fruit where the map had one, so the target was dropped; "
     "plant 210: a fruit whose only corridors were within 3 mm of an unripe neighbour, which the map could not free, was "
@@ -238,11 +238,12 @@ def main() -> int:
              "simulated camera) and pick model, the pick gate, the confirming look and the cone of approaches. *pick "
              "order*: among the fruit over the pick threshold, one within 1 cm of a crowded ripe fruit's approach "
              "corridor goes first (`p2ag.decision.order`); the map is rebuilt from four fresh views after every pick. "
-             "*order moved*: planned picks whose target the order chose over the most probable fruit. Losses: the first "
+             "*in the way*: planned picks of a fruit within 1 cm of a crowded ripe fruit's corridor (first because of that, "
+             "or the most probable fruit anyway). Losses: the first "
              "reason each ripe reachable fruit was not picked (`harvest.losses`, docs/FORMATS.md); *adds up*: they sum "
              "to ripe reachable - picked.", "",
              "| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
-             "order moved | " + " | ".join(LOSS_REASONS) + " | adds up | wall (s) |",
+             "in the way | " + " | ".join(LOSS_REASONS) + " | adds up | wall (s) |",
              "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]
     lines += [row(label, rep) for label, rep in reports]
     lines += ["", "Notes:", ""] + [f"- {n}" for n in NOTES]
