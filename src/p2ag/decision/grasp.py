@@ -62,7 +62,8 @@ def tool_pose(center: np.ndarray, approach: np.ndarray, keep_tilt: bool = False)
     z /= np.linalg.norm(z)
     y = -UP + (UP @ z) * z
     y /= np.linalg.norm(y)
-    x = np.cross(y, z)
+    # y cross z, written out (np.cross costs more than the rest of the pose; the same products)
+    x = np.array([y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0]])
     return make_transform(np.column_stack([x, y, z]), np.asarray(center, float))
 
 
@@ -92,6 +93,9 @@ class GraspConfig:
     # truss is often open from below, so the tilts from below go steeper
     extra_elevations_deg: tuple[float, ...] = (-60.0, -45.0, -30.0, -15.0, 15.0, 30.0)
     min_height_m: float = 0.05
+    # the target, once held, is pulled straight back to the pre-grasp pose: a fruit it would run into
+    # (its centre nearer the pull's line than the two radii, on the side the pull goes) blocks the approach
+    carry_target: bool = True
 
 
 ARM_KEYS = ("shoulder_base_m", "reach_min_m", "reach_max_m", "standoff_m", "min_height_m")
@@ -133,6 +137,7 @@ class GraspCandidate:
     reachable: bool
     T_base_grasp: np.ndarray
     T_base_pregrasp: np.ndarray
+    gaps: dict[int, float] | None = None  # the gap to each other map fruit, by id (GraspPlanner.gaps)
 
 
 class GraspPlanner:
@@ -158,14 +163,26 @@ class GraspPlanner:
 
     def clearance(self, center: np.ndarray, approach: np.ndarray, radius: float,
                   others: Sequence[tuple[np.ndarray, float]]) -> float:
-        """Smallest gap between the fingers' swept volume and any other fruit (negative: collision).
+        """Smallest gap between the fingers' swept volume and any other fruit (negative: collision);
+        1.0 with no other fruit. The gaps one by one: :meth:`gaps`."""
+        if not others:
+            return 1.0
+        gap = float(np.min(self.gaps(center, approach, radius, others)))
+        return float(gap if math.isfinite(gap) else 1.0)
+
+    def gaps(self, center: np.ndarray, approach: np.ndarray, radius: float,
+             others: Sequence[tuple[np.ndarray, float]]) -> np.ndarray:
+        """The gap between the fingers' swept volume and each of ``others`` (negative: collision).
 
         The fingers are two pads beside the fruit (tool x), from ``radius + finger_gap_m`` to
         ``radius + finger_gap_m + pad_thickness_m`` off the approach axis, ``pad_half_height_m``
         above and below it; they sweep along the approach from the pre-grasp pose to the grasp,
         reaching ``pad_ahead_m`` beyond the fruit's centre plane and ``pad_behind_m`` behind the
-        grasp point; the palm (``palm_*``) sweeps behind them. Leaves and stems yield, so only
-        fruit count as obstacles.
+        grasp point; the palm (``palm_*``) sweeps behind them. With ``carry_target`` the target
+        itself counts too: the pull carries it straight back to the pre-grasp pose, so a fruit that
+        lies toward the arm, nearer the pull's line than the two radii, is in the way (one it merely
+        touches at rest, beside or behind, is not: the pull moves the target away from it).
+        Leaves and stems yield, so only fruit count as obstacles.
         """
         c = self.config
         T = tool_pose(center, approach, keep_tilt=True)
@@ -182,15 +199,21 @@ class GraspPlanner:
         palm_c = np.array([0.0, 0.0, 0.5 * (pz0 + pz1)])
         palm_half = np.array([c.palm_half_width_m, c.palm_half_height_m, 0.5 * (pz1 - pz0)])
         if not others:
-            return 1.0
+            return np.zeros(0)
         C = np.array([np.asarray(oc, float) for oc, _ in others]).reshape(-1, 3)
         rad = np.array([float(r) for _, r in others])
-        P = (C - center) @ R  # obstacle centres in the tool frame
+        P = (C - np.asarray(center, float)) @ R  # obstacle centres in the tool frame
         P[:, 0] = np.abs(P[:, 0])  # the two pads mirror each other across the tool's y-z plane
         d_pad = np.linalg.norm(np.maximum(np.abs(P - pad_c) - pad_half, 0.0), axis=1)
         d_palm = np.linalg.norm(np.maximum(np.abs(P - palm_c) - palm_half, 0.0), axis=1)
-        gap = float(np.min(np.minimum(d_pad, d_palm) - rad - c.safety_m))
-        return float(gap if math.isfinite(gap) else 1.0)
+        gap = np.minimum(d_pad, d_palm) - rad - c.safety_m
+        if c.carry_target:
+            # the held fruit's path: its centre runs from the grasp point back to the pre-grasp pose (z <= 0)
+            along = np.clip(P[:, 2], -(c.standoff_m + radius), 0.0)
+            d_line = np.linalg.norm(P - np.column_stack([np.zeros(len(P)), np.zeros(len(P)), along]), axis=1)
+            carried = np.where(P[:, 2] < 0.0, d_line - radius - rad, np.inf)
+            gap = np.minimum(gap, carried)
+        return gap
 
     def candidates(self, fruit: Fruit, others: Sequence[Fruit],
                    view_positions: Mapping[str, np.ndarray] | None = None) -> list[GraspCandidate]:
@@ -218,13 +241,17 @@ class GraspPlanner:
                 e = math.radians(el)
                 tilted.append((f"{name or 'radial'}/el{el:+.0f}", math.cos(e) * a - math.sin(e) * UP))
         dirs += tilted
-        obstacles = [(o.center_base_m, o.radius_m) for o in others if o.id != fruit.id]
+        rest = [o for o in others if o.id != fruit.id]
+        obstacles = [(o.center_base_m, o.radius_m) for o in rest]
         out = []
         for name, a in dirs:
             T_g = tool_pose(center, a, keep_tilt=True)
             T_p = tool_pose(center - a * (self.config.standoff_m + fruit.radius_m), a, keep_tilt=True)
             ok = self.reachable(T_g) and self.reachable(T_p)
-            out.append(GraspCandidate(name, a, center, self.clearance(center, a, fruit.radius_m, obstacles), ok, T_g, T_p))
+            gaps = self.gaps(center, a, fruit.radius_m, obstacles) if obstacles else np.zeros(0)
+            gap = float(np.min(gaps)) if len(gaps) else 1.0
+            out.append(GraspCandidate(name, a, center, gap if math.isfinite(gap) else 1.0, ok, T_g, T_p,
+                                      {int(o.id): float(g) for o, g in zip(rest, gaps)}))
         return out
 
     def ranked(self, fruit: Fruit, others: Sequence[Fruit],
