@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from p2ag import LABELS  # noqa: E402
 from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
-from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, TEXTURE_DIM  # noqa: E402
+from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, FOLIAGE_SETS, TEXTURE_DIM  # noqa: E402
 from p2ag.colour import ILLUMINANTS, NARROW_BAND_LED, apply_illuminant  # noqa: E402
 from bench_robustness import copy_index, red_green  # noqa: E402
 
@@ -51,6 +51,17 @@ ALL = "colour_chroma_texture"  # extracted once; the other two sets are column s
 CACHE_VERSION = "1"
 RIPE, HALF, UNRIPE, ROTTEN = (LABELS.index(n) for n in ("ripe", "half_ripe", "unripe", "rotten"))
 CALIB = "tomato-plant-factory-calib"
+
+
+def source_set(feature_set: str) -> str:
+    """The feature set extracted (and cached) for ``feature_set``: ``colour_chroma_texture``, of which the
+    colour / chroma / texture sets are column slices, or a foliage set (its own cache)."""
+    return feature_set if feature_set in FOLIAGE_SETS else ALL
+
+
+def matrix(cs: CropSet, feature_set: str) -> np.ndarray:
+    """The ``feature_set`` features of a crop set from :func:`crops` (extracted as :func:`source_set` says)."""
+    return cs.features[feature_set] if feature_set in FOLIAGE_SETS else cs.features[ALL][:, columns(feature_set)]
 
 
 def columns(feature_set: str) -> np.ndarray:
@@ -73,34 +84,39 @@ VAL = {"laboro_val": (_src("laboro-tomato/train"), "val", False), "okng_val": (_
 GROWER = (_src(CALIB), "all", False)
 
 
-def _cache_path(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str, copies: int) -> Path:
+def _cache_path(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str, copies: int,
+                extracted: str = ALL) -> Path:
     src, split, ok_ng = spec
-    key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies])
-    return CACHE / f"{name}__{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
+    key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies]
+                     + ([] if extracted == ALL else [extracted]))
+    tag = "" if extracted == ALL else f"{extracted}__"
+    return CACHE / f"{name}__{tag}{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
 
 
 def crops(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str = "none", copies: int = 0,
-          refresh: bool = False) -> CropSet:
-    """Features (``colour_chroma_texture``) of one crop set, cached; ``sources[0]['copy']`` gives
-    each crop's copy (0 = the photo as it is, 1.. = under a random narrow-band LED light)."""
+          refresh: bool = False, extracted: str = ALL) -> CropSet:
+    """Features (``extracted``: ``colour_chroma_texture`` or a foliage set) of one crop set, cached;
+    ``sources[0]['copy']`` gives each crop's copy (0 = the photo as it is, 1.. = under a random
+    narrow-band LED light)."""
     src, split, ok_ng = spec
-    path = _cache_path(name, spec, white_balance, light, copies)
+    path = _cache_path(name, spec, white_balance, light, copies, extracted)
     if path.is_file() and not refresh:
         z = np.load(path, allow_pickle=False)
-        return CropSet({ALL: z["X"]}, z["y"], list(z["groups"]), None, 0, [{"copy": z["copy"]}], {ALL: float(z["seconds"])},
-                       z["damage"])
+        return CropSet({extracted: z["X"]}, z["y"], list(z["groups"]), None, 0, [{"copy": z["copy"]}],
+                       {extracted: float(z["seconds"])}, z["damage"])
     il = {"narrow_band_led": NARROW_BAND_LED, **ILLUMINANTS}[light]
     cast = None if light == "none" else (lambda rgb: apply_illuminant(rgb, il))
     t = time.time()
-    cs = load_crops(src, [ALL], split=split, ok_ng=ok_ng, transform=cast, white_balance=white_balance,
+    cs = load_crops(src, [extracted], split=split, ok_ng=ok_ng, transform=cast, white_balance=white_balance,
                     illuminant_copies=copies, narrow_band_share=1.0)
     copy = copy_index(cs.groups, copies)
     CACHE.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, X=cs.features[ALL], y=cs.y, groups=np.array(cs.groups), copy=copy, seconds=np.array(cs.feature_seconds[ALL]),
+    np.savez(tmp, X=cs.features[extracted], y=cs.y, groups=np.array(cs.groups), copy=copy,
+             seconds=np.array(cs.feature_seconds[extracted]),
              damage=cs.damage_only)
     tmp.replace(path)
-    print(f"  {name} light={light} wb={white_balance} copies={copies}: {len(cs)} crops ({time.time() - t:.0f} s)", flush=True)
+    print(f"  {name} {extracted} light={light} wb={white_balance} copies={copies}: {len(cs)} crops ({time.time() - t:.0f} s)", flush=True)
     return CropSet(cs.features, cs.y, cs.groups, None, 0, [{"copy": copy}], cs.feature_seconds, cs.damage_only)
 
 
@@ -108,10 +124,11 @@ def training(white_balance: str, copies: int, cached_copies: int, feature_set: s
     Xs, ys, ds = [], [], []
     for name, spec in TRAIN.items():
         # without LED copies, a cache made without them will do (it is the copy-0 part of one made with them)
-        cc = 0 if copies == 0 and not _cache_path(name, spec, white_balance, "none", cached_copies).is_file() else cached_copies
-        cs = crops(name, spec, white_balance, "none", cc)
+        src_set = source_set(feature_set)
+        cc = 0 if copies == 0 and not _cache_path(name, spec, white_balance, "none", cached_copies, src_set).is_file() else cached_copies
+        cs = crops(name, spec, white_balance, "none", cc, extracted=src_set)
         keep = cs.sources[0]["copy"] <= copies
-        Xs.append(cs.features[ALL][keep][:, columns(feature_set)])
+        Xs.append(matrix(cs, feature_set)[keep])
         ys.append(cs.y[keep])
         ds.append(cs.damage_only[keep])
     return np.concatenate(Xs), np.concatenate(ys), np.concatenate(ds)
@@ -221,42 +238,51 @@ def val_scores(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN0
     from p2ag.classification.evaluate import metrics
 
     out = {}
-    cols = columns(feature_set)
+    ex = source_set(feature_set)
     for light in ("none", "narrow_band_led", "led_purple"):
-        cs = crops("laboro_val", VAL["laboro_val"], white_balance, light)
-        pred = clf.predict_proba_features(cs.features[ALL][:, cols]).argmax(1)
+        cs = crops("laboro_val", VAL["laboro_val"], white_balance, light, extracted=ex)
+        pred = clf.predict_proba_features(matrix(cs, feature_set)).argmax(1)
         out[f"laboro_val_{light}"] = {"accuracy": metrics(cs.y, pred)["accuracy"], "red_green": red_green(cs.y, pred),
                                       "green_called_red_share": round(float(np.isin(pred[cs.y == UNRIPE], [RIPE, HALF]).mean()), 4)}
-    cs = crops("okng_val", VAL["okng_val"], white_balance)
-    pred = clf.predict_proba_features(cs.features[ALL][:, cols]).argmax(1)
+    cs = crops("okng_val", VAL["okng_val"], white_balance, extracted=ex)
+    pred = clf.predict_proba_features(matrix(cs, feature_set)).argmax(1)
     m = metrics(cs.y, pred)
     out["okng_val"] = {"accuracy": m["accuracy"], "rotten_vs_sound": m["rotten_vs_sound"]["accuracy"]}
-    g = crops("grower", GROWER, white_balance)
-    out["grower_look"] = grower_scores(g.y, clf.predict_proba_features(g.features[ALL][:, cols]).argmax(1))
+    g = crops("grower", GROWER, white_balance, extracted=ex)
+    out["grower_look"] = grower_scores(g.y, clf.predict_proba_features(matrix(g, feature_set)).argmax(1))
     return out
 
 
-def fit(kind: str, white_balance: str, copies: int, cached_copies: int, feature_set: str):  # noqa: ANN201
+def parse_recipe(text: str) -> tuple[str, str, int, float | None]:
+    """``FEATURES:WB:COPIES[:CLIP]`` -> (feature set, white balance, LED copies, clip quantile or None)."""
+    parts = text.split(":")
+    if len(parts) not in (3, 4):
+        raise SystemExit(f"a recipe is FEATURES:WB:COPIES[:CLIP], got {text!r}")
+    return parts[0], parts[1], int(parts[2]), float(parts[3]) if len(parts) == 4 else None
+
+
+def fit(kind: str, white_balance: str, copies: int, cached_copies: int, feature_set: str, clip: float | None = None):  # noqa: ANN201
     from p2ag.classification.train import fit_classifier
 
     X, y, damage = training(white_balance, copies, cached_copies, feature_set)
     meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
             "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
-    return fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance), len(y)
+    return fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance,
+                          clip_quantile=clip), len(y)
 
 
-def compare(recipes: list[tuple[str, str, int]], cached_copies: int, kinds: list[str]) -> list[dict]:
+def compare(recipes: list[tuple[str, str, int, float | None]], cached_copies: int, kinds: list[str]) -> list[dict]:
     runs = []
     for kind in kinds:
-        for fs, wb, c in recipes:
+        for fs, wb, c, q in recipes:
             t = time.time()
-            clf, n = fit(kind, wb, c, cached_copies, fs)
+            clf, n = fit(kind, wb, c, cached_copies, fs, q)
             res = val_scores(clf, wb, fs)
-            run = {"model": kind, "features": fs, "white_balance": wb, "copies": c, "train_crops": n,
+            run = {"model": kind, "features": fs, "white_balance": wb, "copies": c, "clip": q, "train_crops": n,
                    "bytes": len(clf.to_bytes()), "fit_s": round(time.time() - t, 1), "val": res}
             runs.append(run)
             g = res["grower_look"]
-            print(f"{kind} {fs:22s} wb={wb:14s} c={c}: laboro {res['laboro_val_none']['accuracy']:.3f} "
+            print(f"{kind} {fs:22s} wb={wb:14s} c={c} clip={q}: laboro {res['laboro_val_none']['accuracy']:.3f} "
                   f"nbLED {res['laboro_val_narrow_band_led']['accuracy']:.3f}/{res['laboro_val_narrow_band_led']['red_green']:.3f} "
                   f"purple {res['laboro_val_led_purple']['accuracy']:.3f} okng {res['okng_val']['accuracy']:.3f} | grower exact "
                   f"{g['exact']:.3f} rg {g['red_green']:.3f} green->red {g['green_called_red']}/{g['green']} "
@@ -270,8 +296,8 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
     ``p2ag train classifier --calibrate`` chooses it)."""
     from p2ag.classification.train import calibrate, choose_strength
 
-    g = crops("grower", GROWER, white_balance)
-    X, y, photos = g.features[ALL][:, columns(feature_set)], g.y, np.array(g.groups)
+    g = crops("grower", GROWER, white_balance, extracted=source_set(feature_set))
+    X, y, photos = matrix(g, feature_set), g.y, np.array(g.groups)
     pred = np.zeros(y.size, np.int64)
     chosen = {}
     t = time.process_time()
@@ -305,8 +331,8 @@ def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN00
     X = g.features[ALL][:, cols]
     pred = clf.predict_proba_features(X).argmax(1)
     bad = (g.y == UNRIPE) & np.isin(pred, [RIPE, HALF])
-    z = (X - clf.scaler_mean) / clf.scaler_scale
-    zv = ((v.features[ALL][:, cols] - clf.scaler_mean) / clf.scaler_scale)[v.y == UNRIPE].mean(0)
+    z = clf.standardise(X)
+    zv = clf.standardise(v.features[ALL][:, cols])[v.y == UNRIPE].mean(0)
     k = clf.classes.tolist()
     W = clf.params["coef"]
     push = (z[bad].mean(0) - zv) * (np.maximum(W[k.index(RIPE)], W[k.index(HALF)]) - W[k.index(UNRIPE)])
@@ -317,15 +343,16 @@ def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN00
                      "z_laboro_green": round(float(zv[i]), 2)} for i in top]}
 
 
-def ship(recipe: tuple[str, str, int], cached_copies: int, kinds: list[str]) -> list[dict]:
+def ship(recipe: tuple[str, str, int, float | None], cached_copies: int, kinds: list[str]) -> list[dict]:
     """Train the shipped models with ``recipe`` and write src/p2ag/models/ripeness_{kind}.npz."""
-    fs, wb, copies = recipe
+    fs, wb, copies, q = recipe
     out = []
     for kind in kinds:
-        clf, n = fit(kind, wb, copies, cached_copies, fs)
+        clf, n = fit(kind, wb, copies, cached_copies, fs, q)
         res = val_scores(clf, wb, fs)
         clf.meta["validation"] = {k: v for k, v in res.items() if k != "grower_look"}
-        clf.meta["validation"]["note"] = "tuning data: the recipe was chosen on these val splits; the 8 LED photos were not used"
+        clf.meta["validation"]["note"] = ("tuning data: the recipe was chosen on these val splits and on a look at the 8 LED photos "
+                                          "(tomato-plant-factory-calib), which were never trained on")
         path = ROOT / "src" / "p2ag" / "models" / f"ripeness_{kind}.npz"
         nbytes = clf.save(path)
         out.append({"model": kind, "bytes": nbytes, "train_crops": n, "val": res})
@@ -337,22 +364,30 @@ def _conf(c: list[list[int]]) -> str:
     return "green: " + " / ".join(str(v) for v in c[0]) + "; red: " + " / ".join(str(v) for v in c[1])
 
 
+def _recipe_text(r: list) -> str:
+    fs, wb, c = r[:3]
+    q = r[3] if len(r) > 3 else None
+    return f"{fs} / {wb} / {c} LED copies / " + ("no clipping" if q is None else f"clip quantile {q:g}")
+
+
 def markdown(res: dict) -> str:
     from results_md import machine_description
 
     today, new = res["today"], res["default"]
+    shipped = bool(res.get("shipped"))
     lines = [
         f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs, {res['date_utc']} UTC.",
         "",
         "**Which data is which.** Training: the Laboro train split + extra-640 + the OK/NG train split (and, where a row says",
         "so, copies of those photos under random simulated narrow-band LED light). Tuning: the Laboro val split (405 crops,",
         "untouched, under the simulated narrow-band LED `NARROW_BAND_LED` and under the `led_purple` gains) and the OK/NG val",
-        "split (1001 crops): the recipe was chosen on these. The grower's data: the 8 photos of `tomato-plant-factory-calib`",
-        "(167 boxes: 75 green -> unripe, 92 red -> ripe), never used to train or choose a default model: **default-model",
-        "figures on them are a look, not a held-out score**; the calibrated model's figures come from leave-one-photo-out",
-        "cross-validation over the 8 photos (each photo scored by a model calibrated on the other 7, its strength chosen by",
-        "an inner leave-one-photo-out over those 7), so no photo is scored by a model that saw it. The issue's targets are for",
-        "64 other photos of the same place, which are not here: they cannot be judged here.",
+        "split (1001 crops), and the 8 photos of `tomato-plant-factory-calib` (167 boxes: 75 green -> unripe, 92 red -> ripe),",
+        "which no default model is trained on but on which the recipe (feature set, clip quantile) was chosen among the rows",
+        "of the tuning table: **default-model figures on them are tuning figures, not a held-out score**. The calibrated",
+        "models' figures come from leave-one-photo-out cross-validation over the 8 photos (each photo scored by a model",
+        "calibrated on the other 7, its strength chosen by an inner leave-one-photo-out over those 7), so no photo is scored",
+        "by a model that saw it. The issue's targets are for 64 other photos of the same place, which are not here: they",
+        "cannot be judged here.",
         "",
         "Grower's columns: exact (red = ripe, green = unripe), red/green (ripe or half-ripe counts as red), green fruit",
         "called ripe or half-ripe. Confusion: rows green / red, columns ripe / half_ripe / unripe / rotten.",
@@ -360,55 +395,63 @@ def markdown(res: dict) -> str:
         "| model | data | exact | red/green | green called ripe or half-ripe | green called ripe | confusion |",
         "|---|---|---|---|---|---|---|",
     ]
-    rows = [(f"shipped default `ripeness_lr.npz` (`{today['name']}`), no calibration", today["val"]["grower_look"], "8 photos (a look)"),
-            ("the same, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out")]
-    if res["default"]["recipe"] != ["colour_texture", "shades_of_grey", 0]:
-        rows += [(f"new recipe (`{new['name']}`, {new['recipe'][2]} LED copies), no calibration", new["val"]["grower_look"], "8 photos (a look)"),
-                 ("the same, `--calibrate` on the 8 photos", res["calibrated_default"], "leave-one-photo-out")]
+    rows = [(f"LR shipped before (`{today['name']}`), no calibration", today["val"]["grower_look"], "8 photos (tuning)"),
+            ("the same, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out"),
+            (f"{'new shipped default' if shipped else 'candidate'} `{new['name']}` ({_recipe_text(new['recipe'])}), no calibration",
+             new["val"]["grower_look"], "8 photos (tuning)"),
+            ("the same, `--calibrate` on the 8 photos", res["calibrated_default"], "leave-one-photo-out")]
     if res.get("also"):
         a = res["also"]
-        rows += [(f"recipe `{a['name']}` ({a['recipe'][2]} LED copies; not shipped), no calibration", a["val"]["grower_look"], "8 photos (a look)"),
+        rows += [(f"recipe `{a['name']}` ({_recipe_text(a['recipe'])}; not shipped), no calibration", a["val"]["grower_look"],
+                  "8 photos (tuning)"),
                  ("the same, `--calibrate` on the 8 photos", a["calibrated"], "leave-one-photo-out")]
     for label, g, data in rows:
         lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
                      f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
-    base_lab, base_ok = today["val"]["laboro_val_none"]["accuracy"], today["val"]["okng_val"]["accuracy"]
-    losses = [base_lab - r["val"]["laboro_val_none"]["accuracy"] for r in res["runs"] if r["copies"] > 0 or r["white_balance"] == "leaf"]
-    keep = [r for r in res["runs"] if r["val"]["laboro_val_none"]["accuracy"] >= base_lab - 0.01
-            and r["val"]["okng_val"]["accuracy"] >= base_ok - 0.01]
-    lines += ["", f"**What was shipped.** The shipped LR scores {base_lab:.3f} on Laboro val and {base_ok:.3f} on OK/NG val (tuning"
-              " data). Of the recipes below, those within a point of both: "
-              + (", ".join(f"{r['features']} / {r['white_balance']} / {r['copies']} copies (simulated narrow-band LED red/green "
-                           f"{r['val']['laboro_val_narrow_band_led']['red_green']:.3f})" for r in keep) or "none")
-              + f"; the shipped LR's simulated narrow-band LED red/green is {today['val']['laboro_val_narrow_band_led']['red_green']:.3f}."
-              f" The recipes with LED copies or the `leaf` white balance lose {100 * min(losses):.1f}-{100 * max(losses):.1f}"
-              " points on Laboro val; a recipe that stays within a point and gains under the simulated light but does worse"
-              " on the look at the 8 real photos (here chroma_texture, shades_of_grey, no copies) means the simulated light does not predict"
-              " this real light well enough to choose by (the colour table below shows why). So the shipped models were not"
-              " changed; the recipes can be trained with `p2ag train classifier --features ... --white-balance ..."
-              " --illuminant-copies N --narrow-band-share 1`."]
-    cd = res["calibrated_default"]
-    lines += ["", f"Calibration strengths chosen per left-out photo (inner cross-validation): "
-              + ", ".join(f"{k} {v:g}" for k, v in cd["strengths"].items())
-              + f"; on all 8 photos: {cd['strength_all_photos']:g}. CPU time of one calibration's strength search and fit"
-              f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s"
-              + (f"; the whole command: {res['command_s']} s wall (features included, on the loaded machine)." if res.get("command_s")
-                 else "."), ""]
-    lines += ["**Tuning figures** (LR; Laboro val accuracy untouched / under the simulated narrow-band LED / under `led_purple`,",
-              "red/green under the narrow-band LED, OK/NG val accuracy; then the grower's look):", "",
-              "| features | white balance | LED copies | Laboro | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    shipped_row = {"features": "shipped `ripeness_lr.npz`", "white_balance": "shades_of_grey", "copies": 0,
-                   "bytes": res["today"].get("bytes", "-"), "val": today["val"]}
+    tv, nv = today["val"], new["val"]
+    d_lab = nv["laboro_val_none"]["accuracy"] - tv["laboro_val_none"]["accuracy"]
+    d_rg = nv["laboro_val_none"]["red_green"] - tv["laboro_val_none"]["red_green"]
+    d_ok = nv["okng_val"]["accuracy"] - tv["okng_val"]["accuracy"]
+    within = min(d_lab, d_rg, d_ok) >= -0.01
+    lines += ["", f"**{'What was shipped' if shipped else 'The candidate'}.** `{new['name']}` ({_recipe_text(new['recipe'])},"
+              f" {new.get('bytes', '-')} bytes) against the LR shipped before: Laboro val accuracy {tv['laboro_val_none']['accuracy']:.3f} ->"
+              f" {nv['laboro_val_none']['accuracy']:.3f}, Laboro val red/green {tv['laboro_val_none']['red_green']:.3f} ->"
+              f" {nv['laboro_val_none']['red_green']:.3f}, OK/NG val accuracy {tv['okng_val']['accuracy']:.3f} -> {nv['okng_val']['accuracy']:.3f}"
+              f" ({'every one within a point or better' if within else 'NOT within a point'}); on the 8 photos red/green"
+              f" {tv['grower_look']['red_green']:.3f} -> {nv['grower_look']['red_green']:.3f}, green called ripe or half-ripe"
+              f" {tv['grower_look']['green_called_red']} -> {nv['grower_look']['green_called_red']} of {nv['grower_look']['green']}."
+              + (" It is shipped as `src/p2ag/models/ripeness_lr.npz` (" + ", ".join(f"{s['model']} {s['bytes']} bytes" for s in res["shipped"])
+                 + "); the SVM and kNN files were not retrained." if shipped else " Not shipped.")]
+    for label, cd in [("the new default" if shipped else "the candidate", res["calibrated_default"])] + (
+            [(f"`{res['also']['name']}`", res["also"]["calibrated"])] if res.get("also") else []):
+        lines += ["", f"Calibration of {label}: strengths chosen per left-out photo (inner cross-validation): "
+                  + ", ".join(f"{k} {v:g}" for k, v in cd["strengths"].items())
+                  + f"; on all 8 photos: {cd['strength_all_photos']:g}. CPU time of one calibration's strength search and fit"
+                  f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s."]
+    if res.get("command_s"):
+        lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
+                  f" included): {res['command_s']} s wall on the loaded machine."]
+    lines += ["", "**Tuning figures** (LR; Laboro val accuracy untouched / under the simulated narrow-band LED / under `led_purple`,",
+              "Laboro val red/green, red/green under the narrow-band LED, OK/NG val accuracy; then the 8 photos):", "",
+              "| features | white balance | LED copies | clip quantile | Laboro | Laboro red/green | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    shipped_row = {"features": f"shipped before (`{today['name']}`)", "white_balance": "-", "copies": 0,
+                   "clip": "-" if not today.get("clips") else "yes", "bytes": today.get("bytes", "-"), "val": tv}
     for r in [shipped_row] + res["runs"]:
         v = r["val"]
         g = v["grower_look"]
-        lines.append(f"| {r['features']} | {r['white_balance']} | {r['copies']} | {v['laboro_val_none']['accuracy']:.3f} | "
+        clip = r.get("clip")
+        lines.append(f"| {r['features']} | {r['white_balance']} | {r['copies']} | {'-' if clip is None else clip} | "
+                     f"{v['laboro_val_none']['accuracy']:.3f} | {v['laboro_val_none']['red_green']:.3f} | "
                      f"{v['laboro_val_narrow_band_led']['accuracy']:.3f} | {v['laboro_val_led_purple']['accuracy']:.3f} | "
                      f"{v['laboro_val_narrow_band_led']['red_green']:.3f} | {v['okng_val']['accuracy']:.3f} | {r['bytes']} | "
                      f"{g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} |")
+    lines += ["", "Levers: *clip quantile* q: every standardised feature is clipped to its q and 1 - q quantiles over the",
+              "training crops, in training and at predict time (model format v3); *colour_foliage_texture*: colour_texture plus",
+              "36 numbers of the fruit's colour relative to the photo's own foliage (log ratios minus the foliage's, their",
+              "quantiles and joint histogram; `src/p2ag/classification/features.py`)."]
     d = res["diagnosis"]
-    lines += ["", f"**Diagnosis** (the model shipped before, on the {d['green']} green fruit of the 8 photos, {d['green_called_red']} of"
+    lines += ["", f"**Diagnosis** (the LR shipped before, on the {d['green']} green fruit of the 8 photos, {d['green_called_red']} of"
               " them called ripe or half-ripe): the features that push those crops towards ripe / half-ripe most (LR weight",
               "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
               "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
@@ -417,12 +460,11 @@ def markdown(res: dict) -> str:
     lines += ["", "Reading: under this light a green fruit, white-balanced, is a pale lavender-grey (picture below). Its pixels"
               " land in hue bins (blue, violet, magenta) and Lab a-b cells (a little red, a little blue) that Laboro fruit"
               " almost never reach, so the standardiser, fitted on Laboro, puts them tens of standard deviations out, and"
-              " the LR's weights on those nearly unused features, never constrained by data, decide the class. It is an"
-              " extrapolation, not a colour the model learnt as ripe. Calibration on the grower's crops cannot pull those"
-              " weights far enough without unlearning the rest (the calibrated row of the shipped model). The log-ratio"
-              " table below shows what does carry over: green fruit's log(R/G) after the white balance is close to"
-              " Laboro's, and relative to the photo's own foliage both log ratios of green and red fruit are close to"
-              " Laboro's under white light; what the shades-of-grey balance leaves is a blue excess over the whole photo."]
+              " the LR's weights on those nearly unused features, never constrained by data, decide the class. Clipping bounds"
+              " that push; the foliage-relative numbers carry what does transfer (the colour table below: relative to the"
+              " photo's own foliage, the log ratios of green and red fruit are close to Laboro's under white light). What is"
+              " left is the lavender hue itself: shifted so that red is one run, a violet-magenta hue sits next to red, so the"
+              " hue quantiles still read these green fruit as reddish."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
               "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
               "photo, median over photos). Picture: `out/bench/led_simulated_vs_real.jpg`, written by this benchmark (it is made of dataset photos, so it stays out of the repository)",
@@ -455,21 +497,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--copies", type=int, default=2, help="narrow-band LED copies of every training photo (cached)")
     ap.add_argument("--white-balances", default="shades_of_grey", help="comma-separated white balances to extract and compare")
-    ap.add_argument("--recipes", default="", help="FEATURES:WB:COPIES,... to compare (default: every feature set x wb x {0, copies})")
+    ap.add_argument("--recipes", default="", help="FEATURES:WB:COPIES[:CLIP],... to compare (CLIP: the clip quantile; default: "
+                    "every feature set x wb x {0, copies}, no clipping)")
     ap.add_argument("--kinds", default="lr")
-    ap.add_argument("--default", help="FEATURES:WB:COPIES: the recipe of the default models (chosen on the tuning rows)")
+    ap.add_argument("--default", help="FEATURES:WB:COPIES[:CLIP]: the recipe of the default models (chosen on the tuning rows)")
+    ap.add_argument("--before", type=Path, help="the LR to compare the default with (default: the shipped ripeness_lr.npz; after "
+                    "--ship, the one shipped before: `git show 6382f2c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz`)")
     ap.add_argument("--ship", action="store_true", help="write src/p2ag/models/ripeness_{kind}.npz with --default")
     ap.add_argument("--ship-kinds", default="lr,svm,knn")
     ap.add_argument("--no-results", action="store_true")
     ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved runs/led/bench_led.json")
-    ap.add_argument("--also-calibrate", help="FEATURES:WB:COPIES: one more base recipe to calibrate (nested leave-one-photo-out); "
+    ap.add_argument("--also-calibrate", help="FEATURES:WB:COPIES[:CLIP]: one more base recipe to calibrate (nested leave-one-photo-out); "
                     "its scores go to runs/led/also_calibrated.json and into the section")
     args = ap.parse_args()
     also = CACHE / "also_calibrated.json"
     if args.also_calibrate:
-        fs, wb, c = args.also_calibrate.split(":")
-        base, _ = fit("lr", wb, int(c), args.copies, fs)
-        also.write_text(json.dumps({"name": base.name, "recipe": [fs, wb, int(c)], "val": val_scores(base, wb, fs),
+        fs, wb, c, q = parse_recipe(args.also_calibrate)
+        base, _ = fit("lr", wb, c, args.copies, fs, q)
+        also.write_text(json.dumps({"name": base.name, "recipe": [fs, wb, c, q], "val": val_scores(base, wb, fs),
                                     "calibrated": calibrated(base, wb, fs)}))
         print(also.read_text())
         return
@@ -483,38 +528,38 @@ def main() -> None:
         return
     wbs = args.white_balances.split(",")
     if args.recipes:
-        recipes = [(r.split(":")[0], r.split(":")[1], int(r.split(":")[2])) for r in args.recipes.split(",")]
+        recipes = [parse_recipe(r) for r in args.recipes.split(",")]
     else:
-        recipes = [(fs, wb, c) for fs in ("colour_texture", "chroma_texture", "colour_chroma_texture") for wb in wbs
+        recipes = [(fs, wb, c, None) for fs in ("colour_texture", "chroma_texture", "colour_chroma_texture") for wb in wbs
                    for c in (0, args.copies)]
-    for wb in sorted({r[1] for r in recipes} | {"shades_of_grey"}):  # fill the cache
-        crops("grower", GROWER, wb)
+    for ex, wb in sorted({(source_set(r[0]), r[1]) for r in recipes} | {(ALL, "shades_of_grey")}):  # fill the cache
+        crops("grower", GROWER, wb, extracted=ex)
         for light in ("none", "narrow_band_led", "led_purple"):
-            crops("laboro_val", VAL["laboro_val"], wb, light)
-        crops("okng_val", VAL["okng_val"], wb)
-        with_copies = any(r[1] == wb and r[2] > 0 for r in recipes)
+            crops("laboro_val", VAL["laboro_val"], wb, light, extracted=ex)
+        crops("okng_val", VAL["okng_val"], wb, extracted=ex)
+        with_copies = any(source_set(r[0]) == ex and r[1] == wb and r[2] > 0 for r in recipes)
         for name, spec in TRAIN.items():
-            crops(name, spec, wb, "none", args.copies if with_copies else 0)
+            crops(name, spec, wb, "none", args.copies if with_copies else 0, extracted=ex)
     res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"), "runs": compare(recipes, args.copies,
                                                                                                        args.kinds.split(","))}
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
     if not args.default:
         return
-    fs, wb, c = args.default.split(":")
-    default = (fs, wb, int(c))
+    default = parse_recipe(args.default)
+    fs, wb, c, q = default
     from p2ag.classification import RipenessClassifier, shipped_model_path
 
-    today_clf = RipenessClassifier.load(shipped_model_path("lr"))  # the LR shipped when this runs (before --ship)
-    if (today_clf.feature_set, today_clf.white_balance) != ("colour_texture", "shades_of_grey"):
-        raise SystemExit(f"expected the shipped LR to be colour_texture / shades_of_grey, it is {today_clf.name}")
-    new_clf, _ = fit("lr", wb, int(c), args.copies, fs)
-    res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, "shades_of_grey", "colour_texture"),
-                    "bytes": today_clf.path.stat().st_size}
-    res["default"] = {"name": new_clf.name, "recipe": list(default), "val": val_scores(new_clf, wb, fs)}
-    res["calibrated_today"] = calibrated(today_clf, "shades_of_grey", "colour_texture")
-    same = default == ("colour_texture", "shades_of_grey", 0)
-    res["calibrated_default"] = res["calibrated_today"] if same else calibrated(new_clf, wb, fs)
-    res["diagnosis"] = diagnosis(today_clf, "shades_of_grey", "colour_texture")
+    today_clf = RipenessClassifier.load(args.before or shipped_model_path("lr"))  # the LR shipped before (--ship replaces it)
+    if today_clf.kind != "lr" or today_clf.feature_set in FOLIAGE_SETS or today_clf.white_balance not in {r[1] for r in recipes} | {"shades_of_grey"}:
+        raise SystemExit(f"--before must be an LR of a non-foliage feature set with a cached white balance, it is {today_clf.name}")
+    t_fs, t_wb = today_clf.feature_set, today_clf.white_balance
+    new_clf, _ = fit("lr", wb, c, args.copies, fs, q)
+    res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, t_wb, t_fs), "bytes": today_clf.path.stat().st_size,
+                    "clips": today_clf.clip is not None}
+    res["default"] = {"name": new_clf.name, "recipe": list(default), "val": val_scores(new_clf, wb, fs), "bytes": len(new_clf.to_bytes())}
+    res["calibrated_today"] = calibrated(today_clf, t_wb, t_fs)
+    res["calibrated_default"] = calibrated(new_clf, wb, fs)
+    res["diagnosis"] = diagnosis(today_clf, t_wb, t_fs)
     res["colour_table"] = colour_table("shades_of_grey")
     picture()
     if args.ship:

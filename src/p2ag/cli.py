@@ -376,7 +376,7 @@ def train_classifier(
     data: list[str] = typer.Option([], "--data", help="Training data COCO_JSON:IMAGE_DIR (masks or boxes), repeatable; --split selects its photos."),
     data_whole: list[str] = typer.Option([], "--data-whole", help="Training data COCO_JSON:IMAGE_DIR used whole whatever --split says (train-only sets such as laboro extra-640), repeatable."),
     model: str = typer.Option("lr", "--model", help="Classifier: 'lr' (logistic regression, the default), 'svm' (RBF) or 'knn'."),
-    features: str = typer.Option("colour_texture", "--features", help="Feature set: 'colour_texture' (colour statistics plus texture in the mask), 'chroma_texture' (light-strength invariant log(R/G), log(B/G) chromaticity plus texture), 'colour_chroma_texture' (all three), 'colour' (HSV/Lab statistics only) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
+    features: str = typer.Option("colour_texture", "--features", help="Feature set: 'colour_texture' (colour statistics plus texture in the mask), 'chroma_texture' (light-strength invariant log(R/G), log(B/G) chromaticity plus texture), 'colour_chroma_texture' (all three), 'colour_foliage_texture' (colour_texture plus the fruit's colour relative to the photo's own foliage), 'colour' (HSV/Lab statistics only) or 'raw16'/'raw24'/'raw32' (the paper's downsized masked crop)."),
     split: str = typer.Option("train", "--split", help="'train' (the project's fixed train split: laboro_split / okng_split), 'val', or 'all' photos."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help=_CLASS_MAP_HELP),
     ok_ng: bool = typer.Option(False, "--ok-ng", help=_OK_NG_HELP),
@@ -387,7 +387,8 @@ def train_classifier(
     two_stage: bool = typer.Option(False, "--two-stage", help="Two models instead of one four-class model: a rotten-vs-sound gate trained on every crop, and ripeness trained on the sound crops that are not OK/NG (needs rotten crops)."),
     white_balance: str = typer.Option("none", "--white-balance", help="Per-image white balance before the features, stored in the model and applied at predict time: none, grey_world, shades_of_grey, white_patch or leaf (p2ag.colour; the light is estimated outside the fruit). The shipped models use shades_of_grey."),
     illuminant_copies: int = typer.Option(0, "--illuminant-copies", help="Also train on N copies of every photo under random lights (colour casts incl. LED grow lights, exposure, gamma; p2ag.colour.random_illuminant)."),
-    narrow_band_share: float = typer.Option(0.0, "--narrow-band-share", help="Share (0..1) of the --illuminant-copies lights that are narrow-band red+blue LED grow lights (p2ag.colour.narrow_band_led: most of the green reflectance lost); the shipped models use 1."),
+    narrow_band_share: float = typer.Option(0.0, "--narrow-band-share", help="Share (0..1) of the --illuminant-copies lights that are narrow-band red+blue LED grow lights (p2ag.colour.narrow_band_led: most of the green reflectance lost)."),
+    clip_quantile: Optional[float] = typer.Option(None, "--clip-quantile", help="Clip every standardised feature to its Q and 1-Q quantiles over the training crops, in training and at predict time (model format v3; 0 = their minimum and maximum): a crop far outside the training spread, e.g. under a light never seen, cannot push the model further than the training crops did. The shipped LR uses 0.001."),
     calibrate: list[str] = typer.Option([], "--calibrate", help="Adapt an LR model to your own labelled photos COCO_JSON:IMAGE_DIR (every photo used; a few dozen crops will do), repeatable; no --data then. See the README."),
     init: Optional[Path] = typer.Option(None, "--init", help="With --calibrate: the LR model to adapt (default: the shipped src/p2ag/models/ripeness_lr.npz)."),
     calibrate_strength: Optional[float] = typer.Option(None, "--calibrate-strength", help="With --calibrate: pull towards the starting model's coefficients (smaller trusts your crops more); default: chosen by leave-one-photo-out cross-validation on your crops."),
@@ -398,7 +399,7 @@ def train_classifier(
     rep = run_train_classifier(data, data_whole, out, kind=model, feature_set=features, split=split, class_map=class_map,
                                ok_ng=ok_ng, seed=seed, C=c, k=k, two_stage=two_stage, white_balance=white_balance,
                                illuminant_copies=illuminant_copies, calibrate=calibrate, init=init,
-                               strength=calibrate_strength, narrow_band_share=narrow_band_share)
+                               strength=calibrate_strength, narrow_band_share=narrow_band_share, clip_quantile=clip_quantile)
     if calibrate:
         from p2ag.classification.commands import calibration_report
 

@@ -68,6 +68,7 @@ def run_train_classifier(
     init: Path | None = None,
     strength: float | None = None,
     narrow_band_share: float = 0.0,
+    clip_quantile: float | None = None,
 ) -> dict[str, Any]:
     """Train one model and write it to ``out`` (.npz); returns a summary.
 
@@ -83,6 +84,8 @@ def run_train_classifier(
         raise InputError(f"--illuminant-copies must be 0 or more, got {illuminant_copies}")
     if not 0.0 <= narrow_band_share <= 1.0:
         raise InputError(f"--narrow-band-share must be between 0 and 1, got {narrow_band_share}")
+    if clip_quantile is not None and not 0.0 <= clip_quantile < 0.5:
+        raise InputError(f"--clip-quantile must be at least 0 and below 0.5, got {clip_quantile}")
     if kind not in KINDS:
         raise InputError(f"--model must be one of {', '.join(KINDS)}, got {kind!r}")
     if feature_set not in FEATURE_SETS:
@@ -109,7 +112,8 @@ def run_train_classifier(
             "licences": sorted({s["licence"] or "unknown" for s in crops.sources}), "illuminant_copies": illuminant_copies,
             "narrow_band_share": narrow_band_share}
     clf = fit_classifier(kind, crops.features[feature_set], crops.y, feature_set, damage_only=crops.damage_only,
-                         two_stage=two_stage, seed=seed, meta=meta, white_balance=white_balance, **opts)
+                         two_stage=two_stage, seed=seed, meta=meta, white_balance=white_balance, clip_quantile=clip_quantile,
+                         **opts)
     nbytes = clf.save(out)
     return {"name": clf.name, "crops": len(crops), "counts": crops.counts(), "bytes": nbytes, "out": str(out)}
 

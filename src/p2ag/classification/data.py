@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from p2ag import LABELS
-from p2ag.classification.features import balanced_image, fruit_features, single_threaded_cv
+from p2ag.classification.features import FOLIAGE_SETS, balanced_image, foliage_reference, fruit_features, single_threaded_cv
 from p2ag.colour import Illuminant, apply_illuminant, random_illuminant
 from p2ag.errors import InputError
 from p2ag.io.coco import OK_NG_MAP, CocoDataset
@@ -168,11 +168,12 @@ def _crop_loop(ds, images, source, feature_sets, feats, ys, groups, from_mask, s
                                                                                                   narrow_band_share)]:
             t = time.perf_counter()
             variant = balanced_image(variant, white_balance, masks, boxes)
+            ref = foliage_reference(variant, masks, boxes) if any(k in FOLIAGE_SETS for k in feature_sets) else None
             balance_s = (time.perf_counter() - t) / max(len(anns), 1)
             for ann, mask in zip(anns, masks):
                 for k in feature_sets:
                     t = time.perf_counter()
-                    feats[k].append(fruit_features(variant, mask, ann.bbox_xyxy, k))
+                    feats[k].append(fruit_features(variant, mask, ann.bbox_xyxy, k, ref))
                     seconds[k] += time.perf_counter() - t + balance_s
                 ys.append(LABELS.index(ann.label))
                 groups.append(im.file_name)

@@ -35,7 +35,18 @@ mask (or, when there is no mask, its box):
      statistics of the 64 x 64 crop (73 + 27 = 100 numbers).  With a per-image white balance
      (below) the ratios are relative to the scene's own light (the foliage and background), and a
      per-channel light change cancels out of them exactly;
-   - ``colour_chroma_texture``: ``colour_texture`` plus the 73 chromaticity numbers (198).
+   - ``colour_chroma_texture``: ``colour_texture`` plus the 73 chromaticity numbers (198);
+   - ``colour_foliage_texture``: ``colour_texture`` plus the fruit's colour relative to the photo's own
+     foliage (every greenhouse has leaves): per pixel of the 32 x 32 crop's mask, in linear RGB,
+     ``log(R/G) - log(Rf/Gf)`` and ``log(B/G) - log(Bf/Gf)``, where ``(Rf, Gf, Bf)`` is the foliage's
+     colour in the same (white-balanced) image, the ``leaf`` estimate of :func:`p2ag.colour.estimate_light`
+     (the median of the mid-bright pixels outside every fruit; :func:`foliage_reference`); their mean,
+     10/25/50/75/90 % quantiles and a 6 x 4 joint histogram (relative log(R/G) over -1.5..3, relative
+     log(B/G) over -2.5..1.5): 36 numbers between the colour and the texture statistics (161).  A photo
+     with too few usable pixels outside the fruit takes the typical Laboro foliage
+     (:data:`p2ag.colour.CANONICAL_LIGHT` ``leaf``) as its reference.  The fruit-to-leaf ratios change
+     little from one light to another, even under a narrow-band LED light that no per-channel white
+     balance undoes.
 
 3. **White balance (optional, per image).**  A model may name a white balance of
    :data:`p2ag.colour.WHITE_BALANCES`: before any crop is cut, the whole image is corrected for
@@ -76,8 +87,14 @@ RG_BINS, BG_BINS = 6, 4
 CHROMA_DIM = 2 * (2 + len(QUANTILES)) + RG_BINS * BG_BINS + 4 + HUE_BINS
 CHROMA_TEXTURE_DIM = CHROMA_DIM + TEXTURE_DIM
 COLOUR_CHROMA_TEXTURE_DIM = COLOUR_DIM + CHROMA_DIM + TEXTURE_DIM
+REL_RG_RANGE, REL_BG_RANGE = (-1.5, 3.0), (-2.5, 1.5)
+FOLIAGE_DIM = 2 * (1 + len(QUANTILES)) + RG_BINS * BG_BINS
+COLOUR_FOLIAGE_TEXTURE_DIM = COLOUR_DIM + FOLIAGE_DIM + TEXTURE_DIM
 
-FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture")
+FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
+                "colour_foliage_texture")
+FOLIAGE_SETS = ("colour_foliage_texture",)
+"""The feature sets that read the photo's foliage (:func:`foliage_reference`)."""
 
 
 def feature_dim(feature_set: str) -> int:
@@ -90,6 +107,8 @@ def feature_dim(feature_set: str) -> int:
         return CHROMA_TEXTURE_DIM
     if feature_set == "colour_chroma_texture":
         return COLOUR_CHROMA_TEXTURE_DIM
+    if feature_set == "colour_foliage_texture":
+        return COLOUR_FOLIAGE_TEXTURE_DIM
     m = re.fullmatch(r"raw(\d+)", feature_set)
     if m and 4 <= int(m.group(1)) <= 64:
         return int(m.group(1)) ** 2 * 3
@@ -242,6 +261,36 @@ def chroma_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def foliage_features(crop: np.ndarray, crop_mask: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The fruit pixels' colour relative to the foliage (float32, :data:`FOLIAGE_DIM` numbers; see the
+    module docs): ``reference`` is the foliage's (log(R/G), log(B/G)) in linear RGB
+    (:func:`foliage_reference`)."""
+    m = np.asarray(crop_mask, bool)
+    out = np.zeros(FOLIAGE_DIM, np.float32)
+    if not m.any():
+        return out
+    lin = _linear_table()[np.ascontiguousarray(crop, np.uint8)[m]] + CHROMA_EPS
+    rel = np.log(lin[:, [0, 2]] / lin[:, 1:2]) - np.asarray(reference, np.float64).reshape(1, 2)
+    q = np.quantile(rel, QUANTILES, axis=0).T.reshape(-1)
+    ri = np.clip(((rel[:, 0] - REL_RG_RANGE[0]) / (REL_RG_RANGE[1] - REL_RG_RANGE[0]) * RG_BINS).astype(int), 0, RG_BINS - 1)
+    bi = np.clip(((rel[:, 1] - REL_BG_RANGE[0]) / (REL_BG_RANGE[1] - REL_BG_RANGE[0]) * BG_BINS).astype(int), 0, BG_BINS - 1)
+    joint = np.bincount(ri * BG_BINS + bi, minlength=RG_BINS * BG_BINS) / rel.shape[0]
+    out[:] = np.concatenate([rel.mean(0), q, joint])
+    return out
+
+
+def foliage_reference(rgb: np.ndarray, masks: list[np.ndarray | None] | np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
+    """The foliage's colour in ``rgb`` as (log(R/G), log(B/G)) in linear RGB (float64 (2,)): the ``leaf``
+    estimate of :func:`p2ag.colour.estimate_light` outside every fruit (``masks``, or ``boxes`` where a
+    mask is missing); the typical Laboro foliage (``CANONICAL_LIGHT["leaf"]``) when too few pixels are usable."""
+    from p2ag.colour import CANONICAL_LIGHT, estimate_light
+
+    est = estimate_light(rgb, "leaf", fruit_region(rgb.shape[:2], masks, boxes, stride=GRID_STRIDE))
+    if est is None:
+        est = np.asarray(CANONICAL_LIGHT["leaf"], np.float64)
+    return np.log(np.array([est[0] / est[1], est[2] / est[1]], np.float64))
+
+
 def _lbp_uniform_table() -> np.ndarray:
     table = np.empty(256, np.int64)
     for v in range(256):
@@ -307,17 +356,24 @@ def single_threaded_cv() -> Iterator[None]:
         cv2.setNumThreads(n)
 
 
-def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | None, feature_set: str) -> np.ndarray:
+def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | None, feature_set: str,
+                   reference: np.ndarray | None = None) -> np.ndarray:
+    """One fruit's feature vector of ``feature_set``; ``reference``: the photo's foliage
+    (:func:`foliage_reference`), needed by :data:`FOLIAGE_SETS` only."""
     if feature_set == "colour":
         crop, cmask = masked_crop(rgb, mask, box, COLOUR_CROP)
         return colour_features(crop, cmask)
-    if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture"):
+    if feature_set in FOLIAGE_SETS and reference is None:
+        raise ValueError(f"feature set {feature_set} needs the photo's foliage reference")
+    if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture", "colour_foliage_texture"):
         crop, cmask = masked_crop(rgb, mask, box, TEXTURE_CROP)
         small = cv2.resize(crop, (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA)
         smask = cv2.resize(cmask.astype(np.float32), (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA) > 0.5
         parts = [colour_features(small, smask)] if feature_set.startswith("colour_") else []
         if "chroma" in feature_set:
             parts.append(chroma_features(small, smask))
+        if "foliage" in feature_set:
+            parts.append(foliage_features(small, smask, reference))
         return np.concatenate(parts + [texture_features(crop, cmask)])
     crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
     return raw_features(crop)
@@ -366,6 +422,7 @@ def instance_features(rgb: np.ndarray, instances: Instances, feature_set: str, w
     with single_threaded_cv():  # (the white balance's table look-up too: OpenCV's threads cost more than they give)
         if n:
             rgb = balanced_image(rgb, white_balance, instances.masks, instances.boxes)
+        ref = foliage_reference(rgb, instances.masks, instances.boxes) if n and feature_set in FOLIAGE_SETS else None
         for i in range(n):
-            out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set)
+            out[i] = fruit_features(rgb, instances.masks[i], instances.boxes[i], feature_set, ref)
     return out

@@ -4,10 +4,16 @@ A model file is a ``.npz`` of plain arrays (``numpy.load(..., allow_pickle=False
 objects), written by :meth:`RipenessClassifier.save`:
 
 =================  ==========================================================================
-``p2ag_format``    ``"p2ag-ripeness-v1"``, or ``"p2ag-ripeness-v2"`` when the model white-balances
-                   (anything else is not a model)
-``white_balance``  v2 only: the per-image white balance applied before the features, one of
+``p2ag_format``    ``"p2ag-ripeness-v1"``, ``"p2ag-ripeness-v2"`` when the model white-balances, or
+                   ``"p2ag-ripeness-v3"`` when it also clips its standardised features (anything
+                   else is not a model)
+``white_balance``  v2 and v3: the per-image white balance applied before the features, one of
                    :data:`p2ag.colour.WHITE_BALANCES` (a v1 file means ``"none"``)
+``clip_low``       v3 only: float32 (D,) and (D,), bounds on the standardised features: ``z =
+``clip_high``      clip((x - mean) / scale, clip_low, clip_high)`` (the spread of the training
+                   crops; a crop far outside it, e.g. under a light the model never saw, cannot
+                   push the model further than the training crops did).  v1 and v2 files clip
+                   nothing
 ``kind``           ``"lr"``, ``"svm"`` or ``"knn"``
 ``feature_set``    ``"raw16"``, ``"raw24"``, ``"raw32"`` or ``"colour"`` (see features.py)
 ``classes``        int (C,): indices into :data:`p2ag.LABELS` of the classes the model knows
@@ -54,7 +60,9 @@ from p2ag.types import Instances
 
 FORMAT = "p2ag-ripeness-v1"
 FORMAT_V2 = "p2ag-ripeness-v2"  # v1 + ``white_balance``; written only when it is not "none"
-FORMATS = (FORMAT, FORMAT_V2)
+FORMAT_V3 = "p2ag-ripeness-v3"  # v2 + ``clip_low`` / ``clip_high``; written only when the model clips
+FORMATS = (FORMAT, FORMAT_V2, FORMAT_V3)
+CLIP_KEYS = ("clip_low", "clip_high")
 GATE_PREFIX = "gate__"
 KINDS = ("lr", "svm", "knn")
 DEFAULT_MODEL = MODELS_DIR / "ripeness_lr.npz"
@@ -71,8 +79,8 @@ _REQUIRED = {
     "knn": ("points", "point_classes", "k"),
 }
 _COMMON = ("p2ag_format", "kind", "feature_set", "classes", "scaler_mean", "scaler_scale")
-KNOWN_ARRAYS = frozenset(_COMMON + ("meta", "white_balance") + sum(_REQUIRED.values(), ())) | frozenset(
-    GATE_PREFIX + k for k in _COMMON[1:] + sum(_REQUIRED.values(), ()))
+KNOWN_ARRAYS = frozenset(_COMMON + ("meta", "white_balance") + CLIP_KEYS + sum(_REQUIRED.values(), ())) | frozenset(
+    GATE_PREFIX + k for k in _COMMON[1:] + CLIP_KEYS + sum(_REQUIRED.values(), ()))
 """Every array name a model file may hold; a file with any other is refused unread."""
 MAX_ARRAY_BYTES = 64 << 20  # one array of a model file: far above the shipped ones (< 2 MB)
 
@@ -156,6 +164,7 @@ class RipenessClassifier:
     path: Path | None = None
     gate: "RipenessClassifier | None" = None  # rotten-vs-sound model of a two-stage classifier
     white_balance: str = "none"  # per-image white balance before the features (p2ag.colour.WHITE_BALANCES)
+    clip: tuple[np.ndarray, np.ndarray] | None = None  # (low, high) bounds on the standardised features (format v3)
 
     def __post_init__(self) -> None:
         self.check()
@@ -198,6 +207,13 @@ class RipenessClassifier:
             raise bad("scaler holds non-finite values")
         if not np.all(self.scaler_scale > 0):
             raise bad("scaler scale must be positive")
+        if self.clip is not None:
+            lo, hi = (np.asarray(v, np.float32).reshape(-1) for v in self.clip)
+            if lo.shape != (d,) or hi.shape != (d,):
+                raise bad(f"clip bounds must have {d} numbers each for feature set {self.feature_set}")
+            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(lo > hi):
+                raise bad("clip bounds must be finite with clip_low <= clip_high")
+            self.clip = (lo, hi)
         missing = [k for k in _REQUIRED[self.kind] if k not in self.params]
         if missing:
             raise bad(f"{self.kind} model lacks {', '.join(missing)}")
@@ -241,6 +257,15 @@ class RipenessClassifier:
         return tuple(LABELS[i] for i in sorted(known))
 
     # ------------------------------------------------------------------ inference
+    def standardise(self, X: np.ndarray) -> np.ndarray:
+        """The standardised features (N, D) float64 the model reads: ``(x - mean) / scale``, clipped to
+        the model's bounds when it has them (format v3)."""
+        X = np.asarray(X, np.float64).reshape(-1, self.scaler_mean.size)
+        Z = (X - self.scaler_mean.astype(np.float64)) / self.scaler_scale.astype(np.float64)
+        if self.clip is not None:
+            np.clip(Z, self.clip[0].astype(np.float64), self.clip[1].astype(np.float64), out=Z)
+        return Z
+
     def predict_proba_features(self, X: np.ndarray) -> np.ndarray:
         """Probabilities (N, 4) in LABELS order for feature vectors X (N, D)."""
         X = np.asarray(X, np.float64).reshape(-1, self.scaler_mean.size)
@@ -248,7 +273,7 @@ class RipenessClassifier:
         out = np.zeros((n, len(LABELS)), np.float64)
         if n == 0:
             return out
-        Z = (X - self.scaler_mean.astype(np.float64)) / self.scaler_scale.astype(np.float64)
+        Z = self.standardise(X)
         p = self.params
         if self.kind == "lr":
             P = _softmax(Z @ p["coef"].astype(np.float64).T + p["intercept"].astype(np.float64))
@@ -320,8 +345,10 @@ class RipenessClassifier:
 
     # ------------------------------------------------------------------ files
     def to_arrays(self) -> dict[str, np.ndarray]:
+        fmt = FORMAT_V3 if self.clip is not None or (self.gate is not None and self.gate.clip is not None) else (
+            FORMAT if self.white_balance == "none" else FORMAT_V2)
         arrays: dict[str, np.ndarray] = {
-            "p2ag_format": np.array(FORMAT if self.white_balance == "none" else FORMAT_V2),
+            "p2ag_format": np.array(fmt),
             "kind": np.array(self.kind),
             "feature_set": np.array(self.feature_set),
             "classes": self.classes.astype(np.int64),
@@ -329,8 +356,10 @@ class RipenessClassifier:
             "scaler_scale": self.scaler_scale,
             "meta": np.array(json.dumps(self.meta, sort_keys=True)),
         }
-        if self.white_balance != "none":
+        if self.white_balance != "none" or fmt == FORMAT_V3:
             arrays["white_balance"] = np.array(self.white_balance)
+        if self.clip is not None:
+            arrays["clip_low"], arrays["clip_high"] = self.clip
         for k, v in self.params.items():
             arrays[k] = np.asarray(v)
         if self.gate is not None:
@@ -373,9 +402,13 @@ class RipenessClassifier:
         fmt = str(arrays["p2ag_format"])
         if fmt not in FORMATS:
             raise InputError(f"not a p2ag ripeness model (format {fmt!r}, expected {' or '.join(map(repr, FORMATS))})", path)
-        if (fmt == FORMAT_V2) != ("white_balance" in arrays):
-            raise InputError(f"corrupt ripeness model: format {fmt!r} " + ("needs" if fmt == FORMAT_V2 else "has no") +
+        if (fmt != FORMAT) != ("white_balance" in arrays):
+            raise InputError(f"corrupt ripeness model: format {fmt!r} " + ("has no" if fmt == FORMAT else "needs") +
                              " 'white_balance' entry", path)
+        clipped = [k for k in arrays if k.removeprefix(GATE_PREFIX) in CLIP_KEYS]
+        if clipped and fmt != FORMAT_V3:
+            raise InputError(f"corrupt ripeness model: format {fmt!r} has no clip bounds, but the file holds "
+                             f"{', '.join(sorted(clipped))}", path)
         wb = str(arrays.pop("white_balance", "none"))
         try:
             meta = loads_strict(str(arrays.get("meta", "{}")))
@@ -392,14 +425,19 @@ class RipenessClassifier:
         for key in ("kind", "feature_set", "classes", "scaler_mean", "scaler_scale"):
             if key not in arrays:
                 raise InputError(f"corrupt ripeness model: no '{key}' entry", path)
-        skip = {"p2ag_format", "kind", "feature_set", "classes", "scaler_mean", "scaler_scale", "meta"}
+        if (CLIP_KEYS[0] in arrays) != (CLIP_KEYS[1] in arrays):
+            raise InputError("corrupt ripeness model: clip_low and clip_high come together", path)
+        clip = (arrays[CLIP_KEYS[0]], arrays[CLIP_KEYS[1]]) if CLIP_KEYS[0] in arrays else None
+        skip = {"p2ag_format", "kind", "feature_set", "classes", "scaler_mean", "scaler_scale", "meta", *CLIP_KEYS}
         params = {k: v for k, v in arrays.items() if k not in skip}
         for k, v in params.items():
             if v.dtype.kind not in "fiu":
                 raise InputError(f"corrupt ripeness model: '{k}' is not numeric", path)
         try:
+            if clip is not None and any(v.dtype.kind != "f" for v in clip):
+                raise InputError("corrupt ripeness model: clip bounds are not floating point", path)
             return cls(str(arrays["kind"]), str(arrays["feature_set"]), arrays["classes"], arrays["scaler_mean"],
-                       arrays["scaler_scale"], params, meta, path, gate, white_balance)
+                       arrays["scaler_scale"], params, meta, path, gate, white_balance, clip)
         except InputError as exc:
             raise InputError(exc.fault, path) from None
         except (TypeError, ValueError) as exc:

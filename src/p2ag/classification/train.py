@@ -64,6 +64,7 @@ def fit_model(
     groups: np.ndarray | None = None,
     white_balance: str = "none",
     sample_weight: np.ndarray | None = None,
+    clip_quantile: float | None = None,
     **options: Any,
 ) -> RipenessClassifier:
     """Fit an ``lr``, ``svm`` or ``knn`` model on features X (N, D) and labels y (indices into LABELS).
@@ -76,6 +77,10 @@ def fit_model(
     (see :func:`balanced_weights`); without it only the classes are balanced.
     ``quantize`` stores SVM support vectors and kNN points as float16 (half the bytes; the model
     in memory is the quantised one, so saving and loading changes nothing).
+    ``clip_quantile`` q (0 <= q < 0.5) makes a clipping model (format v3): the bounds of every
+    standardised feature are its q and 1 - q quantiles over the training crops (0: their minimum and
+    maximum), the training crops are clipped to them before the fit, and so is every crop the model
+    reads (:meth:`RipenessClassifier.standardise`).
     """
     if kind not in KINDS:
         raise InputError(f"unknown model kind {kind!r}; use one of {', '.join(KINDS)}")
@@ -87,11 +92,19 @@ def fit_model(
     opts = {**DEFAULTS[kind], **options}
     mean, scale = _scaler(X)
     Z = (X.astype(np.float64) - mean) / scale
+    clip = None
+    if clip_quantile is not None:
+        if not 0.0 <= clip_quantile < 0.5:
+            raise InputError(f"the clip quantile must be at least 0 and below 0.5, got {clip_quantile}")
+        clip = clip_bounds(Z, clip_quantile)
+        Z = np.clip(Z, clip[0].astype(np.float64), clip[1].astype(np.float64))
     yi = np.searchsorted(classes, y)  # 0..C-1
     weights = balanced_weights(yi, groups)
     if sample_weight is not None:
         weights = weights * np.asarray(sample_weight, np.float64).reshape(-1)
     info = dict(meta or {})
+    if clip_quantile is not None:
+        info["clip_quantile"] = float(clip_quantile)
     info.update({"kind": kind, "feature_set": feature_set, "white_balance": white_balance, "options": opts, "seed": seed,
                  "trained_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
                  "train_counts": {LABELS[c]: int((y == c).sum()) for c in classes}})
@@ -141,7 +154,17 @@ def fit_model(
             "k": np.array(k),
         }
         info["knn_points"] = int(keep.size)
-    return RipenessClassifier(kind, feature_set, classes, mean, scale, params, info, white_balance=white_balance)
+    return RipenessClassifier(kind, feature_set, classes, mean, scale, params, info, white_balance=white_balance, clip=clip)
+
+
+def clip_bounds(Z: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-feature clip bounds (float32 (D,), (D,)) of standardised training crops Z (N, D): their
+    ``q`` and ``1 - q`` quantiles (numpy's linear interpolation; ``q = 0``: minimum and maximum)."""
+    Z = np.asarray(Z, np.float64)
+    if q == 0:
+        return Z.min(axis=0).astype(np.float32), Z.max(axis=0).astype(np.float32)
+    lo, hi = np.quantile(Z, (q, 1.0 - q), axis=0)
+    return lo.astype(np.float32), hi.astype(np.float32)
 
 
 def fit_classifier(
@@ -187,8 +210,9 @@ def fit_classifier(
                      sample_weight=sample_weight, **options)
 
 
-STRENGTHS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
-"""The calibration strengths that :func:`choose_strength` tries."""
+STRENGTHS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0)
+"""The calibration strengths that :func:`choose_strength` tries (up to 3000 since 2026-12-16: on the
+eight LED photos with the ``leaf`` white balance the best strength of one fold was the old edge, 100)."""
 
 
 def _calibration_target(base: RipenessClassifier, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int], bool]:
@@ -246,7 +270,7 @@ def _prepared(base: RipenessClassifier, X: np.ndarray, y: np.ndarray) -> tuple[n
     X = np.asarray(X, np.float64).reshape(-1, base.scaler_mean.size)
     y = np.asarray(y, np.int64).reshape(-1)
     X, y, present, keep_gate = _calibration_target(base, X, y)
-    Z = (X - base.scaler_mean.astype(np.float64)) / base.scaler_scale.astype(np.float64)
+    Z = base.standardise(X)
     rows = [base.classes.tolist().index(c) for c in present]
     return Z, np.searchsorted(np.asarray(present), y), base.params["coef"].astype(np.float64)[rows], \
         base.params["intercept"].astype(np.float64)[rows], present, keep_gate
