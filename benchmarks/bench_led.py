@@ -19,6 +19,16 @@ against the eight photos, and a picture (out/bench/led_simulated_vs_real.jpg: it
 calibration photos, which stay out of the repository).
 
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
+    python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
+
+The recipe of the LR shipped on 2026-12-16 (the earlier one is at 6382f2c):
+
+    git show 6382f2c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
+    python benchmarks/bench_led.py --also-calibrate colour_texture:leaf:0
+    python benchmarks/bench_led.py --recipes colour_texture:shades_of_grey:0,colour_texture:shades_of_grey:0:0.001,\\
+        colour_foliage_texture:shades_of_grey:0,colour_foliage_texture:shades_of_grey:0:0,\\
+        colour_foliage_texture:shades_of_grey:0:0.001,colour_foliage_texture:shades_of_grey:0:0.005 \\
+        --default colour_foliage_texture:shades_of_grey:0:0.001 --before runs/led/ripeness_lr_before.npz --ship --ship-kinds lr
 
 Features are cached in runs/led/ (``--refresh`` recomputes them).
 """
@@ -446,6 +456,10 @@ def markdown(res: dict) -> str:
                      f"{v['laboro_val_narrow_band_led']['accuracy']:.3f} | {v['laboro_val_led_purple']['accuracy']:.3f} | "
                      f"{v['laboro_val_narrow_band_led']['red_green']:.3f} | {v['okng_val']['accuracy']:.3f} | {r['bytes']} | "
                      f"{g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} |")
+    lines += ["", "Measured before (2026-12-16 16:48 UTC, this section at commit 6382f2c; not rerun): copies of the training photos"
+              " under the simulated narrow-band LED light, and the `leaf` white balance for every feature set, lost 1.7-4.2 points"
+              " of Laboro val accuracy; `chroma_texture` without copies kept Laboro but did worse on the 8 photos (red/green"
+              " 0.731)."]
     lines += ["", "Levers: *clip quantile* q: every standardised feature is clipped to its q and 1 - q quantiles over the",
               "training crops, in training and at predict time (model format v3); *colour_foliage_texture*: colour_texture plus",
               "36 numbers of the fruit's colour relative to the photo's own foliage (log ratios minus the foliage's, their",
@@ -493,6 +507,39 @@ def time_command(white_balance: str) -> float:
         return round(time.time() - t, 1)
 
 
+def speed(paths: list[Path], photos: int = 12, repeats: int = 3) -> list[dict]:
+    """``RipenessClassifier.predict`` (white balance, foliage reference, features, model) on the first
+    ``photos`` Laboro val photos with their ground-truth masks: best of ``repeats``, ms per photo and per fruit."""
+    from p2ag.classification import RipenessClassifier
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.io.splits import laboro_split
+    from p2ag.types import Instances
+
+    src = VAL["laboro_val"][0]
+    ds = CocoDataset.load(src.annotations)
+    scenes = []
+    for im in [i for i in ds.images if laboro_split(i.file_name) == "val" and ds.annotations(i.id)][:photos]:
+        masks = np.stack([ds.mask(a) for a in ds.annotations(im.id)])
+        scenes.append((read_rgb(ds.image_path(im, src.images)), Instances.from_masks(masks)))
+    fruit = sum(len(inst) for _, inst in scenes)
+    out = []
+    for path in paths:
+        clf = RipenessClassifier.load(path)
+        clf.predict(*scenes[0])  # warm-up (OpenCV tables)
+        best = min(_timed(lambda: [clf.predict(rgb, inst) for rgb, inst in scenes]) for _ in range(repeats))
+        out.append({"model": str(path), "name": clf.name, "photos": len(scenes), "fruit": fruit,
+                    "ms_per_photo": round(1000 * best / len(scenes), 1), "ms_per_fruit": round(1000 * best / fruit, 2)})
+        print(out[-1], flush=True)
+    return out
+
+
+def _timed(fn) -> float:  # noqa: ANN001
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--copies", type=int, default=2, help="narrow-band LED copies of every training photo (cached)")
@@ -509,7 +556,12 @@ def main() -> None:
     ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved runs/led/bench_led.json")
     ap.add_argument("--also-calibrate", help="FEATURES:WB:COPIES[:CLIP]: one more base recipe to calibrate (nested leave-one-photo-out); "
                     "its scores go to runs/led/also_calibrated.json and into the section")
+    ap.add_argument("--speed", nargs="+", type=Path, metavar="MODEL", help="only time RipenessClassifier.predict of these model "
+                    "files on 12 Laboro val photos (best of 3)")
     args = ap.parse_args()
+    if args.speed:
+        speed(args.speed)
+        return
     also = CACHE / "also_calibrated.json"
     if args.also_calibrate:
         fs, wb, c, q = parse_recipe(args.also_calibrate)
@@ -566,6 +618,8 @@ def main() -> None:
         res["shipped"] = ship(default, args.copies, args.ship_kinds.split(","))
         res["command_s"] = time_command(wb)
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
+    if also.is_file():
+        res["also"] = json.loads(also.read_text())
     md = markdown(res)
     print(md)
     if not args.no_results:
