@@ -441,6 +441,15 @@ def markdown(res: dict) -> str:
     if res.get("command_s"):
         lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
                   f" included): {res['command_s']} s wall on the loaded machine."]
+    if res.get("speed"):
+        lines += ["", "Speed (`--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
+                  " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
+                                            for r in res["speed"]) + "."]
+    if res.get("sim_check"):
+        lines += ["", "On frames of the simulator (`--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
+                  " labelled masks; the simulator has its own model, `ripeness_simcam_lr.npz`): "
+                  + "; ".join(f"`{Path(r['model']).name}` (`{r['name']}`) accuracy {r['accuracy']:.3f}, red/green {r['red_green']:.3f},"
+                              f" ripe recall {r['ripe_recall']:.3f}" for r in res["sim_check"]) + f" ({res['sim_check'][0]['crops']} crops)."]
     lines += ["", "**Tuning figures** (LR; Laboro val accuracy untouched / under the simulated narrow-band LED / under `led_purple`,",
               "Laboro val red/green, red/green under the narrow-band LED, OK/NG val accuracy; then the 8 photos):", "",
               "| features | white balance | LED copies | clip quantile | Laboro | Laboro red/green | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
@@ -531,6 +540,30 @@ def speed(paths: list[Path], photos: int = 12, repeats: int = 3) -> list[dict]:
         out.append({"model": str(path), "name": clf.name, "photos": len(scenes), "fruit": fruit,
                     "ms_per_photo": round(1000 * best / len(scenes), 1), "ms_per_fruit": round(1000 * best / fruit, 2)})
         print(out[-1], flush=True)
+    (CACHE / "speed.json").write_text(json.dumps(out, indent=1))
+    return out
+
+
+def sim_check(paths: list[Path], plants: int = 6, seed: int = 9100) -> list[dict]:
+    """Accuracy of these models on a simulated dataset (``p2ag simulate --viewpoints quarter-sphere``,
+    other plants than any training set's; the labelled masks): the real-photo defaults on frames of
+    the simulator, which has its own model (ripeness_simcam_lr.npz)."""
+    from bench_classification import simulate
+
+    from p2ag.classification import RipenessClassifier
+    from p2ag.classification.evaluate import metrics
+
+    data = simulate(ROOT / "out" / "bench" / f"sim_qs_{seed}_{plants}", plants, seed, "quarter-sphere")
+    out = []
+    for path in paths:
+        clf = RipenessClassifier.load(path)
+        cs = load_crops(Source(data / "annotations.json", data), [clf.feature_set], white_balance=clf.white_balance)
+        pred = clf.predict_proba_features(cs.features[clf.feature_set]).argmax(1)
+        m = metrics(cs.y, pred)
+        out.append({"model": str(path), "name": clf.name, "crops": len(cs), "accuracy": m["accuracy"], "red_green": red_green(cs.y, pred),
+                    "ripe_recall": round(float((pred[cs.y == RIPE] == RIPE).mean()), 4)})
+        print(out[-1], flush=True)
+    (CACHE / "sim_check.json").write_text(json.dumps(out, indent=1))
     return out
 
 
@@ -558,7 +591,12 @@ def main() -> None:
                     "its scores go to runs/led/also_calibrated.json and into the section")
     ap.add_argument("--speed", nargs="+", type=Path, metavar="MODEL", help="only time RipenessClassifier.predict of these model "
                     "files on 12 Laboro val photos (best of 3)")
+    ap.add_argument("--sim", nargs="+", type=Path, metavar="MODEL", help="only score these model files on 6 simulated plants "
+                    "(seed 9100, quarter-sphere views, labelled masks)")
     args = ap.parse_args()
+    if args.sim:
+        sim_check(args.sim)
+        return
     if args.speed:
         speed(args.speed)
         return
@@ -574,6 +612,9 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
+        for key in ("speed", "sim_check"):
+            if (CACHE / f"{key}.json").is_file():
+                res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():
             res["also"] = json.loads(also.read_text())
         update_section("Ripeness under LED grow light", markdown(res))

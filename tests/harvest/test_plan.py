@@ -12,6 +12,7 @@ import pytest  # noqa: E402
 
 from p2ag.cli import main  # noqa: E402
 from p2ag.harvest.replay import ReplayRobot  # noqa: E402
+from p2ag.models import shipped_path  # noqa: E402
 from p2ag.sim.robot import sim_grasp_config  # noqa: E402
 
 
@@ -36,7 +37,10 @@ def run(argv):
 
 def test_plan_maps_the_plant_and_picks_a_ripe_fruit(recorded, tmp_path, capsys):
     out = tmp_path / "out"
-    assert run(["plan", "--frames", str(recorded), "--out", str(out)]) == 0
+    # simulated views: the classifier calibrated for the simulated camera, as for every simulated frame (README);
+    # the real-photo default calls few simulated ripe fruit ripe (benchmarks/bench_led.py --sim)
+    simcam = str(shipped_path("ripeness_simcam_lr.npz"))
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--classifier", simcam]) == 0
     names = ["p000_centre", "p000_left", "p000_right", "p000_top"]
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [f"{n}.json" for n in names] + [f"{n}_overlay.png" for n in names] + ["figure5.png", "map.json", "map.png", "plan.json", "run.json"])
