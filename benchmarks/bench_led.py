@@ -438,15 +438,20 @@ def markdown(res: dict) -> str:
                   + ", ".join(f"{k} {v:g}" for k, v in cd["strengths"].items())
                   + f"; on all 8 photos: {cd['strength_all_photos']:g}. CPU time of one calibration's strength search and fit"
                   f" (8 photos, features already computed): {cd['one_calibration_cpu_s']} s."]
+    if res.get("also"):
+        av = res["also"]["val"]
+        lines += ["", f"`{res['also']['name']}` on the tuning splits: Laboro val accuracy {av['laboro_val_none']['accuracy']:.3f}, red/green"
+                  f" {av['laboro_val_none']['red_green']:.3f}, OK/NG val {av['okng_val']['accuracy']:.3f}: more than a point below the LR"
+                  " shipped before on Laboro, so not a default."]
     if res.get("command_s"):
         lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
                   f" included): {res['command_s']} s wall on the loaded machine."]
     if res.get("speed"):
-        lines += ["", "Speed (`--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
+        lines += ["", "Speed (measured after the run above, the same day; `--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
                   " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
                                             for r in res["speed"]) + "."]
     if res.get("sim_check"):
-        lines += ["", "On frames of the simulator (`--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
+        lines += ["", "On frames of the simulator (measured after the run above, the same day; `--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
                   " labelled masks; the simulator has its own model, `ripeness_simcam_lr.npz`): "
                   + "; ".join(f"`{Path(r['model']).name}` (`{r['name']}`) accuracy {r['accuracy']:.3f}, red/green {r['red_green']:.3f},"
                               f" ripe recall {r['ripe_recall']:.3f}" for r in res["sim_check"]) + f" ({res['sim_check'][0]['crops']} crops)."]
