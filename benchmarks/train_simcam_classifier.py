@@ -9,12 +9,19 @@ labelled masks themselves and the shipped training photos. It then compares the 
 shipped classifier on held-out simulated views (other plants), cut by the same segmenter.
 
     .venv/bin/python benchmarks/train_simcam_classifier.py [--train runs/simcam_train_7200] [--val runs/simcam_val_9200]
+        [--test runs/simcam_test_9600] [--plants-note "..."] [--no-train]
+
+``--test`` names a third folder of other plants, used for nothing else: the per-class confusion of
+both models on it (the segmenter's masks and the labelled masks), the ripe / half-ripe errors on
+their own, is printed and written to the section "Classifier for the simulated camera" of
+docs/RESULTS.md (``--no-train`` evaluates the model already at ``--out``).
 
 Make the folders first (the seeds name the plants; evaluation plants are harvest seeds 0.., a
 different generator):
 
     p2ag simulate --out runs/simcam_train_7200 --plants 80 --seed 7200 --radius 0.45 --no-camera-effects
     p2ag simulate --out runs/simcam_val_9200 --plants 20 --seed 9200 --radius 0.45 --no-camera-effects
+    p2ag simulate --out runs/simcam_test_9600 --plants 20 --seed 9600 --radius 0.45 --no-camera-effects
 """
 
 from __future__ import annotations
@@ -80,7 +87,13 @@ def main() -> int:
     ap.add_argument("--val", type=Path, default=ROOT / "runs/simcam_val_9200")
     ap.add_argument("--out", type=Path, default=ROOT / "src/p2ag/models/ripeness_simcam_lr.npz")
     ap.add_argument("--C", default="10")
+    ap.add_argument("--test", type=Path, default=None, help="held-out folder: confusion tables into docs/RESULTS.md")
+    ap.add_argument("--no-train", action="store_true", help="evaluate the model at --out on --test only")
+    ap.add_argument("--compare", nargs="*", type=Path, default=[], help="more model files to tabulate on --test")
+    ap.add_argument("--note", default="", help="a sentence added to the RESULTS section (what the folders are)")
     args = ap.parse_args()
+    if args.no_train:
+        return test_tables(args.test, args.out, args.note, args.compare) if args.test else 0
     report = {}
     for name, folder in (("train", args.train), ("val", args.val)):
         report[name] = pipeline_mask_annotations(folder, folder / "annotations_pipeline_masks.json")
@@ -99,6 +112,47 @@ def main() -> int:
             out.parent.mkdir(exist_ok=True)
             print(model, ann, p2ag("eval", "classification", "--images", str(v), "--annotations", str(v / ann),
                                    "--model", model, "--out", str(out)))
+    if args.test:
+        return test_tables(args.test, args.out, args.note, args.compare)
+    return 0
+
+
+def confusion_lines(rep: dict, name: str) -> list[str]:
+    """A markdown confusion table (rows: true class, columns: predicted) and the ripe / half-ripe errors."""
+    m = next(iter(rep["models"].values()))
+    labels, conf = m["labels"], np.array(m["confusion"])
+    r, h = labels.index("ripe"), labels.index("half_ripe")
+    lines = [f"{name}: accuracy {m['accuracy']:.3f}, macro-F1 {m['macro_f1']:.3f}; half-ripe called ripe "
+             f"{conf[h, r]} / {conf[h].sum()}, ripe called half-ripe {conf[r, h]} / {conf[r].sum()}.", "",
+             "| true \\ predicted | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    lines += [f"| {lab} | " + " | ".join(str(int(x)) for x in conf[i]) + " |" for i, lab in enumerate(labels) if conf[i].sum()]
+    return lines + [""]
+
+
+def test_tables(test: Path, model_path: Path, note: str, compare: list[Path] = ()) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from results_md import machine_line, update_section
+
+    if not (test / "annotations_pipeline_masks.json").exists():
+        print("test", pipeline_mask_annotations(test, test / "annotations_pipeline_masks.json"), flush=True)
+    body = [machine_line() + " The 2 cores were shared with other jobs.", "",
+            f"`benchmarks/train_simcam_classifier.py --test {test.relative_to(ROOT) if test.is_relative_to(ROOT) else test}`: "
+            "the classifier for the simulated camera against the shipped `ripeness_lr.npz` on held-out simulated plants "
+            "(used for neither training nor validation), quarter-sphere views at radius 0.45 m without camera effects; "
+            "crops cut by the shipped YOLACT (each mask that overlaps a labelled fruit with IoU >= 0.5 takes that "
+            "fruit's class) and the labelled masks themselves. " + note, ""]
+    for k, model in enumerate((str(model_path), "lr", *map(str, compare))):
+        for ann in ("annotations_pipeline_masks.json", "annotations.json"):
+            out = ROOT / "out" / f"simcam_test{k}_{Path(model).stem}_{ann.split('.')[0]}.json"
+            out.parent.mkdir(exist_ok=True)
+            print(model, ann, p2ag("eval", "classification", "--images", str(test), "--annotations", str(test / ann),
+                                   "--model", model, "--out", str(out)), flush=True)
+            rep = json.loads(out.read_text())
+            label = Path(model).name if k < 2 else f"{Path(model).name} (compared: {model})"
+            body += confusion_lines(rep, f"**{label}**, {'segmenter masks' if 'pipeline' in ann else 'labelled masks'}")
+    text = "\n".join(body)
+    print(text)
+    update_section("Classifier for the simulated camera", text)
     return 0
 
 

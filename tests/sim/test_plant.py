@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from p2ag.sim.plant import DIAMETER_RANGE_M, FRUIT_CLASSES, LABORO_HSV, generate_plant, hsv_cv_to_rgb
+from p2ag.sim.plant import DIAMETER_RANGE_M, FRUIT_CLASSES, generate_plant, hsv_cv_to_rgb
 
 
 @pytest.fixture(scope="module")
@@ -64,16 +64,57 @@ def test_all_classes_and_both_varieties_occur(many_plants):
     assert {p.variety for p in plants} == {"normal", "cherry"}
 
 
-@pytest.mark.parametrize("cls", ["ripe", "half_ripe", "unripe"])
-def test_fruit_colours_follow_laboro_hue(cls, many_plants):
-    fruits = [f for p in many_plants for f in p.fruits if f.cls == cls]
-    hues = []
+def test_class_is_laboro_rule_on_the_painted_share_and_balance_is_laboro_like(many_plants):
+    from p2ag.sim.ripening import coloured_mask, coloured_share, laboro_class, usda_stage
+
+    fruits = [f for p in many_plants for f in p.fruits]
+    for f in fruits[::7]:  # the stored share is the one measured on the fruit's own painted surface
+        assert f.coloured_share == pytest.approx(coloured_share(coloured_mask(f.colour, f.radii_m), f.radii_m), abs=1e-4)
     for f in fruits:
-        h, _, _ = colorsys.rgb_to_hsv(*f.rgba[:3])
-        h = h * 180.0
-        hues.append(h - 180.0 if h > 120 else h)
-    mean, sd = LABORO_HSV[cls]["h"]
-    assert abs(np.mean(hues) - mean) < 1.5 * sd / np.sqrt(min(len(hues), 4)) + 1.0
+        assert 0.0 <= f.maturity <= 1.0 and 0.0 <= f.coloured_share <= 1.0
+        assert f.usda_stage == usda_stage(f.coloured_share)
+        if f.cls != "rotten":
+            assert f.cls == laboro_class(f.coloured_share)
+    sound = [f for f in fruits if f.cls != "rotten"]
+    share = {c: sum(f.cls == c for f in sound) / len(sound) for c in ("ripe", "half_ripe", "unripe")}
+    # Laboro: about 16 % fully ripened, 17 % half ripened, 66 % green
+    assert abs(share["ripe"] - 0.16) < 0.05 and abs(share["half_ripe"] - 0.17) < 0.05 and abs(share["unripe"] - 0.66) < 0.07
+    # riper fruit show more colour: the share rises with maturity
+    m = np.array([f.maturity for f in sound])
+    c = np.array([f.coloured_share for f in sound])
+    assert np.corrcoef(m, c)[0, 1] > 0.95
+    assert {f.usda_stage for f in fruits} == {"green", "breakers", "turning", "pink", "light_red", "red"}
+
+
+def test_laboro_and_usda_cuts():
+    from p2ag.sim.ripening import laboro_class, usda_stage
+
+    assert [laboro_class(s) for s in (0.0, 0.29, 0.30, 0.89, 0.90, 1.0)] == ["unripe", "unripe", "half_ripe", "half_ripe", "ripe", "ripe"]
+    assert [usda_stage(s) for s in (0.0, 0.05, 0.10, 0.2, 0.45, 0.75, 0.95)] == \
+        ["green", "breakers", "breakers", "turning", "pink", "light_red", "red"]
+
+
+def test_colour_spreads_from_the_blossom_end_and_is_redder_there():
+    import cv2
+
+    from p2ag.sim.ripening import FruitColour, fruit_surface
+
+    radii = (0.03, 0.03, 0.025)
+    rows = {}
+    for m in (0.15, 0.5, 1.0):
+        rgb, col = fruit_surface(FruitColour(m, 0.0, 0.0, 0.0, blossom_hue_drop=4.0, shoulder=0.0, pattern_seed=5), radii)
+        rows[m] = col.mean(axis=1)  # share coloured per row: row 0 at the calyx, the last at the blossom end
+        h = len(rows[m])
+        assert rows[m][-h // 6:].mean() >= rows[m][: h // 6].mean()  # bottom before top
+    assert rows[0.15][-h // 6:].mean() > 0.5 and rows[0.15][: h // 2].mean() < 0.05
+    assert rows[0.5].mean() > rows[0.15].mean() and rows[1.0].mean() > 0.95
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(float)
+    hue = np.where(hsv[..., 0] > 120, hsv[..., 0] - 180, hsv[..., 0])
+    drop = np.median(hue[h // 2 - 2: h // 2 + 2]) - np.median(hue[-h // 8:])  # equator minus blossom end
+    assert 1.0 <= drop <= 6.0  # 2-12 degrees (OpenCV hue is degrees / 2)
+    # the same draws paint the same texture
+    again, _ = fruit_surface(FruitColour(1.0, 0.0, 0.0, 0.0, blossom_hue_drop=4.0, shoulder=0.0, pattern_seed=5), radii)
+    assert np.array_equal(rgb, again)
 
 
 def test_hsv_conversion_matches_opencv():
@@ -85,8 +126,9 @@ def test_hsv_conversion_matches_opencv():
 
 
 # ----------------------------------------------------------------------------- foliage levels
-def plant_digest(p) -> str:
-    """A hash of every number of a plant (stem, leaves, trusses, fruit)."""
+def plant_digest(p, colour: bool = True) -> str:
+    """A hash of every number of a plant (stem, leaves, trusses, fruit); ``colour=False`` leaves out
+    what the ripening model paints (each fruit's class, albedo and colour draws), keeping the geometry."""
     import hashlib
 
     h = hashlib.sha256()
@@ -98,9 +140,12 @@ def plant_digest(p) -> str:
     for t in p.trusses:
         arrs += [t.peduncle_base_m, np.array(t.fruit_ids)]
     for f in p.fruits:
-        arrs += [f.center_base_m, f.radii_m, f.R_base_fruit, f.attach_base_m, f.rgba, f.calyx_rgba,
+        arrs += [f.center_base_m, f.radii_m, f.R_base_fruit, f.attach_base_m, f.calyx_rgba,
                  np.array([f.specular, f.shininess, f.id, f.truss])]
-        h.update(f.cls.encode())
+        if colour:
+            arrs += [f.rgba, np.array([f.maturity, f.coloured_share])]
+            h.update(f.cls.encode())
+            h.update(repr(f.colour).encode())
         h.update(f.texture.encode())
     for a in arrs:
         h.update(np.ascontiguousarray(np.asarray(a, np.float64)).tobytes())
@@ -109,11 +154,14 @@ def plant_digest(p) -> str:
 
 
 def test_normal_foliage_is_the_plant_of_every_earlier_figure():
-    # digests of the generator before the foliage levels existed (commit c1edf3b): same seeds, same plants, bit for bit
-    pinned = {0: "072b38543f617fd3", 7: "b87d329d70ba7275", 1234: "b0a41bcb36d1b6bc"}
+    # geometry digests (colour left out) of the generator before the ripening model (commit 6382f2c), which
+    # drew the same numbers as before the foliage levels existed: same seeds, same plants, bit for bit
+    pinned = {0: "e407646936c04cfe", 7: "91fb2827834cee8f", 1234: "f83e04e5e5542084"}
     for seed, digest in pinned.items():
-        assert plant_digest(generate_plant(seed)) == digest
-        assert plant_digest(generate_plant(seed, foliage="normal")) == digest
+        assert plant_digest(generate_plant(seed), colour=False) == digest
+        assert plant_digest(generate_plant(seed, foliage="normal"), colour=False) == digest
+    assert plant_digest(generate_plant(3, foliage="dense"), colour=False) == "7ad12dd4a7ce0508"
+    assert plant_digest(generate_plant(0)) == plant_digest(generate_plant(0))  # colour included: deterministic too
 
 
 def test_dense_plants_are_crowded_and_sparse_ones_deleafed():

@@ -17,6 +17,7 @@ from p2ag.sim.assets import (_add_material, _noise, _add_static_mesh_geom, _add_
                              fruit_texture, leaf_texture, leaflet_mesh, tube_mesh)
 from p2ag.sim.gl import mujoco
 from p2ag.sim.plant import PlantSpec, generate_plant
+from p2ag.sim.ripening import fruit_surface
 
 FLOOR_Z = -0.6
 #: The mobile base's box in the base frame: x, y extent and the height of its deck (top face).
@@ -323,8 +324,12 @@ def _add_plant(spec, plant: PlantSpec) -> None:
         fj = fb.add_freejoint()
         fj.name = f"fruit_{f.id}_free"
         mat = f"fruit_mat_{f.id}"
-        _add_material(spec, mat, "fruit_tex_rotten%d" % (f.id % 3) if f.texture == "rotten" else "fruit_tex_smooth%d" % (f.id % 2),
-                      rgba=f.rgba, specular=f.specular, shininess=f.shininess)
+        if f.colour is not None:  # its own painted surface (p2ag.sim.ripening), under a white material
+            _add_texture(spec, f"fruit_tex_{f.id}", fruit_surface(f.colour, f.radii_m)[0])
+            _add_material(spec, mat, f"fruit_tex_{f.id}", rgba=(1, 1, 1, 1), specular=f.specular, shininess=f.shininess)
+        else:  # a uniform albedo times a shared mottled texture
+            _add_material(spec, mat, "fruit_tex_rotten%d" % (f.id % 3) if f.texture == "rotten" else "fruit_tex_smooth%d" % (f.id % 2),
+                          rgba=f.rgba, specular=f.specular, shininess=f.shininess)
         g = fb.add_geom()
         g.name = f"fruit_{f.id}"
         g.type = mujoco.mjtGeom.mjGEOM_ELLIPSOID

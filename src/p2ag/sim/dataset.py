@@ -8,7 +8,8 @@
     DIR/depth/NAME.png     uint16 depth in mm (0 = no reading), after the chosen sensor model
     DIR/masks/NAME.png     uint16 fruit id per pixel (0 = none); ids are unique in the folder
     DIR/ground_truth.json  every fruit (id, class, variety, center_base_m, radii_m,
-                           R_base_fruit, truss, peduncle_attach_base_m, and per view of its
+                           R_base_fruit, truss, peduncle_attach_base_m, maturity, coloured_share,
+                           usda_stage, and per view of its
                            plant: visible_fraction, bbox_xyxy, area_px, center_px, center_visible), plants,
                            views and the viewpoints the arm could not reach
     DIR/annotations.json   COCO instances (RLE masks) over all frames, categories = the four
@@ -306,7 +307,9 @@ def _write(root: Path, n_plants: int, seed: int, viewpoints: str, views_per_plan
             for f in plant.fruits:
                 gt_fruits.append({"id": f.id, "plant": pi, "class": f.cls, "variety": f.variety, "center_base_m": _r(f.center_base_m),
                                   "radii_m": _r(f.radii_m), "R_base_fruit": _r(f.R_base_fruit), "truss": f.truss,
-                                  "peduncle_attach_base_m": _r(f.attach_base_m), "views": fruit_views[f.id]})
+                                  "peduncle_attach_base_m": _r(f.attach_base_m), "maturity": round(float(f.maturity), 4),
+                                  "coloured_share": round(float(f.coloured_share), 4), "usda_stage": f.usda_stage,
+                                  "views": fruit_views[f.id]})
     extra = {"depth_mode": depth, "sensor": {"kind": depth, "stereo_baseline_m": STEREO_BASELINE_M if depth == "stereo" else None,
                                              "camera_effects": camera_effects},
              "generator": "p2ag simulate", "arm": grasp_config_to_json(sim_grasp_config())}

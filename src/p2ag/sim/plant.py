@@ -9,8 +9,11 @@ vertical, shorter one), orientation ``R_base_fruit`` and the point where its ped
 peduncle. Everything is in the robot base frame (z up); the plant stands at ``base_m`` on the
 floor, in front of the robot along +x.
 
-Colours come from real photos: :data:`LABORO_HSV` holds hue/saturation/value statistics of the
-Laboro tomato masks, computed by ``python -m p2ag.sim.colour_stats`` (see that module).
+Each fruit ripens: one continuous maturity, painted on its surface by :mod:`p2ag.sim.ripening`
+(colour spreading from the blossom end, green shoulders, mottling), and its class is Laboro's rule
+on the coloured share of that surface (``FruitSpec.maturity``, ``coloured_share``, ``usda_stage``).
+:data:`LABORO_HSV` holds the hue/saturation/value statistics of the Laboro tomato masks
+(``python -m p2ag.sim.colour_stats``) that the painted colours were calibrated against.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from p2ag.geometry.transforms import rot_x, rot_y, rot_z
+from p2ag.sim.ripening import FruitColour, coloured_mask, coloured_share, laboro_class, mean_skin_rgb, usda_stage
 
 FRUIT_CLASSES = ("ripe", "half_ripe", "unripe", "rotten")
 VARIETIES = ("normal", "cherry")
@@ -37,16 +41,6 @@ LABORO_HSV = {
     "half_ripe": {"h": (19.5, 6.7), "s": (177.9, 33.9), "v": (139.6, 44.7)},
     "unripe": {"h": (38.7, 4.8), "s": (162.5, 32.5), "v": (110.5, 36.8)},
 }
-# Photos show colour under greenhouse light; the renderer multiplies the albedo by light of
-# strength ~0.7-1.0, so the photo's value is lifted by these factors (clipped to 1) for the
-# albedo, and the saturation by SAT; both calibrated so that rendered fruit measure like the
-# Laboro fruit (benchmarks/bench_sim.py prints the comparison): with one value gain of 1.35 for
-# all classes ripe and unripe matched, half-ripe rendered at value 187 against 140, sat 154/178.
-ALBEDO_VALUE_GAIN = {"ripe": 1.35, "half_ripe": 1.0, "unripe": 1.35}
-ALBEDO_SAT_GAIN = {"ripe": 1.0, "half_ripe": 1.15, "unripe": 1.0}
-# Rendered hue came out 1.2 (ripe) and 4.7 (half-ripe) OpenCV units below the albedo's.
-ALBEDO_HUE_OFFSET = {"ripe": 1.0, "half_ripe": 4.5, "unripe": 0.0}
-
 # Fruit diameters (m) of the two varieties.
 DIAMETER_RANGE_M = {"normal": (0.055, 0.090), "cherry": (0.018, 0.035)}
 
@@ -97,21 +91,44 @@ def hsv_cv_to_rgb(h: float, s: float, v: float) -> np.ndarray:
     return np.array(colorsys.hsv_to_rgb((h % 180.0) / 180.0, min(max(s, 0.0), 255.0) / 255.0, min(max(v, 0.0), 255.0) / 255.0))
 
 
-def fruit_albedo(cls: str, rng: np.random.Generator) -> np.ndarray:
-    """An RGBA albedo for a fruit of class ``cls`` drawn from the Laboro statistics."""
-    base = "ripe" if cls == "rotten" else cls
-    if cls == "rotten":
-        base = "ripe" if rng.random() < 0.6 else "half_ripe"
-    st = LABORO_HSV[base]
-    h = rng.normal(*st["h"]) + ALBEDO_HUE_OFFSET[base]
-    s = float(np.clip(rng.normal(*st["s"]), 90, 255)) * ALBEDO_SAT_GAIN[base]
-    v = float(np.clip(rng.normal(*st["v"]), 60, 230)) * ALBEDO_VALUE_GAIN[base]
-    if cls == "rotten":  # duller and darker, shifted towards brown
-        h = h + rng.uniform(3, 10)
-        s *= rng.uniform(0.5, 0.75)
-        v *= rng.uniform(0.45, 0.7)
-    rgb = hsv_cv_to_rgb(h, s, v)
-    return np.array([*rgb, 1.0])
+#: Maturity as a function of the generator's ripeness draw (lower trusses and fruit near the stem
+#: riper; a point mass at 0 and 1 from clipping): piecewise linear through these knots, placed at the
+#: draw's quantiles so that the classes measured on the painted surface come out near Laboro's balance
+#: (about 16 % fully ripened, 17 % half ripened, 66 % green; rotten fruit apart).
+MATURITY_KNOTS = ((0.0, 0.0), (0.30, 0.04), (0.533, 0.30), (0.82, 0.87), (1.0, 1.0))
+
+
+def maturity_of_draw(draw: float) -> float:
+    """The continuous maturity in [0, 1] of a fruit whose ripeness draw is ``draw`` (:data:`MATURITY_KNOTS`)."""
+    xs, ys = zip(*MATURITY_KNOTS)
+    return float(np.interp(float(draw), xs, ys))
+
+
+def _fruit_colour(seed: int, fruit_id: int, draw: float, rotten: bool, rng: np.random.Generator) -> FruitColour:
+    """A fruit's :class:`~p2ag.sim.ripening.FruitColour`. From the plant's stream it takes the draws
+    the uniform colour of earlier versions took, in the same order (so every later draw, and the
+    plant's geometry, stay as they were); the shape of its pattern comes from a stream of its own."""
+    maturity = maturity_of_draw(draw)
+    rot = 0.0
+    if rotten:  # rotten fruit had coloured (ripe or half-ripe) skin under the rot
+        maturity = max(maturity, 0.45 + 0.55 * rng.random())
+    z_hue, z_sat, z_val = rng.standard_normal(), rng.standard_normal(), rng.standard_normal()
+    if rotten:
+        rot = 0.25 + 0.3 * rng.random()
+        z_sat -= rng.random()
+        z_val -= rng.random()
+    own = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7A3C, 0xC010, int(fruit_id)]))
+    return FruitColour(maturity=float(maturity), z_hue=float(z_hue), z_sat=float(z_sat), z_val=float(z_val),
+                       blossom_hue_drop=float(own.uniform(1.0, 6.0)), shoulder=float(own.uniform(0.0, 1.0) ** 1.5),
+                       pattern_seed=int(own.integers(0, 2**31)), rot=float(rot))
+
+
+def _paint_class(colour: FruitColour, radii: np.ndarray, rotten: bool) -> tuple[str, float, str, np.ndarray]:
+    """(class, coloured share, USDA stage, mean RGBA of the surface) of a fruit painted from ``colour``:
+    the class is Laboro's rule on the coloured share (``rotten`` for a rotten fruit)."""
+    share = round(coloured_share(coloured_mask(colour, radii), radii), 4)
+    cls = "rotten" if rotten else laboro_class(share)
+    return cls, share, usda_stage(share), np.array([*mean_skin_rgb(colour, share), 1.0])
 
 
 @dataclass
@@ -129,6 +146,10 @@ class FruitSpec:
     shininess: float
     texture: str  # "smooth" or "rotten" (dark patches)
     calyx_rgba: np.ndarray  # (4,)
+    maturity: float = 0.0  # in [0, 1]: how far ripening went (p2ag.sim.ripening)
+    coloured_share: float = 0.0  # share of the visible surface that shows colour; ``cls`` is cut on it
+    usda_stage: str = "green"  # USDA colour stage of that share (p2ag.sim.ripening.USDA_STAGES)
+    colour: FruitColour | None = None  # the draws the surface is painted from (None: a uniform ``rgba``)
 
     @property
     def top_base_m(self) -> np.ndarray:
@@ -312,20 +333,21 @@ def generate_plant(
             if not placed:
                 continue
             mat = float(np.clip(maturity + 0.25 * (1 - s_att) - 0.05 + rng.normal(0, 0.15), 0, 1))
-            cls = "ripe" if mat > 0.58 else ("half_ripe" if mat > 0.36 else "unripe")
-            if rng.random() < rotten_probability:
-                cls = "rotten"
+            rotten = rng.random() < rotten_probability
             R = rot_z(rng.uniform(0, 2 * math.pi)) @ rot_x(rng.normal(0, 0.12)) @ rot_y(rng.normal(0, 0.12))
             calyx = np.array([*colorsys.hsv_to_rgb(rng.uniform(0.22, 0.3), rng.uniform(0.55, 0.8), rng.uniform(0.3, 0.5)), 1.0])
-            if cls == "rotten":
+            if rotten:
                 calyx[:3] *= rng.uniform(0.5, 0.8)
+            colour = _fruit_colour(seed, next_id, mat, rotten, rng)
+            cls, share, stage, rgba = _paint_class(colour, radii, rotten)
             fruits.append(
                 FruitSpec(
                     id=next_id, cls=cls, variety=variety, center_base_m=center, radii_m=radii, R_base_fruit=R,
-                    truss=t_idx, attach_base_m=attach, rgba=fruit_albedo(cls, rng),
-                    specular=rng.uniform(0.05, 0.15) if cls == "rotten" else rng.uniform(0.45, 0.8),
-                    shininess=rng.uniform(0.05, 0.2) if cls == "rotten" else rng.uniform(0.6, 0.9),
-                    texture="rotten" if cls == "rotten" else "smooth", calyx_rgba=calyx,
+                    truss=t_idx, attach_base_m=attach, rgba=rgba,
+                    specular=rng.uniform(0.05, 0.15) if rotten else rng.uniform(0.45, 0.8),
+                    shininess=rng.uniform(0.05, 0.2) if rotten else rng.uniform(0.6, 0.9),
+                    texture="rotten" if rotten else "smooth", calyx_rgba=calyx,
+                    maturity=colour.maturity, coloured_share=share, usda_stage=stage, colour=colour,
                 )
             )
             truss.fruit_ids.append(next_id)
