@@ -139,6 +139,41 @@ def detection_recall(folder: Path, min_area_px: int = 100) -> dict:
     return out
 
 
+def before_after_section(recall_before: Path, recall_after: Path, harvest_before: Path, harvest_after: Path,
+                         timing_before: Path, timing_after: Path) -> str:
+    """The section "Simulated ripening: perception and harvest, before / after" from the reports the
+    other modes wrote (segmenter recall, `p2ag eval harvest` on tuning plants, build + render timing)."""
+    rb, ra = (json.loads(Path(p).read_text()) for p in (recall_before, recall_after))
+    lines = [machine_line() + " The 2 cores were shared with other jobs (load average 8-11): times are pessimistic.", "",
+             "*Before*: the uniform colour per class (commit 6382f2c); *after*: the ripening model. The same plant seeds "
+             "give the same geometry, lights and scenes in both; only the fruit's look, and with it some fruit's class, changed.", "",
+             f"Segmenter recall (`bench_sim_ripening.py --recall`: the shipped YOLACT at its runtime threshold, a labelled mask "
+             f"of >= 100 px found when a predicted mask overlaps it with IoU >= 0.5), on `p2ag simulate --plants 6 --seed 7800` "
+             f"(24 quarter-sphere views, camera effects on; not a harvest, training or tuning range):", "",
+             "| class (as labelled in each version) | before | after |", "|---|---|---|"]
+    for c in ("ripe", "half_ripe", "unripe", "rotten", "all"):
+        b, a = rb.get(c), ra.get(c)
+        cell = lambda x: f"{x['recall']:.3f} ({x['found']} / {x['labelled']})" if x else "-"  # noqa: E731
+        lines.append(f"| {c} | {cell(b)} | {cell(a)} |")
+    hb, ha = (json.loads(Path(p).read_text()) for p in (harvest_before, harvest_after))
+    lines += ["", "`p2ag eval harvest --plants 20 --seed 200 --depth ideal --no-baseline` on the tuning plants 200..219 "
+              "(the shipped pipeline: YOLACT and `ripeness_simcam_lr.npz` of each version, the pick gate 0.70 / 0.50):", "",
+              "| version | ripe reachable | success | attempts | wrong picks | wrong_pick_kinds | knocked off | map precision / recall | wall (s) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for name, rep in (("before", hb), ("after", ha)):
+        h = rep["harvest"]
+        lines.append(f"| {name} | {rep['ripe_reachable']} | {h['success_rate'] * 100:.0f} % ({h['picked_ripe_reachable']} / "
+                     f"{rep['ripe_reachable']}) | {h['attempts']} | {h['wrong_picks']} | {json.dumps(h.get('wrong_pick_kinds') or {})} | "
+                     f"{h['knocked_off']} | {rep['map']['precision']:.3f} / {rep['map']['recall']:.3f} | {rep['wall_s']:.0f} |")
+    tb, ta = (json.loads(Path(p).read_text()) for p in (timing_before, timing_after))
+    lines += ["", "One plant's build and one view (`bench_sim_ripening.py --timing-only --seed 7700`, medians over 3 plants, "
+              "run back to back on the same loaded machine):", "", "| step | before | after |", "|---|---|---|"]
+    for k, name in (("generate_plant_s", "generate_plant"), ("simworld_build_s", "SimWorld build (MjSpec + compile)"),
+                    ("render_s", "one 640x480 view (RGB + depth + ids)")):
+        lines.append(f"| {name} | {tb[k] * 1000:.0f} ms | {ta[k] * 1000:.0f} ms |")
+    return "\n".join(lines)
+
+
 def stage_colours():
     """One :class:`FruitColour` per USDA stage (the same draws; the maturity picked so the measured
     share sits in the middle of the stage's range), and the radii they are painted on."""
@@ -251,7 +286,16 @@ def main() -> int:
                     help="only: the shipped segmenter's recall on these simulated folders (p2ag simulate)")
     ap.add_argument("--timing-only", action="store_true",
                     help="only time one plant's build and render (runs on older checkouts too: compare before / after)")
+    ap.add_argument("--before-after", nargs=6, type=Path, default=None,
+                    metavar=("RECALL_BEFORE", "RECALL_AFTER", "HARVEST_BEFORE", "HARVEST_AFTER", "TIMING_BEFORE", "TIMING_AFTER"),
+                    help="only: write the section on perception and harvest before / after from these reports")
     args = ap.parse_args()
+    if args.before_after:
+        text = before_after_section(*args.before_after)
+        print(text)
+        if not args.no_write:
+            update_section("Simulated ripening: perception and harvest, before / after", text)
+        return 0
     if args.timing_only:
         print(json.dumps(timing(args.seed)))
         return 0

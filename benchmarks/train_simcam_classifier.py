@@ -19,8 +19,8 @@ docs/RESULTS.md (``--no-train`` evaluates the model already at ``--out``).
 Make the folders first (the seeds name the plants; evaluation plants are harvest seeds 0.., a
 different generator):
 
-    p2ag simulate --out runs/simcam_train_7200 --plants 80 --seed 7200 --radius 0.45 --no-camera-effects
-    p2ag simulate --out runs/simcam_val_9200 --plants 20 --seed 9200 --radius 0.45 --no-camera-effects
+    p2ag simulate --out runs/simcam_train_7200 --plants 40 --seed 7200 --radius 0.45 --no-camera-effects
+    p2ag simulate --out runs/simcam_val_9200 --plants 10 --seed 9200 --radius 0.45 --no-camera-effects
     p2ag simulate --out runs/simcam_test_9600 --plants 20 --seed 9600 --radius 0.45 --no-camera-effects
 """
 
