@@ -155,23 +155,55 @@ def before_after_section(recall_before: Path, recall_after: Path, harvest_before
         b, a = rb.get(c), ra.get(c)
         cell = lambda x: f"{x['recall']:.3f} ({x['found']} / {x['labelled']})" if x else "-"  # noqa: E731
         lines.append(f"| {c} | {cell(b)} | {cell(a)} |")
+    lines += ["", "By the class each fruit-view had before and has after (the same masks): ripe in both "
+              "{rr}; green in both {gg}; half-ripe before, green now {hg}; ripe before, half-ripe now {rh}. The drop is "
+              "mostly fruit that were orange and are green now (Laboro's balance has more green fruit), and the segmenter "
+              "finds green fruit less well; ripe fruit are found as before.".format(**_by_class(rb, ra, recall_before, recall_after))]
     hb, ha = (json.loads(Path(p).read_text()) for p in (harvest_before, harvest_after))
     lines += ["", "`p2ag eval harvest --plants 20 --seed 200 --depth ideal --no-baseline` on the tuning plants 200..219 "
               "(the shipped pipeline: YOLACT and `ripeness_simcam_lr.npz` of each version, the pick gate 0.70 / 0.50):", "",
-              "| version | ripe reachable | success | attempts | wrong picks | wrong_pick_kinds | knocked off | map precision / recall | wall (s) |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| version | fruit (ripe reachable) | success | attempts | wrong picks | wrong_pick_kinds | knocked off | "
+              "map precision / recall | losses (non-zero) | wall (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, rep in (("before", hb), ("after", ha)):
         h = rep["harvest"]
-        lines.append(f"| {name} | {rep['ripe_reachable']} | {h['success_rate'] * 100:.0f} % ({h['picked_ripe_reachable']} / "
-                     f"{rep['ripe_reachable']}) | {h['attempts']} | {h['wrong_picks']} | {json.dumps(h.get('wrong_pick_kinds') or {})} | "
-                     f"{h['knocked_off']} | {rep['map']['precision']:.3f} / {rep['map']['recall']:.3f} | {rep['wall_s']:.0f} |")
+        losses = ", ".join(f"{k} {v}" for k, v in (h.get("losses") or {}).items() if v)
+        lines.append(f"| {name} | {rep['fruits_gt']} ({rep['ripe_reachable']}) | {h['success_rate'] * 100:.0f} % "
+                     f"({h['picked_ripe_reachable']} / {rep['ripe_reachable']}) | {h['attempts']} | {h['wrong_picks']} | "
+                     f"{json.dumps(h.get('wrong_pick_kinds') or {})} | {h['knocked_off']} | {rep['map']['precision']:.3f} / "
+                     f"{rep['map']['recall']:.3f} | {losses} | {rep['wall_s']:.0f} |")
+    lines += ["", f"The same 20 plants carry {ha['ripe_reachable']} ripe reachable fruit now against {hb['ripe_reachable']} "
+              "(Laboro's class balance), so the rates rest on few fruit; the pick gate 0.70 / 0.50 was chosen with the previous "
+              "classifier and was not re-tuned here. Tuning plants only: the held-out plants 4000..4019 were not run."]
     tb, ta = (json.loads(Path(p).read_text()) for p in (timing_before, timing_after))
-    lines += ["", "One plant's build and one view (`bench_sim_ripening.py --timing-only --seed 7700`, medians over 3 plants, "
-              "run back to back on the same loaded machine):", "", "| step | before | after |", "|---|---|---|"]
+    lines += ["", "One plant's build and one view (`bench_sim_ripening.py --timing-only --seed 7700`, medians over 3 plants; "
+              "the two runs back to back, before first; two more interleaved pairs gave builds of 3.28 / 2.92 s and "
+              "2.83 / 2.87 s, so the build and the view are within the noise, and generate_plant pays about 10 ms per fruit "
+              "for measuring its coloured share):", "", "| step | before | after |", "|---|---|---|"]
     for k, name in (("generate_plant_s", "generate_plant"), ("simworld_build_s", "SimWorld build (MjSpec + compile)"),
                     ("render_s", "one 640x480 view (RGB + depth + ids)")):
         lines.append(f"| {name} | {tb[k] * 1000:.0f} ms | {ta[k] * 1000:.0f} ms |")
     return "\n".join(lines)
+
+
+def _by_class(rb: dict, ra: dict, recall_before: Path, recall_after: Path) -> dict[str, str]:
+    """Found before / after of the same fruit-views, grouped by (class before, class after); the
+    classes come from the folders named like the reports (runs/<folder>/ground_truth.json)."""
+    cls = []
+    for rep_path in (recall_before, recall_after):
+        folder = ROOT / "runs" / Path(rep_path).stem.removeprefix("recall_")
+        cls.append({f["id"]: f["class"] for f in json.loads((folder / "ground_truth.json").read_text())["fruits"]})
+    groups: dict[tuple[str, str], list[int]] = {}
+    for key, hit in rb["per_mask"].items():
+        fid = int(key.split(":")[1])
+        g = groups.setdefault((cls[0][fid], cls[1][fid]), [0, 0, 0])
+        g[0] += hit
+        g[1] += ra["per_mask"].get(key, 0)
+        g[2] += 1
+    cell = lambda k: "{} / {} before, {} / {} after".format(groups[k][0], groups[k][2], groups[k][1], groups[k][2]) \
+        if k in groups else "none"  # noqa: E731
+    return {"rr": cell(("ripe", "ripe")), "gg": cell(("unripe", "unripe")), "hg": cell(("half_ripe", "unripe")),
+            "rh": cell(("ripe", "half_ripe"))}
 
 
 def stage_colours():
@@ -325,7 +357,18 @@ def main() -> int:
             f"surface. Classes of those fruit: {stats['classes']}; USDA stages: {stats['usda']}.", "",
             "| class | fruit (Laboro / rendered) | hue | sat | val | hue sd within fruit | sat sd within fruit | val sd within fruit |",
             "|---|---|---|---|---|---|---|---|", *rows, "",
-            "Each cell is Laboro / rendered."]
+            "Each cell is Laboro / rendered. Notes:", "",
+            "- Fully and half ripened fruit match Laboro's medians within about 2 hue units and 15 levels of saturation "
+            "and value; the class is measured on the painted surface, not drawn, so the per-class figures follow from the "
+            "colour model and Laboro's cut of the coloured share.",
+            "- Green fruit are painted yellower and more saturated than Laboro's green on purpose (`p2ag.sim.ripening.GREEN_HSV`): "
+            "at Laboro's own green the shipped YOLACT, trained on photos and on the earlier uniform simulated fruit, found "
+            "0.57 of the green fruit-views of plants 7800..7805 against 0.68 now (section \"Simulated ripening: perception "
+            "and harvest, before / after\").",
+            "- The within-fruit spread is below the photos', most for saturation: the photos' spread comes mostly from "
+            "highlights, shading, camera noise and mask edges, and stronger skin mottling made the segmenter miss more green "
+            "fruit (0.37 found at about 4 times the mottling); the half-ripe fruit's hue spread (two colours on one fruit) "
+            "is the one figure that is larger than Laboro's."]
     if tim:
         body += ["", f"One plant (median of 3, seeds of `--seed`): generate_plant {tim['generate_plant_s'] * 1000:.0f} ms, "
                      f"SimWorld build {tim['simworld_build_s'] * 1000:.0f} ms, one 640x480 view (RGB + depth + ids) "

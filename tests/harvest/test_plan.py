@@ -12,6 +12,7 @@ import pytest  # noqa: E402
 
 from p2ag.cli import main  # noqa: E402
 from p2ag.harvest.replay import ReplayRobot  # noqa: E402
+from p2ag.models import MODELS_DIR  # noqa: E402
 from p2ag.sim.robot import sim_grasp_config  # noqa: E402
 
 
@@ -21,7 +22,8 @@ def recorded(tmp_path_factory):
     from p2ag.sim.dataset import write_dataset
 
     out = tmp_path_factory.mktemp("plan") / "plant0"
-    write_dataset(out, plants=1, seed=0, progress=False)  # plant with a ripe reachable fruit (asserted below)
+    # a plant with ripe reachable fruit (asserted below); since fruit ripen (p2ag.sim.ripening) seed 0's plant has none
+    write_dataset(out, plants=1, seed=8, progress=False)
     return out
 
 
@@ -36,7 +38,8 @@ def run(argv):
 
 def test_plan_maps_the_plant_and_picks_a_ripe_fruit(recorded, tmp_path, capsys):
     out = tmp_path / "out"
-    assert run(["plan", "--frames", str(recorded), "--out", str(out)]) == 0
+    # simulated frames: the classifier calibrated for the simulated camera (README, "Map, decision and harvest in simulation")
+    assert run(["plan", "--frames", str(recorded), "--out", str(out), "--classifier", str(MODELS_DIR / "ripeness_simcam_lr.npz")]) == 0
     names = ["p000_centre", "p000_left", "p000_right", "p000_top"]
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [f"{n}.json" for n in names] + [f"{n}_overlay.png" for n in names] + ["figure5.png", "map.json", "map.png", "plan.json", "run.json"])

@@ -177,3 +177,14 @@ def test_cli_names_the_fix_when_gl_fails(tmp_path):
     assert "MUJOCO_GL=egl" in r.stderr and "libosmesa6" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists() and not list(tmp_path.glob(".*"))
+
+
+def test_ground_truth_carries_each_fruits_ripening(sim_folder):
+    from p2ag.sim.ripening import USDA_STAGES, laboro_class, usda_stage
+
+    gt = json.loads((sim_folder / "ground_truth.json").read_text())
+    assert gt["fruits"]
+    for f in gt["fruits"]:
+        assert 0.0 <= f["maturity"] <= 1.0 and 0.0 <= f["coloured_share"] <= 1.0
+        assert f["usda_stage"] in USDA_STAGES and f["usda_stage"] == usda_stage(f["coloured_share"])
+        assert f["class"] == "rotten" or f["class"] == laboro_class(f["coloured_share"])

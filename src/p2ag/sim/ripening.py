@@ -45,7 +45,12 @@ _USDA_UPPER = (0.0, 0.10, 0.30, 0.60, 0.90)
 NO_COLOUR_SHARE = 0.005
 
 # Albedo colours (OpenCV HSV: H in [0, 180), S, V in [0, 255]); calibrated so that rendered fruit
-# measure like the Laboro fruit (benchmarks/bench_sim_ripening.py; docs/RESULTS.md "Simulated ripening").
+# measure like the Laboro fruit (benchmarks/bench_sim_ripening.py; docs/RESULTS.md "Simulated ripening"),
+# except the green: at Laboro's own green (hue 38, saturation 165) the shipped YOLACT (partly trained on
+# the earlier uniform simulated fruit) found 0.57 of the green fruit-views of plants 7800..7805 (0.77 of
+# those green under the uniform colours), so it is painted a little yellower and more saturated (0.68).
+# The skin's mottling is kept faint: at about 4 times this amplitude (nearer the photos' within-fruit
+# spread, which comes mostly from highlights and shading) the same segmenter found only 0.37.
 # Per fruit the hue, saturation and value of every colour are shifted by the fruit's own draws.
 RED_HSV = (4.5, 198.0, 178.0)  # the blossom end of a fully ripe fruit
 BREAK_HSV = (15.0, 185.0, 200.0)  # colour just behind the front (tannish yellow-orange to pink)
