@@ -20,7 +20,8 @@ def recorded(tmp_path_factory):
     from p2ag.sim.dataset import write_dataset
 
     out = tmp_path_factory.mktemp("plan") / "plant0"
-    write_dataset(out, plants=1, seed=0, progress=False)  # plant with a ripe reachable fruit (asserted below)
+    # a plant with ripe reachable fruit (asserted below); since fruit ripen (p2ag.sim.ripening) seed 0's plant has none
+    write_dataset(out, plants=1, seed=8, progress=False)
     return out
 
 
