@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -44,6 +45,8 @@ def main() -> int:
     ap.add_argument("--plants", type=int, default=20)
     ap.add_argument("--depth", nargs="+", default=["ideal", "stereo"])
     ap.add_argument("--report", nargs="*", default=[], help="LABEL:SET=FILE: tabulate this eval-harvest report")
+    ap.add_argument("--section", help="write the table (no notes) into this section of docs/RESULTS.md instead")
+    ap.add_argument("--note", action="append", default=[], help="with --section: a note under the table (repeatable)")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     reports = []
@@ -72,6 +75,12 @@ def main() -> int:
              "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) |",
              "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|"]
     lines += [row(label, plants, rep) for label, plants, rep in reports]
+    if args.section:
+        lines[0] = machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written."
+        lines += ["", *[f"- {n}" for n in args.note]] if args.note else []
+        update_section(args.section, "\n".join(lines))
+        print(f"updated docs/RESULTS.md: {args.section}")
+        return 0
     lines += ["", "Notes:", "",
               "- *before (c1edf3b)*: the code before issue 19's changes. On the held-out plants 4000..4019 the same code's "
               "figures are the rows *now* of the section \"Harvest: where the ripe fruit went\" (ideal 73 % (35 / 48), "
