@@ -76,6 +76,16 @@ def main() -> int:
              "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|"]
     lines += [row(label, plants, rep) for label, plants, rep in reports]
     if args.section:
+        # the direct baseline (one look from the centre, nearest fruit labelled ripe) of reports that ran it
+        for label, plants, rep in reports:
+            b = rep.get("baseline_direct")
+            if b:
+                kinds = b.get("wrong_pick_kinds") or {}
+                wrong = f"{b['wrong_picks']}" + (f" ({', '.join(f'{v} {k}' for k, v in kinds.items())})" if kinds else "")
+                lines.append(f"| {label}: direct baseline | {plants} {rep['seed']}..{rep['seed'] + rep['plants'] - 1} | {rep['depth']} | "
+                             f"{pct(b['success_rate'])} ({b['picked_ripe_reachable']} / {rep['ripe_reachable']}) | {b['attempts']} | "
+                             f"{wrong} | {b['knocked_off']} | - | " + " | ".join(str((b.get('losses') or {}).get(k, '-'))
+                                                                               for k in LOSS_REASONS) + " | - |")
         lines[0] = machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written."
         lines += ["", *[f"- {n}" for n in args.note]] if args.note else []
         update_section(args.section, "\n".join(lines))
