@@ -540,10 +540,8 @@ def _terminate(signum: int, frame: object) -> None:
 #: other parameter ``name`` is ``--name`` with hyphens. Domain errors name parameters
 #: (:class:`p2ag.errors.InputError` ``option`` / ``mentions``), and :func:`flag` spells them here.
 FLAGS = {
-    "max_dt_s": "--max-dt", "duration_s": "--duration", "frames_dir": "--frames", "out_dir": "--out", "fov_deg": "--fov",
-    "rerun_path": "--rerun", "model_path": "--model", "classifier_path": "--classifier", "align": "--realsense-align",
-    "serial": "--realsense", "file": "--realsense-file", "feature_set": "--features", "kind": "--model",
-    "strength": "--calibrate-strength", "threshold": "--pick-threshold", "train_specs": "--train",
+    "max_dt_s": "--max-dt", "duration_s": "--duration", "out_dir": "--out", "fov_deg": "--fov", "rerun_path": "--rerun",
+    "align": "--realsense-align",
 }
 
 

@@ -50,25 +50,22 @@ def time_cycles(plants: int, repeats: int, seed: int, depth_mode: str, threads: 
             live = observe_source(robot, pipe, source, seed=s)
             frames = []
             for c in live.captures:
-                fr = c.frame
-                fr.name = c.name
-                frames.append(fr)
-            vps = ReplayRobot(frames, robot.grasp_config).viewpoints()
+                c.frame.name = c.name
+                frames.append(c.frame)
             n_views.append(len(frames))
             planning_per_look.append(live.planning_cpu_s)
             if live.planned_views:
                 planning_cpu.append(live.planning_cpu_s / live.planned_views)
-            # the close-up of the confirming look at the first decision's target, rendered once too
+            # the close-up of the confirming look at the live look's first decision, rendered once too
             vpos = {v.name: v.eye_base_m for v in source.viewpoints}  # the poses the decision approaches from
-            first = decide(observe_views(ReplayRobot(frames, robot.grasp_config), pipe, vps).semantic_map.fruits(), model,
-                           GraspPlanner(robot.grasp_config), vpos)
+            first = decide(live.semantic_map.fruits(), model, GraspPlanner(robot.grasp_config), vpos)
             if first.plan.pick:
                 robot.move_camera(confirmer.camera_pose(first.plan))
                 fr = robot.capture()
                 fr.name = "confirm"
                 frames.append(fr)
             replay = ReplayRobot(frames, robot.grasp_config, source=f"plant {s}")
-            saved.append((replay, vpos, len(vps)))
+            saved.append((replay, vpos, n_views[-1]))
     planner = GraspPlanner(saved[0][0].grasp_config)
     stages: dict[str, list[float]] = {k: [] for k in ("segmentation", "classification", "measurement", "fusion", "decision",
                                                       "confirming_look")}
