@@ -12,6 +12,8 @@ batch 1, median of ``--repeats``), ``segment()`` of a 1024x768 photo at the mode
 (29 photos, the only tuning data): class-agnostic mask AP50 / AP and AP50 under each fixed
 illuminant (``bench_seg_robustness.score_under_illuminants``, the same scoring as
 ``p2ag eval segmentation --split val``), and ripeness mask AP / AP50 with the shipped classifier.
+Box AP50 on the eight photos of ``tomato-plant-factory-calib`` (micro tomatoes under purple LED light,
+boxes only; no segmenter was trained or tuned on them) stands in for the plant-factory light.
 ``--int8 NAME`` adds NAME's int8 static quantization (``p2ag.segmentation.yolact.quantize``,
 QDQ, calibrated on 32 training photos: 16 of the Laboro train split, 16 of extra-640) as a row.
 Speeds at another size than a model's own are of the same network with random weights (speed
@@ -37,6 +39,21 @@ OUT = ROOT / "out"
 CACHE = OUT / "bench_seg_backbones.json"
 SECTION = "Segmentation backbones (YOLACT)"
 LABORO = SHARED / "laboro-tomato"
+PLANT_FACTORY = SHARED / "tomato-plant-factory-calib"
+
+
+def plant_factory(path: Path, threads: int) -> dict | None:
+    """Class-agnostic box AP of a model on the eight plant-factory photos (None when they are absent)."""
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    if not (PLANT_FACTORY / "annotations.json").exists():
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        rep = evaluate_segmentation(PLANT_FACTORY / "images", PLANT_FACTORY / "annotations.json", Path(tmp) / "r.json",
+                                    model=path, threads=threads, progress=False)
+    a = rep["agnostic"]
+    print(f"  {path.name} plant factory: box AP50 {a['box_ap50']:.3f}", flush=True)
+    return {"images": rep["images"], "instances": rep["instances"], "box_ap50": a["box_ap50"], "box_ap": a["box_ap"]}
 
 
 def describe(path: Path) -> dict:
@@ -130,10 +147,12 @@ def render(cache: dict) -> str:
              "the fixed illuminants of `p2ag.colour.ILLUMINANTS` as in `bench_seg_robustness.py`; ripeness mask AP with the "
              f"shipped classifier. Forward: onnxruntime, {sp.get('threads', '?')} threads, batch 1, median of "
              f"{sp.get('repeats', '?')} round-robin runs, all networks in the same run; `segment()` of a 1024x768 photo at "
-             "the model's own score threshold (median of 10 val photos resized to 1024x768)."]
+             "the model's own score threshold (median of 10 val photos resized to 1024x768). Plant factory: class-agnostic "
+             "box AP50 on the 8 photos of `tomato-plant-factory-calib` (purple LED light, 167 boxes; no segmenter was "
+             "trained or tuned on them)."]
     head = (f"| backbone | initial weights | params M | MB | forward ms {size} px | forward ms own size | segment() ms "
             f"1024x768 | mask AP50 | mask AP | " + " | ".join(f"AP50 {k}" for k in ills)
-            + " | ripeness mask AP / AP50 | training min |\n|" + "---|" * (12 + len(ills)))
+            + " | ripeness mask AP / AP50 | plant factory box AP50 | training min |\n|" + "---|" * (13 + len(ills)))
     for name, m in models.items():
         d, row = m["describe"], sp.get("rows", {}).get(name, {})
         rip = m.get("ripeness") or {}
@@ -143,7 +162,8 @@ def render(cache: dict) -> str:
                  f"{row.get('ms_fixed', '-')} | {row.get('ms_own', '-')} | {row.get('ms_segment_1024x768', '-')} | "
                  f"{fmt(m['per_illuminant']['none']['mask_ap50'])} | {fmt(m['per_illuminant']['none']['mask_ap'])} | "
                  + " | ".join(fmt(m["per_illuminant"][k]["mask_ap50"]) for k in ills)
-                 + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {m.get('minutes', '-')} |")
+                 + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {fmt((m.get('plant_factory') or {}).get('box_ap50'))}"
+                 f" | {m.get('minutes', '-')} |")
     lines.append(head)
     lines += notes_and_decision(cache)
     return "\n\n".join(lines)
@@ -182,6 +202,9 @@ def main() -> None:
                 print(f"scoring {name} ({path})", flush=True)
                 done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
                               **score_under_illuminants(path, args.threads)}
+                CACHE.write_text(json.dumps(cache, indent=2))
+            if not args.no_score and "plant_factory" not in done[name]:
+                done[name]["plant_factory"] = plant_factory(path, args.threads)
                 CACHE.write_text(json.dumps(cache, indent=2))
         for opt, key in ((args.minutes, "minutes"), (args.notes, "notes")):
             for spec in opt:

@@ -347,6 +347,7 @@ def train_segmenter(
     workers: int = typer.Option(1, "--workers", min=0, help="Data-loading worker processes (0: load in the training process, one core in all with --threads 1)."),
     warmup: int = typer.Option(300, "--warmup", min=0, help="Iterations of linear learning-rate warm-up."),
     freeze_blocks: int = typer.Option(-1, "--freeze-blocks", min=-1, max=16, help="efficientnet-lite0: keep the stem and this many blocks as they are (-1: 3 with --pretrained, the stride-2 and -4 part; else 0)."),
+    frozen_bn: bool = typer.Option(False, "--frozen-bn", help="efficientnet-lite0: every backbone BatchNorm keeps its ImageNet statistics (eval mode; scale and shift still train), for small batches."),
 ) -> None:
     """Train the YOLACT segmenter (CPU here; CUDA when a GPU is present)."""
     _require("train", "p2ag train segmenter")
@@ -355,7 +356,7 @@ def train_segmenter(
     run_train_segmenter(train, val, backbone=backbone, pretrained=pretrained, size=size, out=out, resume=resume, init=init, classes=classes, iters=iters,
                   minutes=minutes, batch=batch, lr=lr, seed=seed, threads=threads, eval_minutes=eval_minutes,
                   checkpoint_minutes=checkpoint_minutes, colour_aug=colour_aug, scale_aug=scale_aug, copy_paste=copy_paste,
-                  workers=workers, warmup=warmup, freeze_blocks=freeze_blocks)
+                  workers=workers, warmup=warmup, freeze_blocks=freeze_blocks, frozen_bn=frozen_bn)
 
 
 

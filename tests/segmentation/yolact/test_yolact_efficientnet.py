@@ -74,6 +74,22 @@ def test_frozen_blocks_get_no_gradient_and_keep_their_batchnorm_statistics():
     assert not frozen_bn.training
 
 
+def test_frozen_batchnorm_keeps_every_statistic_but_trains_scale_and_shift():
+    model = _model().train()
+    model.backbone.freeze_batchnorm()
+    bns = [m for m in model.backbone.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    assert bns and not any(m.training for m in bns)
+    assert model.fpn.training  # only the backbone's BatchNorms
+    before = [m.running_var.clone() for m in bns]
+    out = model(torch.rand(2, 3, 128, 128) * 255)
+    out["proto"].mean().backward()
+    assert all(torch.equal(m.running_var, b) for m, b in zip(bns, before))
+    assert model.backbone._blocks[5]._bn1.weight.grad is not None
+    model.eval()
+    model.train()
+    assert not any(m.training for m in bns)
+
+
 def test_export_carries_the_trained_weights_and_runs_without_torch(tmp_path):
     import onnxruntime as ort
 

@@ -146,6 +146,7 @@ class EfficientNetLite(nn.Module):
         self.taps = taps
         self.out_channels = [stages[i][4] for i in (2, 4, 6)]
         self.frozen = 0
+        self.frozen_bn = False
 
     def freeze(self, blocks: int) -> None:
         """Train nothing of the stem and the first ``blocks`` blocks (their BatchNorms stay in eval
@@ -156,6 +157,12 @@ class EfficientNetLite(nn.Module):
                 p.requires_grad_(False)
         self.train(self.training)
 
+    def freeze_batchnorm(self) -> None:
+        """Keep every BatchNorm's ImageNet statistics (eval mode; scale and shift still train), as
+        detectors fine-tuned from ImageNet do when a batch is too small to measure them anew."""
+        self.frozen_bn = True
+        self.train(self.training)
+
     def _frozen_modules(self) -> list[nn.Module]:
         return [self._conv_stem, self._bn0, *self._blocks[:self.frozen]] if self.frozen > 0 else []
 
@@ -163,6 +170,10 @@ class EfficientNetLite(nn.Module):
         super().train(mode)
         for m in self._frozen_modules():
             m.eval()
+        if self.frozen_bn:
+            for m in self.modules():
+                if isinstance(m, nn.BatchNorm2d):
+                    m.eval()
         return self
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:

@@ -47,6 +47,7 @@ class TrainOptions:
     repeat: list[int] | None = None  # how many times each train spec is repeated per epoch
     augment: AugmentOptions = BASIC_AUGMENT
     freeze_blocks: int = -1  # efficientnet: freeze the stem and this many blocks (-1: 3 with --pretrained, else 0)
+    frozen_bn: bool = False  # efficientnet: every backbone BatchNorm keeps its statistics (eval mode)
     calibration_images: int = 32  # --init from ONNX: images to measure the BatchNorm statistics on
 
 
@@ -217,6 +218,11 @@ def train(opt: TrainOptions) -> Path:
         else:
             freeze = opt.freeze_blocks if opt.freeze_blocks >= 0 else (3 if opt.pretrained else 0)
         state["frozen"] = freeze
+        frozen_bn = bool(state.get("frozen_bn", False)) if state["iter"] else opt.frozen_bn
+        state["frozen_bn"] = frozen_bn
+        if frozen_bn:
+            model.backbone.freeze_batchnorm()
+            console.log("backbone BatchNorm statistics frozen (eval mode; scale and shift train)")
         if freeze:
             model.backbone.freeze(freeze)
             optim = _rebuild_optimiser(optim, model, opt, last_path if opt.resume and last_path.exists() else None, device)
