@@ -46,7 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from p2ag import LABELS  # noqa: E402
 from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
-from p2ag.colour import ILLUMINANTS, WHITE_BALANCES, apply_illuminant  # noqa: E402
+from p2ag.colour import ESTIMATORS, ILLUMINANTS, WHITE_BALANCES, apply_illuminant  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 RUNS = ROOT / "runs"
@@ -142,7 +142,7 @@ def canonical() -> None:
 
     src = _src("laboro-tomato/train")
     ds = CocoDataset.load(src.annotations)
-    est: dict[str, list[np.ndarray]] = {m: [] for m in WHITE_BALANCES[1:]}
+    est: dict[str, list[np.ndarray]] = {m: [] for m in ESTIMATORS}
     for im in ds.images:
         if laboro_split(im.file_name) != "train":
             continue

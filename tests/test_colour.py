@@ -60,7 +60,7 @@ def test_white_balance_edge_cases():
 
     img, fruit = _scene(1)
     assert white_balance(img, "none") is img
-    assert set(CANONICAL_LIGHT) == set(WHITE_BALANCES) - {"none"}
+    assert set(CANONICAL_LIGHT) == set(WHITE_BALANCES) - {"none", "shades_of_grey_leaf"}
     # all pixels excluded: too few to estimate, the image comes back unchanged
     assert estimate_light(img, "grey_world", np.ones(img.shape[:2], bool)) is None
     assert np.array_equal(white_balance(img, "grey_world", np.ones(img.shape[:2], bool)), img)
@@ -112,3 +112,54 @@ def test_narrow_band_share_leaves_the_default_draws_alone():
     assert led.mix is not None and led.name == "narrow_band_led"
     c = narrow_band_led(np.random.default_rng(1))
     assert c == narrow_band_led(np.random.default_rng(1)) and 0.05 <= c.mix[1][1] <= 0.30
+
+
+def _purple_scene(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The leafy scene of :func:`_scene`, its leaves reading blue-purple as under a narrow-band grow light
+    (blue well above green; the bright top band stays near white)."""
+    img, fruit = _scene(seed)
+    leaves = np.ones(img.shape[:2], bool)
+    leaves[:20] = False
+    leaves &= ~fruit
+    img[leaves] = np.clip(img[leaves].astype(int) * np.array([1.1, 0.8, 2.0]), 0, 249).astype(np.uint8)
+    return img, fruit
+
+
+def test_shades_of_grey_leaf_is_shades_of_grey_under_broadband_light():
+    from p2ag.colour import CANONICAL_LIGHT, estimate_light, purple_weight, white_balance
+
+    img, fruit = _scene(2)
+    for name in ("none", "warm_3000k", "green_canopy", "dim"):
+        cast = apply_illuminant(img, ILLUMINANTS[name])
+        assert purple_weight(estimate_light(cast, "leaf", fruit)) == 0.0, name
+        assert np.array_equal(white_balance(cast, "shades_of_grey_leaf", fruit), white_balance(cast, "shades_of_grey", fruit))
+    assert purple_weight(None) == 0.0
+    assert purple_weight(np.asarray(CANONICAL_LIGHT["leaf"])) == 0.0
+
+
+def test_shades_of_grey_leaf_turns_to_the_leaf_balance_under_purple_foliage():
+    from p2ag.colour import PURPLE_FOLIAGE, balance_gains, estimate_light, purple_weight, white_balance
+
+    img, fruit = _purple_scene()
+    leaf = estimate_light(img, "leaf", fruit)
+    assert np.log(leaf[2] / leaf[1]) > PURPLE_FOLIAGE[1]  # the scene's foliage reads purple
+    assert purple_weight(leaf) == 1.0
+    assert np.allclose(balance_gains(img, "shades_of_grey_leaf", fruit), balance_gains(img, "leaf", fruit))
+    assert np.array_equal(white_balance(img, "shades_of_grey_leaf", fruit), white_balance(img, "leaf", fruit))
+    # balanced, the leaves read green again (blue below green), which shades_of_grey alone does not give
+    for method, green in (("shades_of_grey_leaf", True), ("shades_of_grey", False)):
+        out = white_balance(img, method, fruit)
+        est = estimate_light(out, "leaf", fruit)
+        assert (np.log(est[2] / est[1]) < -0.3) == green, method
+
+
+def test_purple_weight_ramps_between_its_bounds():
+    from p2ag.colour import PURPLE_FOLIAGE, balance_gains, purple_weight
+
+    lo, hi = PURPLE_FOLIAGE
+    mid = (lo + hi) / 2
+    assert purple_weight(np.array([0.2, 0.2, 0.2 * np.exp(mid)])) == pytest.approx(0.5)
+    assert purple_weight(np.array([0.2, 0.2, 0.2 * np.exp(lo - 0.01)])) == 0.0
+    assert purple_weight(np.array([0.2, 0.2, 0.2 * np.exp(hi + 0.5)])) == 1.0
+    img, fruit = _scene()
+    assert balance_gains(img, "shades_of_grey_leaf", np.ones(img.shape[:2], bool)) is None  # nothing to estimate from

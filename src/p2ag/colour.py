@@ -184,13 +184,28 @@ def random_illuminant(rng: np.random.Generator, led_share: float = 0.3, narrow_b
 #   mean and the maximum;
 # - ``white_patch``: the mean of the brightest 2 % of them (clipped pixels left out);
 # - ``leaf``: the median of the non-fruit pixels of middle brightness (the foliage that fills most
-#   of a greenhouse photo): colour relative to the leaves' colour.
+#   of a greenhouse photo): colour relative to the leaves' colour;
+# - ``shades_of_grey_leaf``: ``shades_of_grey``, turning into ``leaf`` where the foliage itself reads
+#   purple (robust to a red + blue LED grow light).  Under any broadband light leaves reflect less blue
+#   than green: the ``leaf`` estimate of the untouched photo has log(B/G) below 0 on every Laboro and
+#   OK/NG photo (at most -0.02; Laboro's median -0.9).  Under a narrow-band grow light the foliage
+#   reads blue-purple (log(B/G) up to +1.1 on the eight LED photos), a per-channel balance on the
+#   brightest pixels (``shades_of_grey``) leaves the green fruit lavender, and the foliage is the
+#   better reference.  The correction is ``shades_of_grey``'s gains times
+#   ``(leaf's / shades_of_grey's) ** w`` in linear RGB, ``w`` rising from 0 to 1 as the foliage's
+#   log(B/G) goes from :data:`PURPLE_FOLIAGE` ``[0]`` to ``[1]`` (:func:`purple_weight`): below it the
+#   photo is balanced exactly as by ``shades_of_grey``.
 #
 # Pixels are sampled on a grid (every 4th row and column); those too dark (linear luminance
 # < 0.004) or clipped (a channel >= 250) are left out.  With fewer than 64 pixels left the image
 # is returned unchanged.
 
-WHITE_BALANCES = ("none", "grey_world", "shades_of_grey", "white_patch", "leaf")
+WHITE_BALANCES = ("none", "grey_world", "shades_of_grey", "white_patch", "leaf", "shades_of_grey_leaf")
+ESTIMATORS = ("grey_world", "shades_of_grey", "white_patch", "leaf")
+"""The light estimators of :func:`estimate_light` (``shades_of_grey_leaf`` combines two of them)."""
+PURPLE_FOLIAGE = (0.0, 0.25)
+"""log(B/G) of the untouched photo's foliage (the ``leaf`` estimate) where ``shades_of_grey_leaf`` starts
+turning from ``shades_of_grey`` to ``leaf``, and where it is all ``leaf``."""
 GRID_STRIDE = 4  # the light is estimated from every 4th row and column
 _MIN_PIXELS = 64
 
@@ -224,8 +239,8 @@ def estimate_light(rgb: np.ndarray, method: str, exclude: np.ndarray | None = No
     """The scene light (linear RGB, 3 numbers) as ``method`` estimates it from the pixels of ``rgb``
     outside ``exclude`` (bool (H, W), e.g. the fruit, or the same on the sampling grid only:
     ``rgb[::GRID_STRIDE, ::GRID_STRIDE]``'s shape, cheaper to build); None when too few pixels are usable."""
-    if method not in WHITE_BALANCES or method == "none":
-        raise ValueError(f"unknown white balance {method!r}; known: {', '.join(WHITE_BALANCES[1:])}")
+    if method not in ESTIMATORS:
+        raise ValueError(f"unknown light estimator {method!r}; known: {', '.join(ESTIMATORS)}")
     px = _sample(np.asarray(rgb), exclude)
     if px.shape[0] < _MIN_PIXELS:
         return None
@@ -263,7 +278,34 @@ def white_balance(rgb: np.ndarray, method: str, exclude: np.ndarray | None = Non
         raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
     if method == "none":
         return rgb
+    gains = balance_gains(rgb, method, exclude)
+    return rgb if gains is None else apply_gains(rgb, gains)
+
+
+def purple_weight(foliage: np.ndarray | None) -> float:
+    """How far ``shades_of_grey_leaf`` goes towards the ``leaf`` balance (0..1) for a photo whose
+    untouched foliage (the ``leaf`` estimate, linear RGB) is ``foliage``: 0 while its log(B/G) is at most
+    :data:`PURPLE_FOLIAGE` ``[0]``, 1 from ``[1]`` on, linear between (0 without an estimate)."""
+    if foliage is None:
+        return 0.0
+    bg = float(np.log(foliage[2] / foliage[1]))
+    lo, hi = PURPLE_FOLIAGE
+    return float(np.clip((bg - lo) / (hi - lo), 0.0, 1.0))
+
+
+def balance_gains(rgb: np.ndarray, method: str, exclude: np.ndarray | None = None) -> np.ndarray | None:
+    """The per-channel linear gains (3,) with which ``method`` (of :data:`WHITE_BALANCES` but ``none``)
+    corrects ``rgb``, the light estimated outside ``exclude``; None where too few pixels are usable."""
+    if method == "shades_of_grey_leaf":
+        sog = estimate_light(rgb, "shades_of_grey", exclude)
+        if sog is None:
+            return None
+        g_sog = np.asarray(CANONICAL_LIGHT["shades_of_grey"]) / sog
+        leaf = estimate_light(rgb, "leaf", exclude)
+        w = purple_weight(leaf)
+        if w == 0.0:
+            return g_sog
+        g_leaf = np.asarray(CANONICAL_LIGHT["leaf"]) / leaf
+        return g_sog * (g_leaf / g_sog) ** w
     est = estimate_light(rgb, method, exclude)
-    if est is None:
-        return rgb
-    return apply_gains(rgb, np.asarray(CANONICAL_LIGHT[method]) / est)
+    return None if est is None else np.asarray(CANONICAL_LIGHT[method]) / est
