@@ -97,8 +97,10 @@ GROWER = (_src(CALIB), "all", False)
 def _cache_path(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str, copies: int,
                 extracted: str = ALL) -> Path:
     src, split, ok_ng = spec
+    from p2ag.colour import PURPLE_FOLIAGE
+
     key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies]
-                     + ([] if extracted == ALL else [extracted]))
+                     + ([] if extracted == ALL else [extracted]) + (list(PURPLE_FOLIAGE) if white_balance == "shades_of_grey_leaf" else []))
     tag = "" if extracted == ALL else f"{extracted}__"
     return CACHE / f"{name}__{tag}{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
 
@@ -271,14 +273,21 @@ def parse_recipe(text: str) -> tuple[str, str, int, float | None]:
     return parts[0], parts[1], int(parts[2]), float(parts[3]) if len(parts) == 4 else None
 
 
+_FITS: dict[tuple, tuple] = {}
+
+
 def fit(kind: str, white_balance: str, copies: int, cached_copies: int, feature_set: str, clip: float | None = None):  # noqa: ANN201
+    """The model of one recipe, trained on the training crops (a fit is deterministic: each recipe is fitted once per run)."""
     from p2ag.classification.train import fit_classifier
 
-    X, y, damage = training(white_balance, copies, cached_copies, feature_set)
-    meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
-            "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
-    return fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance,
-                          clip_quantile=clip), len(y)
+    key = (kind, white_balance, copies, cached_copies, feature_set, clip)
+    if key not in _FITS:
+        X, y, damage = training(white_balance, copies, cached_copies, feature_set)
+        meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
+                "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
+        _FITS[key] = (fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance,
+                                     clip_quantile=clip), len(y))
+    return _FITS[key]
 
 
 def compare(recipes: list[tuple[str, str, int, float | None]], cached_copies: int, kinds: list[str]) -> list[dict]:
@@ -321,36 +330,99 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
     t = time.process_time()
     st_all, scores = choose_strength(base, X, y, photos)
     calibrate(base, X, y, strength=st_all)
-    return {**grower_scores(y, pred), "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
+    bad = (y == UNRIPE) & np.isin(pred, [RIPE, HALF])
+    return {**grower_scores(y, pred), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
+            "red_called_green_per_photo": {str(p): int(((y == RIPE) & (pred == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
+            "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
             "nested_cv_cpu_s": round(cpu, 1), "one_calibration_cpu_s": round(time.process_time() - t, 1)}
+
+
+def feature_names(feature_set: str) -> list[str]:
+    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture or colour_foliage_texture)."""
+    from p2ag.classification.features import AB_BINS, BG_BINS, HUE_BINS, QUANTILES, RG_BINS, SAT_BINS, VAL_BINS
+
+    colour = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
+              + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
+              + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
+              + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
+    foliage = (["log(R/G) - foliage's, mean", "log(B/G) - foliage's, mean"]
+               + [f"{c} - foliage's, q{int(q * 100)}" for c in ("log(R/G)", "log(B/G)") for q in QUANTILES]
+               + [f"relative log ratios, cell ({i}, {j}) of {RG_BINS}x{BG_BINS}" for i in range(RG_BINS) for j in range(BG_BINS)])
+    texture = [f"texture {i}" for i in range(TEXTURE_DIM)]
+    if feature_set == "colour_foliage_texture":
+        return colour + foliage + texture
+    if feature_set == "colour_chroma_texture":
+        return colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
+    every = colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
+    return [every[i] for i in columns(feature_set)]
 
 
 def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
     """Why green fruit of the eight photos come out red under ``clf``: the features that push the green
     crops it calls ripe or half-ripe towards those classes most (weight difference times the
-    standardised feature's distance from the Laboro val green crops' mean), with their z-scores."""
-    from p2ag.classification.features import AB_BINS, HUE_BINS, QUANTILES, SAT_BINS, VAL_BINS
-
-    names = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
-             + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
-             + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
-             + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
-    cols = columns(feature_set)
-    g = crops("grower", GROWER, white_balance)
-    v = crops("laboro_val", VAL["laboro_val"], white_balance)
-    X = g.features[ALL][:, cols]
+    standardised feature's distance from the Laboro val green crops' mean), with their z-scores, and
+    those crops per photo."""
+    names = feature_names(feature_set)
+    ex = source_set(feature_set)
+    g = crops("grower", GROWER, white_balance, extracted=ex)
+    v = crops("laboro_val", VAL["laboro_val"], white_balance, extracted=ex)
+    X = matrix(g, feature_set)
     pred = clf.predict_proba_features(X).argmax(1)
     bad = (g.y == UNRIPE) & np.isin(pred, [RIPE, HALF])
     z = clf.standardise(X)
-    zv = clf.standardise(v.features[ALL][:, cols])[v.y == UNRIPE].mean(0)
+    zv = clf.standardise(matrix(v, feature_set))[v.y == UNRIPE].mean(0)
     k = clf.classes.tolist()
     W = clf.params["coef"]
     push = (z[bad].mean(0) - zv) * (np.maximum(W[k.index(RIPE)], W[k.index(HALF)]) - W[k.index(UNRIPE)])
     top = np.argsort(-push)[:6]
-    label = lambda i: names[i] if i < len(names) else f"texture {i - len(names)}"  # noqa: E731
-    return {"green_called_red": int(bad.sum()), "green": int((g.y == UNRIPE).sum()), "push_total": round(float(push.sum()), 1),
-            "top": [{"feature": label(int(i)), "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
+    photos = np.array(g.groups)
+    return {"name": clf.name, "green_called_red": int(bad.sum()), "green": int((g.y == UNRIPE).sum()), "push_total": round(float(push.sum()), 1),
+            "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
+            "green_per_photo": {str(p): int(((g.y == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
+            "top": [{"feature": names[int(i)], "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
                      "z_laboro_green": round(float(zv[i]), 2)} for i in top]}
+
+
+def foliage_gate() -> dict:
+    """Per data set, the untouched photos' foliage (the ``leaf`` estimate outside the fruit) as log(B/G),
+    and the weight :func:`p2ag.colour.purple_weight` gives it (``shades_of_grey_leaf``: 0 = exactly
+    ``shades_of_grey``): maximum and the photos with a weight above 0; the eight photos one by one."""
+    from p2ag.classification.features import fruit_region
+    from p2ag.colour import GRID_STRIDE, PURPLE_FOLIAGE, estimate_light, purple_weight
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.classification.data import split_function
+
+    path = CACHE / "foliage_gate.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    out = {"bounds": list(PURPLE_FOLIAGE), "sets": []}
+    for name, (src, split, ok_ng) in {**TRAIN, **VAL, "grower": GROWER}.items():
+        ds = CocoDataset.load(src.annotations, ok_ng=ok_ng)
+        rule = split_function(ds)
+        bgs, ws, names = [], [], []
+        for im in ds.images:
+            anns = ds.annotations(im.id)
+            if not anns or (split != "all" and not src.whole and rule(im.file_name) != split):
+                continue
+            rgb = read_rgb(ds.image_path(im, src.images))
+            masks = [ds.mask(a) for a in anns]
+            boxes = np.array([a.bbox_xyxy for a in anns], np.float64).reshape(-1, 4)
+            est = estimate_light(rgb, "leaf", fruit_region(rgb.shape[:2], masks, boxes, GRID_STRIDE))
+            if est is None:
+                continue
+            bgs.append(float(np.log(est[2] / est[1])))
+            ws.append(purple_weight(est))
+            names.append(im.file_name)
+        row = {"set": name, "photos": len(bgs), "max_bg": round(max(bgs), 3), "median_bg": round(float(np.median(bgs)), 3),
+               "weighted": int(sum(w > 0 for w in ws))}
+        if name == "grower":
+            row["photo"] = {n: [round(b, 2), round(w, 2)] for n, b, w in sorted(zip(names, bgs, ws))}
+        out["sets"].append(row)
+        print(row, flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=1))
+    return out
 
 
 def ship(recipe: tuple[str, str, int, float | None], cached_copies: int, kinds: list[str]) -> list[dict]:
@@ -392,8 +464,9 @@ def markdown(res: dict) -> str:
         "so, copies of those photos under random simulated narrow-band LED light). Tuning: the Laboro val split (405 crops,",
         "untouched, under the simulated narrow-band LED `NARROW_BAND_LED` and under the `led_purple` gains) and the OK/NG val",
         "split (1001 crops), and the 8 photos of `tomato-plant-factory-calib` (167 boxes: 75 green -> unripe, 92 red -> ripe),",
-        "which no default model is trained on but on which the recipe (feature set, clip quantile) was chosen among the rows",
-        "of the tuning table: **default-model figures on them are tuning figures, not a held-out score**. The calibrated",
+        "which no default model is trained on but on which the recipe (feature set, white balance and the bounds of its",
+        "foliage gate, clip quantile) was chosen among the rows of the tuning table: **default-model figures on them are",
+        "tuning figures, not a held-out score**. The calibrated",
         "models' figures come from leave-one-photo-out cross-validation over the 8 photos (each photo scored by a model",
         "calibrated on the other 7, its strength chosen by an inner leave-one-photo-out over those 7), so no photo is scored",
         "by a model that saw it. The issue's targets are for 64 other photos of the same place, which are not here: they",
@@ -418,6 +491,11 @@ def markdown(res: dict) -> str:
     for label, g, data in rows:
         lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
                      f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
+    for label, g in ((f"`{new['name']}`, no calibration (8 photos, tuning)", new["val"]["grower_look"]),
+                     (f"`{new['name']}` after `--calibrate` (leave-one-photo-out)", res["calibrated_default"])):
+        c = g["confusion"]
+        lines += ["", f"Confusion, {label}:", "", "| true \\ predicted | ripe | half_ripe | unripe | rotten |", "|---|---|---|---|---|",
+                  "| green (unripe) | " + " | ".join(str(v) for v in c[0]) + " |", "| red (ripe) | " + " | ".join(str(v) for v in c[1]) + " |"]
     tv, nv = today["val"], new["val"]
     d_lab = nv["laboro_val_none"]["accuracy"] - tv["laboro_val_none"]["accuracy"]
     d_rg = nv["laboro_val_none"]["red_green"] - tv["laboro_val_none"]["red_green"]
@@ -478,23 +556,46 @@ def markdown(res: dict) -> str:
               "training crops, in training and at predict time (model format v3); *colour_foliage_texture*: colour_texture plus",
               "36 numbers of the fruit's colour relative to the photo's own foliage (log ratios minus the foliage's, their",
               "quantiles and joint histogram; `src/p2ag/classification/features.py`)."]
-    d = res["diagnosis"]
-    lines += ["", f"**Diagnosis** (the LR shipped before, on the {d['green']} green fruit of the 8 photos, {d['green_called_red']} of"
-              " them called ripe or half-ripe): the features that push those crops towards ripe / half-ripe most (LR weight",
-              "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
-              "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
-    for t in d["top"]:
-        lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
-    lines += ["", "Reading: under this light a green fruit, white-balanced, is a pale lavender-grey (picture below). Its pixels"
-              " land in hue bins (blue, violet, magenta) and Lab a-b cells (a little red, a little blue) that Laboro fruit"
-              " almost never reach, so the standardiser, fitted on Laboro, puts them tens of standard deviations out, and"
-              " the LR's weights on those nearly unused features, never constrained by data, decide the class. Clipping bounds"
-              " that push; the foliage-relative numbers carry what does transfer (the colour table below: relative to the"
-              " photo's own foliage, the log ratios of green and red fruit are close to Laboro's under white light). What is"
-              " left is the lavender hue itself: shifted so that red is one run, a violet-magenta hue sits next to red, so the"
-              " hue quantiles still read these green fruit as reddish."]
+    if res.get("foliage_gate"):
+        fg = res["foliage_gate"]
+        lo, hi = fg["bounds"]
+        lines += ["", f"**The foliage gate of `shades_of_grey_leaf`** (`p2ag.colour.purple_weight`): the untouched photo's foliage (the `leaf`"
+                  f" estimate outside the fruit) as log(B/G); the balance is `shades_of_grey` while it is at most {lo:g} and turns into"
+                  f" `leaf` by {hi:g} (weight w from 0 to 1). Every photo of every set:", "",
+                  "| set | photos | foliage log(B/G), median | maximum | photos with w > 0 |", "|---|---|---|---|---|"]
+        for r in fg["sets"]:
+            lines.append(f"| {r['set']} | {r['photos']} | {r['median_bg']:+.2f} | {r['max_bg']:+.2f} | {r['weighted']} |")
+        gp = next(r for r in fg["sets"] if r["set"] == "grower")["photo"]
+        lines += ["", "The 8 LED photos (foliage log(B/G), w): " + ", ".join(f"{k} {v[0]:+.2f} ({v[1]:.2f})" for k, v in gp.items()) + "."]
+    pp_t, pp_n = res["calibrated_today"].get("per_photo"), res["calibrated_default"].get("per_photo")
+    if pp_t and pp_n:
+        gpp = res["diagnosis"].get("green_per_photo", {})
+        lines += ["", "**Why the calibration did not close the gap before.** Green fruit called ripe or half-ripe, per left-out photo"
+                  " (leave-one-photo-out), `" + today["name"] + "` / `" + new["name"] + "` (green fruit in the photo): "
+                  + ", ".join(f"{k} {pp_t[k]} / {pp_n[k]} ({gpp.get(k, '-')})" for k in pp_t) + "."]
+    for d in [res["diagnosis"]] + ([res["diagnosis_default"]] if res.get("diagnosis_default") else []):
+        lines += ["", f"**Diagnosis** (`{d.get('name', today['name'])}`, no calibration, on the {d['green']} green fruit of the 8 photos,"
+                  f" {d['green_called_red']} of them called ripe or half-ripe"
+                  + (", per photo " + ", ".join(f"{k} {v}" for k, v in d["per_photo"].items()) if d.get("per_photo") else "")
+                  + "): the features that push those crops towards ripe / half-ripe most (LR weight",
+                  "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
+                  "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
+        for t in d["top"]:
+            lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
+    lines += ["", "Reading: under this light the foliage itself reads blue-purple (the gate table: log(B/G) above 0 on 7 of the 8 photos,"
+              " never on a Laboro or OK/NG photo). `shades_of_grey` balances on the brightest pixels (the lamps' glare, the white"
+              " walls), which leaves a green fruit pale lavender-grey: its pixels land in hue bins and Lab a-b cells that Laboro"
+              " fruit never reach (the LR before 2026-12-16 was pushed to ripe mostly by an a-b cell at z = 79 and the 240-300"
+              " degree hue bins at z = 62-76, this section at commit 398440c). That look differs from photo to photo with the"
+              " lamps' share of the view, so a calibration on seven photos does not learn the eighth's (the per-photo counts"
+              " above: most errors are the photo with the strongest cast, 0273). Balanced on the foliage instead (`leaf`), a"
+              " green fruit is green again in every photo and the calibration generalises across photos, which is why the"
+              " `leaf` recipe calibrated far better; `shades_of_grey_leaf` does this only where the foliage reads purple, so"
+              " every Laboro and OK/NG photo but a handful is balanced exactly as before. What is left without calibration is"
+              " mostly green fruit called half-ripe: yellowish under this light after the balance (photo 0385), they sit where"
+              " Laboro's half-ripe fruit do."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
-              "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
+              "linear RGB after the shades-of-grey white balance (so that the simulated light can be compared with the real one as it was measured before), and the foliage's (the `leaf` estimate of the balanced",
               "photo, median over photos). Picture: `out/bench/led_simulated_vs_real.jpg`, written by this benchmark (it is made of dataset photos, so it stays out of the repository)",
               "(a Laboro val photo as it is, under the simulated narrow-band LED, under the `led_purple` gains; three of the 8 photos).", "",
               "| set | ripe | half_ripe | unripe (green) | foliage | green - foliage | ripe - foliage |", "|---|---|---|---|---|---|---|"]
@@ -648,8 +749,8 @@ def main() -> None:
     from p2ag.classification import RipenessClassifier, shipped_model_path
 
     today_clf = RipenessClassifier.load(args.before or shipped_model_path("lr"))  # the LR shipped before (--ship replaces it)
-    if today_clf.kind != "lr" or today_clf.feature_set in FOLIAGE_SETS or today_clf.white_balance not in {r[1] for r in recipes} | {"shades_of_grey"}:
-        raise SystemExit(f"--before must be an LR of a non-foliage feature set with a cached white balance, it is {today_clf.name}")
+    if today_clf.kind != "lr" or today_clf.feature_set not in ("colour_texture", "colour_foliage_texture"):
+        raise SystemExit(f"--before must be an LR of colour_texture or colour_foliage_texture, it is {today_clf.name}")
     t_fs, t_wb = today_clf.feature_set, today_clf.white_balance
     new_clf, _ = fit("lr", wb, c, args.copies, fs, q)
     res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, t_wb, t_fs), "bytes": today_clf.path.stat().st_size,
@@ -658,6 +759,8 @@ def main() -> None:
     res["calibrated_today"] = calibrated(today_clf, t_wb, t_fs)
     res["calibrated_default"] = calibrated(new_clf, wb, fs)
     res["diagnosis"] = diagnosis(today_clf, t_wb, t_fs)
+    res["diagnosis_default"] = diagnosis(new_clf, wb, fs)
+    res["foliage_gate"] = foliage_gate()
     res["colour_table"] = colour_table("shades_of_grey")
     picture()
     if args.ship:

@@ -121,7 +121,7 @@ def _purple_scene(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     leaves = np.ones(img.shape[:2], bool)
     leaves[:20] = False
     leaves &= ~fruit
-    img[leaves] = np.clip(img[leaves].astype(int) * np.array([1.1, 0.8, 2.0]), 0, 249).astype(np.uint8)
+    img[leaves] = np.clip(img[leaves].astype(int) * np.array([1.1, 0.7, 3.0]), 0, 249).astype(np.uint8)
     return img, fruit
 
 

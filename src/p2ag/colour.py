@@ -187,8 +187,9 @@ def random_illuminant(rng: np.random.Generator, led_share: float = 0.3, narrow_b
 #   of a greenhouse photo): colour relative to the leaves' colour;
 # - ``shades_of_grey_leaf``: ``shades_of_grey``, turning into ``leaf`` where the foliage itself reads
 #   purple (robust to a red + blue LED grow light).  Under any broadband light leaves reflect less blue
-#   than green: the ``leaf`` estimate of the untouched photo has log(B/G) below 0 on every Laboro and
-#   OK/NG photo (at most -0.02; Laboro's median -0.9).  Under a narrow-band grow light the foliage
+#   than green: the ``leaf`` estimate of the untouched photo has log(B/G) below 0 on nearly every Laboro
+#   and OK/NG photo (Laboro's median -0.9; docs/RESULTS.md has the maxima, all below the gate's start,
+#   0.2).  Under a narrow-band grow light the foliage
 #   reads blue-purple (log(B/G) up to +1.1 on the eight LED photos), a per-channel balance on the
 #   brightest pixels (``shades_of_grey``) leaves the green fruit lavender, and the foliage is the
 #   better reference.  The correction is ``shades_of_grey``'s gains times
@@ -203,7 +204,7 @@ def random_illuminant(rng: np.random.Generator, led_share: float = 0.3, narrow_b
 WHITE_BALANCES = ("none", "grey_world", "shades_of_grey", "white_patch", "leaf", "shades_of_grey_leaf")
 ESTIMATORS = ("grey_world", "shades_of_grey", "white_patch", "leaf")
 """The light estimators of :func:`estimate_light` (``shades_of_grey_leaf`` combines two of them)."""
-PURPLE_FOLIAGE = (0.0, 0.25)
+PURPLE_FOLIAGE = (0.2, 0.6)
 """log(B/G) of the untouched photo's foliage (the ``leaf`` estimate) where ``shades_of_grey_leaf`` starts
 turning from ``shades_of_grey`` to ``leaf``, and where it is all ``leaf``."""
 GRID_STRIDE = 4  # the light is estimated from every 4th row and column

@@ -51,7 +51,7 @@ def test_v2_round_trip_and_v1_stays_v1(tmp_path: Path) -> None:
 def test_shipped_models_load(kind: str = "lr") -> None:
     for k in ("lr", "svm", "knn"):
         clf = RipenessClassifier.load(shipped_model_path(k))
-        assert clf.white_balance in ("none", "grey_world", "shades_of_grey", "white_patch", "leaf")
+        assert clf.white_balance in ("none", "grey_world", "shades_of_grey", "white_patch", "leaf", "shades_of_grey_leaf")
 
 
 def test_bad_white_balance_entries(tmp_path: Path) -> None:
