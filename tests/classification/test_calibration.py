@@ -146,3 +146,31 @@ def test_the_strength_is_chosen_by_leave_one_photo_out_cross_validation() -> Non
     ys2[photos == 0] = np.where(ys2[photos == 0] == 0, 1, 0)  # mislabel photo 0 only: its own predictions do not follow
     again = cross_validate(base, Xs, ys2, photos, (0.1,))
     assert np.array_equal(preds[0.1][photos == 0], again[0.1][photos == 0])
+
+
+def test_a_box_only_export_of_a_labelling_tool_calibrates(tmp_path: Path, run_cli) -> None:
+    """The README's grower workflow: boxes labelled Red / Green in CVAT ("COCO 1.0") or Label Studio ("COCO"):
+    empty segmentations, an ``info`` / ``licenses`` block, 0-based category ids, file names under
+    ``images/`` (Label Studio) that the image folder holds by their base name."""
+    base_ann = _photos(tmp_path / "base", (255, 255, 255), 4)
+    base = tmp_path / "base.npz"
+    r = run_cli("train", "classifier", "--data", f"{base_ann}:{tmp_path / 'base' / 'img'}", "--split", "all",
+                "--features", "colour", "--white-balance", "shades_of_grey_leaf", "--out", base)
+    assert r.returncode == 0, r.stderr
+    mine = _photos(tmp_path / "mine", (255, 120, 230), red_green=True)
+    coco = json.loads(mine.read_text())
+    for a in coco["annotations"]:
+        a["segmentation"], a["area"], a["category_id"] = [], float(a["bbox"][2] * a["bbox"][3]), a["category_id"] - 1
+    coco["categories"] = [{"id": c["id"] - 1, "name": c["name"].capitalize(), "supercategory": ""} for c in coco["categories"]]
+    for im in coco["images"]:
+        im["file_name"] = "images/" + im["file_name"]
+    coco["info"], coco["licenses"] = {"description": "exported"}, [{"id": 0, "name": "", "url": ""}]
+    export = tmp_path / "result.json"
+    export.write_text(json.dumps(coco))
+    out = tmp_path / "mine.npz"
+    r = run_cli("train", "classifier", "--calibrate", f"{export}:{tmp_path / 'mine' / 'img'}", "--init", base, "--out", out)
+    assert r.returncode == 0, r.stderr
+    cal = RipenessClassifier.load(out)
+    assert cal.labels == ("ripe", "unripe") and cal.white_balance == "shades_of_grey_leaf"
+    assert cal.meta["calibration"]["counts"] == {"ripe": 3, "unripe": 3}
+    assert "recall" in r.stderr and "classes of the new model: ripe, unripe" in r.stderr
