@@ -21,6 +21,14 @@ calibration photos, which stay out of the repository).
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
     python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
 
+The LR shipped on 2026-12-21 (white balance shades_of_grey_leaf; the one before is at 398440c):
+
+    git show 398440c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
+    python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey:0:0.001,colour_foliage_texture:shades_of_grey_leaf:0:0.001 \\
+        --default colour_foliage_texture:shades_of_grey_leaf:0:0.001 --before runs/led/ripeness_lr_before.npz --ship --ship-kinds lr
+    python benchmarks/bench_led.py --gate-sweep src/p2ag/models/ripeness_lr.npz      # the foliage gate's bounds (tuning)
+    python benchmarks/bench_led.py --from-json runs/led/bench_led.json              # rewrite the RESULTS section
+
 The recipe of the LR shipped on 2026-12-16 (the earlier one is at 6382f2c):
 
     git show 6382f2c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
@@ -458,7 +466,8 @@ def markdown(res: dict) -> str:
     today, new = res["today"], res["default"]
     shipped = bool(res.get("shipped"))
     lines = [
-        f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs, {res['date_utc']} UTC.",
+        f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs"
+        + (f" ({res['load']})" if res.get("load") else "") + f", {res['date_utc']} UTC.",
         "",
         "**Which data is which.** Training: the Laboro train split + extra-640 + the OK/NG train split (and, where a row says",
         "so, copies of those photos under random simulated narrow-band LED light). Tuning: the Laboro val split (405 crops,",
@@ -582,18 +591,47 @@ def markdown(res: dict) -> str:
                   "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
         for t in d["top"]:
             lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
-    lines += ["", "Reading: under this light the foliage itself reads blue-purple (the gate table: log(B/G) above 0 on 7 of the 8 photos,"
-              " never on a Laboro or OK/NG photo). `shades_of_grey` balances on the brightest pixels (the lamps' glare, the white"
-              " walls), which leaves a green fruit pale lavender-grey: its pixels land in hue bins and Lab a-b cells that Laboro"
-              " fruit never reach (the LR before 2026-12-16 was pushed to ripe mostly by an a-b cell at z = 79 and the 240-300"
-              " degree hue bins at z = 62-76, this section at commit 398440c). That look differs from photo to photo with the"
-              " lamps' share of the view, so a calibration on seven photos does not learn the eighth's (the per-photo counts"
-              " above: most errors are the photo with the strongest cast, 0273). Balanced on the foliage instead (`leaf`), a"
-              " green fruit is green again in every photo and the calibration generalises across photos, which is why the"
-              " `leaf` recipe calibrated far better; `shades_of_grey_leaf` does this only where the foliage reads purple, so"
-              " every Laboro and OK/NG photo but a handful is balanced exactly as before. What is left without calibration is"
-              " mostly green fruit called half-ripe: yellowish under this light after the balance (photo 0385), they sit where"
-              " Laboro's half-ripe fruit do."]
+    fg = res.get("foliage_gate") or {"sets": [], "bounds": [0.2, 0.6]}
+    gp = next((r.get("photo", {}) for r in fg["sets"] if r["set"] == "grower"), {})
+    others = [r for r in fg["sets"] if r["set"] != "grower"]
+    n_purple = sum(v[0] > 0 for v in gp.values())
+    n_gated = sum(v[1] > 0 for v in gp.values())
+    lines += ["", f"Reading: under this light the foliage itself reads blue-purple (the gate table: log(B/G) above 0 on {n_purple} of the"
+              f" {len(gp)} photos, above the gate's start {fg['bounds'][0]:g} on {n_gated}; on the {sum(r['photos'] for r in others)} Laboro and"
+              f" OK/NG photos at most {max((r['max_bg'] for r in others), default=float('nan')):+.2f}, an OK/NG floor, so none of them is"
+              " touched: their features, and the Laboro / OK/NG figures, are exactly those of `shades_of_grey`)."
+              " `shades_of_grey` balances on the brightest pixels (the lamps' glare, the white walls), which leaves a green"
+              " fruit pale lavender-grey: its pixels land in hue bins and Lab a-b cells that Laboro fruit never reach (the"
+              " diagnosis tables: saturation bin 0, the 280-300 degree hue bin and an a-b cell far out; the LR before"
+              " 2026-12-16 was pushed mostly by an a-b cell at z = 79 and the 240-300 degree hue bins at z = 62-76, this"
+              " section at commit 398440c). That look differs from photo to photo with the cast's strength, so a calibration"
+              " on seven photos does not learn the eighth's (the per-photo counts: the errors are photo 0273's, the"
+              " strongest cast). Balanced on the foliage instead, a green fruit is green again in every photo and a"
+              " calibration on seven photos carries over to the eighth: that is why the `leaf` recipe calibrated so much"
+              " better (measured 2026-12-16, this section at commit 398440c: `lr-colour_texture-leaf` calibrated"
+              " leave-one-photo-out exact 0.940, 2 of 75 green called ripe, but Laboro val 0.881, 3.3 points down, since"
+              " balancing every photo on its foliage blurs the hue that tells ripe from half-ripe). `shades_of_grey_leaf`"
+              " balances on the foliage only where the foliage reads purple, so the default keeps both. What is left"
+              " without calibration is mostly green fruit called half-ripe (the confusion above); after calibration (a"
+              " ripe/unripe model) the errors left were looked at one by one (crops of the boxes): boxes mostly filled by"
+              " stems and leaves or overlapping a red neighbour, labelled green, and yellow-orange fruit labelled red."]
+    if res.get("gate_sweep"):
+        gs = res["gate_sweep"]
+        lines += ["", f"**Choosing the gate's bounds** (tuning, on the 8 photos; `--gate-sweep`, the shipped LR `{gs['name']}`, figures"
+                  " without calibration and after it, nested leave-one-photo-out as above):", "",
+                  "| gate from .. to (foliage log(B/G)) | red/green | green called ripe or half-ripe | calibrated exact | calibrated red/green | calibrated: green called ripe |",
+                  "|---|---|---|---|---|---|"]
+        for r in gs["rows"]:
+            d, c = r["default"], r["calibrated"]
+            lines.append(f"| {r['bounds'][0]:g} .. {r['bounds'][1]:g} | {d['red_green']:.3f} | {d['green_called_red']} of {d['green']} |"
+                         f" {c['exact']:.3f} | {c['red_green']:.3f} | {c['green_called_red']} of {c['green']} |")
+        lines += ["", "0.2 .. 0.6 was shipped: the best default of those tried (0.3 .. 0.8 gives the same), calibrated within a crop of"
+                  " the best, and its start lies 0.17 above every Laboro and OK/NG photo (the gate table)."]
+    lines += ["", "Also measured (2026-12-21, `bench_led.py --copies 1 --recipes colour_foliage_texture:shades_of_grey_leaf:1:0.001"
+              " --no-results` at commit c7d237f, gate 0 .. 0.25): one copy of every training photo under a random simulated"
+              " narrow-band LED light costs 2.7 points on Laboro val (0.901) and 2.7 on OK/NG (0.905) and does worse on the 8"
+              " photos (red/green 0.868, 19 of 75 green called ripe or half-ripe): the simulated light (the colour table below)"
+              " pulls red fruit towards the foliage (ripe - foliage log(R/G) +0.94) where the real light does not (+1.65)."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
               "linear RGB after the shades-of-grey white balance (so that the simulated light can be compared with the real one as it was measured before), and the foliage's (the `leaf` estimate of the balanced",
               "photo, median over photos). Picture: `out/bench/led_simulated_vs_real.jpg`, written by this benchmark (it is made of dataset photos, so it stays out of the repository)",
@@ -673,6 +711,42 @@ def sim_check(paths: list[Path], plants: int = 6, seed: int = 9100) -> list[dict
     return out
 
 
+def gate_sweep(model: Path, bounds: list[tuple[float, float]]) -> list[dict]:
+    """The foliage gate's bounds (:data:`p2ag.colour.PURPLE_FOLIAGE`) tried on the eight photos with one LR
+    (its white balance set to ``shades_of_grey_leaf``): the figures without calibration and after it
+    (nested leave-one-photo-out, as :func:`calibrated`), per pair of bounds. Tuning: the bounds are chosen here."""
+    import dataclasses
+
+    import p2ag.colour as colour
+    from p2ag.classification import RipenessClassifier
+    from p2ag.classification.train import calibrate, choose_strength
+
+    base = dataclasses.replace(RipenessClassifier.load(model), white_balance="shades_of_grey_leaf")
+    src = GROWER[0]
+    out = []
+    saved = colour.PURPLE_FOLIAGE
+    try:
+        for lo, hi in bounds:
+            colour.PURPLE_FOLIAGE = (lo, hi)
+            g = load_crops(src, [base.feature_set], white_balance="shades_of_grey_leaf")
+            X, y, photos = g.features[base.feature_set], g.y, np.array(g.groups)
+            pred = np.zeros(y.size, np.int64)
+            for p in np.unique(photos):
+                train = photos != p
+                st, _ = choose_strength(base, X[train], y[train], photos[train])
+                pred[~train] = calibrate(base, X[train], y[train], strength=st).predict_proba_features(X[~train]).argmax(1)
+            out.append({"bounds": [lo, hi], "default": grower_scores(y, base.predict_proba_features(X).argmax(1)),
+                        "calibrated": grower_scores(y, pred)})
+            d, c = out[-1]["default"], out[-1]["calibrated"]
+            print(f"gate {lo:g}..{hi:g}: default rg {d['red_green']:.3f} green->red {d['green_called_red']} | calibrated exact "
+                  f"{c['exact']:.3f} rg {c['red_green']:.3f} green->red {c['green_called_red']}", flush=True)
+    finally:
+        colour.PURPLE_FOLIAGE = saved
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "gate_sweep.json").write_text(json.dumps({"model": str(model), "name": base.name, "rows": out}, indent=1))
+    return out
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -699,7 +773,12 @@ def main() -> None:
                     "files on 12 Laboro val photos (best of 3)")
     ap.add_argument("--sim", nargs="+", type=Path, metavar="MODEL", help="only score these model files on 6 simulated plants "
                     "(seed 9100, quarter-sphere views, labelled masks)")
+    ap.add_argument("--gate-sweep", type=Path, metavar="MODEL", help="only try bounds of the foliage gate of shades_of_grey_leaf "
+                    "with this LR on the 8 photos, default and calibrated (runs/led/gate_sweep.json)")
     args = ap.parse_args()
+    if args.gate_sweep:
+        gate_sweep(args.gate_sweep, [(0.0, 0.25), (0.0, 0.5), (0.1, 0.5), (0.2, 0.6), (0.3, 0.8)])
+        return
     if args.sim:
         sim_check(args.sim)
         return
@@ -718,7 +797,7 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
-        for key in ("speed", "sim_check"):
+        for key in ("speed", "sim_check", "gate_sweep"):
             if (CACHE / f"{key}.json").is_file():
                 res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():
@@ -739,7 +818,10 @@ def main() -> None:
         with_copies = any(source_set(r[0]) == ex and r[1] == wb and r[2] > 0 for r in recipes)
         for name, spec in TRAIN.items():
             crops(name, spec, wb, "none", args.copies if with_copies else 0, extracted=ex)
-    res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"), "runs": compare(recipes, args.copies,
+    import os
+
+    res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+           "load": "load average %.1f at the start" % os.getloadavg()[0], "runs": compare(recipes, args.copies,
                                                                                                        args.kinds.split(","))}
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
     if not args.default:
