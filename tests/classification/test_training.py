@@ -173,3 +173,30 @@ def test_shipped_lr_on_real_validation(tmp_path: Path) -> None:
              "--ok-ng", "--split", "val", "--model", "lr", "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert json.loads(out.read_text())["models"]["lr"]["rotten_vs_sound"]["accuracy"] >= 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.needs_data
+def test_shipped_lr_under_purple_led_light() -> None:
+    """The shipped default on the eight purple-LED photos (tuning data, docs/RESULTS.md "Ripeness under LED grow
+    light"): with its foliage-gated white balance most green fruit stay green, and a calibration on seven photos
+    carries over to the eighth (leave-one-photo-out)."""
+    from p2ag.classification.data import Source, load_crops
+    from p2ag.classification.train import calibrate, choose_strength
+
+    calib = DATA / "tomato-plant-factory-calib"
+    if not (calib / "annotations.json").is_file():
+        pytest.skip(f"LED photos not found under {DATA}")
+    clf = RipenessClassifier.load(None)
+    assert clf.white_balance == "shades_of_grey_leaf"
+    cs = load_crops(Source(calib / "annotations.json", calib / "images"), [clf.feature_set], white_balance=clf.white_balance)
+    X, y, photos = cs.features[clf.feature_set], cs.y, np.array(cs.groups)
+    green, unripe = y == LABELS.index("unripe"), LABELS.index("unripe")
+    pred = clf.predict_proba_features(X).argmax(1)
+    assert (pred[green] != unripe).sum() <= 11 and np.mean(np.where(green, pred == unripe, pred != unripe)) >= 0.90  # measured 9, 0.922
+    loo = np.zeros(y.size, np.int64)
+    for p in np.unique(photos):
+        train = photos != p
+        st, _ = choose_strength(clf, X[train], y[train], photos[train])
+        loo[~train] = calibrate(clf, X[train], y[train], strength=st).predict_proba_features(X[~train]).argmax(1)
+    assert (loo[green] != unripe).sum() <= 4 and (loo == y).mean() >= 0.93  # measured 2 of 75, 0.946
