@@ -536,7 +536,8 @@ def markdown(res: dict) -> str:
     if res.get("speed"):
         lines += ["", "Speed (measured after the run above, the same day; `--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
                   " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
-                                            for r in res["speed"]) + "."]
+                                            for r in res["speed"]) + ". One run: under a load average above 10, repeated runs of the"
+                  " same pair differ by a third (the model card has three)."]
     if res.get("sim_check"):
         lines += ["", "On frames of the simulator (measured after the run above, the same day; `--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
                   " labelled masks; the simulator has its own model, `ripeness_simcam_lr.npz`): "

@@ -242,7 +242,11 @@ def estimate_light(rgb: np.ndarray, method: str, exclude: np.ndarray | None = No
     ``rgb[::GRID_STRIDE, ::GRID_STRIDE]``'s shape, cheaper to build); None when too few pixels are usable."""
     if method not in ESTIMATORS:
         raise ValueError(f"unknown light estimator {method!r}; known: {', '.join(ESTIMATORS)}")
-    px = _sample(np.asarray(rgb), exclude)
+    return _estimate(_sample(np.asarray(rgb), exclude), method)
+
+
+def _estimate(px: np.ndarray, method: str) -> np.ndarray | None:
+    """:func:`estimate_light` from the sampled pixels ``px`` (:func:`_sample`)."""
     if px.shape[0] < _MIN_PIXELS:
         return None
     if method == "grey_world":
@@ -298,11 +302,12 @@ def balance_gains(rgb: np.ndarray, method: str, exclude: np.ndarray | None = Non
     """The per-channel linear gains (3,) with which ``method`` (of :data:`WHITE_BALANCES` but ``none``)
     corrects ``rgb``, the light estimated outside ``exclude``; None where too few pixels are usable."""
     if method == "shades_of_grey_leaf":
-        sog = estimate_light(rgb, "shades_of_grey", exclude)
+        px = _sample(np.asarray(rgb), exclude)  # one sample for both estimates
+        sog = _estimate(px, "shades_of_grey")
         if sog is None:
             return None
         g_sog = np.asarray(CANONICAL_LIGHT["shades_of_grey"]) / sog
-        leaf = estimate_light(rgb, "leaf", exclude)
+        leaf = _estimate(px, "leaf")
         w = purple_weight(leaf)
         if w == 0.0:
             return g_sog
