@@ -21,6 +21,14 @@ calibration photos, which stay out of the repository).
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
     python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
 
+The LR shipped on 2026-12-21 (white balance shades_of_grey_leaf; the one before is at 398440c):
+
+    git show 398440c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
+    python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey:0:0.001,colour_foliage_texture:shades_of_grey_leaf:0:0.001 \\
+        --default colour_foliage_texture:shades_of_grey_leaf:0:0.001 --before runs/led/ripeness_lr_before.npz --ship --ship-kinds lr
+    python benchmarks/bench_led.py --gate-sweep src/p2ag/models/ripeness_lr.npz      # the foliage gate's bounds (tuning)
+    python benchmarks/bench_led.py --from-json runs/led/bench_led.json              # rewrite the RESULTS section
+
 The recipe of the LR shipped on 2026-12-16 (the earlier one is at 6382f2c):
 
     git show 6382f2c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
@@ -97,8 +105,10 @@ GROWER = (_src(CALIB), "all", False)
 def _cache_path(name: str, spec: tuple[Source, str, bool], white_balance: str, light: str, copies: int,
                 extracted: str = ALL) -> Path:
     src, split, ok_ng = spec
+    from p2ag.colour import PURPLE_FOLIAGE
+
     key = json.dumps([CACHE_VERSION, name, str(src), split, ok_ng, white_balance, light, copies]
-                     + ([] if extracted == ALL else [extracted]))
+                     + ([] if extracted == ALL else [extracted]) + (list(PURPLE_FOLIAGE) if white_balance == "shades_of_grey_leaf" else []))
     tag = "" if extracted == ALL else f"{extracted}__"
     return CACHE / f"{name}__{tag}{light}__{white_balance}__c{copies}__{hashlib.sha1(key.encode()).hexdigest()[:8]}.npz"
 
@@ -271,14 +281,21 @@ def parse_recipe(text: str) -> tuple[str, str, int, float | None]:
     return parts[0], parts[1], int(parts[2]), float(parts[3]) if len(parts) == 4 else None
 
 
+_FITS: dict[tuple, tuple] = {}
+
+
 def fit(kind: str, white_balance: str, copies: int, cached_copies: int, feature_set: str, clip: float | None = None):  # noqa: ANN201
+    """The model of one recipe, trained on the training crops (a fit is deterministic: each recipe is fitted once per run)."""
     from p2ag.classification.train import fit_classifier
 
-    X, y, damage = training(white_balance, copies, cached_copies, feature_set)
-    meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
-            "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
-    return fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance,
-                          clip_quantile=clip), len(y)
+    key = (kind, white_balance, copies, cached_copies, feature_set, clip)
+    if key not in _FITS:
+        X, y, damage = training(white_balance, copies, cached_copies, feature_set)
+        meta = {"training": "real", "sources": list(TRAIN), "narrow_band_copies": copies,
+                "licences": ["Laboro Tomato: CC BY-NC-SA 4.0 (non-commercial)", "tomato-ok-ng: none stated upstream"]}
+        _FITS[key] = (fit_classifier(kind, X, y, feature_set, damage_only=damage, seed=0, meta=meta, white_balance=white_balance,
+                                     clip_quantile=clip), len(y))
+    return _FITS[key]
 
 
 def compare(recipes: list[tuple[str, str, int, float | None]], cached_copies: int, kinds: list[str]) -> list[dict]:
@@ -321,36 +338,99 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
     t = time.process_time()
     st_all, scores = choose_strength(base, X, y, photos)
     calibrate(base, X, y, strength=st_all)
-    return {**grower_scores(y, pred), "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
+    bad = (y == UNRIPE) & np.isin(pred, [RIPE, HALF])
+    return {**grower_scores(y, pred), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
+            "red_called_green_per_photo": {str(p): int(((y == RIPE) & (pred == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
+            "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
             "nested_cv_cpu_s": round(cpu, 1), "one_calibration_cpu_s": round(time.process_time() - t, 1)}
+
+
+def feature_names(feature_set: str) -> list[str]:
+    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture or colour_foliage_texture)."""
+    from p2ag.classification.features import AB_BINS, BG_BINS, HUE_BINS, QUANTILES, RG_BINS, SAT_BINS, VAL_BINS
+
+    colour = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
+              + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
+              + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
+              + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
+    foliage = (["log(R/G) - foliage's, mean", "log(B/G) - foliage's, mean"]
+               + [f"{c} - foliage's, q{int(q * 100)}" for c in ("log(R/G)", "log(B/G)") for q in QUANTILES]
+               + [f"relative log ratios, cell ({i}, {j}) of {RG_BINS}x{BG_BINS}" for i in range(RG_BINS) for j in range(BG_BINS)])
+    texture = [f"texture {i}" for i in range(TEXTURE_DIM)]
+    if feature_set == "colour_foliage_texture":
+        return colour + foliage + texture
+    if feature_set == "colour_chroma_texture":
+        return colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
+    every = colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
+    return [every[i] for i in columns(feature_set)]
 
 
 def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
     """Why green fruit of the eight photos come out red under ``clf``: the features that push the green
     crops it calls ripe or half-ripe towards those classes most (weight difference times the
-    standardised feature's distance from the Laboro val green crops' mean), with their z-scores."""
-    from p2ag.classification.features import AB_BINS, HUE_BINS, QUANTILES, SAT_BINS, VAL_BINS
-
-    names = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
-             + [f"value bin {i}" for i in range(VAL_BINS)] + ["L mean", "a mean", "b mean", "L std", "a std", "b std", "hue cos", "hue sin"]
-             + [f"{c} q{int(q * 100)}" for c in ("hue", "L", "a", "b") for q in QUANTILES]
-             + [f"a-b cell ({i}, {j}) of {AB_BINS}x{AB_BINS}" for i in range(AB_BINS) for j in range(AB_BINS)])
-    cols = columns(feature_set)
-    g = crops("grower", GROWER, white_balance)
-    v = crops("laboro_val", VAL["laboro_val"], white_balance)
-    X = g.features[ALL][:, cols]
+    standardised feature's distance from the Laboro val green crops' mean), with their z-scores, and
+    those crops per photo."""
+    names = feature_names(feature_set)
+    ex = source_set(feature_set)
+    g = crops("grower", GROWER, white_balance, extracted=ex)
+    v = crops("laboro_val", VAL["laboro_val"], white_balance, extracted=ex)
+    X = matrix(g, feature_set)
     pred = clf.predict_proba_features(X).argmax(1)
     bad = (g.y == UNRIPE) & np.isin(pred, [RIPE, HALF])
     z = clf.standardise(X)
-    zv = clf.standardise(v.features[ALL][:, cols])[v.y == UNRIPE].mean(0)
+    zv = clf.standardise(matrix(v, feature_set))[v.y == UNRIPE].mean(0)
     k = clf.classes.tolist()
     W = clf.params["coef"]
     push = (z[bad].mean(0) - zv) * (np.maximum(W[k.index(RIPE)], W[k.index(HALF)]) - W[k.index(UNRIPE)])
     top = np.argsort(-push)[:6]
-    label = lambda i: names[i] if i < len(names) else f"texture {i - len(names)}"  # noqa: E731
-    return {"green_called_red": int(bad.sum()), "green": int((g.y == UNRIPE).sum()), "push_total": round(float(push.sum()), 1),
-            "top": [{"feature": label(int(i)), "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
+    photos = np.array(g.groups)
+    return {"name": clf.name, "green_called_red": int(bad.sum()), "green": int((g.y == UNRIPE).sum()), "push_total": round(float(push.sum()), 1),
+            "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
+            "green_per_photo": {str(p): int(((g.y == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
+            "top": [{"feature": names[int(i)], "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
                      "z_laboro_green": round(float(zv[i]), 2)} for i in top]}
+
+
+def foliage_gate() -> dict:
+    """Per data set, the untouched photos' foliage (the ``leaf`` estimate outside the fruit) as log(B/G),
+    and the weight :func:`p2ag.colour.purple_weight` gives it (``shades_of_grey_leaf``: 0 = exactly
+    ``shades_of_grey``): maximum and the photos with a weight above 0; the eight photos one by one."""
+    from p2ag.classification.features import fruit_region
+    from p2ag.colour import GRID_STRIDE, PURPLE_FOLIAGE, estimate_light, purple_weight
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.classification.data import split_function
+
+    path = CACHE / "foliage_gate.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    out = {"bounds": list(PURPLE_FOLIAGE), "sets": []}
+    for name, (src, split, ok_ng) in {**TRAIN, **VAL, "grower": GROWER}.items():
+        ds = CocoDataset.load(src.annotations, ok_ng=ok_ng)
+        rule = split_function(ds)
+        bgs, ws, names = [], [], []
+        for im in ds.images:
+            anns = ds.annotations(im.id)
+            if not anns or (split != "all" and not src.whole and rule(im.file_name) != split):
+                continue
+            rgb = read_rgb(ds.image_path(im, src.images))
+            masks = [ds.mask(a) for a in anns]
+            boxes = np.array([a.bbox_xyxy for a in anns], np.float64).reshape(-1, 4)
+            est = estimate_light(rgb, "leaf", fruit_region(rgb.shape[:2], masks, boxes, GRID_STRIDE))
+            if est is None:
+                continue
+            bgs.append(float(np.log(est[2] / est[1])))
+            ws.append(purple_weight(est))
+            names.append(im.file_name)
+        row = {"set": name, "photos": len(bgs), "max_bg": round(max(bgs), 3), "median_bg": round(float(np.median(bgs)), 3),
+               "weighted": int(sum(w > 0 for w in ws))}
+        if name == "grower":
+            row["photo"] = {n: [round(b, 2), round(w, 2)] for n, b, w in sorted(zip(names, bgs, ws))}
+        out["sets"].append(row)
+        print(row, flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=1))
+    return out
 
 
 def ship(recipe: tuple[str, str, int, float | None], cached_copies: int, kinds: list[str]) -> list[dict]:
@@ -386,14 +466,16 @@ def markdown(res: dict) -> str:
     today, new = res["today"], res["default"]
     shipped = bool(res.get("shipped"))
     lines = [
-        f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs, {res['date_utc']} UTC.",
+        f"Measured by `benchmarks/bench_led.py` on {machine_description()}, shared with other jobs"
+        + (f" ({res['load']})" if res.get("load") else "") + f", {res['date_utc']} UTC.",
         "",
         "**Which data is which.** Training: the Laboro train split + extra-640 + the OK/NG train split (and, where a row says",
         "so, copies of those photos under random simulated narrow-band LED light). Tuning: the Laboro val split (405 crops,",
         "untouched, under the simulated narrow-band LED `NARROW_BAND_LED` and under the `led_purple` gains) and the OK/NG val",
         "split (1001 crops), and the 8 photos of `tomato-plant-factory-calib` (167 boxes: 75 green -> unripe, 92 red -> ripe),",
-        "which no default model is trained on but on which the recipe (feature set, clip quantile) was chosen among the rows",
-        "of the tuning table: **default-model figures on them are tuning figures, not a held-out score**. The calibrated",
+        "which no default model is trained on but on which the recipe (feature set, white balance and the bounds of its",
+        "foliage gate, clip quantile) was chosen among the rows of the tuning table: **default-model figures on them are",
+        "tuning figures, not a held-out score**. The calibrated",
         "models' figures come from leave-one-photo-out cross-validation over the 8 photos (each photo scored by a model",
         "calibrated on the other 7, its strength chosen by an inner leave-one-photo-out over those 7), so no photo is scored",
         "by a model that saw it. The issue's targets are for 64 other photos of the same place, which are not here: they",
@@ -418,6 +500,11 @@ def markdown(res: dict) -> str:
     for label, g, data in rows:
         lines.append(f"| {label} | {data} | {g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} "
                      f"({100 * g['green_called_red_share']:.0f} %) | {g['green_called_ripe']} | {_conf(g['confusion'])} |")
+    for label, g in ((f"`{new['name']}`, no calibration (8 photos, tuning)", new["val"]["grower_look"]),
+                     (f"`{new['name']}` after `--calibrate` (leave-one-photo-out)", res["calibrated_default"])):
+        c = g["confusion"]
+        lines += ["", f"Confusion, {label}:", "", "| true \\ predicted | ripe | half_ripe | unripe | rotten |", "|---|---|---|---|---|",
+                  "| green (unripe) | " + " | ".join(str(v) for v in c[0]) + " |", "| red (ripe) | " + " | ".join(str(v) for v in c[1]) + " |"]
     tv, nv = today["val"], new["val"]
     d_lab = nv["laboro_val_none"]["accuracy"] - tv["laboro_val_none"]["accuracy"]
     d_rg = nv["laboro_val_none"]["red_green"] - tv["laboro_val_none"]["red_green"]
@@ -449,7 +536,8 @@ def markdown(res: dict) -> str:
     if res.get("speed"):
         lines += ["", "Speed (measured after the run above, the same day; `--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
                   " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
-                                            for r in res["speed"]) + "."]
+                                            for r in res["speed"]) + ". One run: under a load average above 10, repeated runs of the"
+                  " same pair differ by a third (the model card has three)."]
     if res.get("sim_check"):
         lines += ["", "On frames of the simulator (measured after the run above, the same day; `--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
                   " labelled masks; the simulator has its own model, `ripeness_simcam_lr.npz`): "
@@ -478,23 +566,75 @@ def markdown(res: dict) -> str:
               "training crops, in training and at predict time (model format v3); *colour_foliage_texture*: colour_texture plus",
               "36 numbers of the fruit's colour relative to the photo's own foliage (log ratios minus the foliage's, their",
               "quantiles and joint histogram; `src/p2ag/classification/features.py`)."]
-    d = res["diagnosis"]
-    lines += ["", f"**Diagnosis** (the LR shipped before, on the {d['green']} green fruit of the 8 photos, {d['green_called_red']} of"
-              " them called ripe or half-ripe): the features that push those crops towards ripe / half-ripe most (LR weight",
-              "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
-              "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
-    for t in d["top"]:
-        lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
-    lines += ["", "Reading: under this light a green fruit, white-balanced, is a pale lavender-grey (picture below). Its pixels"
-              " land in hue bins (blue, violet, magenta) and Lab a-b cells (a little red, a little blue) that Laboro fruit"
-              " almost never reach, so the standardiser, fitted on Laboro, puts them tens of standard deviations out, and"
-              " the LR's weights on those nearly unused features, never constrained by data, decide the class. Clipping bounds"
-              " that push; the foliage-relative numbers carry what does transfer (the colour table below: relative to the"
-              " photo's own foliage, the log ratios of green and red fruit are close to Laboro's under white light). What is"
-              " left is the lavender hue itself: shifted so that red is one run, a violet-magenta hue sits next to red, so the"
-              " hue quantiles still read these green fruit as reddish."]
+    if res.get("foliage_gate"):
+        fg = res["foliage_gate"]
+        lo, hi = fg["bounds"]
+        lines += ["", f"**The foliage gate of `shades_of_grey_leaf`** (`p2ag.colour.purple_weight`): the untouched photo's foliage (the `leaf`"
+                  f" estimate outside the fruit) as log(B/G); the balance is `shades_of_grey` while it is at most {lo:g} and turns into"
+                  f" `leaf` by {hi:g} (weight w from 0 to 1). Every photo of every set:", "",
+                  "| set | photos | foliage log(B/G), median | maximum | photos with w > 0 |", "|---|---|---|---|---|"]
+        for r in fg["sets"]:
+            lines.append(f"| {r['set']} | {r['photos']} | {r['median_bg']:+.2f} | {r['max_bg']:+.2f} | {r['weighted']} |")
+        gp = next(r for r in fg["sets"] if r["set"] == "grower")["photo"]
+        lines += ["", "The 8 LED photos (foliage log(B/G), w): " + ", ".join(f"{k} {v[0]:+.2f} ({v[1]:.2f})" for k, v in gp.items()) + "."]
+    pp_t, pp_n = res["calibrated_today"].get("per_photo"), res["calibrated_default"].get("per_photo")
+    if pp_t and pp_n:
+        gpp = res["diagnosis"].get("green_per_photo", {})
+        lines += ["", "**Why the calibration did not close the gap before.** Green fruit called ripe or half-ripe, per left-out photo"
+                  " (leave-one-photo-out), `" + today["name"] + "` / `" + new["name"] + "` (green fruit in the photo): "
+                  + ", ".join(f"{k} {pp_t[k]} / {pp_n[k]} ({gpp.get(k, '-')})" for k in pp_t) + "."]
+    for d in [res["diagnosis"]] + ([res["diagnosis_default"]] if res.get("diagnosis_default") else []):
+        lines += ["", f"**Diagnosis** (`{d.get('name', today['name'])}`, no calibration, on the {d['green']} green fruit of the 8 photos,"
+                  f" {d['green_called_red']} of them called ripe or half-ripe"
+                  + (", per photo " + ", ".join(f"{k} {v}" for k, v in d["per_photo"].items()) if d.get("per_photo") else "")
+                  + "): the features that push those crops towards ripe / half-ripe most (LR weight",
+                  "difference times the standardised feature's distance from the Laboro val green crops' mean; z = standardised",
+                  "value, mean over those crops):", "", "| feature | push | z (these crops) | z (Laboro val green) |", "|---|---|---|---|"]
+        for t in d["top"]:
+            lines.append(f"| {t['feature']} | {t['push']} | {t['z_grower_bad']} | {t['z_laboro_green']} |")
+    fg = res.get("foliage_gate") or {"sets": [], "bounds": [0.2, 0.6]}
+    gp = next((r.get("photo", {}) for r in fg["sets"] if r["set"] == "grower"), {})
+    others = [r for r in fg["sets"] if r["set"] != "grower"]
+    n_purple = sum(v[0] > 0 for v in gp.values())
+    n_gated = sum(v[1] > 0 for v in gp.values())
+    lines += ["", f"Reading: under this light the foliage itself reads blue-purple (the gate table: log(B/G) above 0 on {n_purple} of the"
+              f" {len(gp)} photos, above the gate's start {fg['bounds'][0]:g} on {n_gated}; on the {sum(r['photos'] for r in others)} Laboro and"
+              f" OK/NG photos at most {max((r['max_bg'] for r in others), default=float('nan')):+.2f}, an OK/NG floor, so none of them is"
+              " touched: their features, and the Laboro / OK/NG figures, are exactly those of `shades_of_grey`)."
+              " `shades_of_grey` balances on the brightest pixels (the lamps' glare, the white walls), which leaves a green"
+              " fruit pale lavender-grey: its pixels land in hue bins and Lab a-b cells that Laboro fruit never reach (the"
+              " diagnosis tables: saturation bin 0, the 280-300 degree hue bin and an a-b cell far out; the LR before"
+              " 2026-12-16 was pushed mostly by an a-b cell at z = 79 and the 240-300 degree hue bins at z = 62-76, this"
+              " section at commit 398440c). That look differs from photo to photo with the cast's strength, so a calibration"
+              " on seven photos does not learn the eighth's (the per-photo counts: the errors are photo 0273's, the"
+              " strongest cast). Balanced on the foliage instead, a green fruit is green again in every photo and a"
+              " calibration on seven photos carries over to the eighth: that is why the `leaf` recipe calibrated so much"
+              " better (measured 2026-12-16, this section at commit 398440c: `lr-colour_texture-leaf` calibrated"
+              " leave-one-photo-out exact 0.940, 2 of 75 green called ripe, but Laboro val 0.881, 3.3 points down, since"
+              " balancing every photo on its foliage blurs the hue that tells ripe from half-ripe). `shades_of_grey_leaf`"
+              " balances on the foliage only where the foliage reads purple, so the default keeps both. What is left"
+              " without calibration is mostly green fruit called half-ripe (the confusion above); after calibration (a"
+              " ripe/unripe model) the errors left were looked at one by one (crops of the boxes): boxes mostly filled by"
+              " stems and leaves or overlapping a red neighbour, labelled green, and yellow-orange fruit labelled red."]
+    if res.get("gate_sweep"):
+        gs = res["gate_sweep"]
+        lines += ["", f"**Choosing the gate's bounds** (tuning, on the 8 photos; `--gate-sweep`, the shipped LR `{gs['name']}`, figures"
+                  " without calibration and after it, nested leave-one-photo-out as above):", "",
+                  "| gate from .. to (foliage log(B/G)) | red/green | green called ripe or half-ripe | calibrated exact | calibrated red/green | calibrated: green called ripe |",
+                  "|---|---|---|---|---|---|"]
+        for r in gs["rows"]:
+            d, c = r["default"], r["calibrated"]
+            lines.append(f"| {r['bounds'][0]:g} .. {r['bounds'][1]:g} | {d['red_green']:.3f} | {d['green_called_red']} of {d['green']} |"
+                         f" {c['exact']:.3f} | {c['red_green']:.3f} | {c['green_called_red']} of {c['green']} |")
+        lines += ["", "0.2 .. 0.6 was shipped: the best default of those tried (0.3 .. 0.8 gives the same), calibrated within a crop of"
+                  " the best, and its start lies 0.17 above every Laboro and OK/NG photo (the gate table)."]
+    lines += ["", "Also measured (2026-12-21, `bench_led.py --copies 1 --recipes colour_foliage_texture:shades_of_grey_leaf:1:0.001"
+              " --no-results` at commit c7d237f, gate 0 .. 0.25): one copy of every training photo under a random simulated"
+              " narrow-band LED light costs 2.7 points on Laboro val (0.901) and 2.7 on OK/NG (0.905) and does worse on the 8"
+              " photos (red/green 0.868, 19 of 75 green called ripe or half-ripe): the simulated light (the colour table below)"
+              " pulls red fruit towards the foliage (ripe - foliage log(R/G) +0.94) where the real light does not (+1.65)."]
     lines += ["", "**The simulated light against the photos**: median over crops of each crop's median log(R/G) and log(B/G) in",
-              "linear RGB after the shades-of-grey white balance, and the foliage's (the `leaf` estimate of the balanced",
+              "linear RGB after the shades-of-grey white balance (so that the simulated light can be compared with the real one as it was measured before), and the foliage's (the `leaf` estimate of the balanced",
               "photo, median over photos). Picture: `out/bench/led_simulated_vs_real.jpg`, written by this benchmark (it is made of dataset photos, so it stays out of the repository)",
               "(a Laboro val photo as it is, under the simulated narrow-band LED, under the `led_purple` gains; three of the 8 photos).", "",
               "| set | ripe | half_ripe | unripe (green) | foliage | green - foliage | ripe - foliage |", "|---|---|---|---|---|---|---|"]
@@ -572,6 +712,42 @@ def sim_check(paths: list[Path], plants: int = 6, seed: int = 9100) -> list[dict
     return out
 
 
+def gate_sweep(model: Path, bounds: list[tuple[float, float]]) -> list[dict]:
+    """The foliage gate's bounds (:data:`p2ag.colour.PURPLE_FOLIAGE`) tried on the eight photos with one LR
+    (its white balance set to ``shades_of_grey_leaf``): the figures without calibration and after it
+    (nested leave-one-photo-out, as :func:`calibrated`), per pair of bounds. Tuning: the bounds are chosen here."""
+    import dataclasses
+
+    import p2ag.colour as colour
+    from p2ag.classification import RipenessClassifier
+    from p2ag.classification.train import calibrate, choose_strength
+
+    base = dataclasses.replace(RipenessClassifier.load(model), white_balance="shades_of_grey_leaf")
+    src = GROWER[0]
+    out = []
+    saved = colour.PURPLE_FOLIAGE
+    try:
+        for lo, hi in bounds:
+            colour.PURPLE_FOLIAGE = (lo, hi)
+            g = load_crops(src, [base.feature_set], white_balance="shades_of_grey_leaf")
+            X, y, photos = g.features[base.feature_set], g.y, np.array(g.groups)
+            pred = np.zeros(y.size, np.int64)
+            for p in np.unique(photos):
+                train = photos != p
+                st, _ = choose_strength(base, X[train], y[train], photos[train])
+                pred[~train] = calibrate(base, X[train], y[train], strength=st).predict_proba_features(X[~train]).argmax(1)
+            out.append({"bounds": [lo, hi], "default": grower_scores(y, base.predict_proba_features(X).argmax(1)),
+                        "calibrated": grower_scores(y, pred)})
+            d, c = out[-1]["default"], out[-1]["calibrated"]
+            print(f"gate {lo:g}..{hi:g}: default rg {d['red_green']:.3f} green->red {d['green_called_red']} | calibrated exact "
+                  f"{c['exact']:.3f} rg {c['red_green']:.3f} green->red {c['green_called_red']}", flush=True)
+    finally:
+        colour.PURPLE_FOLIAGE = saved
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "gate_sweep.json").write_text(json.dumps({"model": str(model), "name": base.name, "rows": out}, indent=1))
+    return out
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -598,7 +774,12 @@ def main() -> None:
                     "files on 12 Laboro val photos (best of 3)")
     ap.add_argument("--sim", nargs="+", type=Path, metavar="MODEL", help="only score these model files on 6 simulated plants "
                     "(seed 9100, quarter-sphere views, labelled masks)")
+    ap.add_argument("--gate-sweep", type=Path, metavar="MODEL", help="only try bounds of the foliage gate of shades_of_grey_leaf "
+                    "with this LR on the 8 photos, default and calibrated (runs/led/gate_sweep.json)")
     args = ap.parse_args()
+    if args.gate_sweep:
+        gate_sweep(args.gate_sweep, [(0.0, 0.25), (0.0, 0.5), (0.1, 0.5), (0.2, 0.6), (0.3, 0.8)])
+        return
     if args.sim:
         sim_check(args.sim)
         return
@@ -617,7 +798,7 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
-        for key in ("speed", "sim_check"):
+        for key in ("speed", "sim_check", "gate_sweep"):
             if (CACHE / f"{key}.json").is_file():
                 res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():
@@ -638,7 +819,10 @@ def main() -> None:
         with_copies = any(source_set(r[0]) == ex and r[1] == wb and r[2] > 0 for r in recipes)
         for name, spec in TRAIN.items():
             crops(name, spec, wb, "none", args.copies if with_copies else 0, extracted=ex)
-    res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"), "runs": compare(recipes, args.copies,
+    import os
+
+    res = {"date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+           "load": "load average %.1f at the start" % os.getloadavg()[0], "runs": compare(recipes, args.copies,
                                                                                                        args.kinds.split(","))}
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
     if not args.default:
@@ -648,8 +832,8 @@ def main() -> None:
     from p2ag.classification import RipenessClassifier, shipped_model_path
 
     today_clf = RipenessClassifier.load(args.before or shipped_model_path("lr"))  # the LR shipped before (--ship replaces it)
-    if today_clf.kind != "lr" or today_clf.feature_set in FOLIAGE_SETS or today_clf.white_balance not in {r[1] for r in recipes} | {"shades_of_grey"}:
-        raise SystemExit(f"--before must be an LR of a non-foliage feature set with a cached white balance, it is {today_clf.name}")
+    if today_clf.kind != "lr" or today_clf.feature_set not in ("colour_texture", "colour_foliage_texture"):
+        raise SystemExit(f"--before must be an LR of colour_texture or colour_foliage_texture, it is {today_clf.name}")
     t_fs, t_wb = today_clf.feature_set, today_clf.white_balance
     new_clf, _ = fit("lr", wb, c, args.copies, fs, q)
     res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, t_wb, t_fs), "bytes": today_clf.path.stat().st_size,
@@ -658,6 +842,8 @@ def main() -> None:
     res["calibrated_today"] = calibrated(today_clf, t_wb, t_fs)
     res["calibrated_default"] = calibrated(new_clf, wb, fs)
     res["diagnosis"] = diagnosis(today_clf, t_wb, t_fs)
+    res["diagnosis_default"] = diagnosis(new_clf, wb, fs)
+    res["foliage_gate"] = foliage_gate()
     res["colour_table"] = colour_table("shades_of_grey")
     picture()
     if args.ship:
