@@ -104,7 +104,7 @@ def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
     model = fallback_model("extended")
     at = [0.5, 0.1, 0.6]
     cases = {
-        "below_ripeness_gate": fruit(1, at, p_ripe=0.65),
+        "below_ripeness_gate": fruit(1, at, p_ripe=0.55),
         "too_little_support": fruit(1, at, views=("centre",), score=0.5),
         "not_graspable": fruit(1, at, r=0.06),
     }
@@ -112,11 +112,11 @@ def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
         d = decide([f], model, planner, threshold=0.01)
         assert not d.plan.pick and d.gated == {1: why} and d.probabilities[1] == 0.0
         assert "pick gate" in d.plan.reason
-    one_view_sure = fruit(1, at, views=("centre",), score=0.9, depth_frac=0.95)
+    one_view_sure = fruit(1, at, views=("centre",), score=0.95, depth_frac=0.95)
     assert decide([one_view_sure], model, planner, threshold=0.01).plan.pick
-    # one view that doubts it is enough to stop the pick, whatever the fused probability
+    # one view that sees it green (not merely its orange shoulders) stops the pick, whatever the fused probability
     f = fruit(1, at)
-    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.4}
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.1}
     assert decide([f], model, planner, threshold=0.01).gated == {1: "below_ripeness_gate"}
     # the gate travels with the model file
     m = PickModel(**{**model.__dict__, "gate": PickGate(min_p_ripe=0.5)})
@@ -127,3 +127,25 @@ def test_the_pick_gate_stops_unsure_unsupported_and_ungraspable_fruit(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(bad))
     with pytest.raises(InputError, match="gate"):
         PickModel.load(tmp_path / "bad.json")
+
+
+def test_the_shipped_gate_is_the_one_chosen_on_the_tuning_plants():
+    """The cuts chosen on tuning plants 200..259 (benchmarks/bench_ripeness_fusion.py): a ripe fruit
+    whose view from above sees its orange shoulders (p_ripe 0.3 there) passes; a half-ripe fruit that
+    one view sees green (0.05) does not; a single view must be a very confident detection (the
+    phantoms labelled ripe there scored 0.61-0.80, the real single-view fruit 0.93-1.0)."""
+    from p2ag.decision.pick import default_pick_model
+
+    for kind in ("paper", "extended", None):
+        assert default_pick_model(kind).gate == PickGate()
+    gate = PickGate()
+    at = [0.5, 0.1, 0.6]
+    ripe = fruit(1, at, views=("left", "centre", "right", "top"))
+    ripe.observations[3].label_probs = {**ripe.observations[3].label_probs, "ripe": 0.3}
+    assert gate.reason(ripe) is None
+    half = fruit(1, at, views=("left", "centre", "right", "top"))
+    half.observations[1].label_probs = {**half.observations[1].label_probs, "ripe": 0.05}
+    assert gate.reason(half) == "below_ripeness_gate"
+    assert gate.reason(fruit(1, at, p_ripe=0.58)) == "below_ripeness_gate"
+    assert gate.reason(fruit(1, at, views=("left",), score=0.8)) == "too_little_support"
+    assert gate.reason(fruit(1, at, views=("left",), score=0.95)) is None

@@ -39,7 +39,13 @@ class CloseUpPerception(FakePerception):
             what = self.close_up.get(fid, "same")
             if what is None:
                 continue
-            if isinstance(what, tuple):  # ("width", metres): the close-up measures another size
+            c, r, _ = self.robot.fruits[fid]
+            z = float((np.linalg.inv(frame.T_base_cam) @ np.r_[c, 1.0])[2])
+            o.area_px = o.valid_depth_px = float(np.pi * (frame.camera.fx * r / z) ** 2)  # the whole fruit shows
+            if isinstance(what, tuple) and what[0] == "partial":  # ("partial", share, label): only a part shows
+                o.area_px = o.valid_depth_px = what[1] * o.area_px
+                o.label, o.label_probs = what[2], {k: float(k == what[2]) for k in o.label_probs}
+            elif isinstance(what, tuple):  # ("width", metres): the close-up measures another size
                 o.width_m = float(what[1])
             elif isinstance(what, str) and what != "same":
                 o.label, o.label_probs = what, {k: float(k == what) for k in o.label_probs}
@@ -48,6 +54,20 @@ class CloseUpPerception(FakePerception):
             keep.append(o)
         res.observations = keep
         return res
+
+
+class DepthRobot(FakeRobot):
+    """The fake robot whose frames carry depth: ``near_m`` everywhere in the close-up (a leaf just in
+    front of the camera), or far background (nothing in front of the fruit) when ``near_m`` is None."""
+
+    def __init__(self, fruits, near_m=None):
+        super().__init__(fruits)
+        self.near_m = near_m
+
+    def capture(self):
+        f = super().capture()
+        d = np.full((f.camera.height, f.camera.width), 3.0 if self.near_m is None else self.near_m, np.float32)
+        return type(f)(rgb=f.rgb, camera=f.camera, depth_m=d, T_base_cam=f.T_base_cam, name=f.name)
 
 
 def loop_with(robot, close_up):
@@ -146,3 +166,46 @@ def test_a_wider_close_up_is_checked_again_against_the_map():
     assert loop.still_clear(look, plan)  # the map's radius: 8 mm to spare
     assert loop.still_clear(look, replace(plan, target_radius_m=0.031))
     assert not loop.still_clear(look, replace(plan, target_radius_m=0.045))
+
+
+def test_a_close_up_blocked_by_a_leaf_goes_on_with_the_map_and_an_open_one_that_shows_nothing_drops():
+    # a leaf 5 cm in front of the camera hides the whole target: no evidence that the fruit is not there
+    robot = DepthRobot(sphere_fruits(), near_m=0.05)
+    loop, _ = loop_with(robot, {1: None, 2: None})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    before = np.asarray(choice.plan.grasp_center_base_m, float).copy()
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and not dropped and "blocked" in conf.reason and conf.blocked_share > 0.99
+    assert np.allclose(after.plan.grasp_center_base_m, before)  # nothing seen: the map's estimate, unrefined
+    assert conf.to_json()["blocked_share"] == 1.0
+    # a target the map saw in fewer views than min_map_views must show in the close-up, blocked or not
+    target = next(f for f in look.semantic_map.fruits() if f.id == choice.plan.fruit_id)
+    strict = ConfirmingLook(loop.confirm.perception, min_map_views=target.n_views + 1)
+    assert loop.confirm.check(robot, choice.plan, target).ok
+    assert not strict.check(robot, choice.plan, target).ok
+    run = loop.run()
+    assert sorted(robot.executed) == [1, 2]
+    # the same look with nothing in front of the fruit (far background) and no fruit seen: dropped
+    robot = DepthRobot(sphere_fruits(), near_m=None)
+    loop, _ = loop_with(robot, {1: None, 2: None})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert not conf.ok and conf.blocked_share == 0.0 and len(dropped) >= 1 and not after.plan.pick
+    assert loop.run().picked == 0 and robot.executed == []
+
+
+def test_a_close_up_that_sees_too_little_of_the_target_does_not_judge_its_ripeness():
+    robot = FakeRobot(sphere_fruits())
+    loop, _ = loop_with(robot, {1: ("partial", 0.3, "half_ripe"), 2: ("partial", 0.3, "half_ripe")})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and not dropped and "too little" in conf.reason and abs(conf.visibility - 0.3) < 0.02
+    # most of it shows, and it is not ripe: dropped
+    loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("partial", 0.8, "half_ripe"), 2: ("partial", 0.8, "half_ripe")})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert not conf.ok and "does not show it ripe" in conf.reason and abs(conf.visibility - 0.8) < 0.02

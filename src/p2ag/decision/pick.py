@@ -98,10 +98,10 @@ def derive_features(row: dict[str, float]) -> dict[str, float]:
 class PickGate:
     """What a fruit labelled ripe must show before it may be picked (every check must hold)."""
 
-    min_p_ripe: float = 0.70  # fused ripe probability (area x score weighted over the views)
-    min_view_p_ripe: float = 0.50  # the least ripe view's probability
+    min_p_ripe: float = 0.60  # fused ripe probability (area x score weighted over the views)
+    min_view_p_ripe: float = 0.20  # the least ripe view's probability
     min_views: int = 2  # seen in this many views, or in one view with:
-    single_view_min_score: float = 0.6  # a confident detection
+    single_view_min_score: float = 0.9  # a confident detection
     single_view_min_depth_frac: float = 0.8  # and valid depth over most of its mask
     radius_range_m: tuple[float, float] = GRASP_RADIUS_RANGE_M  # what the gripper holds
 

@@ -1,0 +1,96 @@
+"""Harvest tuning plants with a given pick gate and record, per plant, the losses, the wrong picks and
+every target the confirming look dropped (with the true class of the fruit behind it): what
+`p2ag eval harvest` aggregates, kept per plant so that the gate can be chosen on many tuning plants.
+
+    .venv/bin/python benchmarks/bench_harvest_tuning.py --seed 200 --plants 60 --depth ideal \
+        [--gate FUSED/VIEW] [--tag NAME]
+
+Writes out/bench/tuning_{tag}_{depth}_{seed}_{plants}.json (plants already in it are not rerun) and prints
+the totals. Tuning plants only: the script refuses the held-out 4000..4019 (and 6000.., 9600..).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
+
+
+def held_out(seed: int, plants: int) -> bool:
+    return any(seed < hi and seed + plants > lo for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=200)
+    ap.add_argument("--plants", type=int, default=60)
+    ap.add_argument("--depth", default="ideal")
+    ap.add_argument("--gate", default=None, help="FUSED/VIEW ripeness cuts of the pick gate (default: the shipped model's)")
+    ap.add_argument("--tag", default="now")
+    args = ap.parse_args()
+    if held_out(args.seed, args.plants):
+        raise SystemExit("bench_harvest_tuning: held-out plants (4000..4019, 6000.., 9600..) are not for tuning")
+    from p2ag.decision.pick import default_pick_model
+    from p2ag.evaluation.trial import run_trial
+    from p2ag.io.atomic import write_json
+    from p2ag.sim.config import HarvestConfig, sim_pipeline
+    from p2ag.sim.oracle import nearest_gt_id
+
+    model = default_pick_model()
+    if args.gate:
+        fused, view = (float(x) for x in args.gate.split("/"))
+        model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, min_p_ripe=fused, min_view_p_ripe=view))
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / f"tuning_{args.tag}_{args.depth}_{args.seed}_{args.plants}.json"
+    done = json.loads(path.read_text()) if path.exists() else {"gate": model.gate.to_json(), "plants": {}}
+    pipe = sim_pipeline()
+    cfg = HarvestConfig(depth_mode=args.depth)
+    for s in range(args.seed, args.seed + args.plants):
+        if str(s) in done["plants"]:
+            continue
+        cycles = []
+        trial = run_trial(s, model, "pipeline", cfg, mode="map", pipeline=pipe, on_cycle=cycles.append)
+        gt = {g.id: g for g in trial.gt}
+        drops = []
+        for c in cycles:
+            for d in c.dropped:
+                gid = nearest_gt_id(d["center_base_m"], trial.gt)
+                drops.append({"cycle": c.cycle, "reason": d["reason"], "gt": gid, "cls": gt[gid].cls if gid in gt else None,
+                              "ripe_reachable": bool(gid in gt and gt[gid].ripe_reachable)})
+        done["plants"][str(s)] = {"ripe_reachable": trial.ripe_reachable, "picked": trial.picked_ripe_reachable,
+                                  "attempts": trial.attempts, "wrong_picks": trial.wrong_picks,
+                                  "wrong_pick_kinds": trial.wrong_pick_counts, "knocked_off": trial.knocked_off,
+                                  "losses": trial.losses, "loss_by_fruit": {str(k): v for k, v in trial.loss_by_fruit.items()},
+                                  "drops": drops, "map": {k: trial.map[k] for k in ("n_map", "n_gt", "n_matched")} if trial.map else None}
+        write_json(path, done)
+        p = done["plants"][str(s)]
+        print(f"plant {s}: {p['picked']}/{p['ripe_reachable']} wrong {p['wrong_picks']} losses {p['loss_by_fruit']} drops {drops}", flush=True)
+    tot = collections.Counter()
+    losses = collections.Counter()
+    kinds = collections.Counter()
+    for p in done["plants"].values():
+        for k in ("ripe_reachable", "picked", "attempts", "wrong_picks", "knocked_off"):
+            tot[k] += p[k]
+        losses.update({k: v for k, v in p["losses"].items() if v})
+        kinds.update(p["wrong_pick_kinds"])
+    n = collections.Counter()
+    for p in done["plants"].values():
+        if p["map"]:
+            n.update(p["map"])
+    prec = n["n_matched"] / max(n["n_map"], 1)
+    rec = n["n_matched"] / max(n["n_gt"], 1)
+    print(f"{args.tag} {args.depth} map precision {prec:.3f} recall {rec:.3f}")
+    print(f"{args.tag} {args.depth} {args.seed}..{args.seed + args.plants - 1}: picked {tot['picked']}/{tot['ripe_reachable']}, "
+          f"attempts {tot['attempts']}, wrong {tot['wrong_picks']} {dict(kinds)}, knocked off {tot['knocked_off']}, losses {dict(losses)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
