@@ -106,3 +106,23 @@ def test_map_json_and_picture(tmp_path):
     assert len(data["fruits"]) == 1 and len(data["fruits"][0]["observations"]) == 4
     m.draw(tmp_path / "map.png")
     assert (tmp_path / "map.png").stat().st_size > 1000
+
+
+def test_an_unsure_detection_seen_in_one_view_only_is_left_out_but_not_when_seen_twice():
+    """Single-view detections under MapConfig.min_single_view_score were mostly phantoms on tuning
+    plants; the same score from two views is a fruit."""
+    from dataclasses import replace
+
+    from p2ag.mapping.semantic_map import MapConfig
+
+    rng = np.random.default_rng(3)
+    c = np.array([0.55, 0.02, 0.82])
+    views = views_around(c)
+    cfg = MapConfig()
+    for score, n_views, kept in ((cfg.min_single_view_score - 0.05, 1, False), (cfg.min_single_view_score + 0.05, 1, True),
+                                 (cfg.min_single_view_score - 0.05, 2, True)):
+        m = SemanticMap(cfg)
+        for name in list(views)[:n_views]:
+            m.add(name, [replace(observe(0, name, views[name], c, 0.03, rng), score=score)], T_base_cam=views[name], camera=CAM)
+        assert (len(m.fruits()) == 1) is kept, (score, n_views)
+        assert len(m.dropped) == (0 if kept else 1)

@@ -72,6 +72,10 @@ class MapConfig:
     #: a fruit seen in one view only whose mask holds valid depth in less than this share of its pixels
     #: is dropped: with stereo depth such "fruit" are mostly holes and mismatches fused into a sphere
     min_single_view_depth_frac: float = 0.5
+    #: a fruit seen in one view only whose detection scored below this is dropped: on the first looks of tuning
+    #: plants 200..259 such fruit were mostly phantoms (15 of 19 had no fruit under their mask;
+    #: benchmarks/bench_ripeness_fusion.py), where a real fruit is mostly seen again from another view
+    min_single_view_score: float = 0.4
     #: depths the camera measures reliably; detections outside are not mapped
     working_range_m: tuple[float, float] = DEFAULT_WORKING_RANGE_M
     #: depth error model, sigma(z) = depth_sigma0_m + depth_sigma_z2 * z^2 (a stereo camera's is larger)
@@ -267,7 +271,8 @@ class SemanticMap:
                 f = self._fuse(len(fruits), track)
                 if f.n_views == 1 and (
                         (self.config.drop_single_view_slivers and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4)
-                        or min(v["valid_depth_frac"] for v in f.per_view.values()) < self.config.min_single_view_depth_frac):
+                        or min(v["valid_depth_frac"] for v in f.per_view.values()) < self.config.min_single_view_depth_frac
+                        or max(v["score"] for v in f.per_view.values()) < self.config.min_single_view_score):
                     self.dropped.append(f)
                     continue
                 fruits.append(f)
