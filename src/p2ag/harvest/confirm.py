@@ -7,8 +7,10 @@ the per-view perception on the close-up, places what it sees with the map's own 
 (:class:`~p2ag.mapping.semantic_map.SemanticMap`, one view) and checks the target:
 
 - a fruit is there: one placed within ``max_offset_m`` (plus the fruit's radius) of the map's centre;
-- it is still ripe: labelled ripe in the close-up, with a ripe probability of at least the pick
-  gate's per-view minimum;
+- it is still ripe: a ripe probability of at least the pick gate's per-view minimum, the same rule
+  as for every view of the map (a close-up from above sees the shoulders, the last part to colour,
+  and may call a ripe fruit half-ripe: on tuning plants 200..259 the close-up's own label dropped
+  ripe fruit and never a half-ripe one);
 
 then refines the grasp centre to the close-up's estimate (the nearer view measures depth better),
 keeping the approach direction, and takes the close-up's radius when it is larger than the map's by
@@ -167,7 +169,7 @@ class ConfirmingLook:
                         blocked_share=blocked)
         p_ripe = float(f.label_probs.get("ripe", 0.0))
         vis = float(sum(o.area_px for o in f.observations) / disc_px) if disc_px else None
-        if f.label != "ripe" or p_ripe < self.min_p_ripe:
+        if p_ripe < self.min_p_ripe:  # the gate's rule for one view: it sees the fruit green
             if trusted and vis is not None and vis < self.min_visibility:  # too little of it shows to judge its ripeness
                 return done(True, f"the close-up sees {100 * vis:.0f} % of the target, too little to judge its ripeness "
                                   f"({f.label}, p_ripe {p_ripe:.2f}): going on with the map's", offset_m=off, p_ripe=p_ripe,
