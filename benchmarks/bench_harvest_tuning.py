@@ -7,6 +7,11 @@ every target the confirming look dropped (with the true class of the fruit behin
 
 Writes out/bench/tuning_{tag}_{depth}_{seed}_{plants}.json (plants already in it are not rerun) and prints
 the totals. Tuning plants only: the script refuses the held-out 4000..4019 (and 6000.., 9600..).
+
+    .venv/bin/python benchmarks/bench_harvest_tuning.py --rows LABEL=FILE ... --seed 200 --plants 30 [--section NAME]
+
+tabulates existing files over the plants seed..seed+plants-1 that every file holds (one markdown row each),
+and with --section writes the table into that section of docs/RESULTS.md (with --note lines under it).
 """
 
 from __future__ import annotations
@@ -27,6 +32,58 @@ def held_out(seed: int, plants: int) -> bool:
     return any(seed < hi and seed + plants > lo for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
 
 
+def totals(plants: dict, seeds: list[str]) -> dict:
+    tot: collections.Counter = collections.Counter()
+    losses: collections.Counter = collections.Counter()
+    kinds: collections.Counter = collections.Counter()
+    drops: collections.Counter = collections.Counter()
+    for s in seeds:
+        p = plants[s]
+        for k in ("ripe_reachable", "picked", "attempts", "wrong_picks", "knocked_off"):
+            tot[k] += p[k]
+        losses.update({k: v for k, v in p["losses"].items() if v})
+        kinds.update(p["wrong_pick_kinds"])
+        for d in p["drops"]:
+            drops["ripe reachable" if d["ripe_reachable"] else (d["cls"] or "no fruit")] += 1
+        if p["map"]:
+            tot.update({k: v for k, v in p["map"].items()})
+    return {"tot": tot, "losses": losses, "kinds": kinds, "drops": drops}
+
+
+def tabulate(args) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from results_md import machine_line, update_section
+
+    files = []
+    for spec in args.rows:
+        label, _, path = spec.partition("=")
+        files.append((label, json.loads(Path(path).read_text())["plants"]))
+    seeds = [str(s) for s in range(args.seed, args.seed + args.plants) if all(str(s) in p for _, p in files)]
+    lines = ["| version | plants | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
+             "first-look map precision / recall | targets dropped at the confirming look (what they were) | losses (non-zero) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for label, plants in files:
+        t = totals(plants, seeds)
+        tot = t["tot"]
+        rate = 100.0 * tot["picked"] / max(tot["ripe_reachable"], 1)
+        wrong = f"{tot['wrong_picks']}" + (f" ({', '.join(f'{v} {k}' for k, v in t['kinds'].items())})" if t["kinds"] else "")
+        drops = sum(t["drops"].values())
+        dr = f"{drops}" + (f" ({', '.join(f'{v} {k}' for k, v in sorted(t['drops'].items()))})" if drops else "")
+        lines.append(f"| {label} | tuning {seeds[0]}..{seeds[-1]} ({len(seeds)}) | {rate:.0f} % ({tot['picked']} / "
+                     f"{tot['ripe_reachable']}) | {tot['attempts']} | {wrong} | {tot['knocked_off']} | "
+                     f"{tot['n_matched'] / max(tot['n_map'], 1):.3f} / {tot['n_matched'] / max(tot['n_gt'], 1):.3f} | {dr} | "
+                     + ", ".join(f"{k} {v}" for k, v in sorted(t["losses"].items())) + " |")
+    body = "\n".join(lines)
+    print(body)
+    if args.section:
+        head = (machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.\n\n"
+                "`benchmarks/bench_harvest_tuning.py`: the map loop of `p2ag eval harvest` (ideal depth, the shipped "
+                "pipeline and pick model) run plant by plant on tuning plants, with what the confirming look dropped "
+                "and the true class of each dropped target.\n\n")
+        update_section(args.section, head + body + ("\n\n" + "\n".join(f"- {n}" for n in args.note) if args.note else ""))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=200)
@@ -34,7 +91,12 @@ def main() -> int:
     ap.add_argument("--depth", default="ideal")
     ap.add_argument("--gate", default=None, help="FUSED/VIEW ripeness cuts of the pick gate (default: the shipped model's)")
     ap.add_argument("--tag", default="now")
+    ap.add_argument("--rows", nargs="*", default=None, help="LABEL=FILE: tabulate these files instead of running")
+    ap.add_argument("--section", default=None)
+    ap.add_argument("--note", action="append", default=[])
     args = ap.parse_args()
+    if args.rows is not None:
+        return tabulate(args)
     if held_out(args.seed, args.plants):
         raise SystemExit("bench_harvest_tuning: held-out plants (4000..4019, 6000.., 9600..) are not for tuning")
     from p2ag.decision.pick import default_pick_model

@@ -76,7 +76,7 @@ def cache_looks(depth: str, seed: int, plants: int) -> Path:
     return path
 
 
-def replay(rec: dict) -> tuple[list, list, list]:
+def replay(rec: dict, **map_config) -> tuple[list, list, list]:
     """Fuse one cached plant with this checkout's map (as `observe_views` does): the map fruits, the
     (map index, truth index) pairs of `p2ag eval harvest`'s matching, and the true id under each
     map fruit's observations."""
@@ -87,7 +87,7 @@ def replay(rec: dict) -> tuple[list, list, list]:
     from p2ag.sim.oracle import match_to_gt
 
     centre = axes_meeting_point([v["T"] for v in rec["views"]])
-    smap = SemanticMap(MapConfig(roi_center_m=None if centre is None else tuple(float(x) for x in centre)))
+    smap = SemanticMap(MapConfig(roi_center_m=None if centre is None else tuple(float(x) for x in centre), **map_config))
     for v in rec["views"]:
         smap.add(v["name"], copy.deepcopy(v["obs"]), T_base_cam=v["T"], camera=v["camera"])
     fruits = smap.fruits()
@@ -133,14 +133,14 @@ def gate_table(recs: list, fused_cuts, view_cuts) -> list[str]:
     return lines
 
 
-def phantom_table(recs: list) -> list[str]:
+def phantom_table(recs: list, label: str = "now", **map_config) -> list[str]:
     """Markdown: the map fruit that match no true fruit, by what lies under their masks."""
     import collections
 
     kinds: collections.Counter = collections.Counter()
     n_map = n_gt = n_m = 0
     for rec in recs:
-        fruits, pairs, under = replay(rec)
+        fruits, pairs, under = replay(rec, **map_config)
         n_map, n_gt, n_m = n_map + len(fruits), n_gt + len(rec["truth"]), n_m + len(pairs)
         matched = {rec["truth"][j]["id"] for _, j in pairs}
         done = {i for i, _ in pairs}
@@ -151,11 +151,15 @@ def phantom_table(recs: list) -> list[str]:
             kind = "no fruit under its masks" if tid is None else ("a fruit already in the map (duplicate)" if tid in matched
                                                                    else "a fruit placed too far from its centre")
             kinds[(kind, f.n_views)] += 1
-    lines = [f"Map fruit {n_map}, true fruit {n_gt}, matched {n_m}: precision {n_m / max(n_map, 1):.3f}, "
-             f"recall {n_m / max(n_gt, 1):.3f}.", "", "| unmatched map fruit: what its masks lie on | views | count |",
-             "|---|---|---|"]
-    lines += [f"| {k} | {nv} | {c} |" for (k, nv), c in sorted(kinds.items())]
-    return lines
+    cells = {k: kinds.get(k, 0) for k in sorted(kinds)}
+    return [f"| {label} | {n_map} | {n_gt} | {n_m} | {n_m / max(n_map, 1):.3f} | {n_m / max(n_gt, 1):.3f} | "
+            f"{sum(c for (k, nv), c in kinds.items() if k.startswith('no fruit') and nv == 1)} | "
+            f"{sum(c for (k, nv), c in kinds.items() if k.startswith('no fruit') and nv > 1)} | "
+            f"{sum(c for (k, nv), c in kinds.items() if 'duplicate' in k)} | {sum(c for (k, nv), c in kinds.items() if 'too far' in k)} |"]
+
+
+PHANTOM_HEAD = ["| map | map fruit | true fruit | matched | precision | recall | unmatched: no fruit under its masks, 1 view | "
+                "same, 2+ views | duplicates | placed too far |", "|---|---|---|---|---|---|---|---|---|---|"]
 
 
 def main() -> int:
@@ -164,6 +168,7 @@ def main() -> int:
     ap.add_argument("--plants", type=int, default=60)
     ap.add_argument("--depth", default="ideal")
     ap.add_argument("--cache-only", action="store_true")
+    ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
     args = ap.parse_args()
     if args.seed < 4020 and args.seed + args.plants > 4000:
         raise SystemExit("bench_ripeness_fusion: plants 4000..4019 are held out")
@@ -172,10 +177,24 @@ def main() -> int:
     if args.cache_only:
         return 0
     recs = pickle.loads(path.read_bytes())
-    print(f"First looks of tuning plants {args.seed}..{args.seed + args.plants - 1} ({args.depth} depth): ripe reachable "
-          "fruit kept / non-ripe map fruit passing, for each pair of the pick gate's ripeness cuts", "")
-    print("\n".join(gate_table(recs, (0.5, 0.6, 0.7, 0.8), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))), "\n")
-    print("\n".join(phantom_table(recs)))
+    rng = f"{args.seed}..{args.seed + args.plants - 1}"
+    body = [f"`benchmarks/bench_ripeness_fusion.py --seed {args.seed} --plants {args.plants}`: the first look of tuning plants "
+            f"{rng} ({args.depth} depth, the shipped pipeline: YOLACT + `ripeness_simcam_lr.npz`, quarter-sphere views), "
+            "cached once, fused by this checkout's map and matched to the truth as `p2ag eval harvest` matches its first look.",
+            "", "Pick gate: each cell is *ripe reachable fruit whose map fruit passes / non-ripe map fruit (half-ripe, green, "
+            "rotten, or no fruit) that pass*, for the fused ripe probability cut (rows) and the least ripe view's cut "
+            "(columns); a fruit must also be labelled ripe and pass the gate's other checks (support: two views, or one "
+            "detection scoring >= 0.9 with depth over 80 % of its mask; a radius the gripper holds).", ""]
+    body += gate_table(recs, (0.5, 0.6, 0.7, 0.8), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))
+    body += ["", "Map precision and recall, before (no single-view score rule) and now (`MapConfig.min_single_view_score` 0.4):",
+             "", *PHANTOM_HEAD, *phantom_table(recs, "before", min_single_view_score=0.0), *phantom_table(recs, "now")]
+    text = "\n".join(body)
+    print(text)
+    if args.section:
+        sys.path.insert(0, str(HERE))
+        from results_md import machine_line, update_section
+
+        update_section(args.section, machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min).\n\n" + text)
     return 0
 
 
