@@ -194,6 +194,13 @@ def test_a_close_up_blocked_by_a_leaf_goes_on_with_the_map_and_an_open_one_that_
     after, dropped, conf = loop.confirmed(look, choice, [])
     assert not conf.ok and conf.blocked_share == 0.0 and len(dropped) >= 1 and not after.plan.pick
     assert loop.run().picked == 0 and robot.executed == []
+    # no depth readings at all (stereo holes, which phantom fruit are made of) are not a leaf: dropped too
+    robot = DepthRobot(sphere_fruits(), near_m=float("nan"))
+    loop, _ = loop_with(robot, {1: None, 2: None})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert not conf.ok and conf.blocked_share == 0.0 and not after.plan.pick
 
 
 def test_a_close_up_that_sees_too_little_of_the_target_does_not_judge_its_ripeness():

@@ -24,8 +24,8 @@ target is dropped, and the loss reason of a ripe fruit lost so is ``dropped_at_c
 A close-up can only judge what it sees. Leaves hang between the wrist camera and the fruit (the arm
 passes them on its way in, the camera 20 cm back does not see through them), so the look measures
 how much of the target it sees: ``blocked_share``, the share of the target's disc (projected from the
-map's centre and radius) whose depth reading is missing or lies well in front of the fruit's near
-surface, and ``visibility``, the close-up fruit's mask over that disc. A close-up blocked over more
+map's centre and radius) whose depth reading lies well in front of the fruit's near surface (a
+missing reading does not count: stereo holes are what phantom fruit are made of), and ``visibility``, the close-up fruit's mask over that disc. A close-up blocked over more
 than ``max_blocked_share`` of the disc that shows no fruit there is no evidence that the fruit is
 gone, and one that sees less than ``min_visibility`` of the fruit is no evidence of its ripeness
 (the part that shows may be its shoulders, the last part to colour): then the plan goes on with the
@@ -60,7 +60,7 @@ class Confirmation:
     offset_m: float | None = None  # from the map's centre to the close-up's
     p_ripe: float | None = None
     radius_m: float | None = None  # the close-up's estimate of the target's radius
-    blocked_share: float | None = None  # share of the target's disc hidden by nearer things or without depth
+    blocked_share: float | None = None  # share of the target's disc hidden by nearer things
     visibility: float | None = None  # the close-up fruit's mask area over the target's projected disc
     frame: Frame | None = None
     wall_s: float = 0.0
@@ -106,7 +106,7 @@ class ConfirmingLook:
     def target_disc(self, frame: Frame, center: np.ndarray, radius: float) -> tuple[float | None, float | None]:
         """``(blocked_share, disc_area_px)`` of a fruit at ``center`` (base frame) of ``radius`` in
         ``frame``: the share of the pixels of its projected disc (the inner 70 % of its radius)
-        whose depth is missing or lies more than ``occluder_margin_m`` in front of its near surface,
+        whose depth lies more than ``occluder_margin_m`` in front of its near surface (missing readings: not),
         and the full disc's area; ``(None, area)`` without depth, ``(None, None)`` without a pose or
         with the fruit behind the camera."""
         if frame.T_base_cam is None:
@@ -134,7 +134,8 @@ class ConfirmingLook:
             return 1.0, area
         d = np.asarray(frame.depth_m, np.float64)[y0:y1, x0:x1][inside]
         # the near surface along the disc's rays lies at about z - radius; nearer readings are something in front
-        blocked = ~np.isfinite(d) | (d <= 0) | (d < z - radius - self.occluder_margin_m)
+        # a missing reading is not a leaf: stereo holes are also what phantom fruit are made of
+        blocked = np.isfinite(d) & (d > 0) & (d < z - radius - self.occluder_margin_m)
         return float(blocked.mean()), area
 
     def check(self, robot: Robot, plan: HarvestPlan, target: Fruit | None = None) -> Confirmation:
