@@ -169,6 +169,7 @@ def main() -> int:
     ap.add_argument("--depth", default="ideal")
     ap.add_argument("--cache-only", action="store_true")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
+    ap.add_argument("--note", action="append", default=[], help="with --section: a note under the tables (repeatable)")
     args = ap.parse_args()
     if args.seed < 4020 and args.seed + args.plants > 4000:
         raise SystemExit("bench_ripeness_fusion: plants 4000..4019 are held out")
@@ -194,7 +195,8 @@ def main() -> int:
         sys.path.insert(0, str(HERE))
         from results_md import machine_line, update_section
 
-        update_section(args.section, machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min).\n\n" + text)
+        notes = "\n\n" + "\n".join(f"- {n}" for n in args.note) if args.note else ""
+        update_section(args.section, machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min).\n\n" + text + notes)
     return 0
 
 
