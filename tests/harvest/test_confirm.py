@@ -45,6 +45,8 @@ class CloseUpPerception(FakePerception):
             if isinstance(what, tuple) and what[0] == "partial":  # ("partial", share, label): only a part shows
                 o.area_px = o.valid_depth_px = what[1] * o.area_px
                 o.label, o.label_probs = what[2], {k: float(k == what[2]) for k in o.label_probs}
+            elif isinstance(what, tuple) and what[0] == "score":  # ("score", s): the close-up's detection is unsure
+                o.score = float(what[1])
             elif isinstance(what, tuple):  # ("width", metres): the close-up measures another size
                 o.width_m = float(what[1])
             elif isinstance(what, str) and what != "same":
@@ -216,3 +218,16 @@ def test_a_close_up_that_sees_too_little_of_the_target_does_not_judge_its_ripene
     choice, _ = loop.decide(look)
     after, dropped, conf = loop.confirmed(look, choice, [])
     assert not conf.ok and "does not show it ripe" in conf.reason and abs(conf.visibility - 0.8) < 0.02
+
+
+def test_an_unsure_close_up_detection_still_confirms_the_target():
+    """The map leaves out unsure detections seen in one view only (MapConfig.min_single_view_score);
+    the close-up is one view aimed at a fruit the map holds, and keeps them."""
+    from p2ag.mapping.semantic_map import MapConfig
+
+    score = MapConfig().min_single_view_score - 0.1
+    loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("score", score), 2: ("score", score)})
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and conf.reason == "confirmed" and not dropped

@@ -44,7 +44,7 @@ import numpy as np
 from p2ag.decision.pick import GRASP_RADIUS_RANGE_M
 from p2ag.harvest.observe import Perception
 from p2ag.harvest.robot import Robot
-from p2ag.mapping.semantic_map import SemanticMap
+from p2ag.mapping.semantic_map import MapConfig, SemanticMap
 from p2ag.mapping.viewpoints import look_from
 from p2ag.jsontypes import JsonObject
 from p2ag.types import Frame, Fruit, HarvestPlan
@@ -144,7 +144,9 @@ class ConfirmingLook:
         frame = robot.capture()
         t1 = time.perf_counter()
         result = self.perception.process(frame, view="confirm")
-        smap = SemanticMap()
+        # one view, aimed at a fruit the map already holds: the map's rule against unsure single-view
+        # detections (phantoms among the four views' fruit) does not apply to it
+        smap = SemanticMap(MapConfig(min_single_view_score=0.0))
         smap.add("confirm", result.observations, T_base_cam=frame.T_base_cam, camera=frame.camera)
         seen = smap.fruits()
         perception_s = time.perf_counter() - t1
