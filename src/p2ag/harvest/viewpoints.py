@@ -30,8 +30,8 @@ from p2ag.errors import InputError
 from p2ag.harvest.observe import Look, Perception, ViewCapture, capture_view, finish_look
 from p2ag.harvest.robot import Robot
 from p2ag.mapping.occupancy import GridBox, OccupancyGrid
-from p2ag.mapping.semantic_map import SemanticMap
-from p2ag.mapping.viewpoints import Viewpoint, look_from, quarter_sphere_viewpoints, sphere_point
+from p2ag.mapping.semantic_map import MapConfig, SemanticMap
+from p2ag.mapping.viewpoints import Viewpoint, axes_meeting_point, look_from, quarter_sphere_viewpoints, sphere_point
 
 DEFAULT_MAX_VIEWS = 8
 
@@ -74,8 +74,12 @@ class FixedViewpoints:
 def observe_source(robot: Robot, perception: Perception, source: ViewpointSource, seed: int = 0,
                    max_views: int = 64) -> Look:
     """One look: the source's views in turn, each captured, perceived and mapped; the time spent in
-    the source's ``next_view`` is ``Look.planning_s``."""
-    smap = SemanticMap(seed=int(seed))
+    the source's ``next_view`` is ``Look.planning_s``. The map keeps to the plant's region around
+    the point where the source's known views (``source.viewpoints``) look together, as
+    :func:`~p2ag.harvest.observe.observe_views` does: a planned view that also sees a neighbouring
+    plant maps none of its fruit."""
+    centre = axes_meeting_point([vp.T_base_cam for vp in source.viewpoints])
+    smap = SemanticMap(MapConfig(roi_center_m=None if centre is None else tuple(float(x) for x in centre)), seed=int(seed))
     captures: list[ViewCapture] = []
     perception_s = capture_s = planning_s = planning_cpu_s = 0.0
     source.start()
@@ -109,20 +113,59 @@ def sphere8_viewpoints(centroid_base_m: np.ndarray, radius: float = 0.45, toward
     return out
 
 
-def candidate_viewpoints(centroid_base_m: np.ndarray, radii: Sequence[float] = (0.35, 0.5),
-                         azimuths_deg: Sequence[float] = tuple(np.linspace(-70.0, 70.0, 7)),
-                         elevations_deg: Sequence[float] = (-30.0, -15.0, 0.0, 20.0, 40.0, 55.0),
-                         towards_robot: np.ndarray = (-1.0, 0.0, 0.0)) -> list[Viewpoint]:
-    """The planner's candidate poses: spheres of ``radii`` around the centroid on the robot's side,
-    every azimuth and elevation, looking at the centroid; named ``nbv_r35_a-70_e-30`` etc."""
+#: The planner's candidate poses around the plant (see :func:`candidate_viewpoints`): sideways and a
+#: little below or above, not steeply from above (the quarter sphere's ``top`` already looks down,
+#: and a crowded plant's fruit hide behind the leaves hung in front of the trusses, which a view
+#: from the side sees past).
+CANDIDATE_RADII = (0.3, 0.42)
+CANDIDATE_AZIMUTHS_DEG = (-75.0, -60.0, -45.0, -25.0, 0.0, 25.0, 45.0, 60.0, 75.0)
+CANDIDATE_ELEVATIONS_DEG = (-25.0, 0.0, 25.0)
+#: Poses aimed at each cluster of fruit seen so far (:meth:`NextBestView.target_candidates`).
+TARGET_RADII = (0.28,)
+TARGET_AZIMUTHS_DEG = (-70.0, -50.0, 50.0, 70.0)
+TARGET_ELEVATIONS_DEG = (-20.0, 0.0, 20.0)
+
+
+def candidate_viewpoints(centroid_base_m: np.ndarray, radii: Sequence[float] = CANDIDATE_RADII,
+                         azimuths_deg: Sequence[float] = CANDIDATE_AZIMUTHS_DEG,
+                         elevations_deg: Sequence[float] = CANDIDATE_ELEVATIONS_DEG,
+                         towards_robot: np.ndarray = (-1.0, 0.0, 0.0), prefix: str = "nbv") -> list[Viewpoint]:
+    """The planner's candidate poses: spheres of ``radii`` around the centroid (or any look-at
+    point) on the robot's side, every azimuth and elevation, looking at it; named
+    ``nbv_r30_a-75_e-25`` etc. (``prefix`` instead of ``nbv``)."""
     c = np.asarray(centroid_base_m, float).reshape(3)
     out = []
     for r in radii:
         for az in azimuths_deg:
             for el in elevations_deg:
                 eye = sphere_point(c, np.asarray(towards_robot, float), float(r), math.radians(az), math.radians(el))
-                out.append(Viewpoint(f"nbv_r{round(100 * r)}_a{az:+.0f}_e{el:+.0f}", look_from(eye, c), c.copy()))
+                out.append(Viewpoint(f"{prefix}_r{round(100 * r)}_a{az:+.0f}_e{el:+.0f}", look_from(eye, c), c.copy()))
     return out
+
+
+def fruit_clusters(points: np.ndarray, link_m: float = 0.1) -> list[np.ndarray]:
+    """Centres of the clusters of ``points`` (N, 3): single linkage at ``link_m`` (a truss's fruit
+    hang within a few centimetres of each other), largest cluster first."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    n = len(pts)
+    if n == 0:
+        return []
+    label = -np.ones(n, int)
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) <= link_m
+    k = 0
+    for i in range(n):
+        if label[i] >= 0:
+            continue
+        stack, label[i] = [i], k
+        while stack:
+            j = stack.pop()
+            for m in np.nonzero(d[j] & (label < 0))[0]:
+                label[m] = k
+                stack.append(int(m))
+        k += 1
+    groups = [pts[label == g] for g in range(k)]
+    groups.sort(key=len, reverse=True)
+    return [g.mean(axis=0) for g in groups]
 
 
 def camera_reach(robot: Robot) -> Callable[[np.ndarray], bool]:
@@ -229,7 +272,9 @@ class NextBestView(_CandidatePicker):
                  min_gain_m3: float = 6e-4, sigma_m: float = 0.08, zone_weight: float = 0.1,
                  zone_margin_m: float = 0.1, plant_xy_m: Sequence[float] | None = None, plant_radius_m: float = 0.3,
                  step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
-                 known: Sequence[Viewpoint] | None = None):
+                 known: Sequence[Viewpoint] | None = None,
+                 target_poses: Callable[[np.ndarray, str], list[Viewpoint]] | None = None, max_targets: int = 4,
+                 target_move_m: float = 0.04):
         super().__init__(initial, candidates, reach, max_views, known)
         self.box = box
         self.min_gain_m3 = float(min_gain_m3)
@@ -237,16 +282,44 @@ class NextBestView(_CandidatePicker):
         self.plant_xy_m = None if plant_xy_m is None else np.asarray(plant_xy_m, float).reshape(2)
         self.plant_radius_m = float(plant_radius_m)
         self.step_px, self.gain_rays, self.max_reach_checks = int(step_px), tuple(gain_rays), int(max_reach_checks)
+        self.target_poses, self.max_targets, self.target_move_m = target_poses, int(max_targets), float(target_move_m)
+        self._fixed = list(self.candidates)
+        self.targets: list[np.ndarray] = []
         self._cand_T = np.stack([c.T_base_cam for c in self.candidates]) if self.candidates else np.zeros((0, 4, 4))
         self.grid = OccupancyGrid(box, step_px)
         self._integrated = 0
         self.stats: list[dict[str, float | str]] = []
         self._centers = box.centers().reshape(-1, 3)
 
+    def _fruit_points(self, captures: Sequence[ViewCapture]) -> np.ndarray:
+        return np.array([o.xyz_base_m for c in captures for o in c.observations if o.xyz_base_m is not None], float).reshape(-1, 3)
+
+    def target_candidates(self, captures: Sequence[ViewCapture]) -> None:
+        """Add poses aimed at the clusters of fruit seen so far (``target_poses`` of each cluster's
+        centre, at most ``max_targets`` clusters, largest first; a cluster within ``target_move_m``
+        of one already aimed at adds nothing): a truss seen in part hides the rest of its fruit
+        near the part seen, and a close view from the side looks past the leaves in front of it."""
+        if self.target_poses is None:
+            return
+        added = False
+        for c in fruit_clusters(self._fruit_points(captures))[: self.max_targets]:
+            if any(np.linalg.norm(c - t) < self.target_move_m for t in self.targets):
+                continue
+            if self.plant_xy_m is not None and np.linalg.norm(c[:2] - self.plant_xy_m) > self.plant_radius_m:
+                continue
+            self.targets.append(c)
+            self.candidates += self.target_poses(c, f"nbvt{len(self.targets) - 1}")
+            added = True
+        if added:
+            self._cand_T = np.stack([v.T_base_cam for v in self.candidates])
+
     def start(self) -> None:
         super().start()
         self.grid = OccupancyGrid(self.box, self.step_px)
         self._integrated = 0
+        self.candidates = list(self._fixed)
+        self.targets = []
+        self._cand_T = np.stack([c.T_base_cam for c in self.candidates]) if self.candidates else np.zeros((0, 4, 4))
 
     def _integrate(self, captures: Sequence[ViewCapture]) -> None:
         for c in captures[self._integrated:]:
@@ -256,7 +329,7 @@ class NextBestView(_CandidatePicker):
 
     def weights(self, captures: Sequence[ViewCapture]) -> np.ndarray:
         """Per voxel: how likely fruit hang there, from the fruit points seen so far (see the class doc)."""
-        pts = np.array([o.xyz_base_m for c in captures for o in c.observations if o.xyz_base_m is not None], float).reshape(-1, 3)
+        pts = self._fruit_points(captures)
         if len(pts) == 0:
             return np.ones(self.grid.log_odds.size, np.float32)
         z = self._centers[:, 2]
@@ -277,6 +350,7 @@ class NextBestView(_CandidatePicker):
     def choose(self, captures: Sequence[ViewCapture]) -> Viewpoint | None:
         t0 = time.perf_counter()
         self._integrate(captures)
+        self.target_candidates(captures)
         cands = self.open_candidates()
         if not cands or not captures:
             return None
@@ -312,9 +386,12 @@ def plant_box(centroid_base_m: np.ndarray, voxel_m: float = 0.03) -> GridBox:
 
 def make_viewpoint_source(kind: str, centroid_base_m: np.ndarray, robot: Robot | None = None, radius: float = 0.45,
                           max_views: int | None = None, seed: int = 0, towards_robot: np.ndarray = (-1.0, 0.0, 0.0),
-                          min_gain_m3: float | None = None) -> ViewpointSource:
+                          min_gain_m3: float | None = None, **planner: object) -> ViewpointSource:
     """The source ``kind`` (:data:`VIEWPOINT_SOURCES`) around a plant centroid; ``robot`` gives the
-    reach of the planned poses; ``max_views`` caps random8 and nbv (default 8) and shortens the fixed ones."""
+    reach of the planned poses; ``max_views`` caps random8 and nbv (default 8) and shortens the fixed ones.
+    ``planner`` (tuning): ``radii``, ``azimuths_deg``, ``elevations_deg`` of the fixed candidates;
+    ``target_radii``, ``target_azimuths_deg``, ``target_elevations_deg`` of the poses aimed at seen
+    fruit (``fruit_targets=False``: none); the rest go to :class:`NextBestView`."""
     if kind not in VIEWPOINT_SOURCES:
         raise InputError(f"must be one of {', '.join(VIEWPOINT_SOURCES)}, got {kind!r}", option="viewpoints")
     if max_views is not None and max_views < 1:
@@ -326,13 +403,27 @@ def make_viewpoint_source(kind: str, centroid_base_m: np.ndarray, robot: Robot |
         return FixedViewpoints(vps[:max_views] if max_views else vps, kind, known=quarter)
     budget = DEFAULT_MAX_VIEWS if max_views is None else int(max_views)
     reach = camera_reach(robot) if robot is not None else None
-    cands = candidate_viewpoints(c, towards_robot=towards_robot)
-    if robot is not None:  # the arm's reach limits first (cheap); IK only for the poses a planner picks
-        cands = [v for v in cands if within_reach_limits(robot, v.T_base_cam)]
+    opts = dict(planner)
+    cand_kw = {k: opts.pop(k) for k in ("radii", "azimuths_deg", "elevations_deg") if k in opts}
+    tgt_kw = {k[len("target_"):]: opts.pop(k) for k in ("target_radii", "target_azimuths_deg", "target_elevations_deg") if k in opts}
+    tgt_kw = {"radii": TARGET_RADII, "azimuths_deg": TARGET_AZIMUTHS_DEG, "elevations_deg": TARGET_ELEVATIONS_DEG, **tgt_kw}
+    fruit_targets = bool(opts.pop("fruit_targets", True))
+
+    def in_limits(vps: list[Viewpoint]) -> list[Viewpoint]:
+        # the arm's reach limits first (cheap); IK only for the poses a planner picks
+        return vps if robot is None else [v for v in vps if within_reach_limits(robot, v.T_base_cam)]
+
+    cands = in_limits(candidate_viewpoints(c, towards_robot=towards_robot, **cand_kw))  # type: ignore[arg-type]
     if kind == "random8":
         return RandomViewpoints(quarter, cands, reach, budget, seed=seed)
-    kw = {} if min_gain_m3 is None else {"min_gain_m3": float(min_gain_m3)}
-    return NextBestView(quarter, cands, plant_box(c), reach, budget, plant_xy_m=c[:2], **kw)
+    if min_gain_m3 is not None:
+        opts["min_gain_m3"] = float(min_gain_m3)
+
+    def aimed(target: np.ndarray, prefix: str) -> list[Viewpoint]:
+        return in_limits(candidate_viewpoints(target, towards_robot=towards_robot, prefix=prefix, **tgt_kw))  # type: ignore[arg-type]
+
+    return NextBestView(quarter, cands, plant_box(c), reach, budget, plant_xy_m=c[:2],
+                        target_poses=aimed if fruit_targets else None, **opts)  # type: ignore[arg-type]
 
 
 def recorded_source(kind: str, viewpoints: Sequence[Viewpoint], max_views: int | None = None, seed: int = 0) -> ViewpointSource:

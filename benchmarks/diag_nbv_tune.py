@@ -1,0 +1,72 @@
+"""Tuning (tuning plants only, never 6000..): detection of the ripe reachable fruit in the first look
+of an NBV variant, with the pipeline, on crowded plants; the oracle (renderer masks) only scores.
+
+    .venv/bin/python benchmarks/diag_nbv_tune.py --seeds 2220 2244 2221 --variant NAME [--perception pipeline]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, nargs="+", default=[2220, 2244, 2221])
+    ap.add_argument("--foliage", default="dense")
+    ap.add_argument("--source", default="nbv")
+    ap.add_argument("--kw", default="{}", help="JSON keyword arguments for make_viewpoint_source's planner")
+    ap.add_argument("--perception", default="pipeline")
+    ap.add_argument("-v", action="store_true")
+    args = ap.parse_args()
+    from p2ag.decision.grasp import GraspPlanner
+    from p2ag.harvest.viewpoints import make_viewpoint_source, observe_source
+    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
+    from p2ag.sim.config import HarvestConfig
+    from p2ag.sim.oracle import detected_ids, ground_truth
+    from p2ag.sim.perception import make_perception
+    from p2ag.sim.plant import generate_plant
+    from p2ag.sim.robot import SimRobot
+    from p2ag.sim.scene import SimWorld
+
+    kw = json.loads(args.kw)
+    pipe = None
+    det = tot = views = 0
+    cpu = []
+    for s in args.seeds:
+        with SimWorld(generate_plant(s, foliage=args.foliage), scene_seed=s) as world:
+            cfg = HarvestConfig()
+            robot = SimRobot(world, cfg, seed=s)
+            c = world.plant.centroid_base_m
+            vps = quarter_sphere_viewpoints(c, radius=cfg.view_radius_m)
+            gt = ground_truth(robot, GraspPlanner(robot.grasp_config), {v.name: v.eye_base_m for v in vps})
+            rr = {g.id for g in gt if g.ripe_reachable}
+            if not rr:
+                continue
+            perc = make_perception(args.perception, robot, pipe)
+            pipe = perc if args.perception == "pipeline" else None
+            source = make_viewpoint_source(args.source, c, robot, radius=cfg.view_radius_m, max_views=8, seed=s, **kw)
+            look = observe_source(robot, perc, source, seed=s)
+            found = detected_ids(robot, look) & rr
+            det += len(found)
+            tot += len(rr)
+            views += len(look.captures)
+            if look.planned_views:
+                cpu.append(look.planning_cpu_s / look.planned_views)
+            print(f"plant {s}: detected {len(found)}/{len(rr)} views {[c.name for c in look.captures]} "
+                  f"cpu/view {1000 * look.planning_cpu_s / max(1, look.planned_views):.0f} ms", flush=True)
+            if args.v:
+                for x in getattr(source, "stats", []):
+                    print("      ", {k: (round(v, 5) if isinstance(v, float) else v) for k, v in x.items()})
+    print(json.dumps({"source": args.source, "kw": kw, "detected": det, "ripe_reachable": tot, "views": views,
+                      "cpu_ms_per_planned_view_median": round(1000 * float(np.median(cpu)), 1) if cpu else None}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
