@@ -168,7 +168,7 @@ def main() -> int:
             vis.append((level, {**v, "seeds": f"{v['seeds'][0]}..{v['seeds'][1]}"}))
         elif cell is not None:
             vis.append((level, {**cell["visibility"], "seeds": f"{cell['seed']}..{cell['seed'] + cell['plants'] - 1}"}))
-    if vis:
+    if vis and not args.no_visibility:
         body = [machine_line() + " 2 CPU cores, shared with other jobs.", "",
                 "`benchmarks/bench_viewpoints.py`: the ripe reachable fruit of held-out plants (column plants; "
                 "`--foliage` levels tuned on plants 2200..2205) and how many of the paper's four quarter-sphere views see each one "

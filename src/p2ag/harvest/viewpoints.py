@@ -117,11 +117,11 @@ def sphere8_viewpoints(centroid_base_m: np.ndarray, radius: float = 0.45, toward
 #: little below or above, not steeply from above (the quarter sphere's ``top`` already looks down,
 #: and a crowded plant's fruit hide behind the leaves hung in front of the trusses, which a view
 #: from the side sees past).
-CANDIDATE_RADII = (0.3, 0.42)
-CANDIDATE_AZIMUTHS_DEG = (-75.0, -60.0, -45.0, -25.0, 0.0, 25.0, 45.0, 60.0, 75.0)
+CANDIDATE_RADII = (0.3, 0.45)
+CANDIDATE_AZIMUTHS_DEG = (-75.0, -65.0, -45.0, -25.0, 0.0, 25.0, 45.0, 65.0, 75.0)
 CANDIDATE_ELEVATIONS_DEG = (-25.0, 0.0, 25.0)
 #: Poses aimed at each cluster of fruit seen so far (:meth:`NextBestView.target_candidates`).
-TARGET_RADII = (0.28,)
+TARGET_RADII = (0.38,)
 TARGET_AZIMUTHS_DEG = (-70.0, -50.0, 50.0, 70.0)
 TARGET_ELEVATIONS_DEG = (-20.0, 0.0, 20.0)
 
@@ -269,7 +269,7 @@ class NextBestView(_CandidatePicker):
 
     def __init__(self, initial: Sequence[Viewpoint], candidates: Sequence[Viewpoint], box: GridBox,
                  reach: Callable[[np.ndarray], bool] | None = None, max_views: int = DEFAULT_MAX_VIEWS,
-                 min_gain_m3: float = 6e-4, sigma_m: float = 0.08, zone_weight: float = 0.1,
+                 min_gain_m3: float = 1e-4, sigma_m: float = 0.08, zone_weight: float = 0.1,
                  zone_margin_m: float = 0.1, plant_xy_m: Sequence[float] | None = None, plant_radius_m: float = 0.3,
                  step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
                  known: Sequence[Viewpoint] | None = None,
