@@ -10,7 +10,8 @@ from p2ag.errors import InputError
 from p2ag.harvest.loop import HarvestLoop
 from p2ag.harvest.policy import MapPolicy
 from p2ag.harvest.viewpoints import (FixedViewpoints, NextBestView, RandomViewpoints, ViewpointSource, candidate_viewpoints,
-                                     make_viewpoint_source, observe_source, plant_box, recorded_source, sphere8_viewpoints)
+                                     fruit_clusters, make_viewpoint_source, observe_source, plant_box, recorded_source,
+                                     sphere8_viewpoints)
 from p2ag.mapping.viewpoints import QUARTER_SPHERE_NAMES, quarter_sphere_viewpoints
 from p2ag.types import Frame
 
@@ -105,3 +106,43 @@ def test_recorded_sources_and_bad_choices():
     with pytest.raises(InputError, match="`max_views` must be at least 1"):
         make_viewpoint_source("nbv", PLANT, max_views=0)
     assert isinstance(FixedViewpoints(vps), ViewpointSource)
+
+
+def test_fruit_clusters_group_the_fruit_of_a_truss():
+    a = np.array([0.6, 0.0, 0.3])
+    pts = np.array([a, a + [0.05, 0, 0], a + [0.1, 0.02, 0], a + [0, 0.4, 0], a + [0.04, 0.4, 0], a + [0, -0.4, 0.2]])
+    cl = fruit_clusters(pts, link_m=0.08)
+    assert len(cl) == 3  # the chain a..a+0.1 links through its middle point
+    assert np.allclose(cl[0], pts[:3].mean(axis=0)) and np.allclose(cl[1], pts[3:5].mean(axis=0))
+    assert fruit_clusters(np.zeros((0, 3))) == []
+
+
+def test_nbv_aims_poses_at_the_fruit_seen_and_forgets_them_on_a_new_look():
+    robot = DepthRobot(sphere_fruits())
+    src = make_viewpoint_source("nbv", PLANT, robot, max_views=6)
+    n_fixed = len(src.candidates)
+    look = observe_source(robot, FakePerception(robot), src)
+    assert len(look.captures) == 6
+    fruit = [c for c, _, _ in sphere_fruits().values()]
+    # three fruit more than 0.1 m apart: three clusters, each aimed at where its fruit is
+    assert len(src.targets) == 3
+    assert all(min(np.linalg.norm(t - f) for f in fruit) < 1e-6 for t in src.targets)
+    aimed = [c for c in src.candidates if c.name.startswith("nbvt")]
+    assert len(src.candidates) == n_fixed + len(aimed) and aimed
+    assert all(min(np.linalg.norm(c.target_base_m - t) for t in src.targets) < 1e-9 for c in aimed)
+    src.start()
+    assert src.targets == [] and len(src.candidates) == n_fixed
+    off = make_viewpoint_source("nbv", PLANT, robot, max_views=6, fruit_targets=False)
+    observe_source(robot, FakePerception(robot), off)
+    assert off.targets == [] and not any(c.name.startswith("nbvt") for c in off.candidates)
+
+
+def test_a_look_maps_only_the_plant_it_looks_at():
+    # a neighbour's fruit 0.8 m to the side is seen (the fake perception sees every fruit) but not mapped
+    fruits = {**sphere_fruits(), 9: (PLANT + [0.0, 0.8, 0.0], 0.03, "ripe")}
+    robot = FakeRobot(fruits)
+    for kind in ("quarter-sphere", "nbv"):
+        look = observe_source(robot, FakePerception(robot), make_viewpoint_source(kind, PLANT, robot, max_views=5))
+        centres = [f.center_base_m for f in look.semantic_map.fruits()]
+        assert len(centres) == 3, kind
+        assert all(np.linalg.norm(c - fruits[9][0]) > 0.3 for c in centres)

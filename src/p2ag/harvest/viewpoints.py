@@ -178,12 +178,12 @@ def camera_reach(robot: Robot) -> Callable[[np.ndarray], bool]:
     return lambda T: bool(robot.can_reach([np.asarray(T, float) @ M]))
 
 
-def within_reach_limits(robot: Robot, T_base_cam: np.ndarray) -> bool:
+def within_reach_limits(robot: Robot, T_base_cam: np.ndarray, planner: GraspPlanner | None = None) -> bool:
     """The grasp planner's geometric reach (the arm's limits in ``robot.grasp_config``) of the tool
     that carries the camera to ``T_base_cam``: a cheap test before IK."""
     T_cam_tool = getattr(robot, "T_cam_tool", None)
     T = np.asarray(T_base_cam, float) @ (np.eye(4) if T_cam_tool is None else np.asarray(T_cam_tool, float))
-    return bool(GraspPlanner(robot.grasp_config).geometric_reach(T[:3, 3]))
+    return bool((planner or GraspPlanner(robot.grasp_config)).geometric_reach(T[:3, 3]))
 
 
 # ----------------------------------------------------------------------------- planners
@@ -409,9 +409,11 @@ def make_viewpoint_source(kind: str, centroid_base_m: np.ndarray, robot: Robot |
     tgt_kw = {"radii": TARGET_RADII, "azimuths_deg": TARGET_AZIMUTHS_DEG, "elevations_deg": TARGET_ELEVATIONS_DEG, **tgt_kw}
     fruit_targets = bool(opts.pop("fruit_targets", True))
 
+    limits = None if robot is None else GraspPlanner(robot.grasp_config)
+
     def in_limits(vps: list[Viewpoint]) -> list[Viewpoint]:
         # the arm's reach limits first (cheap); IK only for the poses a planner picks
-        return vps if robot is None else [v for v in vps if within_reach_limits(robot, v.T_base_cam)]
+        return vps if robot is None else [v for v in vps if within_reach_limits(robot, v.T_base_cam, limits)]
 
     cands = in_limits(candidate_viewpoints(c, towards_robot=towards_robot, **cand_kw))  # type: ignore[arg-type]
     if kind == "random8":

@@ -168,7 +168,7 @@ class OccupancyGrid:
         uu, vv = np.meshgrid(us, vs)
         d_cam = np.stack([(uu - camera.cx) / camera.fx, (vv - camera.cy) / camera.fy, np.ones_like(uu)], -1).reshape(-1, 3)
         d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
-        dirs = np.einsum("kij,rj->kri", Ts[:, :3, :3], d_cam)  # (K, R, 3)
+        dirs = np.matmul(Ts[:, :3, :3], d_cam.T).transpose(0, 2, 1)  # (K, R, 3)
         origins = np.broadcast_to(Ts[:, None, :3, 3], dirs.shape)
         t_in, t_out = _box_interval(origins, dirs, self.box.origin_m, self.box.upper_m)
         t_out = np.minimum(t_out, max_range_m)
