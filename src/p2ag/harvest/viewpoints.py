@@ -8,8 +8,9 @@ simulator's truth. The sources (``--viewpoints``):
 - ``sphere8``: a denser fixed sphere, the four plus far left, far right, low left and low right;
 - ``random8``: the four, then random reachable poses from the planner's candidate set until eight;
 - ``nbv``: the four, then the next best view (:class:`NextBestView`): the reachable candidate pose
-  expected to reveal the most unseen plant volume where fruit can hang, as long as the expected
-  gain is above a threshold, up to ``max_views``.
+  (from the side and a little below or above the plant, or aimed at a cluster of fruit seen so
+  far) expected to reveal the most unseen plant volume where fruit can hang, as long as the
+  expected gain is above a threshold, up to ``max_views``.
 
 :func:`observe_source` runs one look with a source (the loop's look); :func:`make_viewpoint_source`
 builds a source by name around a plant centroid.
@@ -260,7 +261,9 @@ class NextBestView(_CandidatePicker):
     fruit seen so far hang in (+- ``zone_margin_m``), plus ``exp(-d^2 / 2 sigma^2)`` at distance
     ``d`` from the nearest fruit point seen (a truss carries several: hidden fruit hang near
     seen ones), and nothing farther than ``plant_radius_m`` from the plant's axis ``plant_xy_m``
-    (when given: the neighbours' leaves hide no fruit of this plant). The candidates are ranked by :meth:`OccupancyGrid.expected_gain` and the first
+    (when given: the neighbours' leaves hide no fruit of this plant). Besides the fixed candidates,
+    ``target_poses`` (when given) adds poses aimed at each cluster of fruit seen so far
+    (:meth:`target_candidates`). The candidates are ranked by :meth:`OccupancyGrid.expected_gain` and the first
     one the arm reaches is the next view; the look ends when the best gain is below ``min_gain_m3``
     or at ``max_views``. ``stats`` keeps each choice's gain and planning time.
     """
