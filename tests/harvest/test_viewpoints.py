@@ -146,3 +146,15 @@ def test_a_look_maps_only_the_plant_it_looks_at():
         centres = [f.center_base_m for f in look.semantic_map.fruits()]
         assert len(centres) == 3, kind
         assert all(np.linalg.norm(c - fruits[9][0]) > 0.3 for c in centres)
+
+
+def test_reach_answers_are_kept_by_pose_not_by_name():
+    # the aimed poses' names (nbvt0_...) come back in the next look around another cluster
+    calls = []
+    reach = lambda T: calls.append(T[:3, 3].copy()) or T[1, 3] > 0  # noqa: E731
+    a = candidate_viewpoints(PLANT, radii=(0.3,), azimuths_deg=(40.0,), elevations_deg=(0.0,), prefix="nbvt0")[0]
+    b = candidate_viewpoints(PLANT + [0.0, -0.4, 0.0], radii=(0.3,), azimuths_deg=(40.0,), elevations_deg=(0.0,), prefix="nbvt0")[0]
+    assert a.name == b.name
+    src = RandomViewpoints(quarter_sphere_viewpoints(PLANT), [a], reach, max_views=5)
+    assert src.reachable(a) and not src.reachable(b) and src.reachable(a)
+    assert len(calls) == 2

@@ -30,7 +30,7 @@ from p2ag.decision.grasp import GraspPlanner
 from p2ag.errors import InputError
 from p2ag.harvest.observe import Look, Perception, ViewCapture, capture_view, finish_look
 from p2ag.harvest.robot import Robot
-from p2ag.mapping.occupancy import GridBox, OccupancyGrid
+from p2ag.mapping.occupancy import UNKNOWN_OCCUPANCY, GridBox, OccupancyGrid
 from p2ag.mapping.semantic_map import MapConfig, SemanticMap
 from p2ag.mapping.viewpoints import Viewpoint, axes_meeting_point, look_from, quarter_sphere_viewpoints, sphere_point
 
@@ -188,6 +188,11 @@ def within_reach_limits(robot: Robot, T_base_cam: np.ndarray, planner: GraspPlan
 
 
 # ----------------------------------------------------------------------------- planners
+def _pose_key(vp: Viewpoint) -> tuple:
+    """A pose, to the millimetre (eye and look-at point): the key of the reach answers."""
+    return tuple(np.round(1000 * np.r_[vp.T_base_cam[:3, 3], vp.target_base_m]).astype(int).tolist())
+
+
 class _CandidatePicker:
     """The initial views, then candidates chosen by :meth:`choose` (reachable, not taken before)."""
 
@@ -202,7 +207,7 @@ class _CandidatePicker:
         self.candidates = list(candidates)
         self.reach = reach
         self.max_views = int(max_views)
-        self._reach_cache: dict[str, bool] = {}
+        self._reach_cache: dict[tuple, bool] = {}  # by pose (the aimed poses' names are reused from look to look)
         self.taken: list[str] = []
 
     def start(self) -> None:
@@ -211,9 +216,10 @@ class _CandidatePicker:
     def reachable(self, vp: Viewpoint) -> bool:
         if self.reach is None:
             return True
-        if vp.name not in self._reach_cache:
-            self._reach_cache[vp.name] = bool(self.reach(vp.T_base_cam))
-        return self._reach_cache[vp.name]
+        key = _pose_key(vp)
+        if key not in self._reach_cache:
+            self._reach_cache[key] = bool(self.reach(vp.T_base_cam))
+        return self._reach_cache[key]
 
     def next_view(self, captures: Sequence[ViewCapture]) -> Viewpoint | None:
         k = len(captures)
@@ -277,7 +283,7 @@ class NextBestView(_CandidatePicker):
                  step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
                  known: Sequence[Viewpoint] | None = None,
                  target_poses: Callable[[np.ndarray, str], list[Viewpoint]] | None = None, max_targets: int = 4,
-                 target_move_m: float = 0.04):
+                 target_move_m: float = 0.04, unknown_occupancy: float = UNKNOWN_OCCUPANCY):
         super().__init__(initial, candidates, reach, max_views, known)
         self.box = box
         self.min_gain_m3 = float(min_gain_m3)
@@ -286,6 +292,7 @@ class NextBestView(_CandidatePicker):
         self.plant_radius_m = float(plant_radius_m)
         self.step_px, self.gain_rays, self.max_reach_checks = int(step_px), tuple(gain_rays), int(max_reach_checks)
         self.target_poses, self.max_targets, self.target_move_m = target_poses, int(max_targets), float(target_move_m)
+        self.unknown_occupancy = float(unknown_occupancy)
         self._fixed = list(self.candidates)
         self.targets: list[np.ndarray] = []
         self._cand_T = np.stack([c.T_base_cam for c in self.candidates]) if self.candidates else np.zeros((0, 4, 4))
@@ -358,13 +365,13 @@ class NextBestView(_CandidatePicker):
         if not cands or not captures:
             return None
         # taken views, and those the arm is already known not to reach, need no gain
-        keep = np.array([c.name not in self.taken and self._reach_cache.get(c.name, True) for c in self.candidates])
+        keep = np.array([c.name not in self.taken and self._reach_cache.get(_pose_key(c), True) for c in self.candidates])
         if not keep.any():
             self.stats.append({"view": "", "gain_m3": 0.0, "planning_s": time.perf_counter() - t0, "reach_checks": 0, "reach_s": 0.0})
             return None
         gains = np.full(len(self.candidates), -1.0)
         gains[keep] = self.grid.expected_gain(self.weights(captures), self._cand_T[keep], captures[-1].frame.camera,
-                                              rays=self.gain_rays)
+                                              rays=self.gain_rays, unknown_occupancy=self.unknown_occupancy)
         order = np.argsort(-gains)
         chosen, checks = None, 0
         t1 = time.perf_counter()

@@ -158,9 +158,11 @@ class OccupancyGrid:
         return {"occupied": occ, "unknown": unk, "free": int(self.log_odds.size - occ - unk)}
 
     def expected_gain(self, weights: np.ndarray, T_base_cams: np.ndarray, camera: CameraIntrinsics,
-                      rays: tuple[int, int] = (16, 12), max_range_m: float = 1.2) -> np.ndarray:
+                      rays: tuple[int, int] = (16, 12), max_range_m: float = 1.2,
+                      unknown_occupancy: float = UNKNOWN_OCCUPANCY) -> np.ndarray:
         """Expected weighted unknown volume (m^3) seen from each pose of ``T_base_cams`` (K, 4, 4);
-        ``weights`` is one number per voxel (flat, as ``log_odds``)."""
+        ``weights`` is one number per voxel (flat, as ``log_odds``); ``unknown_occupancy``: the
+        probability that an unknown voxel blocks the ray."""
         Ts = np.asarray(T_base_cams, float).reshape(-1, 4, 4)
         w_img, h_img = rays
         us = (np.arange(w_img) + 0.5) * camera.width / w_img
@@ -185,7 +187,7 @@ class OccupancyGrid:
         n_unk_before = np.cumsum(unk, axis=-1, dtype=np.int16) - unk
         seen = unk & open_
         k_idx = np.nonzero(seen)
-        table = (1.0 - UNKNOWN_OCCUPANCY) ** np.arange(n + 1, dtype=np.float32)
+        table = (1.0 - float(unknown_occupancy)) ** np.arange(n + 1, dtype=np.float32)
         contrib = table[n_unk_before[seen]] * np.asarray(weights, np.float32)[idx[seen]]
         gain = np.bincount(k_idx[0], weights=contrib, minlength=len(Ts))
         # each sample stands for the volume of one voxel (rays are about a voxel apart near the plant)
