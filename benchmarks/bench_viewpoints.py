@@ -6,8 +6,8 @@ docs/RESULTS.md.
     .venv/bin/python benchmarks/bench_viewpoints.py [--seed 6000] [--plants 20] [--foliage normal dense]
         [--sources quarter-sphere sphere8 random8 nbv] [--visibility-plants 20] [--from-json]
 
-Seeds: the foliage levels and the planner (threshold, weights, candidate poses) were tuned on
-plants 2200..2205 (NBV also on 2203..2205 with the ground-truth perception); the figures in docs/RESULTS.md are on held-out plants 6000..
+Seeds: the foliage levels were tuned on plants 2200..2205, the planner (threshold, weights, candidate
+poses) on dense tuning plants 2220, 2244, 2221, checked on 2224, 2240, 2235, 2249, 2248 (benchmarks/diag_nbv_tune.py); the figures in docs/RESULTS.md are on held-out plants 6000..
 (used for nothing else). Every cell is ``p2ag eval harvest --foliage F --viewpoints V --max-views 8``
 with the shipped pipeline (YOLACT + the classifier calibrated for the simulated camera), ideal depth,
 no baseline. Reports go to out/bench/viewpoints_*.json; a cell whose report exists is not rerun.
@@ -179,11 +179,14 @@ def main() -> int:
         update_section("Viewpoints: per-fruit visibility", "\n".join(body))
     if reports:
         n = reports[0]["plants"]
-        body = [machine_line() + " 2 CPU cores, shared with other jobs (load average 10-20 while measuring: wall times are "
-                "inflated; the planning column gives CPU time of the process beside the wall time).", "",
+        load = os.getloadavg()
+        body = [machine_line() + f" 2 CPU cores, shared with other jobs (load average {load[0]:.0f} (1 min), {load[2]:.0f} (15 min) "
+                "when the table was written: wall times are inflated; the planning column gives CPU time of the process beside "
+                "the wall time).", "",
                 f"`benchmarks/bench_viewpoints.py`: `p2ag eval harvest --plants {n} --seed {args.seed} --foliage F --viewpoints V "
-                f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the foliage and the planner were tuned on plants "
-                "2200..2205), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
+                f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the foliage was tuned on plants "
+                "2200..2205, the planner on dense plants 2220, 2244, 2221, checked on 2224, 2240, 2235, 2249, 2248 (section \"Viewpoints: why the "
+                "planner missed the hidden fruit\")), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
                 "reachable fruit in at least one view's segmentation (first look). Map recall / precision: the first look's map "
                 "against the truth. Harvest: ripe reachable fruit picked. Cycle: median seconds per cycle (moving, rendering, "
                 "perception, planning, picking). Planning: milliseconds of view planning per planned view, wall (CPU of the process): "
