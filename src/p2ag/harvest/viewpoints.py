@@ -280,7 +280,7 @@ class NextBestView(_CandidatePicker):
                  reach: Callable[[np.ndarray], bool] | None = None, max_views: int = DEFAULT_MAX_VIEWS,
                  min_gain_m3: float = 1e-4, sigma_m: float = 0.08, zone_weight: float = 0.1,
                  zone_margin_m: float = 0.1, plant_xy_m: Sequence[float] | None = None, plant_radius_m: float = 0.3,
-                 step_px: int = 10, gain_rays: tuple[int, int] = (10, 8), max_reach_checks: int = 6,
+                 step_px: int = 12, gain_rays: tuple[int, int] = (8, 6), max_reach_checks: int = 6,
                  known: Sequence[Viewpoint] | None = None,
                  target_poses: Callable[[np.ndarray, str], list[Viewpoint]] | None = None, max_targets: int = 4,
                  target_move_m: float = 0.04, unknown_occupancy: float = UNKNOWN_OCCUPANCY):
