@@ -190,7 +190,9 @@ def within_reach_limits(robot: Robot, T_base_cam: np.ndarray, planner: GraspPlan
 # ----------------------------------------------------------------------------- planners
 def _pose_key(vp: Viewpoint) -> tuple:
     """A pose, to the millimetre (eye and look-at point): the key of the reach answers."""
-    return tuple(np.round(1000 * np.r_[vp.T_base_cam[:3, 3], vp.target_base_m]).astype(int).tolist())
+    e, t = vp.T_base_cam[:3, 3], vp.target_base_m
+    return (round(1000 * float(e[0])), round(1000 * float(e[1])), round(1000 * float(e[2])),
+            round(1000 * float(t[0])), round(1000 * float(t[1])), round(1000 * float(t[2])))
 
 
 class _CandidatePicker:
