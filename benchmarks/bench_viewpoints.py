@@ -181,7 +181,7 @@ def main() -> int:
         n = reports[0]["plants"]
         load = os.getloadavg()
         body = [machine_line() + f" 2 CPU cores, shared with other jobs (load average {load[0]:.0f} (1 min), {load[2]:.0f} (15 min) "
-                "when the table was written: wall times are inflated; the planning column gives CPU time of the process beside "
+                "when the table was written: wall times are inflated; the planning column gives CPU time of the planning thread beside "
                 "the wall time).", "",
                 f"`benchmarks/bench_viewpoints.py`: `p2ag eval harvest --plants {n} --seed {args.seed} --foliage F --viewpoints V "
                 f"--max-views 8 --no-baseline` (held-out plants {args.seed}..{args.seed + n - 1}; the foliage was tuned on plants "
@@ -189,7 +189,7 @@ def main() -> int:
                 "planner missed the hidden fruit\")), the shipped pipeline, ideal depth. Views: the mean number of views of the first look. Detected: ripe "
                 "reachable fruit in at least one view's segmentation (first look). Map recall / precision: the first look's map "
                 "against the truth. Harvest: ripe reachable fruit picked. Cycle: median seconds per cycle (moving, rendering, "
-                "perception, planning, picking). Planning: milliseconds of view planning per planned view, wall (CPU of the process): "
+                "perception, planning, picking). Planning: milliseconds of view planning per planned view, wall (CPU of the planning thread; the process's would add the segmenter's spinning worker threads): "
                 "the median over the plants' first looks, then over every look of every plant (the IK reach answers are kept "
                 "from one look to the next); it includes the occupancy-grid integration, the gain of every candidate and the IK "
                 "reach checks.", "",

@@ -20,7 +20,9 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
-OUT = Path(__file__).resolve().parent.parent / "out" / "bench"
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+OUT = HERE.parent / "out" / "bench"
 
 
 def main() -> int:
@@ -31,26 +33,16 @@ def main() -> int:
     ap.add_argument("--azimuths", type=float, nargs="+", default=list(np.linspace(-70, 70, 7)))
     ap.add_argument("--elevations", type=float, nargs="+", default=[-45, -30, -15, 0, 20, 40, 55])
     args = ap.parse_args()
-    from p2ag.decision.grasp import GraspPlanner
+    from nbv_diag_plant import diag_plant
     from p2ag.harvest.viewpoints import camera_reach, candidate_viewpoints, within_reach_limits
-    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
-    from p2ag.sim.config import HarvestConfig
-    from p2ag.sim.oracle import VISIBLE_MIN_PX, ground_truth
-    from p2ag.sim.plant import generate_plant
-    from p2ag.sim.robot import SimRobot
-    from p2ag.sim.scene import SimWorld
+    from p2ag.sim.oracle import VISIBLE_MIN_PX
 
     OUT.mkdir(parents=True, exist_ok=True)
     allrec = []
     for s in args.seeds:
         t0 = time.perf_counter()
-        with SimWorld(generate_plant(s, foliage=args.foliage), scene_seed=s) as world:
-            cfg = HarvestConfig()
-            robot = SimRobot(world, cfg, seed=s)
-            c = world.plant.centroid_base_m
-            vps = quarter_sphere_viewpoints(c, radius=cfg.view_radius_m)
-            gt = ground_truth(robot, GraspPlanner(robot.grasp_config), {v.name: v.eye_base_m for v in vps})
-            rr = {g.id for g in gt if g.ripe_reachable}
+        with diag_plant(s, args.foliage) as plant:
+            robot, c, vps, gt, rr = plant.robot, plant.centroid, plant.quarter, plant.gt, plant.ripe_reachable
             zs = {g.id: float(g.center[2]) for g in gt}
             if not rr:
                 print(json.dumps({"seed": s, "ripe_reachable": 0}), flush=True)

@@ -11,7 +11,9 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
@@ -23,26 +25,16 @@ def main() -> int:
     ap.add_argument("--sources", nargs="+", default=["quarter-sphere", "sphere8", "nbv"])
     ap.add_argument("--perception", default="pipeline")
     args = ap.parse_args()
-    from p2ag.decision.grasp import GraspPlanner
+    from nbv_diag_plant import diag_plant
     from p2ag.harvest.viewpoints import make_viewpoint_source, observe_source
-    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
-    from p2ag.sim.config import HarvestConfig
-    from p2ag.sim.oracle import VISIBLE_MIN_PX, ground_truth
+    from p2ag.sim.oracle import VISIBLE_MIN_PX
     from p2ag.sim.perception import make_perception
-    from p2ag.sim.plant import generate_plant
-    from p2ag.sim.robot import SimRobot
-    from p2ag.sim.scene import SimWorld
 
     pipe = None
     tot = {}
     for s in args.seeds:
-        with SimWorld(generate_plant(s, foliage=args.foliage), scene_seed=s) as world:
-            cfg = HarvestConfig()
-            robot = SimRobot(world, cfg, seed=s)
-            c = world.plant.centroid_base_m
-            vps = quarter_sphere_viewpoints(c, radius=cfg.view_radius_m)
-            gt = ground_truth(robot, GraspPlanner(robot.grasp_config), {v.name: v.eye_base_m for v in vps})
-            rr = {g.id for g in gt if g.ripe_reachable}
+        with diag_plant(s, args.foliage) as plant:
+            robot, cfg, c, rr = plant.robot, plant.cfg, plant.centroid, plant.ripe_reachable
             print(f"plant {s}: ripe reachable {sorted(rr)}", flush=True)
             if not rr:
                 continue

@@ -10,7 +10,9 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
@@ -24,28 +26,18 @@ def main() -> int:
     ap.add_argument("--perception", default="pipeline")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
-    from p2ag.decision.grasp import GraspPlanner
+    from nbv_diag_plant import diag_plant
     from p2ag.harvest.viewpoints import make_viewpoint_source, observe_source
-    from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
-    from p2ag.sim.config import HarvestConfig
-    from p2ag.sim.oracle import detected_ids, ground_truth
+    from p2ag.sim.oracle import detected_ids
     from p2ag.sim.perception import make_perception
-    from p2ag.sim.plant import generate_plant
-    from p2ag.sim.robot import SimRobot
-    from p2ag.sim.scene import SimWorld
 
     kw = json.loads(args.kw)
     pipe = None
     det = tot = views = 0
     cpu = []
     for s in args.seeds:
-        with SimWorld(generate_plant(s, foliage=args.foliage), scene_seed=s) as world:
-            cfg = HarvestConfig()
-            robot = SimRobot(world, cfg, seed=s)
-            c = world.plant.centroid_base_m
-            vps = quarter_sphere_viewpoints(c, radius=cfg.view_radius_m)
-            gt = ground_truth(robot, GraspPlanner(robot.grasp_config), {v.name: v.eye_base_m for v in vps})
-            rr = {g.id for g in gt if g.ripe_reachable}
+        with diag_plant(s, args.foliage) as plant:
+            robot, cfg, c, rr = plant.robot, plant.cfg, plant.centroid, plant.ripe_reachable
             if not rr:
                 continue
             perc = make_perception(args.perception, robot, pipe)

@@ -49,7 +49,7 @@ class Look:
     capture_s: float  # moving and capturing (rendering in simulation)
     planning_s: float = 0.0  # choosing the viewpoints (a next-best-view source; 0 for fixed views)
     planned_views: int = 0  # views a planner chose after its initial ones
-    planning_cpu_s: float = 0.0  # the same in CPU time of this process (fairer on a shared machine)
+    planning_cpu_s: float = 0.0  # the same in CPU time of the planning thread (fairer on a shared machine)
 
 
 def capture_view(robot: Robot, perception: Perception, vp: Viewpoint, smap: SemanticMap) -> tuple[ViewCapture, float, float]:

@@ -75,7 +75,8 @@ class FixedViewpoints:
 def observe_source(robot: Robot, perception: Perception, source: ViewpointSource, seed: int = 0,
                    max_views: int = 64) -> Look:
     """One look: the source's views in turn, each captured, perceived and mapped; the time spent in
-    the source's ``next_view`` is ``Look.planning_s``. The map keeps to the plant's region around
+    the source's ``next_view`` is ``Look.planning_s`` (wall) and ``Look.planning_cpu_s`` (CPU time of
+    the calling thread, where the source plans). The map keeps to the plant's region around
     the point where the source's known views (``source.viewpoints``) look together, as
     :func:`~p2ag.harvest.observe.observe_views` does: a planned view that also sees a neighbouring
     plant maps none of its fruit."""
@@ -85,10 +86,12 @@ def observe_source(robot: Robot, perception: Perception, source: ViewpointSource
     perception_s = capture_s = planning_s = planning_cpu_s = 0.0
     source.start()
     while len(captures) < max_views:
-        t0, c0 = time.perf_counter(), time.process_time()
+        # CPU time of this thread (the planner's): the process's would add the segmenter's worker
+        # threads, which keep spinning for a while after each frame
+        t0, c0 = time.perf_counter(), time.thread_time()
         vp = source.next_view(captures)
         planning_s += time.perf_counter() - t0
-        planning_cpu_s += time.process_time() - c0
+        planning_cpu_s += time.thread_time() - c0
         if vp is None:
             break
         cap, dc, dp = capture_view(robot, perception, vp, smap)
