@@ -43,6 +43,16 @@ def main() -> int:
             perc = make_perception(args.perception, robot, pipe)
             pipe = perc if args.perception == "pipeline" else None
             source = make_viewpoint_source(args.source, c, robot, radius=cfg.view_radius_m, max_views=8, seed=s, **kw)
+            orig, proc = source.next_view, [0.0]
+
+            def timed(caps, orig=orig, proc=proc):  # the process's CPU too (the segmenter's threads included)
+                c0 = time.process_time()
+                try:
+                    return orig(caps)
+                finally:
+                    proc[0] += time.process_time() - c0
+
+            source.next_view = timed
             look = observe_source(robot, perc, source, seed=s)
             found = detected_ids(robot, look) & rr
             det += len(found)
@@ -51,7 +61,8 @@ def main() -> int:
             if look.planned_views:
                 cpu.append(look.planning_cpu_s / look.planned_views)
             print(f"plant {s}: detected {len(found)}/{len(rr)} views {[c.name for c in look.captures]} "
-                  f"cpu/view {1000 * look.planning_cpu_s / max(1, look.planned_views):.0f} ms", flush=True)
+                  f"cpu/view {1000 * look.planning_cpu_s / max(1, look.planned_views):.0f} ms (planning thread), "
+                  f"{1000 * proc[0] / max(1, look.planned_views):.0f} ms (process)", flush=True)
             if args.v:
                 for x in getattr(source, "stats", []):
                     print("      ", {k: (round(v, 5) if isinstance(v, float) else v) for k, v in x.items()})
