@@ -57,6 +57,7 @@ mask (or, when there is no mask, its box):
 
 from __future__ import annotations
 
+import math
 import re
 from contextlib import contextmanager
 from typing import Iterator
@@ -121,11 +122,32 @@ def _raw_size(feature_set: str) -> int:
 
 
 def _box_from_mask(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
+    """The mask's tight box (x1, y1, x2, y2), x2/y2 exclusive, or None for an empty mask."""
+    m = np.asarray(mask)
+    m = m.view(np.uint8) if m.dtype == np.bool_ and m.flags.c_contiguous else np.ascontiguousarray(m != 0, np.uint8)
+    x, y, w, h = cv2.boundingRect(m)  # one pass in C; numpy's any() over the columns of a full frame is slow
+    if w == 0 or h == 0:
         return None
-    cols = np.flatnonzero(mask.any(axis=0))
-    return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
+    return x, y, x + w, y + h
+
+
+def _quantiles(x: np.ndarray, qs: tuple[float, ...]) -> np.ndarray:
+    """``np.quantile(x, qs, axis=0)`` (the default ``linear`` method) for finite ``x`` (n, ...) with
+    n >= 1: one sort and numpy's own interpolation formula, the indices worked out in Python,
+    without np.quantile's per-call overhead (which costs more than the work on a crop's pixels)."""
+    s = np.sort(x, axis=0)
+    n = s.shape[0]
+    lo, hi, t = [], [], []
+    for q in qs:
+        v = n * q + (1.0 + q * -1.0) - 1.0  # numpy's virtual index for alpha = beta = 1
+        f = math.floor(v)
+        lo.append(min(max(f, 0), n - 1))
+        hi.append(min(max(f + 1, 0), n - 1))
+        t.append(v - f)
+    a, b = s[lo], s[hi]
+    tt = np.array(t).reshape((-1,) + (1,) * (s.ndim - 1))
+    d = b - a
+    return np.where(tt >= 0.5, b - d * (1.0 - tt), a + d * tt)
 
 
 def masked_crop(
@@ -214,7 +236,7 @@ def colour_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
         c = s = 0.0
     # quantiles: hue shifted so that red is one run (green 60 deg -> 90/180), and L, a, b
     hue_shift = ((hsv[:, 0] + 30.0) % 180.0) / 180.0
-    q = np.quantile(np.stack([hue_shift, lab[:, 0], lab[:, 1], lab[:, 2]], axis=1), QUANTILES, axis=0).T.reshape(-1)
+    q = _quantiles(np.stack([hue_shift, lab[:, 0], lab[:, 1], lab[:, 2]], axis=1), QUANTILES).T.reshape(-1)
     # coarse a-b histogram over the part of the plane that fruit colours use (a, b in 0.25..0.75)
     ai = np.clip(((lab[:, 1] - 0.25) * 2 * AB_BINS).astype(int), 0, AB_BINS - 1)
     bi = np.clip(((lab[:, 2] - 0.25) * 2 * AB_BINS).astype(int), 0, AB_BINS - 1)
@@ -249,7 +271,7 @@ def chroma_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     lbg = np.log(lin[:, 2] / lin[:, 1])
     n = px.shape[0]
     ratios = np.stack([lrg, lbg], axis=1)
-    q = np.quantile(ratios, QUANTILES, axis=0).T.reshape(-1)
+    q = _quantiles(ratios, QUANTILES).T.reshape(-1)
     ri = np.clip(((lrg - RG_RANGE[0]) / (RG_RANGE[1] - RG_RANGE[0]) * RG_BINS).astype(int), 0, RG_BINS - 1)
     bi = np.clip(((lbg - BG_RANGE[0]) / (BG_RANGE[1] - BG_RANGE[0]) * BG_BINS).astype(int), 0, BG_BINS - 1)
     joint = np.bincount(ri * BG_BINS + bi, minlength=RG_BINS * BG_BINS) / n
@@ -271,7 +293,7 @@ def foliage_features(crop: np.ndarray, crop_mask: np.ndarray, reference: np.ndar
         return out
     lin = _linear_table()[np.ascontiguousarray(crop, np.uint8)[m]] + CHROMA_EPS
     rel = np.log(lin[:, [0, 2]] / lin[:, 1:2]) - np.asarray(reference, np.float64).reshape(1, 2)
-    q = np.quantile(rel, QUANTILES, axis=0).T.reshape(-1)
+    q = _quantiles(rel, QUANTILES).T.reshape(-1)
     ri = np.clip(((rel[:, 0] - REL_RG_RANGE[0]) / (REL_RG_RANGE[1] - REL_RG_RANGE[0]) * RG_BINS).astype(int), 0, RG_BINS - 1)
     bi = np.clip(((rel[:, 1] - REL_BG_RANGE[0]) / (REL_BG_RANGE[1] - REL_BG_RANGE[0]) * BG_BINS).astype(int), 0, BG_BINS - 1)
     joint = np.bincount(ri * BG_BINS + bi, minlength=RG_BINS * BG_BINS) / rel.shape[0]
@@ -309,10 +331,12 @@ def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     """Texture statistics inside the (eroded) mask of a crop (float32, :data:`TEXTURE_DIM` numbers)."""
     m = np.asarray(crop_mask, bool)
     me = cv2.erode(m.astype(np.uint8), _ERODE).astype(bool)
-    if me.sum() < 10:
+    n_me = int(np.count_nonzero(me))
+    if n_me < 10:
         me = m
+        n_me = int(np.count_nonzero(me))
     out = np.zeros(TEXTURE_DIM, np.float32)
-    if me.sum() == 0:
+    if n_me == 0:
         return out
     crop = np.ascontiguousarray(crop, np.uint8)
     g = cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY).astype(np.float32)
@@ -320,21 +344,23 @@ def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
     gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
     mag = np.hypot(gx, gy)[me].astype(np.float64) / 255.0
     lap = np.abs(cv2.Laplacian(g, cv2.CV_32F, ksize=3))[me].astype(np.float64) / 255.0
-    c = g[1:-1, 1:-1]
-    code = np.zeros(c.shape, np.int64)
+    # uniform 8-neighbour LBP codes (bit b: the neighbour at _LBP_OFFSETS[b] >= the centre), packed in one call
     hh, ww = g.shape
-    for b, (dy, dx) in enumerate(_LBP_OFFSETS):
-        code |= (g[1 + dy : hh - 1 + dy, 1 + dx : ww - 1 + dx] >= c).astype(np.int64) << b
+    c = g[1:-1, 1:-1]
+    code = np.packbits(np.stack([g[1 + dy : hh - 1 + dy, 1 + dx : ww - 1 + dx] >= c for dy, dx in _LBP_OFFSETS]),
+                       axis=0, bitorder="little")[0]
     inner = me[1:-1, 1:-1]
-    lbp = np.bincount(_LBP_UNIFORM[code[inner]], minlength=LBP_BINS) / max(int(inner.sum()), 1)
+    lbp = np.bincount(_LBP_UNIFORM[code[inner]], minlength=LBP_BINS) / max(int(np.count_nonzero(inner)), 1)
     hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[me].astype(np.float64) / 255.0
     lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB)[me].astype(np.float64) / 255.0
     step_a = float(np.abs(np.diff(lab[:, 1])).mean()) if lab.shape[0] > 1 else 0.0
+    qm = _quantiles(mag, (0.25, 0.5, 0.75, 0.9))
+    ql = _quantiles(lap, (0.5, 0.75, 0.9))
     out[:] = np.concatenate([
         lbp,
         [mag.mean(), mag.std(), lap.mean(), lap.std()],
-        np.quantile(mag, (0.25, 0.5, 0.75, 0.9)),
-        np.quantile(lap, (0.5, 0.75, 0.9)),
+        qm,
+        ql,
         [(hsv[:, 2] < 0.35).mean(), (hsv[:, 1] < 0.35).mean()],
         lab.std(0),
         [step_a],
