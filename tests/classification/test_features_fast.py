@@ -69,6 +69,9 @@ def test_texture_lbp_equals_bitwise_reference():
         mag = np.hypot(F.cv2.Sobel(g, F.cv2.CV_32F, 1, 0, ksize=3), F.cv2.Sobel(g, F.cv2.CV_32F, 0, 1, ksize=3))[me] / 255.0
         np.testing.assert_allclose(out[F.LBP_BINS + 4: F.LBP_BINS + 8], np.quantile(mag.astype(np.float64), (0.25, 0.5, 0.75, 0.9)),
                                    rtol=1e-6)
+        hsv = F.cv2.cvtColor(crop, F.cv2.COLOR_RGB2HSV)[me].astype(np.float64) / 255.0
+        dark_pale = np.array([(hsv[:, 2] < 0.35).mean(), (hsv[:, 1] < 0.35).mean()], np.float32)
+        np.testing.assert_array_equal(out[F.LBP_BINS + 11: F.LBP_BINS + 13], dark_pale)
 
 
 def test_colour_quantiles_equal_numpy_quantile():
@@ -82,3 +85,16 @@ def test_colour_quantiles_equal_numpy_quantile():
     q = np.quantile(np.stack([hue_shift, lab[:, 0], lab[:, 1], lab[:, 2]], axis=1), F.QUANTILES, axis=0).T.reshape(-1)
     start = F.HUE_BINS + F.SAT_BINS + F.VAL_BINS + 6 + 2
     np.testing.assert_allclose(out[start: start + q.size], q.astype(np.float32), rtol=1e-6)
+
+
+def test_mask_bbox_reads_bool_masks_in_place():
+    from p2ag.geometry.moments import mask_bbox
+
+    rng = np.random.default_rng(3)
+    full = np.zeros((5, 30, 40), bool)
+    for k in range(4):
+        full[k] = _blob(rng, 30, 40)
+    for m in list(full) + [full[0][:, ::2], full[1].astype(np.uint8) * 255, full[2].T]:
+        ref = _ref_box(np.asarray(m) != 0)
+        want = np.zeros(4, np.float32) if ref is None else np.array(ref, np.float32)
+        assert np.array_equal(mask_bbox(m), want)

@@ -351,7 +351,7 @@ def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
                        axis=0, bitorder="little")[0]
     inner = me[1:-1, 1:-1]
     lbp = np.bincount(_LBP_UNIFORM[code[inner]], minlength=LBP_BINS) / max(int(np.count_nonzero(inner)), 1)
-    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[me].astype(np.float64) / 255.0
+    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[me]  # uint8: V / 255 < 0.35 exactly when V < 90 (89.25)
     lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB)[me].astype(np.float64) / 255.0
     step_a = float(np.abs(np.diff(lab[:, 1])).mean()) if lab.shape[0] > 1 else 0.0
     qm = _quantiles(mag, (0.25, 0.5, 0.75, 0.9))
@@ -361,7 +361,7 @@ def texture_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
         [mag.mean(), mag.std(), lap.mean(), lap.std()],
         qm,
         ql,
-        [(hsv[:, 2] < 0.35).mean(), (hsv[:, 1] < 0.35).mean()],
+        [(hsv[:, 2] < 90).mean(), (hsv[:, 1] < 90).mean()],
         lab.std(0),
         [step_a],
     ])

@@ -21,5 +21,8 @@ def mask_moments(mask: np.ndarray) -> tuple[float, float, float]:
 
 def mask_bbox(mask: np.ndarray) -> np.ndarray:
     """xyxy box of a mask, x2/y2 exclusive (last column/row + 1); zeros for an empty mask."""
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask, dtype=np.uint8))
+    m = np.asarray(mask)
+    # a contiguous bool mask is read as uint8 in place (no copy of a full-frame mask per fruit)
+    m = m.view(np.uint8) if m.dtype == np.bool_ and m.flags.c_contiguous else np.ascontiguousarray(m, dtype=np.uint8)
+    x, y, w, h = cv2.boundingRect(m)
     return np.array([x, y, x + w, y + h], dtype=np.float32)
