@@ -109,8 +109,8 @@ class Pipeline:
         return f"pipeline ({type(self.segmenter).__name__} + {clf})"
 
     def process(self, frame: Frame, view: str | None = None, keep_masks: bool = False) -> FrameResult:
-        with one_blas_thread():
-            return self._process(frame, view, keep_masks)
+        one_blas_thread()
+        return self._process(frame, view, keep_masks)
 
     def _process(self, frame: Frame, view: str | None, keep_masks: bool) -> FrameResult:
         timings: dict[str, float] = {}
@@ -136,23 +136,24 @@ class Pipeline:
 
 
 
-_BLAS_CONTROLLER = None
+_BLAS_LIMIT = None
 
 
-def one_blas_thread():
-    """A context in which numpy's BLAS (OpenBLAS) uses one thread: a threaded product (the segmenter's
-    mask assembly, ``proto @ coef.T``) leaves OpenBLAS's worker threads busy-waiting for the next one
-    for a while after it returns, and on a machine of few cores they burn the CPU that the stages after
-    it (classification, measurement, map fusion) need: measured, a view's classification after a
-    segmentation took 22 ms of process CPU time with the spinning worker, 10 ms without. The products
-    themselves give the same numbers (OpenBLAS splits the rows among its threads, not the sums);
-    entering costs about 10 us."""
-    global _BLAS_CONTROLLER
-    if _BLAS_CONTROLLER is None:
-        from threadpoolctl import ThreadpoolController
+def one_blas_thread() -> None:
+    """From the first frame on, numpy's BLAS (OpenBLAS) uses one thread in this process: a threaded
+    product (the segmenter's mask assembly, ``proto @ coef.T``) leaves OpenBLAS's worker threads
+    busy-waiting for the next one for a while after it returns, and on a machine of few cores they
+    burn the CPU that the stages after it (classification, measurement, map fusion) need: measured,
+    a view's classification after a segmentation took 22 ms of process CPU time with the spinning
+    worker, 10 ms without. Limiting only around each frame and restoring the threads after it is not
+    enough: giving OpenBLAS its threads back restarts the spinning. The products give the same
+    numbers on one thread (OpenBLAS splits the rows among its threads, not the sums). Like
+    ``p2ag batch``'s workers (:mod:`p2ag.batch.worker`), the limit stays for the process; idempotent."""
+    global _BLAS_LIMIT
+    if _BLAS_LIMIT is None:
+        from threadpoolctl import threadpool_limits
 
-        _BLAS_CONTROLLER = ThreadpoolController()
-    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+        _BLAS_LIMIT = threadpool_limits(limits=1, user_api="blas")
 
 def write_result(output: RunOutput, name: str, result: FrameResult, extras: Mapping[str, JsonValue] | None = None) -> None:
     """One frame's results through the one writer (``NAME.json``, ``NAME_overlay.png``, the sinks):
