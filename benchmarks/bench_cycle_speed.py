@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tarfile
@@ -86,8 +87,7 @@ def run_one(label: str, src: Path, mode: str, k: int, args) -> dict:
 
 def row(label: str, mode: str, reps: list[dict]) -> str:
     def med(f):
-        vals = sorted(f(r) for r in reps)
-        return vals[len(vals) // 2]
+        return statistics.median(f(r) for r in reps)
     s = [med(lambda r, k=k: r["stage_ms_median"][k]) for k in STAGES]
     own = s[1] + s[2] + s[3] + s[5]
     return (f"| {label} | {mode} | " + " | ".join(f"{v:.1f}" for v in s) + f" | {own:.0f} | "
@@ -144,9 +144,27 @@ def main() -> int:
         for label in ("old", "new"):
             if (label, mode) in reps:
                 lines.append(row({"old": "before", "new": "after"}[label], mode, reps[(label, mode)]))
-    lines += ["", "Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The change is "
-              "speed only: the outputs are the same (tests/classification/test_features_fast.py and the other tests "
-              "named in the report pin each faster step against a plain reference)."]
+    lines += ["", "Notes:", "",
+              "- What changed (speed only; the outputs stay the same: while working, the features, observations, map "
+              "fruits, decisions and the confirming look's verdict on the saved views of these three plants were "
+              "compared old against new and were equal to the last bit, the timings apart; the tests named below pin "
+              "each step against a plain reference): `p2ag.pipeline` runs numpy's BLAS on one thread from its first "
+              "frame (`one_blas_thread`): the segmenter's threaded mask-assembly product had left an OpenBLAS worker "
+              "busy-waiting after every segmentation, and on 2 cores it ate the CPU of the stages after it, which "
+              "the *cpu* rows counted as theirs; the crop features take their quantiles from one sort with numpy's "
+              "own formula, the mask's box from `cv2.boundingRect`, the LBP codes from one `np.packbits`, the dark / "
+              "pale shares from the uint8 HSV; `mask_bbox` reads a bool mask in place. Tests: "
+              "tests/classification/test_features_fast.py, tests/test_pipeline_blas.py.",
+              "- Most of the gain is the BLAS thread (it is the only change that touches measurement and fusion, "
+              "and they halved too): the feature code itself got only a little faster. Tried and dropped as no faster "
+              "on this machine: every crop's colour and texture statistics of an image computed together in one set "
+              "of numpy calls, and a sphere fit with its arrays allocated once.",
+              "- *confirming look* reads 0 as a median: at the first decision of these three plants only one "
+              "(201) has a target to confirm, so two cycles of three have no close-up; the p90 of the cycle + look "
+              "column includes it.",
+              "- Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The *cpu* rows "
+              "are the cost of a cycle on one free core; the *wall* rows are inflated several times by the other "
+              "jobs on the 2 shared cores and say little about a robot's own computer."]
     update_section(SECTION, "\n".join(lines))
     print(f"updated docs/RESULTS.md: {SECTION}")
     return 0

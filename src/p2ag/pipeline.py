@@ -143,10 +143,9 @@ def one_blas_thread() -> None:
     """From the first frame on, numpy's BLAS (OpenBLAS) uses one thread in this process: a threaded
     product (the segmenter's mask assembly, ``proto @ coef.T``) leaves OpenBLAS's worker threads
     busy-waiting for the next one for a while after it returns, and on a machine of few cores they
-    burn the CPU that the stages after it (classification, measurement, map fusion) need: measured,
-    a view's classification after a segmentation took 22 ms of process CPU time with the spinning
-    worker, 10 ms without. Limiting only around each frame and restoring the threads after it is not
-    enough: giving OpenBLAS its threads back restarts the spinning. The products give the same
+    burn the CPU that the stages after it (classification, measurement, map fusion) need (docs/RESULTS.md,
+    "Cycle time: faster classification and fusion"). Limiting only around each frame and restoring the
+    threads after it is not enough: giving OpenBLAS its threads back restarts the spinning. The products give the same
     numbers on one thread (OpenBLAS splits the rows among its threads, not the sums). Like
     ``p2ag batch``'s workers (:mod:`p2ag.batch.worker`), the limit stays for the process; idempotent."""
     global _BLAS_LIMIT
