@@ -9,7 +9,8 @@ from p2ag.types import CameraIntrinsics, Frame, Instances
 
 
 def _blas_threads():
-    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    """numpy's own BLAS (the one its products use); torch or scipy may load others."""
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas" and "numpy" in i["filepath"]]
 
 
 def test_product_is_the_same_on_one_thread():
@@ -39,11 +40,16 @@ class _Seg:
 
 
 def test_process_runs_on_one_blas_thread():
+    from threadpoolctl import threadpool_limits
+
     seg = _Seg()
     rgb = np.zeros((10, 12, 3), np.uint8)
-    res = Pipeline(seg, None).process(Frame(rgb=rgb, camera=CameraIntrinsics(10.0, 10.0, 6.0, 5.0, 12, 10)), view="v")
-    assert seg.threads_seen and all(n == 1 for n in seg.threads_seen)
-    assert all(n == 1 for n in _blas_threads())  # and it stays (restoring would restart the spinning)
-    one_blas_thread()  # idempotent
-    assert all(n == 1 for n in _blas_threads())
+    frame = Frame(rgb=rgb, camera=CameraIntrinsics(10.0, 10.0, 6.0, 5.0, 12, 10))
+    threadpool_limits(limits=2, user_api="blas")  # other code (a batch worker) gave BLAS two threads
+    res = Pipeline(seg, None).process(frame, view="v")
+    assert seg.threads_seen == [1]
+    assert _blas_threads() == [1]  # and it stays (restoring would restart the spinning)
+    with threadpool_limits(limits=2, user_api="blas"):
+        Pipeline(seg, None).process(frame, view="w")
+        assert seg.threads_seen == [1]  # set again at every frame
     assert len(res.observations) == 1 and res.observations[0].area_px == 20

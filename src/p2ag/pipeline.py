@@ -136,23 +136,25 @@ class Pipeline:
 
 
 
-_BLAS_LIMIT = None
+_BLAS_CONTROLLER = None
 
 
 def one_blas_thread() -> None:
-    """From the first frame on, numpy's BLAS (OpenBLAS) uses one thread in this process: a threaded
-    product (the segmenter's mask assembly, ``proto @ coef.T``) leaves OpenBLAS's worker threads
-    busy-waiting for the next one for a while after it returns, and on a machine of few cores they
-    burn the CPU that the stages after it (classification, measurement, map fusion) need (docs/RESULTS.md,
-    "Cycle time: faster classification and fusion"). Limiting only around each frame and restoring the
-    threads after it is not enough: giving OpenBLAS its threads back restarts the spinning. The products give the same
-    numbers on one thread (OpenBLAS splits the rows among its threads, not the sums). Like
-    ``p2ag batch``'s workers (:mod:`p2ag.batch.worker`), the limit stays for the process; idempotent."""
-    global _BLAS_LIMIT
-    if _BLAS_LIMIT is None:
-        from threadpoolctl import threadpool_limits
+    """Every frame runs numpy's BLAS (OpenBLAS) on one thread, and it stays so after the frame: a
+    threaded product (the segmenter's mask assembly, ``proto @ coef.T``) leaves OpenBLAS's worker
+    threads busy-waiting for the next one for a while after it returns, and on a machine of few cores
+    they burn the CPU that the stages after it (classification, measurement, map fusion) need
+    (docs/RESULTS.md, "Cycle time: faster classification and fusion"). Limiting only around each frame
+    and restoring the threads after it is not enough: giving OpenBLAS its threads back restarts the
+    spinning. Set again at every frame (about 10 us, nothing when it is already one), so other code
+    that gave BLAS more threads in between (``threadpool_limits``) does not undo it. The products give
+    the same numbers on one thread (OpenBLAS splits the rows among its threads, not the sums)."""
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
 
-        _BLAS_LIMIT = threadpool_limits(limits=1, user_api="blas")
+        _BLAS_CONTROLLER = ThreadpoolController()  # the BLAS libraries loaded by now: numpy's among them
+    _BLAS_CONTROLLER.limit(limits=1, user_api="blas")  # not restored (see above)
 
 def write_result(output: RunOutput, name: str, result: FrameResult, extras: Mapping[str, JsonValue] | None = None) -> None:
     """One frame's results through the one writer (``NAME.json``, ``NAME_overlay.png``, the sinks):
