@@ -150,13 +150,13 @@ def main() -> int:
               "compared old against new and were equal to the last bit, the timings apart; the tests named below pin "
               "each step against a plain reference): `p2ag.pipeline` runs numpy's BLAS on one thread from its first "
               "frame (`one_blas_thread`): the segmenter's threaded mask-assembly product had left an OpenBLAS worker "
-              "busy-waiting after every segmentation, and on 2 cores it ate the CPU of the stages after it, which "
-              "the *cpu* rows counted as theirs; the crop features take their quantiles from one sort with numpy's "
+              "busy-waiting after every segmentation, and on 2 cores it ate the CPU of the stages after it (the next "
+              "view's segmentation included), which the *cpu* rows counted as theirs; the crop features take their quantiles from one sort with numpy's "
               "own formula, the mask's box from `cv2.boundingRect`, the LBP codes from one `np.packbits`, the dark / "
               "pale shares from the uint8 HSV; `mask_bbox` reads a bool mask in place. Tests: "
               "tests/classification/test_features_fast.py, tests/test_pipeline_blas.py.",
-              "- Most of the gain is the BLAS thread (it is the only change that touches measurement and fusion, "
-              "and they halved too): the feature code itself got only a little faster. Tried and dropped as no faster "
+              "- Most of the gain is the BLAS thread (it is the only change that touches segmentation, measurement "
+              "and fusion, and they fell too): the feature code itself got only a little faster. Tried and dropped as no faster "
               "on this machine: every crop's colour and texture statistics of an image computed together in one set "
               "of numpy calls, and a sphere fit with its arrays allocated once.",
               "- *confirming look* reads 0 as a median: at the first decision of these three plants only one "
