@@ -135,7 +135,6 @@ class Pipeline:
         return FrameResult(frame, instances, observations, timings)
 
 
-
 _BLAS_CONTROLLER = None
 
 
@@ -155,6 +154,7 @@ def one_blas_thread() -> None:
 
         _BLAS_CONTROLLER = ThreadpoolController()  # the BLAS libraries loaded by now: numpy's among them
     _BLAS_CONTROLLER.limit(limits=1, user_api="blas")  # not restored (see above)
+
 
 def write_result(output: RunOutput, name: str, result: FrameResult, extras: Mapping[str, JsonValue] | None = None) -> None:
     """One frame's results through the one writer (``NAME.json``, ``NAME_overlay.png``, the sinks):

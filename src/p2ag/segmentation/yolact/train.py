@@ -211,6 +211,8 @@ def train(opt: TrainOptions) -> Path:
         n = load_pretrained_backbone(model, cfg.backbone)
         console.log(f"backbone initialised from ImageNet weights: {n} tensors of {PRETRAINED[cfg.backbone][0]}")
     channels_last = cfg.backbone.startswith("efficientnet")  # depthwise convolutions run faster so on CPUs
+    if opt.frozen_bn and not channels_last:
+        raise InputError(f"`frozen_bn` works with the efficientnet backbones only, not '{cfg.backbone}'", mentions=("frozen_bn",))
     if channels_last:
         model = model.to(memory_format=torch.channels_last)
         if state["iter"]:  # resumed: as the run began
