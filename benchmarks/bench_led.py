@@ -59,13 +59,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from p2ag import LABELS  # noqa: E402
 from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
-from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, FOLIAGE_SETS, TEXTURE_DIM  # noqa: E402
+from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, FOLIAGE_SETS, TEXTURE_DIM, feature_dim  # noqa: E402
 from p2ag.colour import ILLUMINANTS, NARROW_BAND_LED, apply_illuminant  # noqa: E402
 from bench_robustness import copy_index, red_green  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 CACHE = ROOT / "runs" / "led"
 ALL = "colour_chroma_texture"  # extracted once; the other two sets are column slices of it
+FOLIAGE_CORE = "colour_foliage_core_texture"  # extracted once; colour_foliage_texture is its first 161 columns
 CACHE_VERSION = "1"
 RIPE, HALF, UNRIPE, ROTTEN = (LABELS.index(n) for n in ("ripe", "half_ripe", "unripe", "rotten"))
 CALIB = "tomato-plant-factory-calib"
@@ -73,13 +74,16 @@ CALIB = "tomato-plant-factory-calib"
 
 def source_set(feature_set: str) -> str:
     """The feature set extracted (and cached) for ``feature_set``: ``colour_chroma_texture``, of which the
-    colour / chroma / texture sets are column slices, or a foliage set (its own cache)."""
-    return feature_set if feature_set in FOLIAGE_SETS else ALL
+    colour / chroma / texture sets are column slices, or ``colour_foliage_core_texture``, of which
+    ``colour_foliage_texture`` is the first columns (the two foliage sets share one cache)."""
+    return FOLIAGE_CORE if feature_set in FOLIAGE_SETS else ALL
 
 
 def matrix(cs: CropSet, feature_set: str) -> np.ndarray:
     """The ``feature_set`` features of a crop set from :func:`crops` (extracted as :func:`source_set` says)."""
-    return cs.features[feature_set] if feature_set in FOLIAGE_SETS else cs.features[ALL][:, columns(feature_set)]
+    if feature_set in FOLIAGE_SETS:
+        return cs.features[FOLIAGE_CORE][:, : feature_dim(feature_set)]
+    return cs.features[ALL][:, columns(feature_set)]
 
 
 def columns(feature_set: str) -> np.ndarray:
@@ -346,7 +350,8 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
 
 
 def feature_names(feature_set: str) -> list[str]:
-    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture or colour_foliage_texture)."""
+    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture, colour_foliage_texture or
+    colour_foliage_core_texture)."""
     from p2ag.classification.features import AB_BINS, BG_BINS, HUE_BINS, QUANTILES, RG_BINS, SAT_BINS, VAL_BINS
 
     colour = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
@@ -359,6 +364,8 @@ def feature_names(feature_set: str) -> list[str]:
     texture = [f"texture {i}" for i in range(TEXTURE_DIM)]
     if feature_set == "colour_foliage_texture":
         return colour + foliage + texture
+    if feature_set == "colour_foliage_core_texture":
+        return colour + foliage + texture + [f"core: {n}" for n in colour + foliage]
     if feature_set == "colour_chroma_texture":
         return colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
     every = colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture

@@ -46,7 +46,15 @@ mask (or, when there is no mask, its box):
      with too few usable pixels outside the fruit takes the typical Laboro foliage
      (:data:`p2ag.colour.CANONICAL_LIGHT` ``leaf``) as its reference.  The fruit-to-leaf ratios change
      little from one light to another, even under a narrow-band LED light that no per-channel white
-     balance undoes.
+     balance undoes;
+   - ``colour_foliage_core_texture``: ``colour_foliage_texture`` plus the 36 foliage-relative statistics once
+     more, over the crop's *core* only: the pixels of the 32 x 32 crop's mask whose
+     distance to the mask's edge is at least :data:`CORE_SHARE` of the largest such distance (for a round
+     fruit, the concentric disc of 0.6 its radius: about a third of its area; :func:`core_mask`).  A
+     box crop's inscribed ellipse holds, at its rim, whatever the box caught besides the fruit (stems,
+     leaves, a neighbouring fruit); a fruit's centre is its own colour, so the core statistics let the
+     model weigh the centre over the rim (197 numbers).  A core of fewer than :data:`CORE_MIN_PIXELS`
+     pixels is the whole mask.
 
 3. **White balance (optional, per image).**  A model may name a white balance of
    :data:`p2ag.colour.WHITE_BALANCES`: before any crop is cut, the whole image is corrected for
@@ -92,9 +100,13 @@ REL_RG_RANGE, REL_BG_RANGE = (-1.5, 3.0), (-2.5, 1.5)
 FOLIAGE_DIM = 2 * (1 + len(QUANTILES)) + RG_BINS * BG_BINS
 COLOUR_FOLIAGE_TEXTURE_DIM = COLOUR_DIM + FOLIAGE_DIM + TEXTURE_DIM
 
+CORE_SHARE = 0.4  # core: mask pixels at least this share of the largest distance from the mask's edge
+CORE_MIN_PIXELS = 6
+COLOUR_FOLIAGE_CORE_TEXTURE_DIM = COLOUR_FOLIAGE_TEXTURE_DIM + FOLIAGE_DIM
+
 FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
-                "colour_foliage_texture")
-FOLIAGE_SETS = ("colour_foliage_texture",)
+                "colour_foliage_texture", "colour_foliage_core_texture")
+FOLIAGE_SETS = ("colour_foliage_texture", "colour_foliage_core_texture")
 """The feature sets that read the photo's foliage (:func:`foliage_reference`)."""
 
 
@@ -110,6 +122,8 @@ def feature_dim(feature_set: str) -> int:
         return COLOUR_CHROMA_TEXTURE_DIM
     if feature_set == "colour_foliage_texture":
         return COLOUR_FOLIAGE_TEXTURE_DIM
+    if feature_set == "colour_foliage_core_texture":
+        return COLOUR_FOLIAGE_CORE_TEXTURE_DIM
     m = re.fullmatch(r"raw(\d+)", feature_set)
     if m and 4 <= int(m.group(1)) <= 64:
         return int(m.group(1)) ** 2 * 3
@@ -313,6 +327,19 @@ def foliage_reference(rgb: np.ndarray, masks: list[np.ndarray | None] | np.ndarr
     return np.log(np.array([est[0] / est[1], est[2] / est[1]], np.float64))
 
 
+def core_mask(crop_mask: np.ndarray, share: float = CORE_SHARE) -> np.ndarray:
+    """bool: the core of a crop's mask, the pixels whose (Euclidean) distance to the nearest pixel outside
+    the mask (or outside the crop) is at least ``share`` times the largest; the mask itself when that
+    core has fewer than :data:`CORE_MIN_PIXELS` pixels (a tiny or empty mask)."""
+    m = np.asarray(crop_mask, bool)
+    if not m.any():
+        return m
+    padded = np.pad(m, 1).astype(np.uint8)  # the crop's border counts as outside
+    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    core = m & (dist >= share * float(dist.max()))
+    return core if int(np.count_nonzero(core)) >= CORE_MIN_PIXELS else m
+
+
 def _lbp_uniform_table() -> np.ndarray:
     table = np.empty(256, np.int64)
     for v in range(256):
@@ -391,7 +418,8 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
         return colour_features(crop, cmask)
     if feature_set in FOLIAGE_SETS and reference is None:
         raise ValueError(f"feature set {feature_set} needs the photo's foliage reference")
-    if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture", "colour_foliage_texture"):
+    if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture", "colour_foliage_texture",
+                       "colour_foliage_core_texture"):
         crop, cmask = masked_crop(rgb, mask, box, TEXTURE_CROP)
         small = cv2.resize(crop, (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA)
         smask = cv2.resize(cmask.astype(np.float32), (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA) > 0.5
@@ -400,7 +428,10 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
             parts.append(chroma_features(small, smask))
         if "foliage" in feature_set:
             parts.append(foliage_features(small, smask, reference))
-        return np.concatenate(parts + [texture_features(crop, cmask)])
+        parts.append(texture_features(crop, cmask))
+        if "core" in feature_set:
+            parts.append(foliage_features(small, core_mask(smask), reference))
+        return np.concatenate(parts)
     crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
     return raw_features(crop)
 
