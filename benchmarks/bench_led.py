@@ -824,6 +824,8 @@ def main() -> None:
             crops("laboro_val", VAL["laboro_val"], wb, light, extracted=ex)
         crops("okng_val", VAL["okng_val"], wb, extracted=ex)
         with_copies = any(source_set(r[0]) == ex and r[1] == wb and r[2] > 0 for r in recipes)
+        if not any(source_set(r[0]) == ex and r[1] == wb for r in recipes):
+            continue  # (ALL, shades_of_grey) only for the colour table: no training crops needed
         for name, spec in TRAIN.items():
             crops(name, spec, wb, "none", args.copies if with_copies else 0, extracted=ex)
     import os

@@ -16,7 +16,8 @@ objects), written by :meth:`RipenessClassifier.save`:
                    nothing
 ``kind``           ``"lr"``, ``"svm"`` or ``"knn"``
 ``feature_set``    one of :data:`p2ag.classification.features.FEATURE_SETS` (``"raw16"``, ``"colour"``,
-                   ``"colour_texture"``, ``"colour_foliage_texture"``, ...; see features.py)
+                   ``"colour_texture"``, ``"colour_foliage_texture"``,
+                   ``"colour_foliage_core_texture"``, ...; see features.py)
 ``classes``        int (C,): indices into :data:`p2ag.LABELS` of the classes the model knows
 ``scaler_mean``    float32 (D,); features are standardised as ``(x - mean) / scale``
 ``scaler_scale``   float32 (D,)
