@@ -21,7 +21,13 @@ calibration photos, which stay out of the repository).
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
     python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
 
-The LR shipped on 2026-12-21 (white balance shades_of_grey_leaf; the one before is at 398440c):
+The LR shipped on 2026-12-21 22:00 UTC (features colour_foliage_core_texture; the one before is at c758786):
+
+    git show c758786:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
+    python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey_leaf:0:0.001,colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 \\
+        --default colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 --before runs/led/ripeness_lr_before.npz --ship --ship-kinds lr
+
+The LR shipped on 2026-12-21 18:00 UTC (white balance shades_of_grey_leaf; the one before is at 398440c):
 
     git show 398440c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
     python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey:0:0.001,colour_foliage_texture:shades_of_grey_leaf:0:0.001 \\
@@ -565,6 +571,13 @@ def markdown(res: dict) -> str:
                      f"{v['laboro_val_narrow_band_led']['accuracy']:.3f} | {v['laboro_val_led_purple']['accuracy']:.3f} | "
                      f"{v['laboro_val_narrow_band_led']['red_green']:.3f} | {v['okng_val']['accuracy']:.3f} | {r['bytes']} | "
                      f"{g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} |")
+    lines += ["", "*colour_foliage_core_texture* (new 2026-12-21 evening): `colour_foliage_texture` plus its 36 foliage-relative"
+              " numbers once more over the crop's core (the mask's pixels at least 0.4 of the largest distance from its edge: for a"
+              " round fruit the inner disc of 0.6 its radius, about a third of its area; `features.core_mask`). Why: the 8 photos,"
+              " like OK/NG, have boxes, not masks, and a box's inscribed ellipse holds at its rim what the box caught besides the"
+              " fruit (stems, leaves, a red neighbour over a green fruit); the centre of the box is the fruit. 0.4 was set, not"
+              " tuned (one value tried). The same share of the mask is used on Laboro's masks, so the change is the same on every"
+              " set and shows on the two that are not LED light (Laboro val, OK/NG val, in the table above)."]
     lines += ["", "Measured before (2026-12-16 16:48 UTC, this section at commit 6382f2c; not rerun): copies of the training photos"
               " under the simulated narrow-band LED light, and the `leaf` white balance for every feature set, lost 1.7-4.2 points"
               " of Laboro val accuracy; `chroma_texture` without copies kept Laboro but did worse on the 8 photos (red/green"
@@ -623,6 +636,10 @@ def markdown(res: dict) -> str:
               " without calibration is mostly green fruit called half-ripe (the confusion above); after calibration (a"
               " ripe/unripe model) the errors left were looked at one by one (crops of the boxes): boxes mostly filled by"
               " stems and leaves or overlapping a red neighbour, labelled green, and yellow-orange fruit labelled red."]
+    if not res.get("gate_sweep"):
+        lines += ["", "**Choosing the gate's bounds** (tuning, on the 8 photos, `--gate-sweep`): measured 2026-12-21 with the LR"
+                  " `lr-colour_foliage_texture-shades_of_grey_leaf`, not rerun here (the table is this section at commit c758786):"
+                  " 0.2 .. 0.6 gave the best default of the bounds tried, and its start lies 0.17 above every Laboro and OK/NG photo."]
     if res.get("gate_sweep"):
         gs = res["gate_sweep"]
         lines += ["", f"**Choosing the gate's bounds** (tuning, on the 8 photos; `--gate-sweep`, the shipped LR `{gs['name']}`, figures"

@@ -174,3 +174,23 @@ def test_a_box_only_export_of_a_labelling_tool_calibrates(tmp_path: Path, run_cl
     assert cal.labels == ("ripe", "unripe") and cal.white_balance == "shades_of_grey_leaf"
     assert cal.meta["calibration"]["counts"] == {"ripe": 3, "unripe": 3}
     assert "recall" in r.stderr and "classes of the new model: ripe, unripe" in r.stderr
+
+
+def test_a_strength_that_wins_by_one_crop_does_not_beat_a_larger_one(monkeypatch) -> None:
+    """On a few photos one crop is no evidence: the largest strength within one crop (of the largest class) of
+    the best is chosen; ``within_one_crop=False`` takes the best score strictly."""
+    import p2ag.classification.train as train
+
+    y = np.array([0] * 5 + [2] * 8)
+    right = y.copy()
+    one_off = y.copy()
+    one_off[5] = 0  # one crop of the larger class (8) wrong: the score drops by 1 / (2 * 8)
+    two_off = one_off.copy()
+    two_off[6] = 0
+    monkeypatch.setattr(train, "cross_validate", lambda base, X, y, groups, strengths: {1.0: right, 100.0: one_off, 1000.0: two_off})
+    base = fit_model("lr", *_domain(50, np.zeros(D), 0), "colour")
+    X = np.zeros((y.size, D))
+    st, scores = train.choose_strength(base, X, y, np.arange(y.size), (1.0, 100.0, 1000.0))
+    assert scores[1.0] == 1.0 and scores[100.0] == pytest.approx(1 - 1 / 16, abs=1e-6) and st == 100.0
+    st, _ = train.choose_strength(base, X, y, np.arange(y.size), (1.0, 100.0, 1000.0), within_one_crop=False)
+    assert st == 1.0

@@ -310,17 +310,21 @@ def cross_validate(base: RipenessClassifier, X: np.ndarray, y: np.ndarray, group
 
 
 def choose_strength(base: RipenessClassifier, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
-                    strengths: tuple[float, ...] = STRENGTHS) -> tuple[float, dict[float, float]]:
-    """The strength of :data:`STRENGTHS` with the best leave-one-photo-out class-balanced accuracy
-    (:func:`cross_validate`; ties go to the larger strength, the one nearer the base model), and
-    every strength's score."""
+                    strengths: tuple[float, ...] = STRENGTHS, within_one_crop: bool = True) -> tuple[float, dict[float, float]]:
+    """The largest strength of :data:`STRENGTHS` (the one nearest the base model) whose leave-one-photo-out
+    class-balanced accuracy (:func:`cross_validate`) is the best, or (``within_one_crop``, the default since
+    2026-12-21) falls short of the best by at most one crop of the largest class (``1 / (C * n_max)``, the
+    smallest step the score can take): on a few photos a smaller strength that wins by a single crop is no
+    evidence that the crops should be trusted more.  Returns it and every strength's score."""
     preds = cross_validate(base, X, y, groups, strengths)
     y = np.asarray(y, np.int64).reshape(-1)
     if base.gate is not None:
         y = y[y != LABELS.index("rotten")]
-    scores = {st: round(float(np.mean([(p[y == c] == c).mean() for c in np.unique(y)])), 6) for st, p in preds.items()}
+    present = np.unique(y)
+    scores = {st: round(float(np.mean([(p[y == c] == c).mean() for c in present])), 6) for st, p in preds.items()}
     best = max(scores.values())
-    return max(st for st, v in scores.items() if v == best), scores
+    tol = 1.0 / (present.size * max(int((y == c).sum()) for c in present)) if within_one_crop else 0.0
+    return max(st for st, v in scores.items() if v >= best - tol - 1e-6), scores
 
 
 def calibrate(

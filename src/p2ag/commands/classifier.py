@@ -169,7 +169,8 @@ def calibration_report(rep: dict[str, Any]) -> str:
     present = [lab for lab in LABELS if cv["per_class"][lab]["support"]]
     cols = [lab for lab in LABELS if lab in rep["classes"]]
     how = ("chosen by leave-one-photo-out cross-validation: " + ", ".join(
-        f"{k:g} {v:.3f}" for k, v in rep["strength_scores"].items()) + " (class-balanced accuracy)"
+        f"{k:g} {v:.3f}" for k, v in rep["strength_scores"].items()) + " (class-balanced accuracy; the largest strength within"
+        " one crop of the best)"
            if rep["strength_scores"] else "set by --calibrate-strength")
     lines = [f"calibrated {rep['calibrated_from']} on {rep['crops']} crops from {rep['photos']} photos {rep['counts']}",
              f"classes of the new model: {', '.join(rep['classes'])}",
