@@ -327,7 +327,7 @@ def compare(recipes: list[tuple[str, str, int, float | None]], cached_copies: in
     return runs
 
 
-def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
+def calibrated(base, white_balance: str, feature_set: str, within_one_crop: bool = True) -> dict:  # noqa: ANN001
     """Nested leave-one-photo-out over the eight photos: each photo is scored by ``base`` calibrated
     on the other seven, at the strength that an inner leave-one-photo-out over those seven chose (as
     ``p2ag train classifier --calibrate`` chooses it)."""
@@ -340,13 +340,13 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
     t = time.process_time()
     for p in np.unique(photos):
         train = photos != p
-        st, _ = choose_strength(base, X[train], y[train], photos[train])
+        st, _ = choose_strength(base, X[train], y[train], photos[train], within_one_crop=within_one_crop)
         cal = calibrate(base, X[train], y[train], strength=st)
         pred[~train] = cal.predict_proba_features(X[~train]).argmax(1)
         chosen[str(p)] = st
     cpu = time.process_time() - t
     t = time.process_time()
-    st_all, scores = choose_strength(base, X, y, photos)
+    st_all, scores = choose_strength(base, X, y, photos, within_one_crop=within_one_crop)
     calibrate(base, X, y, strength=st_all)
     bad = (y == UNRIPE) & np.isin(pred, [RIPE, HALF])
     return {**grower_scores(y, pred), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
@@ -543,6 +543,22 @@ def markdown(res: dict) -> str:
         lines += ["", f"`{res['also']['name']}` on the tuning splits: Laboro val accuracy {av['laboro_val_none']['accuracy']:.3f}, red/green"
                   f" {av['laboro_val_none']['red_green']:.3f}, OK/NG val {av['okng_val']['accuracy']:.3f}: more than a point below the LR"
                   " shipped before on Laboro, so not a default."]
+    if res.get("strength_rules"):
+        lines += ["", "**The calibration's strength rule** (since 2026-12-21 evening; `--strength-rules`, measured after the run above,"
+                  " the same day; nested leave-one-photo-out on the 8 photos, so the rule was chosen on them: tuning): `choose_strength`"
+                  " takes the largest strength whose leave-one-photo-out class-balanced accuracy is within one crop of the largest"
+                  " class of the best (before: the best, ties to the larger). On seven photos a smaller strength that wins by one"
+                  " crop is no evidence that the crops should be trusted more, and a smaller strength is a model further from the"
+                  " base (a log-loss criterion was also tried while exploring: it chose strengths of 0.01-100 and did worse; not"
+                  " kept, not measured by this script).", "",
+                  "| model | rule | exact | red/green | green called ripe or half-ripe | confusion | strengths per left-out photo |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in res["strength_rules"]:
+            for key, label in (("best", "best score (before)"), ("within_one_crop", "within one crop (now)")):
+                c = r[key]
+                lines.append(f"| `{Path(r['model']).name}` (`{r['name']}`) | {label} | {c['exact']:.3f} | {c['red_green']:.3f} |"
+                             f" {c['green_called_red']} of {c['green']} | {_conf(c['confusion'])} |"
+                             f" {', '.join(f'{v:g}' for v in c['strengths'].values())} |")
     if res.get("command_s"):
         lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
                   f" included): {res['command_s']} s wall on the loaded machine."]
@@ -772,6 +788,27 @@ def gate_sweep(model: Path, bounds: list[tuple[float, float]]) -> list[dict]:
     return out
 
 
+def strength_rules(paths: list[Path]) -> list[dict]:
+    """Nested leave-one-photo-out calibration (:func:`calibrated`) of these LR files on the eight photos under both
+    rules of :func:`p2ag.classification.train.choose_strength`: the best score (ties to the larger strength, the rule
+    before 2026-12-21 evening) and the largest strength within one crop of the best (the rule since). Tuning: the rule
+    was chosen here."""
+    from p2ag.classification import RipenessClassifier
+
+    out = []
+    for path in paths:
+        clf = RipenessClassifier.load(path)
+        row = {"model": str(path), "name": clf.name}
+        for key, one in (("best", False), ("within_one_crop", True)):
+            c = calibrated(clf, clf.white_balance, clf.feature_set, within_one_crop=one)
+            row[key] = {k: c[k] for k in ("exact", "red_green", "green_called_red", "green", "green_called_ripe", "confusion", "strengths")}
+        out.append(row)
+        print(row, flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "strength_rules.json").write_text(json.dumps(out, indent=1))
+    return out
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -800,7 +837,12 @@ def main() -> None:
                     "(seed 9100, quarter-sphere views, labelled masks)")
     ap.add_argument("--gate-sweep", type=Path, metavar="MODEL", help="only try bounds of the foliage gate of shades_of_grey_leaf "
                     "with this LR on the 8 photos, default and calibrated (runs/led/gate_sweep.json)")
+    ap.add_argument("--strength-rules", nargs="+", type=Path, metavar="MODEL", help="only calibrate these LR files on the 8 "
+                    "photos (nested leave-one-photo-out) under both strength rules (runs/led/strength_rules.json)")
     args = ap.parse_args()
+    if args.strength_rules:
+        strength_rules(args.strength_rules)
+        return
     if args.gate_sweep:
         gate_sweep(args.gate_sweep, [(0.0, 0.25), (0.0, 0.5), (0.1, 0.5), (0.2, 0.6), (0.3, 0.8)])
         return
@@ -822,7 +864,7 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
-        for key in ("speed", "sim_check", "gate_sweep"):
+        for key in ("speed", "sim_check", "gate_sweep", "strength_rules"):
             if (CACHE / f"{key}.json").is_file():
                 res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():

@@ -188,15 +188,15 @@ def test_shipped_lr_under_purple_led_light() -> None:
     if not (calib / "annotations.json").is_file():
         pytest.skip(f"LED photos not found under {DATA}")
     clf = RipenessClassifier.load(None)
-    assert clf.white_balance == "shades_of_grey_leaf"
+    assert clf.white_balance == "shades_of_grey_leaf" and clf.feature_set == "colour_foliage_core_texture"
     cs = load_crops(Source(calib / "annotations.json", calib / "images"), [clf.feature_set], white_balance=clf.white_balance)
     X, y, photos = cs.features[clf.feature_set], cs.y, np.array(cs.groups)
     green, unripe = y == LABELS.index("unripe"), LABELS.index("unripe")
     pred = clf.predict_proba_features(X).argmax(1)
-    assert (pred[green] != unripe).sum() <= 11 and np.mean(np.where(green, pred == unripe, pred != unripe)) >= 0.90  # measured 9, 0.922
+    assert (pred[green] != unripe).sum() <= 7 and np.mean(np.where(green, pred == unripe, pred != unripe)) >= 0.92  # measured 6, 0.928
     loo = np.zeros(y.size, np.int64)
     for p in np.unique(photos):
         train = photos != p
         st, _ = choose_strength(clf, X[train], y[train], photos[train])
         loo[~train] = calibrate(clf, X[train], y[train], strength=st).predict_proba_features(X[~train]).argmax(1)
-    assert (loo[green] != unripe).sum() <= 4 and (loo == y).mean() >= 0.93  # measured 2 of 75, 0.946
+    assert (loo[green] != unripe).sum() <= 3 and (loo == y).mean() >= 0.94  # measured 2 of 75, 0.952
