@@ -559,13 +559,30 @@ def markdown(res: dict) -> str:
                 lines.append(f"| `{Path(r['model']).name}` (`{r['name']}`) | {label} | {c['exact']:.3f} | {c['red_green']:.3f} |"
                              f" {c['green_called_red']} of {c['green']} | {_conf(c['confusion'])} |"
                              f" {', '.join(f'{v:g}' for v in c['strengths'].values())} |")
+        sr = res["strength_rules"]
+        lines += ["", "Reading: the rule and the features were chosen together, and each moves the figures by one or two crops of 167,"
+                  " which on eight photos is within what another eight photos could change:"
+                  + " " + "; ".join(f"`{r['name']}` {r['best']['exact']:.3f} -> {r['within_one_crop']['exact']:.3f}"
+                              f" (green called ripe {r['best']['green_called_red']} -> {r['within_one_crop']['green_called_red']})" for r in sr)
+                  + " (best score -> within one crop). The rule costs the LR before one crop; with the new LR it keeps"
+                  " two folds nearer the base (0385: 300 instead of 100; 0333: 1000 instead of 300) and two green crops fewer are called ripe."]
+    if res.get("default") and res.get("calibrated_default"):
+        g, c = res["default"]["val"]["grower_look"], res["calibrated_default"]
+        met = lambda ok: "met" if ok else "missed"  # noqa: E731
+        lines += ["", "**The issue's targets, as far as these 8 photos can tell** (they are for 64 other photos; the default's figures"
+                  " here are tuning figures): default red/green >= 0.90: " + f"{g['red_green']:.3f} ({met(g['red_green'] >= 0.90)});"
+                  f" default green called ripe or half-ripe <= 5 %: {100 * g['green_called_red_share']:.0f} %"
+                  f" ({met(g['green_called_red_share'] <= 0.05)}); calibrated red/green >= 0.97: {c['red_green']:.3f}"
+                  f" ({met(c['red_green'] >= 0.97)}); calibrated exact >= 0.95: {c['exact']:.3f} ({met(c['exact'] >= 0.95)});"
+                  f" calibrated green called ripe or half-ripe <= 1 %: {100 * c['green_called_red_share']:.1f} %"
+                  f" ({met(c['green_called_red_share'] <= 0.01)})."]
     if res.get("command_s"):
         lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
                   f" included): {res['command_s']} s wall on the loaded machine."]
     if res.get("speed"):
         lines += ["", "Speed (measured after the run above, the same day; `--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
                   " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
-                                            for r in res["speed"]) + ". One run: under a load average above 10, repeated runs of the"
+                                            for r in res["speed"]) + ". One run, under a load average of about 9 (uptime); under such load repeated runs of the"
                   " same pair differ by a third (the model card has three)."]
     if res.get("sim_check"):
         lines += ["", "On frames of the simulator (measured after the run above, the same day; `--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
