@@ -567,6 +567,13 @@ def markdown(res: dict) -> str:
                   + " (best score -> within one crop). The rule costs the LR before one crop; with the new LR it keeps"
                   " two folds nearer the base (0385: 300 instead of 100; 0333: 1000 instead of 300) and two green crops fewer are called ripe."]
     if res.get("default") and res.get("calibrated_default"):
+        lines += ["", "**The green fruit the new default still calls ripe or half-ripe, looked at one by one** (2026-12-21 evening,"
+                  " crops of their boxes before and after the white balance; not a measurement): in 0273 (the strongest cast) one"
+                  " behind a stem (half-ripe), one mostly hidden by its calyx and hairy stems (ripe) and one whose box is half"
+                  " covered by a red neighbour (ripe: the neighbour reaches the box's centre, so the core does not help); in 0333,"
+                  " 0385 and 0161 a pale yellow-green to yellow fruit called half-ripe (0385's looks yellow-orange: a turning fruit"
+                  " labelled green). Half of them are arguably labels of a colour between the two classes, which a red/green data"
+                  " set cannot name."]
         g, c = res["default"]["val"]["grower_look"], res["calibrated_default"]
         met = lambda ok: "met" if ok else "missed"  # noqa: E731
         lines += ["", "**The issue's targets, as far as these 8 photos can tell** (they are for 64 other photos; the default's figures"
