@@ -616,7 +616,8 @@ def markdown(res: dict) -> str:
               " round fruit the inner disc of 0.6 its radius, about a third of its area; `features.core_mask`). Why: the 8 photos,"
               " like OK/NG, have boxes, not masks, and a box's inscribed ellipse holds at its rim what the box caught besides the"
               " fruit (stems, leaves, a red neighbour over a green fruit); the centre of the box is the fruit. 0.4 was set, not"
-              " tuned (one value tried). The same share of the mask is used on Laboro's masks, so the change is the same on every"
+              " tuned (one value tried). Two more variants were tried in an exploration that is not kept (no figures here): the"
+              " core's 98 colour statistics as well, or instead of its 36 foliage numbers; the smaller set was shipped. The same share of the mask is used on Laboro's masks, so the change is the same on every"
               " set and shows on the two that are not LED light (Laboro val, OK/NG val, in the table above)."]
     lines += ["", "Measured before (2026-12-16 16:48 UTC, this section at commit 6382f2c; not rerun): copies of the training photos"
               " under the simulated narrow-band LED light, and the `leaf` white balance for every feature set, lost 1.7-4.2 points"
