@@ -21,7 +21,13 @@ calibration photos, which stay out of the repository).
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
     python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
 
-The LR shipped on 2026-12-21 (white balance shades_of_grey_leaf; the one before is at 398440c):
+The LR shipped on 2026-12-21 22:00 UTC (features colour_foliage_core_texture; the one before is at c758786):
+
+    git show c758786:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
+    python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey_leaf:0:0.001,colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 \\
+        --default colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 --before runs/led/ripeness_lr_before.npz --ship --ship-kinds lr
+
+The LR shipped on 2026-12-21 18:00 UTC (white balance shades_of_grey_leaf; the one before is at 398440c):
 
     git show 398440c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
     python benchmarks/bench_led.py --recipes colour_foliage_texture:shades_of_grey:0:0.001,colour_foliage_texture:shades_of_grey_leaf:0:0.001 \\
@@ -59,13 +65,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from p2ag import LABELS  # noqa: E402
 from p2ag.classification.data import CropSet, Source, load_crops  # noqa: E402
-from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, FOLIAGE_SETS, TEXTURE_DIM  # noqa: E402
+from p2ag.classification.features import COLOUR_DIM, CHROMA_DIM, FOLIAGE_SETS, TEXTURE_DIM, feature_dim  # noqa: E402
 from p2ag.colour import ILLUMINANTS, NARROW_BAND_LED, apply_illuminant  # noqa: E402
 from bench_robustness import copy_index, red_green  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 CACHE = ROOT / "runs" / "led"
 ALL = "colour_chroma_texture"  # extracted once; the other two sets are column slices of it
+FOLIAGE_CORE = "colour_foliage_core_texture"  # extracted once; colour_foliage_texture is its first 161 columns
 CACHE_VERSION = "1"
 RIPE, HALF, UNRIPE, ROTTEN = (LABELS.index(n) for n in ("ripe", "half_ripe", "unripe", "rotten"))
 CALIB = "tomato-plant-factory-calib"
@@ -73,13 +80,16 @@ CALIB = "tomato-plant-factory-calib"
 
 def source_set(feature_set: str) -> str:
     """The feature set extracted (and cached) for ``feature_set``: ``colour_chroma_texture``, of which the
-    colour / chroma / texture sets are column slices, or a foliage set (its own cache)."""
-    return feature_set if feature_set in FOLIAGE_SETS else ALL
+    colour / chroma / texture sets are column slices, or ``colour_foliage_core_texture``, of which
+    ``colour_foliage_texture`` is the first columns (the two foliage sets share one cache)."""
+    return FOLIAGE_CORE if feature_set in FOLIAGE_SETS else ALL
 
 
 def matrix(cs: CropSet, feature_set: str) -> np.ndarray:
     """The ``feature_set`` features of a crop set from :func:`crops` (extracted as :func:`source_set` says)."""
-    return cs.features[feature_set] if feature_set in FOLIAGE_SETS else cs.features[ALL][:, columns(feature_set)]
+    if feature_set in FOLIAGE_SETS:
+        return cs.features[FOLIAGE_CORE][:, : feature_dim(feature_set)]
+    return cs.features[ALL][:, columns(feature_set)]
 
 
 def columns(feature_set: str) -> np.ndarray:
@@ -317,7 +327,7 @@ def compare(recipes: list[tuple[str, str, int, float | None]], cached_copies: in
     return runs
 
 
-def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN001
+def calibrated(base, white_balance: str, feature_set: str, within_one_crop: bool = True) -> dict:  # noqa: ANN001
     """Nested leave-one-photo-out over the eight photos: each photo is scored by ``base`` calibrated
     on the other seven, at the strength that an inner leave-one-photo-out over those seven chose (as
     ``p2ag train classifier --calibrate`` chooses it)."""
@@ -330,13 +340,13 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
     t = time.process_time()
     for p in np.unique(photos):
         train = photos != p
-        st, _ = choose_strength(base, X[train], y[train], photos[train])
+        st, _ = choose_strength(base, X[train], y[train], photos[train], within_one_crop=within_one_crop)
         cal = calibrate(base, X[train], y[train], strength=st)
         pred[~train] = cal.predict_proba_features(X[~train]).argmax(1)
         chosen[str(p)] = st
     cpu = time.process_time() - t
     t = time.process_time()
-    st_all, scores = choose_strength(base, X, y, photos)
+    st_all, scores = choose_strength(base, X, y, photos, within_one_crop=within_one_crop)
     calibrate(base, X, y, strength=st_all)
     bad = (y == UNRIPE) & np.isin(pred, [RIPE, HALF])
     return {**grower_scores(y, pred), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
@@ -346,7 +356,8 @@ def calibrated(base, white_balance: str, feature_set: str) -> dict:  # noqa: ANN
 
 
 def feature_names(feature_set: str) -> list[str]:
-    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture or colour_foliage_texture)."""
+    """A readable name for every column of ``feature_set`` (colour_texture, colour_chroma_texture, colour_foliage_texture or
+    colour_foliage_core_texture)."""
     from p2ag.classification.features import AB_BINS, BG_BINS, HUE_BINS, QUANTILES, RG_BINS, SAT_BINS, VAL_BINS
 
     colour = ([f"hue bin {i} ({20 * i}-{20 * i + 20} deg)" for i in range(HUE_BINS)] + [f"saturation bin {i}" for i in range(SAT_BINS)]
@@ -359,6 +370,8 @@ def feature_names(feature_set: str) -> list[str]:
     texture = [f"texture {i}" for i in range(TEXTURE_DIM)]
     if feature_set == "colour_foliage_texture":
         return colour + foliage + texture
+    if feature_set == "colour_foliage_core_texture":
+        return colour + foliage + texture + [f"core: {n}" for n in colour + foliage]
     if feature_set == "colour_chroma_texture":
         return colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
     every = colour + [f"chroma {i}" for i in range(CHROMA_DIM)] + texture
@@ -530,13 +543,53 @@ def markdown(res: dict) -> str:
         lines += ["", f"`{res['also']['name']}` on the tuning splits: Laboro val accuracy {av['laboro_val_none']['accuracy']:.3f}, red/green"
                   f" {av['laboro_val_none']['red_green']:.3f}, OK/NG val {av['okng_val']['accuracy']:.3f}: more than a point below the LR"
                   " shipped before on Laboro, so not a default."]
+    if res.get("strength_rules"):
+        lines += ["", "**The calibration's strength rule** (since 2026-12-21 evening; `--strength-rules`, measured after the run above,"
+                  " the same day; nested leave-one-photo-out on the 8 photos, so the rule was chosen on them: tuning): `choose_strength`"
+                  " takes the largest strength whose leave-one-photo-out class-balanced accuracy is within one crop of the largest"
+                  " class of the best (before: the best, ties to the larger). On seven photos a smaller strength that wins by one"
+                  " crop is no evidence that the crops should be trusted more, and a smaller strength is a model further from the"
+                  " base (a log-loss criterion was also tried while exploring: it chose strengths of 0.01-100 and did worse; not"
+                  " kept, not measured by this script).", "",
+                  "| model | rule | exact | red/green | green called ripe or half-ripe | confusion | strengths per left-out photo |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in res["strength_rules"]:
+            for key, label in (("best", "best score (before)"), ("within_one_crop", "within one crop (now)")):
+                c = r[key]
+                lines.append(f"| `{Path(r['model']).name}` (`{r['name']}`) | {label} | {c['exact']:.3f} | {c['red_green']:.3f} |"
+                             f" {c['green_called_red']} of {c['green']} | {_conf(c['confusion'])} |"
+                             f" {', '.join(f'{v:g}' for v in c['strengths'].values())} |")
+        sr = res["strength_rules"]
+        lines += ["", "Reading: the rule and the features were chosen together, and each moves the figures by one or two crops of 167,"
+                  " which on eight photos is within what another eight photos could change:"
+                  + " " + "; ".join(f"`{r['name']}` {r['best']['exact']:.3f} -> {r['within_one_crop']['exact']:.3f}"
+                              f" (green called ripe {r['best']['green_called_red']} -> {r['within_one_crop']['green_called_red']})" for r in sr)
+                  + " (best score -> within one crop). The rule costs the LR before one crop; with the new LR it keeps"
+                  " two folds nearer the base (0385: 300 instead of 100; 0333: 1000 instead of 300) and two green crops fewer are called ripe."]
+    if res.get("default") and res.get("calibrated_default"):
+        lines += ["", "**The green fruit the new default still calls ripe or half-ripe, looked at one by one** (2026-12-21 evening,"
+                  " crops of their boxes before and after the white balance; not a measurement): in 0273 (the strongest cast) one"
+                  " behind a stem (half-ripe), one mostly hidden by its calyx and hairy stems (ripe) and one whose box is half"
+                  " covered by a red neighbour (ripe: the neighbour reaches the box's centre, so the core does not help); in 0333,"
+                  " 0385 and 0161 a pale yellow-green to yellow fruit called half-ripe (0385's looks yellow-orange: a turning fruit"
+                  " labelled green). Half of them are arguably labels of a colour between the two classes, which a red/green data"
+                  " set cannot name."]
+        g, c = res["default"]["val"]["grower_look"], res["calibrated_default"]
+        met = lambda ok: "met" if ok else "missed"  # noqa: E731
+        lines += ["", "**The issue's targets, as far as these 8 photos can tell** (they are for 64 other photos; the default's figures"
+                  " here are tuning figures): default red/green >= 0.90: " + f"{g['red_green']:.3f} ({met(g['red_green'] >= 0.90)});"
+                  f" default green called ripe or half-ripe <= 5 %: {100 * g['green_called_red_share']:.0f} %"
+                  f" ({met(g['green_called_red_share'] <= 0.05)}); calibrated red/green >= 0.97: {c['red_green']:.3f}"
+                  f" ({met(c['red_green'] >= 0.97)}); calibrated exact >= 0.95: {c['exact']:.3f} ({met(c['exact'] >= 0.95)});"
+                  f" calibrated green called ripe or half-ripe <= 1 %: {100 * c['green_called_red_share']:.1f} %"
+                  f" ({met(c['green_called_red_share'] <= 0.01)})."]
     if res.get("command_s"):
         lines += ["", f"The whole command `p2ag train classifier --calibrate` on the 8 photos with the shipped default (features"
                   f" included): {res['command_s']} s wall on the loaded machine."]
     if res.get("speed"):
         lines += ["", "Speed (measured after the run above, the same day; `--speed`: `RipenessClassifier.predict` on 12 Laboro val photos with their masks, best of 3, the loaded"
                   " machine): " + "; ".join(f"`{r['name']}` {r['ms_per_photo']} ms per photo ({r['ms_per_fruit']} per fruit)"
-                                            for r in res["speed"]) + ". One run: under a load average above 10, repeated runs of the"
+                                            for r in res["speed"]) + ". One run, under a load average of about 9 (uptime); under such load repeated runs of the"
                   " same pair differ by a third (the model card has three)."]
     if res.get("sim_check"):
         lines += ["", "On frames of the simulator (measured after the run above, the same day; `--sim`: 6 plants `p2ag simulate --seed 9100 --viewpoints quarter-sphere`, the"
@@ -558,6 +611,14 @@ def markdown(res: dict) -> str:
                      f"{v['laboro_val_narrow_band_led']['accuracy']:.3f} | {v['laboro_val_led_purple']['accuracy']:.3f} | "
                      f"{v['laboro_val_narrow_band_led']['red_green']:.3f} | {v['okng_val']['accuracy']:.3f} | {r['bytes']} | "
                      f"{g['exact']:.3f} | {g['red_green']:.3f} | {g['green_called_red']} of {g['green']} |")
+    lines += ["", "*colour_foliage_core_texture* (new 2026-12-21 evening): `colour_foliage_texture` plus its 36 foliage-relative"
+              " numbers once more over the crop's core (the mask's pixels at least 0.4 of the largest distance from its edge: for a"
+              " round fruit the inner disc of 0.6 its radius, about a third of its area; `features.core_mask`). Why: the 8 photos,"
+              " like OK/NG, have boxes, not masks, and a box's inscribed ellipse holds at its rim what the box caught besides the"
+              " fruit (stems, leaves, a red neighbour over a green fruit); the centre of the box is the fruit. 0.4 was set, not"
+              " tuned (one value tried). Two more variants were tried in an exploration that is not kept (no figures here): the"
+              " core's 98 colour statistics as well, or instead of its 36 foliage numbers; the smaller set was shipped. The same share of the mask is used on Laboro's masks, so the change is the same on every"
+              " set and shows on the two that are not LED light (Laboro val, OK/NG val, in the table above)."]
     lines += ["", "Measured before (2026-12-16 16:48 UTC, this section at commit 6382f2c; not rerun): copies of the training photos"
               " under the simulated narrow-band LED light, and the `leaf` white balance for every feature set, lost 1.7-4.2 points"
               " of Laboro val accuracy; `chroma_texture` without copies kept Laboro but did worse on the 8 photos (red/green"
@@ -616,6 +677,10 @@ def markdown(res: dict) -> str:
               " without calibration is mostly green fruit called half-ripe (the confusion above); after calibration (a"
               " ripe/unripe model) the errors left were looked at one by one (crops of the boxes): boxes mostly filled by"
               " stems and leaves or overlapping a red neighbour, labelled green, and yellow-orange fruit labelled red."]
+    if not res.get("gate_sweep"):
+        lines += ["", "**Choosing the gate's bounds** (tuning, on the 8 photos, `--gate-sweep`): measured 2026-12-21 with the LR"
+                  " `lr-colour_foliage_texture-shades_of_grey_leaf`, not rerun here (the table is this section at commit c758786):"
+                  " 0.2 .. 0.6 gave the best default of the bounds tried, and its start lies 0.17 above every Laboro and OK/NG photo."]
     if res.get("gate_sweep"):
         gs = res["gate_sweep"]
         lines += ["", f"**Choosing the gate's bounds** (tuning, on the 8 photos; `--gate-sweep`, the shipped LR `{gs['name']}`, figures"
@@ -748,6 +813,27 @@ def gate_sweep(model: Path, bounds: list[tuple[float, float]]) -> list[dict]:
     return out
 
 
+def strength_rules(paths: list[Path]) -> list[dict]:
+    """Nested leave-one-photo-out calibration (:func:`calibrated`) of these LR files on the eight photos under both
+    rules of :func:`p2ag.classification.train.choose_strength`: the best score (ties to the larger strength, the rule
+    before 2026-12-21 evening) and the largest strength within one crop of the best (the rule since). Tuning: the rule
+    was chosen here."""
+    from p2ag.classification import RipenessClassifier
+
+    out = []
+    for path in paths:
+        clf = RipenessClassifier.load(path)
+        row = {"model": str(path), "name": clf.name}
+        for key, one in (("best", False), ("within_one_crop", True)):
+            c = calibrated(clf, clf.white_balance, clf.feature_set, within_one_crop=one)
+            row[key] = {k: c[k] for k in ("exact", "red_green", "green_called_red", "green", "green_called_ripe", "confusion", "strengths")}
+        out.append(row)
+        print(row, flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "strength_rules.json").write_text(json.dumps(out, indent=1))
+    return out
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -776,7 +862,12 @@ def main() -> None:
                     "(seed 9100, quarter-sphere views, labelled masks)")
     ap.add_argument("--gate-sweep", type=Path, metavar="MODEL", help="only try bounds of the foliage gate of shades_of_grey_leaf "
                     "with this LR on the 8 photos, default and calibrated (runs/led/gate_sweep.json)")
+    ap.add_argument("--strength-rules", nargs="+", type=Path, metavar="MODEL", help="only calibrate these LR files on the 8 "
+                    "photos (nested leave-one-photo-out) under both strength rules (runs/led/strength_rules.json)")
     args = ap.parse_args()
+    if args.strength_rules:
+        strength_rules(args.strength_rules)
+        return
     if args.gate_sweep:
         gate_sweep(args.gate_sweep, [(0.0, 0.25), (0.0, 0.5), (0.1, 0.5), (0.2, 0.6), (0.3, 0.8)])
         return
@@ -798,7 +889,7 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
-        for key in ("speed", "sim_check", "gate_sweep"):
+        for key in ("speed", "sim_check", "gate_sweep", "strength_rules"):
             if (CACHE / f"{key}.json").is_file():
                 res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():
@@ -817,6 +908,8 @@ def main() -> None:
             crops("laboro_val", VAL["laboro_val"], wb, light, extracted=ex)
         crops("okng_val", VAL["okng_val"], wb, extracted=ex)
         with_copies = any(source_set(r[0]) == ex and r[1] == wb and r[2] > 0 for r in recipes)
+        if not any(source_set(r[0]) == ex and r[1] == wb for r in recipes):
+            continue  # (ALL, shades_of_grey) only for the colour table: no training crops needed
         for name, spec in TRAIN.items():
             crops(name, spec, wb, "none", args.copies if with_copies else 0, extracted=ex)
     import os
