@@ -60,3 +60,27 @@ def test_an_empty_grid_gains_most_where_the_box_is_deepest():
     away = look_from(np.array([-0.5, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]))  # looking away from the box
     g = grid.expected_gain(w, np.stack([near, away]), CAM)
     assert g[0] > 0 and g[1] == 0
+
+
+def test_line_of_sight_is_one_through_free_space_and_zero_behind_a_leaf():
+    box = GridBox.around(np.zeros(3), np.array([0.3, 0.3, 0.3]), 0.02)
+    grid = OccupancyGrid(box)
+    P = box.centers().reshape(-1, 3)
+    c, r = np.zeros(3), 0.03
+    eyes = np.array([[-0.25, 0.0, 0.0], [0.0, -0.25, 0.0], [0.0, 0.0, 0.25]])
+    unknown = grid.line_of_sight(eyes, c, r, unknown_occupancy=0.3)
+    assert np.all(unknown > 0) and np.all(unknown < 0.05)  # about ten unknown voxels passed: 0.7 ** 10
+    grid.log_odds[:] = -1.0  # all free
+    grid.log_odds[np.linalg.norm(P - c, axis=1) < r] = 2.0  # the fruit's own voxels do not hide it
+    assert np.allclose(grid.line_of_sight(eyes, c, r), 1.0)
+    # a leaf 12 cm in front of the fruit, 10 cm wide, on the first eye's line
+    leaf = (np.abs(P[:, 0] + 0.12) < 0.011) & (np.abs(P[:, 1]) < 0.05) & (np.abs(P[:, 2]) < 0.05)
+    grid.log_odds[leaf] = 2.0
+    assert np.allclose(grid.line_of_sight(eyes, c, r), [0.0, 1.0, 1.0])
+    # half the rays pass a narrow leaf beside the centre line: ring rays on the +y side are blocked
+    grid.log_odds[leaf] = -1.0
+    half = (np.abs(P[:, 0] + 0.12) < 0.011) & (P[:, 1] > 0.0) & (P[:, 1] < 0.05) & (np.abs(P[:, 2]) < 0.05)
+    grid.log_odds[half] = 2.0
+    los = grid.line_of_sight(eyes[:1], c, r, n_ring=8)[0]
+    assert 0.2 < los < 0.8
+    assert grid.line_of_sight(np.array([[0.0, 0.0, 0.035]]), c, r)[0] == 0.0  # an eye inside the fruit sees nothing

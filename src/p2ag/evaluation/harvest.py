@@ -10,26 +10,38 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from p2ag.decision.pick import PickModel, binary_metrics, resolve_pick_model
 from p2ag.evaluation.harvest_metrics import median, harvest_summary, map_metrics
 from p2ag.evaluation.trial import run_trial
 from p2ag.evaluation.visibility import visibility_blocks
+from p2ag.harvest.records import CycleRecord
 from p2ag.sim.config import HarvestConfig, sim_pipeline
 from p2ag.sim.perception import perception_description
+
+
+def targeted_summary(cycles: Sequence[CycleRecord]) -> dict[str, Any]:
+    """The targeted looks of every cycle (``targeted`` of the report): how many, how many found a
+    clear reachable pose, how many left the fruit pickable by the gate, and the confirming looks
+    taken again from a clear pose."""
+    looks = [i for c in cycles for i in c.inspected]
+    return {"looks": len(looks), "posed": sum(i["view"] is not None for i in looks), "helped": sum(bool(i.get("helped")) for i in looks),
+            "per_cycle_mean": round(len(looks) / len(cycles), 3) if cycles else None,
+            "confirm_second_looks": sum(bool(c.confirm and c.confirm.get("second_look")) for c in cycles)}
 
 
 def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", perception: str = "pipeline",
                      pick_model: str | PickModel | None = None, baseline: bool = True,
                      progress: Any | None = None, classifier: Path | None = None,
                      threshold: float | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
-                     max_views: int | None = None) -> dict[str, Any]:
+                     max_views: int | None = None, targeted_looks: bool = True) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
     pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
-    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views)
+    cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views,
+                        targeted_looks=targeted_looks)
     t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):
@@ -54,6 +66,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "foliage": foliage,
         "viewpoints": viewpoints,
         "max_views": max_views,
+        "targeted_looks": targeted_looks,
         "perception": perception_description(perception, pipe),
         "pick_model_name": model.name,
         "pick_threshold": thr,
@@ -65,6 +78,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                        "candidates": {"n": pc["n"], "accuracy": pc["accuracy"], "precision": pc["precision"], "recall": pc["recall"]}},
         "harvest": harvest_summary(trials),
         **visibility_blocks([t.first_look for t in trials], [t.planning for t in trials]),
+        "targeted": targeted_summary(cycles),
         "cycle_s": {
             "perception_median": median([c.perception_s + c.decision_s for c in cycles]),
             "total_median": median([c.total_s for c in cycles]),

@@ -15,11 +15,12 @@ import numpy as np
 from p2ag.decision.grasp import GraspPlanner
 from p2ag.decision.pick import PickModel
 from p2ag.harvest.confirm import ConfirmingLook
+from p2ag.harvest.inspect import TargetedLook
 from p2ag.harvest.loop import HarvestLoop, LoopListener
 from p2ag.harvest.observe import Look
 from p2ag.harvest.policy import Choice, DirectPolicy, MapPolicy
 from p2ag.harvest.records import CycleRecord
-from p2ag.harvest.viewpoints import make_viewpoint_source
+from p2ag.harvest.viewpoints import camera_reach, make_viewpoint_source
 from p2ag.evaluation.harvest_metrics import LOSS_REASONS, map_record
 from p2ag.evaluation.visibility import add_planning, first_look_record
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
@@ -281,13 +282,16 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
         perceive = make_perception(perception, robot, pipeline)
         confirm = ConfirmingLook(perceive, min_p_ripe=model.gate.min_view_p_ripe) if mode == "map" and cfg.confirm else None
+        inspect = None
+        if mode == "map" and cfg.targeted_looks:
+            inspect = TargetedLook(model.gate, planner, reach=camera_reach(robot))
         source: Any = vps
         if mode == "map":
             source = make_viewpoint_source(cfg.viewpoints, world.plant.centroid_base_m, robot, radius=cfg.view_radius_m,
                                            max_views=cfg.max_views, seed=plant_seed)
         loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
-                           confirm=confirm)
+                           confirm=confirm, inspect=inspect)
         run = loop.run()
         trial.loss_by_fruit = scorer.losses(run.ended)
         rr = set(trial.ripe_reachable_ids)

@@ -31,13 +31,20 @@ gone, and one that sees less than ``min_visibility`` of the fruit is no evidence
 (the part that shows may be its shoulders, the last part to colour): then the plan goes on with the
 map's estimate (confirmed, ``reason`` says so), without the refinement where no fruit was seen.
 A frame without depth gives no ``blocked_share`` and the look judges as before.
+
+On a crowded plant the pre-grasp pose often looks at a leaf. :meth:`ConfirmingLook.check` takes a
+``second_pose`` (the harvest loop passes the targeted look's choice,
+:meth:`p2ag.harvest.inspect.TargetedLook.pose_for`: the reachable pose with the clearest line of
+sight to the target through the look's occupancy grid): a close-up blocked over more than
+``max_blocked_share`` of the disc that would drop the target is taken again from there, and the
+second close-up's verdict stands (``Confirmation.second_look``), by the same rules.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -65,6 +72,7 @@ class Confirmation:
     frame: Frame | None = None
     wall_s: float = 0.0
     perception_s: float = 0.0
+    second_look: bool = False  # the verdict is that of a second close-up from a clear pose
 
     def to_json(self) -> JsonObject:
         return {"ok": self.ok, "reason": self.reason,
@@ -73,7 +81,7 @@ class Confirmation:
                 "radius_m": None if self.radius_m is None else round(self.radius_m, 4),
                 "blocked_share": None if self.blocked_share is None else round(self.blocked_share, 3),
                 "visibility": None if self.visibility is None else round(self.visibility, 3),
-                "wall_s": round(self.wall_s, 3), "perception_s": round(self.perception_s, 3)}
+                "wall_s": round(self.wall_s, 3), "perception_s": round(self.perception_s, 3), "second_look": self.second_look}
 
 
 class ConfirmingLook:
@@ -138,9 +146,33 @@ class ConfirmingLook:
         blocked = np.isfinite(d) & (d > 0) & (d < z - radius - self.occluder_margin_m)
         return float(blocked.mean()), area
 
-    def check(self, robot: Robot, plan: HarvestPlan, target: Fruit | None = None) -> Confirmation:
+    def check(self, robot: Robot, plan: HarvestPlan, target: Fruit | None = None,
+              second_pose: Callable[[np.ndarray, float], np.ndarray | None] | None = None,
+              pose: np.ndarray | None = None) -> Confirmation:
+        """Look at ``plan``'s target from :meth:`camera_pose` (or ``pose``) and confirm or drop it.
+
+        With ``second_pose`` (the centre and radius of the target -> a camera pose with a clear line of
+        sight to it, or None): a close-up blocked over more than ``max_blocked_share`` of the target
+        that would drop it (no fruit seen there, or not seen ripe) is taken again from that pose, and
+        the second close-up's verdict stands."""
+        first = self._check(robot, plan, target, self.camera_pose(plan) if pose is None else pose)
+        if first.ok or second_pose is None or first.blocked_share is None or first.blocked_share <= self.max_blocked_share:
+            return first
+        c = np.asarray(plan.grasp_center_base_m, float)
+        r = float(plan.target_radius_m or (target.radius_m if target is not None else 0.03))
+        T = second_pose(c, r)
+        if T is None:
+            return first
+        second = self._check(robot, plan, target, T)
+        second.reason = f"blocked from the pre-grasp pose ({100 * first.blocked_share:.0f} %), from a clear pose: {second.reason}"
+        second.wall_s += first.wall_s
+        second.perception_s += first.perception_s
+        second.second_look = True
+        return second
+
+    def _check(self, robot: Robot, plan: HarvestPlan, target: Fruit | None, pose: np.ndarray) -> Confirmation:
         t0 = time.perf_counter()
-        robot.move_camera(self.camera_pose(plan))
+        robot.move_camera(pose)
         frame = robot.capture()
         t1 = time.perf_counter()
         result = self.perception.process(frame, view="confirm")

@@ -9,6 +9,9 @@ One cycle:
 3. the robot has the last word on reach: when the arm cannot reach a plan's pre-grasp or grasp
    pose, the policy's other approach directions to the same fruit are tried, and when none is
    reachable the target is dropped and the policy decides again (up to ``max_refusals`` times);
+2a. with a :class:`~p2ag.harvest.inspect.TargetedLook`, before the decision, the camera looks again
+   at each fruit the map is unsure of (the gate stopped it, or its label is unsure) from the
+   reachable pose with the clearest line of sight to it, and the map takes those views in;
 4. with a :class:`~p2ag.harvest.confirm.ConfirmingLook`, the camera looks at the target from the
    pre-grasp pose first: the grasp is refined from that close-up, or the target is dropped (it
    counts as a failure there) and the policy decides again;
@@ -29,6 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from p2ag.harvest.confirm import Confirmation, ConfirmingLook
+from p2ag.harvest.inspect import TargetedLook
 from p2ag.harvest.observe import Look, Perception
 from p2ag.harvest.policy import Choice, FailureMemory, Policy
 from p2ag.harvest.records import CycleRecord, PickReport
@@ -87,7 +91,8 @@ class HarvestLoop:
 
     def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint] | ViewpointSource,
                  max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
-                 listener: LoopListener | None = None, confirm: ConfirmingLook | None = None):
+                 listener: LoopListener | None = None, confirm: ConfirmingLook | None = None,
+                 inspect: TargetedLook | None = None):
         if max_cycles < 1:
             raise ValueError("max_cycles must be at least 1")
         self.robot = robot
@@ -112,9 +117,14 @@ class HarvestLoop:
         self.memory = FailureMemory()
         self.listener = listener or LoopListener()
         self.confirm = confirm
+        self.inspect = inspect
 
     def look(self) -> Look:
-        return observe_source(self.robot, self.perception, self.source, seed=int(self.rng.integers(1 << 31)))
+        """The source's views, then (with ``inspect``) the targeted looks at the fruit the map is unsure of."""
+        look = observe_source(self.robot, self.perception, self.source, seed=int(self.rng.integers(1 << 31)))
+        if self.inspect is not None:
+            self.inspect.run(self.robot, self.perception, look)
+        return look
 
     def decide(self, look: Look, exclude: set[int] | None = None) -> tuple[Choice, list[int]]:
         """The policy's choice after ``look`` (never one of ``exclude``), re-decided while the arm
@@ -168,6 +178,7 @@ class HarvestLoop:
                           perception_s=look.perception_s, decision_s=t2 - t1, capture_s=look.capture_s,
                           pick_s=t3 - t2, total_s=t3 - t0, refused=refused, dropped=dropped,
                           confirm=None if confirmation is None else confirmation.to_json(),
+                          inspected=[i.to_json() for i in look.inspections],
                           crowded=[] if choice.decision is None else [c.to_json() for c in choice.decision.crowded.values()])
         self.listener.on_cycle(rec, look, choice)
         return CycleResult(rec, look, choice)
@@ -178,8 +189,13 @@ class HarvestLoop:
         dropped: list[dict] = []
         last: Confirmation | None = None
         fruits = {f.id: f for f in look.semantic_map.fruits()}
+        second = None
+        if self.inspect is not None:  # a blocked close-up is taken again from the clearest pose
+            def second(center: np.ndarray, radius: float) -> np.ndarray | None:
+                vp = self.inspect.pose_for(self.robot, look, center, radius)
+                return None if vp is None else vp.T_base_cam
         while self.confirm is not None and choice.plan.pick and len(dropped) < self.max_refusals:
-            last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)))
+            last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)), second_pose=second)
             if last.ok and not self.still_clear(look, last.plan):
                 last.ok = False
                 last.reason = (f"the close-up shows it {100 * float(last.plan.target_radius_m or 0.0):.1f} cm in radius: "

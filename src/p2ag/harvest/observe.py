@@ -50,6 +50,9 @@ class Look:
     planning_s: float = 0.0  # choosing the viewpoints (a next-best-view source; 0 for fixed views)
     planned_views: int = 0  # views a planner chose after its initial ones
     planning_cpu_s: float = 0.0  # the same in CPU time of the planning thread (fairer on a shared machine)
+    #: targeted looks at fruit the map was unsure of (p2ag.harvest.inspect.Inspection), after the views above;
+    #: their views are in ``semantic_map``, not in ``captures``
+    inspections: list = field(default_factory=list)
 
 
 def capture_view(robot: Robot, perception: Perception, vp: Viewpoint, smap: SemanticMap) -> tuple[ViewCapture, float, float]:

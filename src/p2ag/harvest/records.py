@@ -71,6 +71,7 @@ class CycleRecord:
     dropped: list[JsonObject] = field(default_factory=list)  # targets dropped at the confirming look, and why
     confirm: JsonObject | None = None  # the last confirming look (Confirmation.to_json())
     crowded: list[JsonObject] = field(default_factory=list)  # candidates with less than 1 cm to spare (Crowding.to_json())
+    inspected: list[JsonObject] = field(default_factory=list)  # targeted looks of the cycle (Inspection.to_json())
     outcome: JsonObject | None = None
 
     def to_json(self) -> JsonObject:
@@ -82,5 +83,5 @@ class CycleRecord:
         return {"cycle": self.cycle, "n_map": self.n_map, "plan": plan_summary(self.plan), "outcome": out,
                 "refused_targets": list(self.refused),
                 "dropped_at_confirming_look": [{"fruit_id": d["fruit_id"], "reason": d["reason"]} for d in self.dropped],
-                "confirm": self.confirm, "crowded": list(self.crowded), "perception_s": self.perception_s, "decision_s": self.decision_s,
+                "confirm": self.confirm, "crowded": list(self.crowded), "inspected": list(self.inspected), "perception_s": self.perception_s, "decision_s": self.decision_s,
                 "render_s": self.capture_s, "pick_s": self.pick_s, "total_s": self.total_s}

@@ -13,6 +13,12 @@ counts with its weight (where fruit can hang) times the ray's transmittance: 1 t
 space, 0 after an occupied voxel, ``1 - UNKNOWN_OCCUPANCY`` per unknown voxel passed (the
 occlusion-aware volumetric gain of Delmerico et al., 2018). Every camera pose of a batch is
 evaluated at once.
+
+:meth:`OccupancyGrid.line_of_sight` is how clearly a camera at a point would see one fruit: rays
+from the eye to points of the fruit's disc (facing the eye) march through the grid up to just in
+front of the fruit's surface, each voxel passed counting once: a ray is blocked by an occupied
+voxel and loses ``unknown_occupancy`` per unknown one; the answer is the rays' mean transmittance
+(a targeted look picks the pose that sees a target best, :mod:`p2ag.harvest.inspect`).
 """
 
 from __future__ import annotations
@@ -145,6 +151,54 @@ class OccupancyGrid:
         return int(len(dirs))
 
     # -------------------------------------------------------------- reading
+    def line_of_sight(self, eyes_m: np.ndarray, center_m: np.ndarray, radius_m: float, n_ring: int = 8,
+                      ring_share: float = 0.6, unknown_occupancy: float = 0.3) -> np.ndarray:
+        """Mean transmittance (0..1) from each eye of ``eyes_m`` (K, 3) to the fruit at ``center_m``
+        of ``radius_m``: one ray to its centre and ``n_ring`` to a ring at ``ring_share`` of its
+        radius on the disc facing the eye, each ending one voxel before the fruit's near surface
+        (the fruit's own voxels do not block it). Per ray, every voxel passed counts once: occupied
+        gives 0, unknown multiplies by ``1 - unknown_occupancy``, free and outside the box by 1. An
+        eye within the fruit's radius (plus a voxel) of its centre gets 0."""
+        eyes = np.asarray(eyes_m, float).reshape(-1, 3)
+        c = np.asarray(center_m, float).reshape(3)
+        r = float(radius_m)
+        v = self.box.voxel_m
+        out = np.zeros(len(eyes))
+        for k, eye in enumerate(eyes):
+            d = c - eye
+            dist = float(np.linalg.norm(d))
+            if dist <= r + v:
+                continue
+            u = d / dist
+            a = np.cross(u, [0.0, 0.0, 1.0])
+            if np.linalg.norm(a) < 1e-6:
+                a = np.cross(u, [1.0, 0.0, 0.0])
+            a /= np.linalg.norm(a)
+            b = np.cross(u, a)
+            th = 2 * np.pi * np.arange(n_ring) / max(n_ring, 1)
+            rho = ring_share * r
+            pts = np.vstack([c, c + rho * (np.cos(th)[:, None] * a + np.sin(th)[:, None] * b)])  # (R, 3)
+            rays = pts - eye
+            length = np.linalg.norm(rays, axis=1)
+            dirs = rays / length[:, None]
+            # the near surface along a ray to a disc point at rho from the centre lies sqrt(r^2 - rho^2) before it
+            depth = np.sqrt(max(r * r - rho * rho, 0.0))
+            t_end = length - np.where(np.arange(len(pts)) == 0, r, depth) - v
+            step = 0.5 * v
+            n = int(np.ceil(float(np.max(t_end)) / step)) + 1
+            t = step * np.arange(n)[None, :]  # (1, n)
+            valid = t < t_end[:, None]
+            idx = self.box.flat_index(eye + t[..., None] * dirs[:, None, :])  # (R, n), -1 outside
+            new = np.ones(idx.shape, bool)
+            new[:, 1:] = idx[:, 1:] != idx[:, :-1]  # each voxel once per ray
+            lo = np.where(idx >= 0, self.log_odds[np.maximum(idx, 0)], 0.0)
+            inside = valid & new & (idx >= 0)
+            occ = (inside & (lo >= UNKNOWN_BAND)).any(axis=1)
+            n_unk = (inside & (np.abs(lo) < UNKNOWN_BAND)).sum(axis=1)
+            trans = np.where(occ, 0.0, (1.0 - float(unknown_occupancy)) ** n_unk)
+            out[k] = float(trans.mean())
+        return out
+
     @property
     def unknown(self) -> np.ndarray:
         return np.abs(self.log_odds) < UNKNOWN_BAND

@@ -43,6 +43,7 @@ class HarvestConfig:
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)
     confirm: bool = True  # the map loop's confirming look from the pre-grasp pose (p2ag.harvest.confirm)
+    targeted_looks: bool = True  # the map loop looks again at fruit the map is unsure of (p2ag.harvest.inspect)
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
     viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)

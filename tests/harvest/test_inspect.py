@@ -1,0 +1,162 @@
+"""Targeted looks at the fruit the map is unsure of, and the confirming look's second close-up from a
+clear pose, with the pure-Python robot of test_loop."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from p2ag import LABELS
+from p2ag.decision.grasp import GraspPlanner
+from p2ag.decision.pick import PickGate
+from p2ag.harvest.confirm import ConfirmingLook
+from p2ag.harvest.inspect import TargetedLook
+from p2ag.harvest.loop import HarvestLoop
+from p2ag.harvest.policy import MapPolicy
+from p2ag.harvest.viewpoints import camera_reach
+from p2ag.mapping.occupancy import GridBox, OccupancyGrid
+from p2ag.mapping.viewpoints import look_from, quarter_sphere_viewpoints
+from p2ag.types import Fruit
+
+from .test_confirm import DepthRobot
+from .test_loop import PLANT, FakePerception, always_pick_ripe, sphere_fruits
+
+
+class HiddenPerception(FakePerception):
+    """Every fruit as the fake perception sees it (surface point, depth over the whole mask), except
+    fruit 1, which shows only in the centre view with an unsure detection (score 0.5), unless the view
+    is a targeted look (``insp...``); in a close-up (``confirm``) whose depth is all near (a leaf in
+    front of the camera) no fruit shows."""
+
+    def process(self, frame, view=None):
+        res = super().process(frame, view)
+        eye = np.asarray(frame.T_base_cam)[:3, 3]
+        keep = []
+        for fid, o in zip(sorted(self.robot.fruits), res.observations):
+            c, r, _ = self.robot.fruits[fid]
+            o.xyz_base_m = np.asarray(c, float) - r * (c - eye) / np.linalg.norm(c - eye)
+            o.valid_depth_px = int(o.area_px)
+            if view == "confirm" and frame.depth_m is not None and float(np.nanmax(frame.depth_m)) < 0.1:
+                continue
+            if fid == 1 and not (view or "").startswith(("insp", "confirm", "clear")):
+                if view != "centre":
+                    continue
+                o.score = 0.5
+            keep.append(o)
+        res.observations = keep
+        return res
+
+
+class LeafAtRobot(DepthRobot):
+    """Far background everywhere, except from the poses in ``blocked`` (a leaf 5 cm in front)."""
+
+    def __init__(self, fruits):
+        super().__init__(fruits, near_m=None)
+        self.blocked: list[np.ndarray] = []
+
+    def capture(self):
+        f = super().capture()
+        if any(np.allclose(self.T, B) for B in self.blocked):
+            f.depth_m[:] = 0.05
+        return f
+
+
+def make(robot, inspect=True, confirm=None):
+    planner = GraspPlanner(robot.grasp_config)
+    perception = HiddenPerception(robot)
+    model = always_pick_ripe()
+    targeted = TargetedLook(model.gate, planner, reach=camera_reach(robot), step_px=1) if inspect else None
+    loop = HarvestLoop(robot, perception, MapPolicy(model, planner), quarter_sphere_viewpoints(PLANT, radius=0.4),
+                       max_cycles=6, inspect=targeted, confirm=confirm)
+    return loop, perception
+
+
+def test_a_fruit_seen_once_unsure_is_looked_at_again_and_picked():
+    robot = LeafAtRobot(sphere_fruits())
+    loop, _ = make(robot, inspect=False)
+    look = loop.look()
+    f1 = min(look.semantic_map.fruits(), key=lambda f: np.linalg.norm(f.center_base_m - robot.fruits[1][0]))
+    assert f1.n_views == 1 and PickGate().reason(f1) == "too_little_support"
+    loop.run()
+    assert robot.executed == [2]  # without a targeted look the gate stops fruit 1
+    robot = LeafAtRobot(sphere_fruits())
+    loop, _ = make(robot)
+    look = loop.look()
+    assert [i.why for i in look.inspections] == ["too_little_support"]
+    ins = look.inspections[0]
+    assert ins.view.startswith("insp0_") and ins.reached and ins.clear > 0.9 and ins.capture is not None
+    assert len(look.captures) == 4  # the source's views are counted apart from the targeted look
+    f1 = min(look.semantic_map.fruits(), key=lambda f: np.linalg.norm(f.center_base_m - robot.fruits[1][0]))
+    assert f1.n_views == 2 and PickGate().reason(f1) is None
+    assert ins.helped and ins.to_json()["why"] == "too_little_support"
+    loop.run()
+    assert sorted(robot.executed) == [1, 2]
+
+
+def fruit(fid, label, p_ripe, score=1.0, center=None, radius=0.03, views=2):
+    probs = {k: 0.0 for k in LABELS}
+    probs[label] = 1.0 - p_ripe if label != "ripe" else p_ripe
+    probs["ripe"] = p_ripe
+    per_view = {f"v{k}": {"area_px": 500.0, "valid_depth_px": 500, "valid_depth_frac": 1.0, "score": score, "depth_m": 0.4,
+                          "visibility": 0.8, "label": label, "fit": "fit"} for k in range(views)}
+    return Fruit(fid, np.asarray(PLANT if center is None else center, float), radius, label, probs, per_view=per_view)
+
+
+def test_which_fruit_get_a_targeted_look():
+    planner = GraspPlanner(DepthRobot(sphere_fruits()).grasp_config)
+    t = TargetedLook(PickGate(), planner, min_p_ripe=0.25, max_per_look=3)
+    fruits = [fruit(1, "ripe", 0.95),  # passes the gate: no look
+              fruit(2, "ripe", 0.9, score=0.5, views=1, center=PLANT + [0, 0.1, 0]),  # one unsure view: too_little_support
+              fruit(3, "half_ripe", 0.3, center=PLANT + [0, -0.1, 0]),  # unsure label
+              fruit(4, "half_ripe", 0.2, center=PLANT + [0, 0, 0.1]),  # under min_p_ripe: no look
+              fruit(5, "ripe", 0.55, center=PLANT + [0, 0, -0.1]),  # under the gate's fused 0.60: below_ripeness_gate
+              fruit(6, "ripe", 0.9, radius=0.008, center=PLANT + [0, 0.1, 0.1]),  # too small: not_graspable
+              fruit(7, "ripe", 0.9, score=0.5, views=1, center=PLANT + [2.0, 0, 0])]  # out of the arm's reach
+    got = t.wanted(fruits)
+    assert [(f.id, why) for f, why in got] == [(2, "too_little_support"), (6, "not_graspable"), (5, "below_ripeness_gate")]
+    assert [f.id for f, _ in TargetedLook(PickGate(), planner, max_per_look=5).wanted(fruits)] == [2, 6, 5, 3]
+    # a place where a targeted look did not help once (max_per_fruit) is not looked at again
+    t.futile.append(np.asarray(PLANT + [0, 0.1, 0.005]))
+    assert [f.id for f, _ in t.wanted(fruits)] == [6, 5, 3]
+
+
+def test_the_targeted_pose_sees_the_fruit_past_the_leaf():
+    c, r = np.asarray(PLANT, float), 0.03
+    box = GridBox.around(c, np.array([0.4, 0.4, 0.4]), 0.02)
+    grid = OccupancyGrid(box)
+    grid.log_odds[:] = -1.0
+    P = box.centers().reshape(-1, 3)
+    # a leaf on the robot's side (-x) of the fruit, over its left half (+y) and the middle
+    grid.log_odds[(np.abs(P[:, 0] - (c[0] - 0.1)) < 0.011) & (P[:, 1] > c[1] - 0.06) & (np.abs(P[:, 2] - c[2]) < 0.2)] = 2.0
+    t = TargetedLook(PickGate(), GraspPlanner(DepthRobot(sphere_fruits()).grasp_config), elevations_deg=(0.0,),
+                     azimuths_deg=(-60.0, 0.0, 60.0), radii=(0.25,))
+    vp, clear = t.best_pose(grid, c, r, "insp0")
+    assert vp.name == "insp0_r25_a-60_e+0" and clear == 1.0  # from the robot's right (-y), past the leaf's edge
+    assert vp.eye_base_m[1] < c[1]
+    refused = TargetedLook(PickGate(), t.planner, reach=lambda T: False, elevations_deg=(0.0,), azimuths_deg=(-60.0, 0.0, 60.0),
+                           radii=(0.25,))
+    assert refused.best_pose(grid, c, r, "insp0")[0] is None
+    grid.log_odds[(np.abs(P[:, 0] - (c[0] - 0.1)) < 0.011)] = 2.0  # a wall: no pose sees it
+    vp, clear = t.best_pose(grid, c, r, "insp0")
+    assert vp is None and clear == 0.0
+
+
+def test_a_blocked_close_up_is_taken_again_from_a_clear_pose():
+    robot = LeafAtRobot(sphere_fruits())
+    strict = ConfirmingLook(HiddenPerception(robot), min_map_views=99)  # the map's views alone never suffice
+    loop, perception = make(robot, inspect=True, confirm=strict)
+    strict.perception = perception
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    robot.blocked = [strict.camera_pose(choice.plan)]
+    target = next(f for f in look.semantic_map.fruits() if f.id == choice.plan.fruit_id)
+    first = strict.check(robot, choice.plan, target)
+    assert not first.ok and first.blocked_share == 1.0 and not first.second_look
+    c = np.asarray(choice.plan.grasp_center_base_m, float)
+    clear = strict.check(robot, choice.plan, target, second_pose=lambda p, r: look_from(p + np.array([-0.25, 0.1, 0.0]), p))
+    assert clear.ok and clear.second_look and "from a clear pose: confirmed" in clear.reason
+    assert clear.to_json()["second_look"] is True
+    assert not strict.check(robot, choice.plan, target, second_pose=lambda p, r: None).ok
+    # the loop hands the confirming look the targeted look's clearest pose
+    after, dropped, conf = loop.confirmed(look, choice, [])
+    assert conf.ok and conf.second_look and not dropped and after.plan.pick
+    assert np.linalg.norm(np.asarray(after.plan.grasp_center_base_m) - c) < 0.016
