@@ -3,6 +3,8 @@ clear pose, with the pure-Python robot of test_loop."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from p2ag import LABELS
@@ -160,3 +162,56 @@ def test_a_blocked_close_up_is_taken_again_from_a_clear_pose():
     after, dropped, conf = loop.confirmed(look, choice, [])
     assert conf.ok and conf.second_look and not dropped and after.plan.pick
     assert np.linalg.norm(np.asarray(after.plan.grasp_center_base_m) - c) < 0.016
+
+
+def test_the_silhouette_radius_is_the_largest_mask_as_a_disc_and_the_fingers_open_to_it():
+    from p2ag.harvest.inspect import silhouette_radius
+    from p2ag.mapping.semantic_map import SemanticMap
+    from p2ag.types import FruitObservation
+
+    cam = DepthRobot(sphere_fruits()).capture().camera
+    c = np.asarray(PLANT, float)
+    smap = SemanticMap()
+    obs = []
+    for k, (name, dist, area) in enumerate((("a", 0.4, 100.0), ("b", 0.2, 300.0))):
+        T = look_from(c + np.array([-dist, 0.0, 0.0]), c)
+        o = FruitObservation(id=k, view=name, bbox_xyxy=np.zeros(4, np.float32), score=1.0, area_px=area,
+                             centroid_px=np.zeros(2), depth_m=dist - 0.03, depth_source="centroid", xyz_camera_m=np.zeros(3),
+                             xyz_base_m=c, width_m=0.06, label="ripe", label_probs={k2: float(k2 == "ripe") for k2 in LABELS})
+        smap.add(name, [], T_base_cam=T, camera=cam)
+        obs.append(o)
+    f = Fruit(1, c, 0.02, "ripe", {"ripe": 1.0}, observations=obs)
+    # view a: sqrt(100 / pi) px at 0.4 m with fx = fy = 100; view b: sqrt(300 / pi) px at 0.2 m
+    want = max(np.sqrt(100 / np.pi) * 0.4 / 100.0, np.sqrt(300 / np.pi) * 0.2 / 100.0)
+    assert abs(silhouette_radius(f, smap) - want) < 1e-9
+    assert silhouette_radius(Fruit(2, c, 0.02, "ripe", {}, observations=[obs[0]]), SemanticMap()) is None  # no view known
+
+    # in the loop: a fruit whose map radius is half its true one gets the fingers opened to its masks
+    robot = LeafAtRobot(sphere_fruits())
+    loop, _ = make(robot, confirm=None)
+    look = loop.look()
+    choice, _ = loop.decide(look)
+    target = next(f for f in look.semantic_map.fruits() if f.id == choice.plan.fruit_id)
+    r_sil = silhouette_radius(target, look.semantic_map)
+    small = replace(choice.plan, target_radius_m=r_sil - 0.01)
+    assert loop.widened(look, small).target_radius_m == r_sil
+    assert loop.widened(look, replace(small, target_radius_m=r_sil - 0.002)).target_radius_m == r_sil - 0.002  # under 3 mm: kept
+    loop.inspect.widen_to_silhouette = False
+    assert loop.widened(look, small).target_radius_m == r_sil - 0.01
+
+
+def test_the_confirming_look_moves_to_the_clearest_pose_only_when_it_sees_much_more():
+    c, r = np.asarray(PLANT, float), 0.03
+    box = GridBox.around(c, np.array([0.4, 0.4, 0.4]), 0.02)
+    grid = OccupancyGrid(box)
+    grid.log_odds[:] = -1.0
+    P = box.centers().reshape(-1, 3)
+    t = TargetedLook(PickGate(), GraspPlanner(DepthRobot(sphere_fruits()).grasp_config), elevations_deg=(0.0,),
+                     azimuths_deg=(-60.0, 0.0, 60.0), radii=(0.25,))
+    behind = look_from(c + np.array([-0.3, 0.0, 0.0]), c)  # the pose behind the pre-grasp pose, along -x
+    assert t.clearer_pose(grid, c, r, behind) is behind  # nothing in the way: it stays
+    leaf = (np.abs(P[:, 0] - (c[0] - 0.1)) < 0.011) & (np.abs(P[:, 1] - c[1]) < 0.05) & (np.abs(P[:, 2] - c[2]) < 0.05)
+    grid.log_odds[leaf] = 2.0  # a leaf 10 cm in front of the fruit on that line
+    moved = t.clearer_pose(grid, c, r, behind)
+    assert moved is not behind and abs(moved[1, 3] - c[1]) > 0.15  # from the side, past the leaf
+    assert t.clearer_pose(grid, c, r, behind, in_limits=lambda T: False) is behind  # no pose the arm reaches: it stays

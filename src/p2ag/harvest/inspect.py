@@ -23,6 +23,15 @@ sliver that saw the fruit green still counts: more evidence, never a lower bar).
 
 The captures of targeted looks are kept apart from the look's own views
 (``Look.inspections``), so that the views a source chose are counted as before.
+
+A fruit seen in part also measures small: its mask is a part of its silhouette, and the sphere fit
+of a small patch takes the small radius its width suggests. The gripper opens to the plan's radius,
+and fingers opened too narrow close on the fruit's side and drop it (on dense tuning plants, every
+"detached but dropped" attempt had a map radius 0.7 to 1.8 cm under the truth). No mask is larger
+than the fruit's silhouette, so :func:`silhouette_radius` (the largest mask of the fruit's views,
+as a disc at the fruit's distance) is a floor for its radius; with ``widen_to_silhouette`` the
+harvest loop opens the fingers to it when it exceeds the plan's radius by more than 3 mm and the
+corridor stays clear (:meth:`p2ag.harvest.loop.HarvestLoop.confirmed`).
 """
 
 from __future__ import annotations
@@ -40,11 +49,33 @@ from p2ag.harvest.robot import Robot
 from p2ag.harvest.viewpoints import candidate_viewpoints, within_reach_limits
 from p2ag.jsontypes import JsonObject
 from p2ag.mapping.occupancy import GridBox, OccupancyGrid
+from p2ag.mapping.semantic_map import SemanticMap
 from p2ag.mapping.viewpoints import Viewpoint
 from p2ag.types import Fruit
 
 #: Gate verdicts a better view can change (a fruit too big for the gripper seen clearly stays too big).
 INSPECT_REASONS = ("below_ripeness_gate", "too_little_support", "not_graspable")
+
+
+def silhouette_radius(fruit: Fruit, smap: SemanticMap) -> float | None:
+    """The radius of the disc, at the fruit's distance, as large as the fruit's largest mask over
+    its views in ``smap`` (``area = pi (f r / z)^2`` at the centre's depth ``z``); None when no view
+    of it has a pose and camera. A floor for the radius: no mask is larger than the silhouette
+    (a mask merged over two touching fruit would be: the loop checks the corridor for the wider opening)."""
+    c = np.asarray(fruit.center_base_m, float)
+    best = None
+    for o in fruit.observations:
+        view = smap.views.get(o.view)
+        if view is None or view.T_base_cam is None or view.camera is None:
+            continue
+        T = np.asarray(view.T_base_cam, float)
+        z = float((T[:3, :3].T @ (c - T[:3, 3]))[2])
+        if z <= 0:
+            continue
+        f = 0.5 * (view.camera.fx + view.camera.fy)
+        r = float(np.sqrt(max(float(o.area_px), 0.0) / np.pi) * z / f)
+        best = r if best is None else max(best, r)
+    return best
 
 
 @dataclass
@@ -88,6 +119,8 @@ class TargetedLook:
     voxel_m: float = 0.02
     step_px: int = 8
     unknown_occupancy: float = 0.3
+    confirm_margin: float = 0.3  # the confirming look moves to the clearest pose when it sees the target this much better
+    widen_to_silhouette: bool = True  # the loop opens the fingers to silhouette_radius (see the module doc)
     futile: list[np.ndarray] = field(default_factory=list)  # centres where a targeted look did not help (this plant)
 
     def why(self, fruit: Fruit) -> str | None:
@@ -161,6 +194,26 @@ class TargetedLook:
         grid = self.grid(look.captures + [i.capture for i in look.inspections if i.capture is not None],
                          np.asarray(center, float).reshape(1, 3))
         return self.best_pose(grid, center, radius, prefix, self.limits(robot))[0]
+
+    def confirm_pose(self, robot: Robot, look: Look, center: np.ndarray, radius: float, default: np.ndarray,
+                     margin: float | None = None) -> np.ndarray:
+        """Where the confirming look should look from: ``default`` (its pose behind the pre-grasp
+        pose), unless the reachable pose with the clearest line of sight to the target sees it
+        better by at least ``margin`` (default ``confirm_margin``) through ``look``'s grid."""
+        grid = self.grid(look.captures + [i.capture for i in look.inspections if i.capture is not None],
+                         np.asarray(center, float).reshape(1, 3))
+        return self.clearer_pose(grid, center, radius, default, self.limits(robot), margin)
+
+    def clearer_pose(self, grid: OccupancyGrid, center: np.ndarray, radius: float, default: np.ndarray,
+                     in_limits: Callable[[np.ndarray], bool] | None = None, margin: float | None = None) -> np.ndarray:
+        """:meth:`confirm_pose` on a given grid."""
+        margin = self.confirm_margin if margin is None else float(margin)
+        own = float(grid.line_of_sight(np.asarray(default, float)[:3, 3].reshape(1, 3), center, radius,
+                                       unknown_occupancy=self.unknown_occupancy)[0])
+        if own >= 1.0 - margin:
+            return default
+        vp, clear = self.best_pose(grid, center, radius, "clear", in_limits)
+        return vp.T_base_cam if vp is not None and clear is not None and clear >= own + margin else default
 
     def run(self, robot: Robot, perception: Perception, look: Look) -> list[Inspection]:
         """Look again at :meth:`wanted` of ``look``'s map; every new view goes into its semantic

@@ -14,7 +14,9 @@ One cycle:
    reachable pose with the clearest line of sight to it, and the map takes those views in;
 4. with a :class:`~p2ag.harvest.confirm.ConfirmingLook`, the camera looks at the target from the
    pre-grasp pose first: the grasp is refined from that close-up, or the target is dropped (it
-   counts as a failure there) and the policy decides again;
+   counts as a failure there) and the policy decides again; with a targeted look, a blocked
+   close-up is taken again from the clearest pose, and the fingers open to the target's silhouette
+   radius when its masks show it larger than the plan's radius (:func:`~p2ag.harvest.inspect.silhouette_radius`);
 5. the robot executes the plan and reports; where an attempt did not pick, the grasp centre is
    remembered: the next attempt on that fruit comes from another direction, and a target that
    failed twice is not tried again.
@@ -26,13 +28,14 @@ the loop through :class:`LoopListener` and scores what it did.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
 
+from p2ag.decision.pick import GRASP_RADIUS_RANGE_M
 from p2ag.harvest.confirm import Confirmation, ConfirmingLook
-from p2ag.harvest.inspect import TargetedLook
+from p2ag.harvest.inspect import TargetedLook, silhouette_radius
 from p2ag.harvest.observe import Look, Perception
 from p2ag.harvest.policy import Choice, FailureMemory, Policy
 from p2ag.harvest.records import CycleRecord, PickReport
@@ -195,12 +198,19 @@ class HarvestLoop:
                 vp = self.inspect.pose_for(self.robot, look, center, radius)
                 return None if vp is None else vp.T_base_cam
         while self.confirm is not None and choice.plan.pick and len(dropped) < self.max_refusals:
-            last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)), second_pose=second)
+            pose = None
+            if self.inspect is not None and self.inspect.confirm_margin < 1.0:  # the clearest pose, when it sees much more
+                c = np.asarray(choice.plan.grasp_center_base_m, float)
+                r = float(choice.plan.target_radius_m or 0.03)
+                pose = self.inspect.confirm_pose(self.robot, look, c, r, self.confirm.camera_pose(choice.plan))
+            last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)), second_pose=second,
+                                      pose=pose)
             if last.ok and not self.still_clear(look, last.plan):
                 last.ok = False
                 last.reason = (f"the close-up shows it {100 * float(last.plan.target_radius_m or 0.0):.1f} cm in radius: "
                                "the map's other fruit are in the way of the wider fingers")
             if last.ok:
+                last.plan = self.widened(look, last.plan)
                 alt = Choice(last.plan, choice.decision, choice.target_point_base_m)
                 return (alt if self.reachable(alt) else choice), dropped, last
             point = choice.target_point_base_m if choice.target_point_base_m is not None else choice.plan.grasp_center_base_m
@@ -210,6 +220,20 @@ class HarvestLoop:
             choice, more = self.decide(look, exclude={d["fruit_id"] for d in dropped} | set(refused))
             refused.extend(more)
         return choice, dropped, last
+
+    def widened(self, look: Look, plan: HarvestPlan, min_change_m: float = 0.003) -> HarvestPlan:
+        """``plan`` with the fingers opened to the target's silhouette radius
+        (:func:`~p2ag.harvest.inspect.silhouette_radius`, at most the gripper's largest) when it is
+        more than ``min_change_m`` larger than the plan's and the corridor stays clear; else ``plan``
+        (only with a targeted look whose ``widen_to_silhouette`` is on)."""
+        if self.inspect is None or not self.inspect.widen_to_silhouette or plan.target_radius_m is None:
+            return plan
+        target = next((f for f in look.semantic_map.fruits() if f.id == plan.fruit_id), None)
+        r_sil = None if target is None else silhouette_radius(target, look.semantic_map)
+        if r_sil is None or r_sil - float(plan.target_radius_m) <= min_change_m:
+            return plan
+        wide = replace(plan, target_radius_m=float(min(r_sil, GRASP_RADIUS_RANGE_M[1])))
+        return wide if self.still_clear(look, wide) else plan
 
     def still_clear(self, look: Look, plan: HarvestPlan) -> bool:
         """Whether a plan refined by the confirming look keeps its corridor clear of the map's other
