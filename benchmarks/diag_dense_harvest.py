@@ -5,7 +5,9 @@ look made of it.
     .venv/bin/python benchmarks/diag_dense_harvest.py --seeds 2220 2244 2221 [--foliage dense]
         [--viewpoints nbv] [--max-views 8] [--tag NAME]
 
-Writes out/bench/diag_dense_{tag}.json: per plant, the losses (``harvest.losses``), the wrong picks,
+    .venv/bin/python benchmarks/diag_dense_harvest.py --seeds ... --rows LABEL=out/bench/diag_dense_TAG.json ...
+
+prints a markdown table of such files (the plants every file holds). Writes out/bench/diag_dense_{tag}.json: per plant, the losses (``harvest.losses``), the wrong picks,
 and for each cycle each map fruit near a true fruit: the true class, ripe reachable or not, the true
 and mapped radius, the map label and fused p_ripe, the gate's verdict, and each view's area,
 visibility, score and p_ripe; the confirming look's drops and the targeted looks. Tuning plants only
@@ -44,14 +46,46 @@ def fruit_row(f, gt_by_id, gid, dec) -> dict:
                       for v, pv in f.per_view.items()}}
 
 
+def tabulate(rows: list[str], seeds: list[int]) -> str:
+    """One markdown row per LABEL=FILE over the plants ``seeds`` that every file holds."""
+    import collections
+
+    files = [(spec.partition("=")[0], json.loads(Path(spec.partition("=")[2]).read_text())["plants"]) for spec in rows]
+    keep = [str(s) for s in seeds if all(str(s) in p for _, p in files)]
+    out = ["| version | plants | harvest (picked / ripe reachable) | attempts | wrong picks | targeted looks (posed, helped) | "
+           "confirming looks taken again from a clear pose | losses (non-zero) |", "|---|---|---|---|---|---|---|---|"]
+    for label, plants in files:
+        tot: collections.Counter = collections.Counter()
+        losses: collections.Counter = collections.Counter()
+        for s in keep:
+            p = plants[s]
+            for k in ("ripe_reachable", "picked", "attempts", "wrong_picks"):
+                tot[k] += p[k]
+            losses.update(p["loss_by_fruit"].values())
+            for lk in p["looks"]:
+                ex = lk.get("extra") or []
+                tot["looks"] += len(ex)
+                tot["posed"] += sum(i["view"] is not None for i in ex)
+                tot["helped"] += sum(bool(i.get("helped")) for i in ex)
+                tot["clear_confirm"] += int(bool(lk.get("confirm")) and bool(lk["confirm"].get("second_look")))
+        out.append(f"| {label} | {', '.join(keep)} | {100 * tot['picked'] / max(tot['ripe_reachable'], 1):.0f} % ({tot['picked']} / "
+                   f"{tot['ripe_reachable']}) | {tot['attempts']} | {tot['wrong_picks']} | {tot['looks']} ({tot['posed']}, {tot['helped']}) | "
+                   f"{tot['clear_confirm']} | " + ", ".join(f"{k} {v}" for k, v in sorted(losses.items())) + " |")
+    return "\n".join(out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", nargs="+", type=int, required=True)
+    ap.add_argument("--rows", nargs="*", default=None, help="LABEL=FILE: tabulate these diagnosis files instead of running")
     ap.add_argument("--foliage", default="dense")
     ap.add_argument("--viewpoints", default="nbv")
     ap.add_argument("--max-views", type=int, default=8)
     ap.add_argument("--tag", default="now")
     args = ap.parse_args()
+    if args.rows is not None:
+        print(tabulate(args.rows, args.seeds))
+        return 0
     if any(held_out(s) for s in args.seeds):
         raise SystemExit("diag_dense_harvest: held-out plants (4000..4019, 6000.., 9600..) are not for diagnosis")
     from p2ag.decision.pick import default_pick_model

@@ -121,12 +121,17 @@ def test_which_fruit_get_a_targeted_look():
     assert [f.id for f, _ in t.wanted(fruits)] == [6, 5, 3]
 
 
-def test_the_targeted_pose_sees_the_fruit_past_the_leaf():
-    c, r = np.asarray(PLANT, float), 0.03
+def free_grid():
+    """A grid of free space around the plant's fruit centre: (centre, radius, grid, voxel centres)."""
+    c = np.asarray(PLANT, float)
     box = GridBox.around(c, np.array([0.4, 0.4, 0.4]), 0.02)
     grid = OccupancyGrid(box)
     grid.log_odds[:] = -1.0
-    P = box.centers().reshape(-1, 3)
+    return c, 0.03, grid, box.centers().reshape(-1, 3)
+
+
+def test_the_targeted_pose_sees_the_fruit_past_the_leaf():
+    c, r, grid, P = free_grid()
     # a leaf on the robot's side (-x) of the fruit, over its left half (+y) and the middle
     grid.log_odds[(np.abs(P[:, 0] - (c[0] - 0.1)) < 0.011) & (P[:, 1] > c[1] - 0.06) & (np.abs(P[:, 2] - c[2]) < 0.2)] = 2.0
     t = TargetedLook(PickGate(), GraspPlanner(DepthRobot(sphere_fruits()).grasp_config), elevations_deg=(0.0,),
@@ -201,11 +206,7 @@ def test_the_silhouette_radius_is_the_largest_mask_as_a_disc_and_the_fingers_ope
 
 
 def test_the_confirming_look_moves_to_the_clearest_pose_only_when_it_sees_much_more():
-    c, r = np.asarray(PLANT, float), 0.03
-    box = GridBox.around(c, np.array([0.4, 0.4, 0.4]), 0.02)
-    grid = OccupancyGrid(box)
-    grid.log_odds[:] = -1.0
-    P = box.centers().reshape(-1, 3)
+    c, r, grid, P = free_grid()
     t = TargetedLook(PickGate(), GraspPlanner(DepthRobot(sphere_fruits()).grasp_config), elevations_deg=(0.0,),
                      azimuths_deg=(-60.0, 0.0, 60.0), radii=(0.25,))
     behind = look_from(c + np.array([-0.3, 0.0, 0.0]), c)  # the pose behind the pre-grasp pose, along -x
