@@ -10,7 +10,8 @@ Seeds: the foliage levels were tuned on plants 2200..2205, the planner (threshol
 poses) on dense tuning plants 2220, 2244, 2221, checked on 2224, 2240, 2235, 2249, 2248 (benchmarks/diag_nbv_tune.py); the figures in docs/RESULTS.md are on held-out plants 6000..
 (used for nothing else). Every cell is ``p2ag eval harvest --foliage F --viewpoints V --max-views 8``
 with the shipped pipeline (YOLACT + the classifier calibrated for the simulated camera), ideal depth,
-no baseline. Reports go to out/bench/viewpoints_*.json; a cell whose report exists is not rerun.
+no baseline, and the loop's targeted looks unless ``--no-targeted-looks`` (the harvest comparison with and
+without them: benchmarks/bench_targeted_looks.py). Reports go to out/bench/viewpoints_*.json; a cell whose report exists is not rerun.
 """
 
 from __future__ import annotations
@@ -134,6 +135,9 @@ def main() -> int:
     ap.add_argument("--only-sparse-visibility", action="store_true",
                     help="compute the visibility table's own runs for sparse only (normal and dense come from their quarter-sphere cells)")
     ap.add_argument("--from-json", action="store_true", help="only rebuild the sections from out/bench/viewpoints_*.json")
+    ap.add_argument("--targeted-looks", action=argparse.BooleanOptionalAction, default=True,
+                    help="the harvest loop's targeted looks (p2ag.harvest.inspect; the table of 2026-12-21 was made before them: "
+                         "--no-targeted-looks reproduces it); reports without them end in _notargeted.json")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.commands.evaluate import run_eval_harvest
@@ -149,12 +153,12 @@ def main() -> int:
     reports = []
     for foliage in args.foliage:
         for source in args.sources:
-            path = OUT / f"viewpoints_{foliage}_{source}_{args.seed}_{args.plants}.json"
+            path = OUT / f"viewpoints_{foliage}_{source}_{args.seed}_{args.plants}{'' if args.targeted_looks else '_notargeted'}.json"
             if not path.exists() and not args.from_json and not args.no_harvest:
                 t = time.perf_counter()
                 print(f"eval harvest: {foliage}, {source}, seeds {args.seed}..{args.seed + args.plants - 1}", flush=True)
                 run_eval_harvest(path, args.plants, args.seed, "ideal", "pipeline", "default", baseline=False, foliage=foliage,
-                                 viewpoints=source, max_views=8)
+                                 viewpoints=source, max_views=8, targeted_looks=args.targeted_looks)
                 print(f"  {time.perf_counter() - t:.0f} s", flush=True)
             if path.exists():
                 reports.append(json.loads(path.read_text()))
