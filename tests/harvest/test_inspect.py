@@ -216,3 +216,23 @@ def test_the_confirming_look_moves_to_the_clearest_pose_only_when_it_sees_much_m
     moved = t.clearer_pose(grid, c, r, behind)
     assert moved is not behind and abs(moved[1, 3] - c[1]) > 0.15  # from the side, past the leaf
     assert t.clearer_pose(grid, c, r, behind, in_limits=lambda T: False) is behind  # no pose the arm reaches: it stays
+
+
+def test_eval_harvest_passes_targeted_looks_through(monkeypatch, tmp_path):
+    from typer.testing import CliRunner
+
+    import p2ag.commands.evaluate as evaluate
+    from p2ag.cli import app
+
+    seen = []
+
+    def fake(out, plants, seed, mode, perception, pick_model, baseline, **kw):
+        seen.append(kw["targeted_looks"])
+        return {"plants": plants, "ripe_reachable": 0, "harvest": {"picked_ripe_reachable": 0, "successes": 0, "attempts": 0}}
+
+    monkeypatch.setattr(evaluate, "run_eval_harvest", fake)
+    runner = CliRunner()
+    for flag, want in (([], True), (["--no-targeted-looks"], False), (["--targeted-looks"], True)):
+        res = runner.invoke(app, ["eval", "harvest", "--plants", "1", "--out", str(tmp_path / "r.json"), *flag])
+        assert res.exit_code == 0, res.output
+        assert seen[-1] is want
