@@ -31,8 +31,8 @@ OUT = HERE.parent / "out" / "bench"
 from results_md import machine_line, update_section  # noqa: E402
 
 LABEL = {"quarter-sphere": "fixed 4 (quarter sphere)", "nbv": "NBV, budget 8"}
-LOSS_COLS = ("not_detected", "labelled_not_ripe", "below_ripeness_gate", "too_little_support", "not_graspable",
-             "rejected_by_pick_model", "no_clear_approach", "dropped_at_confirming_look", "grasp_failed", "knocked_off")
+LOSS_COLS = ("not_detected", "not_mapped", "labelled_not_ripe", "below_ripeness_gate", "too_little_support", "not_graspable",
+             "rejected_by_pick_model", "no_clear_approach", "unreachable_plan", "dropped_at_confirming_look", "grasp_failed", "knocked_off", "loop_ended")
 
 
 def pct(v) -> str:
@@ -47,7 +47,8 @@ def row(rep: dict, on: bool) -> str:
     losses = " | ".join(str(h["losses"].get(k, 0)) for k in LOSS_COLS)
     return (f"| {rep['foliage']} | {LABEL.get(rep['viewpoints'], rep['viewpoints'])} | {'on' if on else 'off'} | "
             f"{pct(h['success_rate'])} ({h['picked_ripe_reachable']} / {rep['ripe_reachable']}) | {h['attempts']} | {wrong} | "
-            f"{h['knocked_off']} | {pct(m['precision'])} / {pct(m['recall'])} | {looks} | {losses} | {rep['cycle_s']['total_median']:.1f} | "
+            f"{h['knocked_off']} | {pct(rep['detection']['rate'])} ({rep['detection']['ripe_reachable_detected']} / "
+            f"{rep['detection']['ripe_reachable']}) | {pct(m['precision'])} / {pct(m['recall'])} | {looks} | {losses} | {rep['cycle_s']['total_median']:.1f} | "
             f"{rep['wall_s']:.0f} |")
 
 
@@ -87,13 +88,16 @@ def main() -> int:
             f"--seed {args.seed} --foliage F --viewpoints V --max-views 8 --no-baseline [--no-targeted-looks]` (held-out plants "
             f"{args.seed}..{args.seed + args.plants - 1}; the targeted looks were tried on dense tuning plants 2220, 2244, 2221, 2224, "
             "2240, 2235, 2248 only), ideal depth, the shipped pipeline and pick model. *targeted*: looks again at the fruit the map is "
-            "unsure of and takes a blocked confirming look again from a clear pose (`p2ag.harvest.inspect`). *targeted looks*: "
+            "unsure of, confirms from the clearest pose when the one behind the pre-grasp pose looks at a leaf (and again from it "
+            "when blocked), and opens the fingers to the target's silhouette radius (`p2ag.harvest.inspect`). *detected*: ripe "
+            "reachable fruit in some view's segmentation of the source's views (the targeted looks' views not counted); *map*: the "
+            "first look's map, the targeted looks' views included (they join it). *targeted looks*: "
             "their number over every cycle (those with a reachable pose of clear line of sight, those after which the gate passed "
             "the fruit); then the confirming looks taken again from a clear pose. Losses: the first reason each ripe reachable "
             "fruit was not picked (`harvest.losses`). Cycle: median seconds per cycle; wall: seconds for the cell.", "",
             "| foliage | views | targeted | harvest (picked / ripe reachable) | attempts | wrong picks | knocked off | "
-            "map precision / recall (first look) | targeted looks; confirming looks again | " + " | ".join(LOSS_COLS) + " | cycle s | wall s |",
-            "|" + "---|" * (11 + len(LOSS_COLS)), *rows]
+            "detected (first look) | map precision / recall (first look) | targeted looks; confirming looks again | " + " | ".join(LOSS_COLS) + " | cycle s | wall s |",
+            "|" + "---|" * (12 + len(LOSS_COLS)), *rows]
     body += [""] + [f"- {n}" for n in args.note]
     update_section("Harvest: targeted looks on crowded plants", "\n".join(body).rstrip())
     return 0
