@@ -5,12 +5,14 @@ which true fruit are ripe and reachable. Then the map's fused ripeness and the p
 those observations, for ripeness-fusion rules and gate values.
 
     .venv/bin/python benchmarks/bench_ripeness_fusion.py --seed 200 --plants 60 [--depth ideal]
-        [--cache-only] [--classifier FILE]
+        [--cache-only] [--classifier FILE] [--diagnose]
 
 Step 1 caches out/bench/ripeness_looks_{depth}_{seed}_{plants}.pkl (reused when present). Step 2
 fuses the cached observations with the map of this checkout and counts, over the true fruit:
 ripe reachable fruit whose map fruit passes the label and the gate (kept), and non-ripe fruit
-that pass (would be wrong picks). Tuning plants only: the script refuses the held-out 4000..4019.
+that pass (would be wrong picks). ``--classifier`` re-labels the cached observations with another model
+(computed from the cached features); ``--diagnose`` lists, for the gate 0.60 / 0.20, each ripe reachable
+fruit that is lost and each non-ripe map fruit that would pass. Tuning plants only: the script refuses the held-out 4000..4019.
 """
 
 from __future__ import annotations
@@ -74,6 +76,60 @@ def cache_looks(depth: str, seed: int, plants: int) -> Path:
     OUT.mkdir(parents=True, exist_ok=True)
     path.write_bytes(pickle.dumps(out))
     return path
+
+
+def reclassify(recs: list, model_path: Path) -> None:
+    """Replace every cached observation's label and probabilities by ``model_path``'s on the cached
+    features (the same feature set as the cached pipeline's classifier)."""
+    from p2ag import LABELS
+    from p2ag.classification import RipenessClassifier
+
+    clf = RipenessClassifier.load(model_path)
+    for rec in recs:
+        for v in rec["views"]:
+            if not v["obs"]:
+                continue
+            P = clf.predict_proba_features(v["features"])
+            for o in v["obs"]:
+                o.label_probs = {lab: float(p) for lab, p in zip(LABELS, P[o.id])}
+                o.label = LABELS[int(np.argmax(P[o.id]))]
+
+
+def diagnose(recs: list, fused_cut: float = 0.6, view_cut: float = 0.2) -> list[str]:
+    """One line per ripe reachable fruit that does not pass (and per non-ripe map fruit that does):
+    the map fruit's label, fused p_ripe and each view's p_ripe."""
+    import dataclasses
+
+    from p2ag.decision.pick import PickGate
+
+    gate = dataclasses.replace(PickGate(), min_p_ripe=fused_cut, min_view_p_ripe=view_cut)
+    lines = []
+    for rec in recs:
+        fruits, pairs, _ = replay(rec)
+        of_truth = {j: i for i, j in pairs}
+        for j, t in enumerate(rec["truth"]):
+            if not t["ripe_reachable"]:
+                continue
+            i = of_truth.get(j)
+            if i is None:
+                seen = sum(tid == t["id"] for v in rec["views"] for tid in v["true_ids"])
+                lines.append(f"plant {rec['seed']} fruit {t['id']} share {t['share']:.2f}: not in the map (detections on it: {seen})")
+                continue
+            f = fruits[i]
+            why = "label " + f.label if f.label != "ripe" else gate.reason(f)
+            if why is None:
+                continue
+            views = ", ".join(f"{o.view} {o.label_probs.get('ripe', 0):.2f}" for o in f.observations)
+            lines.append(f"plant {rec['seed']} fruit {t['id']} share {t['share']:.2f}: {why}; fused p_ripe "
+                         f"{f.label_probs.get('ripe', 0):.2f}; views {views}")
+        by_map = {i: rec["truth"][j] for i, j in pairs}
+        for i, f in enumerate(fruits):
+            t = by_map.get(i)
+            if f.label == "ripe" and gate.reason(f) is None and (t is None or not (t["ripe_reachable"] or t["cls"] == "ripe")):
+                views = ", ".join(f"{o.view} {o.label_probs.get('ripe', 0):.2f}" for o in f.observations)
+                lines.append(f"plant {rec['seed']} WOULD PICK {'no fruit' if t is None else '%s share %.2f id %d' % (t['cls'], t['share'], t['id'])}: "
+                             f"fused {f.label_probs.get('ripe', 0):.2f}; views {views}")
+    return lines
 
 
 def replay(rec: dict, **map_config) -> tuple[list, list, list]:
@@ -168,6 +224,8 @@ def main() -> int:
     ap.add_argument("--plants", type=int, default=60)
     ap.add_argument("--depth", default="ideal")
     ap.add_argument("--cache-only", action="store_true")
+    ap.add_argument("--classifier", type=Path, default=None, help="re-label the cached observations with this model (same feature set)")
+    ap.add_argument("--diagnose", action="store_true", help="list the ripe reachable fruit the gate 0.60 / 0.20 loses, and what it would wrongly pass")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
     ap.add_argument("--note", action="append", default=[], help="with --section: a note under the tables (repeatable)")
     args = ap.parse_args()
@@ -178,6 +236,11 @@ def main() -> int:
     if args.cache_only:
         return 0
     recs = pickle.loads(path.read_bytes())
+    if args.classifier is not None:
+        reclassify(recs, args.classifier)
+    if args.diagnose:
+        print("\n".join(diagnose(recs)))
+        return 0
     rng = f"{args.seed}..{args.seed + args.plants - 1}"
     body = [f"`benchmarks/bench_ripeness_fusion.py --seed {args.seed} --plants {args.plants}`: the first look of tuning plants "
             f"{rng} ({args.depth} depth, the shipped pipeline: YOLACT + `ripeness_simcam_lr.npz`, quarter-sphere views), "

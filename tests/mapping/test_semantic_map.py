@@ -126,3 +126,22 @@ def test_an_unsure_detection_seen_in_one_view_only_is_left_out_but_not_when_seen
             m.add(name, [replace(observe(0, name, views[name], c, 0.03, rng), score=score)], T_base_cam=views[name], camera=CAM)
         assert (len(m.fruits()) == 1) is kept, (score, n_views)
         assert len(m.dropped) == (0 if kept else 1)
+
+
+def test_a_partial_detection_placed_within_the_radius_sum_is_merged_but_touching_fruit_are_not():
+    """A second track whose centre lies 0.84 radius sums from a fruit's (outside the association gate: a
+    small partial mask of the same fruit, placed off by its few points) is the same fruit: two real
+    fruit cannot overlap that much; two real fruit that touch (1.0 radius sums) stay two."""
+    rng = np.random.default_rng(7)
+    c = np.array([0.55, 0.0, 0.82])
+    views = views_around(c)
+    for gap, n_expected in ((0.84, 1), (1.0, 2)):
+        m = SemanticMap()
+        d = np.array([0.0, gap * (0.03 + 0.02), 0.0])
+        for name in ("left", "centre", "right"):
+            m.add(name, [observe(0, name, views[name], c, 0.03, rng)], T_base_cam=views[name], camera=CAM)
+        m.add("top", [observe(1, "top", views["top"], c + d, 0.02, rng)], T_base_cam=views["top"], camera=CAM)
+        fruits = m.fruits()
+        assert len(fruits) == n_expected, gap
+        if n_expected == 1:
+            assert np.linalg.norm(fruits[0].center_base_m - c) < 0.02

@@ -89,8 +89,11 @@ class MapConfig:
     roi_center_m: tuple[float, float, float] | None = None
     roi_radius_m: float = 0.5
     #: two tracks whose centres are closer than this share of their radii's sum are one fruit (two real
-    #: fruit cannot interpenetrate): a mask split in two, or views that placed one fruit apart
-    merge_factor: float = 0.7
+    #: fruit cannot interpenetrate): a mask split in two, or views that placed one fruit apart. 0.9 since
+    #: 2026-12-21 (was 0.7): on the first looks of tuning plants 200..259 (ideal depth) and 200..229 (stereo)
+    #: it removed 4 and 1 duplicate map fruit (a small partial mask of a fruit already in the map, placed
+    #: 0.7-0.9 radius sums from it) and merged no two real fruit (benchmarks/bench_ripeness_fusion.py)
+    merge_factor: float = 0.9
 
     def depth_sigma_m(self, depth_m: float | None) -> float:
         z = 0.5 if depth_m is None or not math.isfinite(depth_m) else float(depth_m)
