@@ -226,6 +226,7 @@ def main() -> int:
     ap.add_argument("--cache-only", action="store_true")
     ap.add_argument("--classifier", type=Path, default=None, help="re-label the cached observations with this model (same feature set)")
     ap.add_argument("--diagnose", action="store_true", help="list the ripe reachable fruit the gate 0.60 / 0.20 loses, and what it would wrongly pass")
+    ap.add_argument("--map-before", default=None, help="KEY=VALUE: the map table's *before* row uses this MapConfig value")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
     ap.add_argument("--note", action="append", default=[], help="with --section: a note under the tables (repeatable)")
     args = ap.parse_args()
@@ -242,16 +243,24 @@ def main() -> int:
         print("\n".join(diagnose(recs)))
         return 0
     rng = f"{args.seed}..{args.seed + args.plants - 1}"
-    body = [f"`benchmarks/bench_ripeness_fusion.py --seed {args.seed} --plants {args.plants}`: the first look of tuning plants "
-            f"{rng} ({args.depth} depth, the shipped pipeline: YOLACT + `ripeness_simcam_lr.npz`, quarter-sphere views), "
+    cmd = " ".join(sys.argv[1:sys.argv.index("--section")] if "--section" in sys.argv else sys.argv[1:])
+    clf = f"`ripeness_simcam_lr.npz`, the cached observations re-labelled by `{args.classifier}`" if args.classifier else "`ripeness_simcam_lr.npz`"
+    body = [f"`benchmarks/bench_ripeness_fusion.py {cmd}`: the first look of tuning plants "
+            f"{rng} ({args.depth} depth, the shipped pipeline: YOLACT + {clf}, quarter-sphere views), "
             "cached once, fused by this checkout's map and matched to the truth as `p2ag eval harvest` matches its first look.",
             "", "Pick gate: each cell is *ripe reachable fruit whose map fruit passes / non-ripe map fruit (half-ripe, green, "
             "rotten, or no fruit) that pass*, for the fused ripe probability cut (rows) and the least ripe view's cut "
             "(columns); a fruit must also be labelled ripe and pass the gate's other checks (support: two views, or one "
             "detection scoring >= 0.9 with depth over 80 % of its mask; a radius the gripper holds).", ""]
     body += gate_table(recs, (0.5, 0.6, 0.7, 0.8), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))
-    body += ["", "Map precision and recall, before (no single-view score rule) and now (`MapConfig.min_single_view_score` 0.4):",
-             "", *PHANTOM_HEAD, *phantom_table(recs, "before", min_single_view_score=0.0), *phantom_table(recs, "now")]
+    if args.map_before:
+        key, _, val = args.map_before.partition("=")
+        before = {key: float(val)}
+        what = f"before (`MapConfig.{key}` {val}) and now (this checkout's `MapConfig`)"
+    else:
+        before, what = {"min_single_view_score": 0.0}, "before (no single-view score rule) and now (`MapConfig.min_single_view_score` 0.4)"
+    body += ["", f"Map precision and recall, {what}:",
+             "", *PHANTOM_HEAD, *phantom_table(recs, "before", **before), *phantom_table(recs, "now")]
     text = "\n".join(body)
     print(text)
     if args.section:

@@ -14,7 +14,9 @@ shipped classifier on held-out simulated views (other plants), cut by the same s
 ``--test`` names a third folder of other plants, used for nothing else: the per-class confusion of
 both models on it (the segmenter's masks and the labelled masks), the ripe / half-ripe errors on
 their own, is printed and written to the section "Classifier for the simulated camera" of
-docs/RESULTS.md (``--no-train`` evaluates the model already at ``--out``).
+docs/RESULTS.md (``--no-train`` evaluates the model already at ``--out``; ``--section`` names another section, for a
+model that is not shipped). ``--train`` may also be a folder of ``benchmarks/simcam_harvest_views.py``
+(harvest-generator plants seen from the quarter sphere and the confirming look's close-ups).
 
 Make the folders first (the seeds name the plants; evaluation plants are harvest seeds 0.., a
 different generator):
@@ -91,9 +93,11 @@ def main() -> int:
     ap.add_argument("--no-train", action="store_true", help="evaluate the model at --out on --test only")
     ap.add_argument("--compare", nargs="*", type=Path, default=[], help="more model files to tabulate on --test")
     ap.add_argument("--note", default="", help="a sentence added to the RESULTS section (what the folders are)")
+    ap.add_argument("--section", default="Classifier for the simulated camera",
+                    help="the docs/RESULTS.md section the --test tables go to (another one for a model that is not shipped)")
     args = ap.parse_args()
     if args.no_train:
-        return test_tables(args.test, args.out, args.note, args.compare) if args.test else 0
+        return test_tables(args.test, args.out, args.note, args.compare, args.section) if args.test else 0
     report = {}
     for name, folder in (("train", args.train), ("val", args.val)):
         report[name] = pipeline_mask_annotations(folder, folder / "annotations_pipeline_masks.json")
@@ -113,7 +117,7 @@ def main() -> int:
             print(model, ann, p2ag("eval", "classification", "--images", str(v), "--annotations", str(v / ann),
                                    "--model", model, "--out", str(out)))
     if args.test:
-        return test_tables(args.test, args.out, args.note, args.compare)
+        return test_tables(args.test, args.out, args.note, args.compare, args.section)
     return 0
 
 
@@ -129,16 +133,22 @@ def confusion_lines(rep: dict, name: str) -> list[str]:
     return lines + [""]
 
 
-def test_tables(test: Path, model_path: Path, note: str, compare: list[Path] = ()) -> int:
+def test_tables(test: Path, model_path: Path, note: str, compare: list[Path] = (),
+                section: str = "Classifier for the simulated camera") -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from results_md import machine_line, update_section
 
     if not (test / "annotations_pipeline_masks.json").exists():
         print("test", pipeline_mask_annotations(test, test / "annotations_pipeline_masks.json"), flush=True)
+    info = json.loads((test / "annotations.json").read_text()).get("info", {})
+    views = ("views as the harvest loop takes them (`benchmarks/simcam_harvest_views.py`: harvest-generator plants, the "
+             f"quarter sphere at 0.45 m and the confirming look's close-ups, {info.get('views')})"
+             if "simcam_harvest_views" in str(info.get("description")) else
+             "quarter-sphere views at radius 0.45 m without camera effects")
     body = [machine_line() + " The 2 cores were shared with other jobs.", "",
             f"`benchmarks/train_simcam_classifier.py --test {test.relative_to(ROOT) if test.is_relative_to(ROOT) else test}`: "
             "the classifier for the simulated camera against the shipped `ripeness_lr.npz` on held-out simulated plants "
-            "(used for neither training nor validation), quarter-sphere views at radius 0.45 m without camera effects; "
+            "(used for neither training nor validation), " + views + "; "
             "crops cut by the shipped YOLACT (each mask that overlaps a labelled fruit with IoU >= 0.5 takes that "
             "fruit's class) and the labelled masks themselves. " + note, ""]
     for k, model in enumerate((str(model_path), "lr", *map(str, compare))):
@@ -152,7 +162,7 @@ def test_tables(test: Path, model_path: Path, note: str, compare: list[Path] = (
             body += confusion_lines(rep, f"**{label}**, {'segmenter masks' if 'pipeline' in ann else 'labelled masks'}")
     text = "\n".join(body)
     print(text)
-    update_section("Classifier for the simulated camera", text)
+    update_section(section, text)
     return 0
 
 
