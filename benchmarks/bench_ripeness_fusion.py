@@ -12,7 +12,8 @@ fuses the cached observations with the map of this checkout and counts, over the
 ripe reachable fruit whose map fruit passes the label and the gate (kept), and non-ripe fruit
 that pass (would be wrong picks). ``--classifier`` re-labels the cached observations with another model
 (computed from the cached features); ``--diagnose`` lists, for the gate 0.60 / 0.20, each ripe reachable
-fruit that is lost and each non-ripe map fruit that would pass. Tuning plants only: the script refuses the held-out 4000..4019.
+fruit that is lost and each non-ripe map fruit that would pass; ``--missed`` counts the true fruit missing
+from the map (never segmented in any view, or detected but left out). Tuning plants only: the script refuses the held-out 4000..4019.
 """
 
 from __future__ import annotations
@@ -132,6 +133,22 @@ def diagnose(recs: list, fused_cut: float = 0.6, view_cut: float = 0.2) -> list[
     return lines
 
 
+def missed(recs: list) -> list[str]:
+    """Why true fruit are missing from the map: never segmented in any view (no detection has the
+    fruit under most of its mask), or detected but left out by the map; by true class."""
+    import collections
+
+    c: collections.Counter = collections.Counter()
+    for rec in recs:
+        fruits, pairs, under = replay(rec)
+        matched = {j for _, j in pairs}
+        det = collections.Counter(tid for v in rec["views"] for tid in v["true_ids"] if tid is not None)
+        for j, t in enumerate(rec["truth"]):
+            if j not in matched:
+                c[("never segmented" if det.get(t["id"], 0) == 0 else "detected, not in the map", t["cls"])] += 1
+    return [f"{k} ({cls}): {n}" for (k, cls), n in sorted(c.items())] + [f"total: {sum(c.values())}"]
+
+
 def replay(rec: dict, **map_config) -> tuple[list, list, list]:
     """Fuse one cached plant with this checkout's map (as `observe_views` does): the map fruits, the
     (map index, truth index) pairs of `p2ag eval harvest`'s matching, and the true id under each
@@ -225,6 +242,7 @@ def main() -> int:
     ap.add_argument("--depth", default="ideal")
     ap.add_argument("--cache-only", action="store_true")
     ap.add_argument("--classifier", type=Path, default=None, help="re-label the cached observations with this model (same feature set)")
+    ap.add_argument("--missed", action="store_true", help="count the true fruit missing from the map: never segmented, or dropped")
     ap.add_argument("--diagnose", action="store_true", help="list the ripe reachable fruit the gate 0.60 / 0.20 loses, and what it would wrongly pass")
     ap.add_argument("--map-before", default=None, help="KEY=VALUE: the map table's *before* row uses this MapConfig value")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
@@ -241,6 +259,9 @@ def main() -> int:
         reclassify(recs, args.classifier)
     if args.diagnose:
         print("\n".join(diagnose(recs)))
+        return 0
+    if args.missed:
+        print("\n".join(missed(recs)))
         return 0
     rng = f"{args.seed}..{args.seed + args.plants - 1}"
     cmd = " ".join(sys.argv[1:sys.argv.index("--section")] if "--section" in sys.argv else sys.argv[1:])

@@ -91,8 +91,10 @@ class MapConfig:
     #: two tracks whose centres are closer than this share of their radii's sum are one fruit (two real
     #: fruit cannot interpenetrate): a mask split in two, or views that placed one fruit apart. 0.9 since
     #: 2026-12-21 (was 0.7): on the first looks of tuning plants 200..259 (ideal depth) and 200..229 (stereo)
-    #: it removed 4 and 1 duplicate map fruit (a small partial mask of a fruit already in the map, placed
-    #: 0.7-0.9 radius sums from it) and merged no two real fruit (benchmarks/bench_ripeness_fusion.py)
+    #: it removed 4 and 1 map fruit that stood for no fruit of their own (masks mostly off any fruit, or a
+    #: second track of one already mapped) within 0.7-0.9 radius sums of a real one, and cost no real fruit
+    #: (benchmarks/bench_ripeness_fusion.py --map-before merge_factor=0.7; docs/RESULTS.md). On the held-out
+    #: plants 4000..4019 it gained nothing (ideal: one real fruit fewer matched)
     merge_factor: float = 0.9
 
     def depth_sigma_m(self, depth_m: float | None) -> float:
