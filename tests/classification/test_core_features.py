@@ -83,3 +83,16 @@ def test_core_ignores_what_the_box_caught_at_its_rim() -> None:
     assert core[red_rows].sum() == 0.0  # the core is the green fruit alone
     assert np.allclose(core[2:7], green_rel, atol=0.02)  # its log(R/G) quantiles are the green fruit's
     assert core[0] == pytest.approx(green_rel, abs=0.02) and whole[0] > core[0] + 0.05
+
+
+def test_core_uses_exact_distances_and_is_the_same_every_time() -> None:
+    # a full 9 x 9 crop: distances to the outside 1..5, threshold 0.4 x 5 = 2.0 exactly; the ring at
+    # distance 2 is in, so the core is the inner 7 x 7 (OpenCV's float32 DIST_MASK_PRECISE put such
+    # ties on either side from run to run)
+    m = np.ones((9, 9), bool)
+    want = np.zeros((9, 9), bool)
+    want[1:-1, 1:-1] = True
+    assert np.array_equal(core_mask(m), want)
+    disc = _disc(32, 13.7)
+    first = core_mask(disc)
+    assert all(np.array_equal(core_mask(disc), first) for _ in range(20))

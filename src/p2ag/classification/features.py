@@ -72,6 +72,7 @@ from typing import Iterator
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from p2ag.colour import GRID_STRIDE, WHITE_BALANCES, white_balance
 from p2ag.types import Instances
@@ -334,8 +335,10 @@ def core_mask(crop_mask: np.ndarray, share: float = CORE_SHARE) -> np.ndarray:
     m = np.asarray(crop_mask, bool)
     if not m.any():
         return m
-    padded = np.pad(m, 1).astype(np.uint8)  # the crop's border counts as outside
-    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    # the crop's border counts as outside; scipy's exact transform, not OpenCV's DIST_MASK_PRECISE, whose
+    # float32 distances vary by ~1e-6 from run to run and so flip pixels at the threshold (found by the
+    # batch-equals-run test)
+    dist = ndimage.distance_transform_edt(np.pad(m, 1))[1:-1, 1:-1]
     core = m & (dist >= share * float(dist.max()))
     return core if int(np.count_nonzero(core)) >= CORE_MIN_PIXELS else m
 
