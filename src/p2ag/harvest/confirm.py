@@ -34,7 +34,7 @@ A frame without depth gives no ``blocked_share`` and the look judges as before.
 
 On a crowded plant the pre-grasp pose often looks at a leaf. :meth:`ConfirmingLook.check` takes a
 ``second_pose`` (the harvest loop passes the targeted look's choice,
-:meth:`p2ag.harvest.inspect.TargetedLook.pose_for`: the reachable pose with the clearest line of
+:meth:`p2ag.harvest.inspect.TargetedLook.best_pose`: the reachable pose with the clearest line of
 sight to the target through the look's occupancy grid): a close-up blocked over more than
 ``max_blocked_share`` of the disc that would drop the target is taken again from there, and the
 second close-up's verdict stands (``Confirmation.second_look``), by the same rules.

@@ -188,25 +188,22 @@ class TargetedLook:
         limits = GraspPlanner(getattr(robot, "grasp_config", self.planner.config))
         return lambda T: within_reach_limits(robot, T, limits)
 
-    def pose_for(self, robot: Robot, look: Look, center: np.ndarray, radius: float, prefix: str = "clear") -> Viewpoint | None:
-        """The reachable pose with the clearest line of sight to a fruit at ``center`` (the
-        confirming look's second close-up), from ``look``'s depth images; None when there is none."""
-        grid = self.grid(look.captures + [i.capture for i in look.inspections if i.capture is not None],
-                         np.asarray(center, float).reshape(1, 3))
-        return self.best_pose(grid, center, radius, prefix, self.limits(robot))[0]
+    @staticmethod
+    def captures_of(look: Look) -> list[ViewCapture]:
+        """Every capture of ``look``: the source's views, then its targeted looks' that were taken."""
+        return look.captures + [i.capture for i in look.inspections if i.capture is not None]
 
-    def confirm_pose(self, robot: Robot, look: Look, center: np.ndarray, radius: float, default: np.ndarray,
-                     margin: float | None = None) -> np.ndarray:
-        """Where the confirming look should look from: ``default`` (its pose behind the pre-grasp
-        pose), unless the reachable pose with the clearest line of sight to the target sees it
-        better by at least ``margin`` (default ``confirm_margin``) through ``look``'s grid."""
-        grid = self.grid(look.captures + [i.capture for i in look.inspections if i.capture is not None],
-                         np.asarray(center, float).reshape(1, 3))
-        return self.clearer_pose(grid, center, radius, default, self.limits(robot), margin)
+    def look_grid(self, look: Look, center: np.ndarray) -> OccupancyGrid:
+        """The occupancy grid around one fruit at ``center`` from all of ``look``'s depth images (the
+        confirming look builds it once per target, for :meth:`clearer_pose` and a second close-up's
+        :meth:`best_pose`)."""
+        return self.grid(self.captures_of(look), np.asarray(center, float).reshape(1, 3))
 
     def clearer_pose(self, grid: OccupancyGrid, center: np.ndarray, radius: float, default: np.ndarray,
                      in_limits: Callable[[np.ndarray], bool] | None = None, margin: float | None = None) -> np.ndarray:
-        """:meth:`confirm_pose` on a given grid."""
+        """Where the confirming look should look from: ``default`` (its pose behind the pre-grasp
+        pose), unless the reachable pose with the clearest line of sight to the target at ``center``
+        sees it better through ``grid`` by at least ``margin`` (default ``confirm_margin``)."""
         margin = self.confirm_margin if margin is None else float(margin)
         own = float(grid.line_of_sight(np.asarray(default, float)[:3, 3].reshape(1, 3), center, radius,
                                        unknown_occupancy=self.unknown_occupancy)[0])
@@ -222,8 +219,7 @@ class TargetedLook:
         if not todo:
             return []
         t0 = time.perf_counter()
-        grid = self.grid(look.captures + [i.capture for i in look.inspections if i.capture is not None],
-                         np.stack([np.asarray(f.center_base_m, float) for f, _ in todo]))
+        grid = self.grid(self.captures_of(look), np.stack([np.asarray(f.center_base_m, float) for f, _ in todo]))
         planning = time.perf_counter() - t0
         in_limits = self.limits(robot)
 

@@ -192,17 +192,20 @@ class HarvestLoop:
         dropped: list[dict] = []
         last: Confirmation | None = None
         fruits = {f.id: f for f in look.semantic_map.fruits()}
-        second = None
-        if self.inspect is not None:  # a blocked close-up is taken again from the clearest pose
-            def second(center: np.ndarray, radius: float) -> np.ndarray | None:
-                vp = self.inspect.pose_for(self.robot, look, center, radius)
-                return None if vp is None else vp.T_base_cam
+        in_limits = self.inspect.limits(self.robot) if self.inspect is not None else None
         while self.confirm is not None and choice.plan.pick and len(dropped) < self.max_refusals:
-            pose = None
-            if self.inspect is not None and self.inspect.confirm_margin < 1.0:  # the clearest pose, when it sees much more
-                c = np.asarray(choice.plan.grasp_center_base_m, float)
-                r = float(choice.plan.target_radius_m or 0.03)
-                pose = self.inspect.confirm_pose(self.robot, look, c, r, self.confirm.camera_pose(choice.plan))
+            pose, second = None, None
+            if self.inspect is not None:  # one grid of the look around the target serves both poses
+                inspect, c = self.inspect, np.asarray(choice.plan.grasp_center_base_m, float)
+                grid = inspect.look_grid(look, c)
+                if inspect.confirm_margin < 1.0:  # the clearest pose, when it sees much more
+                    pose = inspect.clearer_pose(grid, c, float(choice.plan.target_radius_m or 0.03),
+                                                self.confirm.camera_pose(choice.plan), in_limits)
+
+                def second(center: np.ndarray, radius: float, grid=grid, inspect=inspect) -> np.ndarray | None:
+                    """A blocked close-up is taken again from the clearest pose."""
+                    vp = inspect.best_pose(grid, center, radius, "clear", in_limits)[0]
+                    return None if vp is None else vp.T_base_cam
             last = self.confirm.check(self.robot, choice.plan, fruits.get(int(choice.plan.fruit_id)), second_pose=second,
                                       pose=pose)
             if last.ok and not self.still_clear(look, last.plan):
