@@ -21,6 +21,16 @@ calibration photos, which stay out of the repository).
     python benchmarks/bench_led.py [--copies 2] [--ship] [--no-results]
     python benchmarks/bench_led.py --speed runs/led/ripeness_lr_before.npz src/p2ag/models/ripeness_lr.npz
 
+The rerun of 2026-12-22 (issue 23; nothing shipped: the shipped LR on today's features, after core_mask's exact
+distances, against the same recipe fitted again; every wrong crop listed; the hand-written look at them is
+benchmarks/led_looked_at_2026-12-22.md):
+
+    python benchmarks/bench_led.py --recipes colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 \
+        --default colour_foliage_core_texture:shades_of_grey_leaf:0:0.001 --before src/p2ag/models/ripeness_lr.npz --no-results
+    python benchmarks/bench_led.py --calibration-variants src/p2ag/models/ripeness_lr.npz
+    python benchmarks/bench_led.py --from-json runs/led/bench_led.json --looked-at benchmarks/led_looked_at_2026-12-22.md \
+        --section "Ripeness under LED grow light: rerun on exact core distances (issue 23)"
+
 The LR shipped on 2026-12-21 22:00 UTC (features colour_foliage_core_texture; the one before is at c758786):
 
     git show c758786:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz
@@ -76,6 +86,8 @@ FOLIAGE_CORE = "colour_foliage_core_texture"  # extracted once; colour_foliage_t
 CACHE_VERSION = "1"
 RIPE, HALF, UNRIPE, ROTTEN = (LABELS.index(n) for n in ("ripe", "half_ripe", "unripe", "rotten"))
 CALIB = "tomato-plant-factory-calib"
+BEFORE_SETS = ("colour_texture", "colour_foliage_texture", "colour_foliage_core_texture")  # what --before may be
+SECTION = "Ripeness under LED grow light"  # the section --section replaces by default
 
 
 def source_set(feature_set: str) -> str:
@@ -349,7 +361,7 @@ def calibrated(base, white_balance: str, feature_set: str, within_one_crop: bool
     st_all, scores = choose_strength(base, X, y, photos, within_one_crop=within_one_crop)
     calibrate(base, X, y, strength=st_all)
     bad = (y == UNRIPE) & np.isin(pred, [RIPE, HALF])
-    return {**grower_scores(y, pred), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
+    return {**grower_scores(y, pred), "pred": pred.tolist(), "per_photo": {str(p): int((bad & (photos == p)).sum()) for p in np.unique(photos)},
             "red_called_green_per_photo": {str(p): int(((y == RIPE) & (pred == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
             "strengths": chosen, "strength_all_photos": st_all, "strength_scores": scores,
             "nested_cv_cpu_s": round(cpu, 1), "one_calibration_cpu_s": round(time.process_time() - t, 1)}
@@ -402,6 +414,55 @@ def diagnosis(clf, white_balance: str, feature_set: str) -> dict:  # noqa: ANN00
             "green_per_photo": {str(p): int(((g.y == UNRIPE) & (photos == p)).sum()) for p in np.unique(photos)},
             "top": [{"feature": names[int(i)], "push": round(float(push[i]), 1), "z_grower_bad": round(float(z[bad].mean(0)[i]), 1),
                      "z_laboro_green": round(float(zv[i]), 2)} for i in top]}
+
+
+def red_green_wrong(y: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """bool per crop: wrong on the red/green axis, a green (unripe) fruit called ripe or half-ripe or a red (ripe)
+    fruit called unripe; a red fruit called half-ripe is right (red/green counts half-ripe as red)."""
+    y, pred = np.asarray(y), np.asarray(pred)
+    return ((y == UNRIPE) & np.isin(pred, [RIPE, HALF])) | ((y == RIPE) & (pred == UNRIPE))
+
+
+def error_crops(clf, white_balance: str, feature_set: str, calibrated_pred: list[int]) -> list[dict]:  # noqa: ANN001
+    """Every crop of the eight photos that ``clf`` (no calibration) or its leave-one-photo-out calibration
+    (``calibrated_pred``, from :func:`calibrated`) gets wrong on the red/green axis (green called ripe or
+    half-ripe, red called unripe): the photo, the crop's number in it, the box's size, the label, both
+    predictions with the default's probabilities, and the foliage-relative log(R/G) and log(B/G) (medians of
+    the whole crop and of its core) that tell the two classes apart under this light."""
+    from p2ag.classification.features import COLOUR_DIM, QUANTILES, feature_dim
+    from p2ag.io.coco import CocoDataset
+
+    ex = source_set(feature_set)
+    g = crops("grower", GROWER, white_balance, extracted=ex)
+    F = g.features[ex]
+    X = matrix(g, feature_set)
+    P = clf.predict_proba_features(X)
+    pred, cpred = P.argmax(1), np.asarray(calibrated_pred)
+    wrong, cwrong = red_green_wrong(g.y, pred), red_green_wrong(g.y, cpred)
+    nq, med = len(QUANTILES), len(QUANTILES) // 2
+    rg, bg = COLOUR_DIM + 2 + med, COLOUR_DIM + 2 + nq + med  # foliage block: 2 means, then the quantiles of each ratio
+    core = feature_dim("colour_foliage_texture")  # the core's foliage block follows the texture
+    ds = CocoDataset.load(GROWER[0].annotations)
+    boxes = [(im.file_name, k, a.bbox_xyxy) for im in ds.images for k, a in enumerate(ds.annotations(im.id))]
+    out = []
+    for i, (photo, k, box) in enumerate(boxes):
+        if photo != g.groups[i]:
+            raise SystemExit("the cached crops of the 8 photos are not in the annotation order: rerun with a fresh runs/led/")
+        if not (wrong[i] or cwrong[i]):
+            continue
+        out.append({"photo": photo, "crop": k, "box_px": [round(float(box[2] - box[0])), round(float(box[3] - box[1]))],
+                    "label": "green" if g.y[i] == UNRIPE else "red", "default": LABELS[pred[i]],
+                    "p_default": [round(float(v), 2) for v in P[i]], "calibrated": LABELS[cpred[i]],
+                    "rel_rg": round(float(F[i, rg]), 2), "rel_bg": round(float(F[i, bg]), 2),
+                    "core_rel_rg": round(float(F[i, core + 2 + med]), 2), "core_rel_bg": round(float(F[i, core + 2 + nq + med]), 2)})
+    green, red = g.y == UNRIPE, g.y == RIPE
+    summary = {c: {"rel_rg_range": [round(float(F[sel, core + 2 + med].min()), 2), round(float(np.median(F[sel, core + 2 + med])), 2),
+                                    round(float(F[sel, core + 2 + med].max()), 2)]} for c, sel in (("green", green), ("red", red))}
+    v = crops("laboro_val", VAL["laboro_val"], white_balance, extracted=ex)
+    for lab in ("ripe", "half_ripe", "unripe"):
+        q = np.quantile(v.features[ex][v.y == LABELS.index(lab), core + 2 + med], [0.1, 0.5, 0.9])
+        summary[f"laboro_val_{lab}"] = {"rel_rg_q10_50_90": [round(float(t), 2) for t in q]}
+    return [{"summary": summary}] + out
 
 
 def foliage_gate() -> dict:
@@ -500,7 +561,11 @@ def markdown(res: dict) -> str:
         "| model | data | exact | red/green | green called ripe or half-ripe | green called ripe | confusion |",
         "|---|---|---|---|---|---|---|",
     ]
-    rows = [(f"LR shipped before (`{today['name']}`), no calibration", today["val"]["grower_look"], "8 photos (tuning)"),
+    if not shipped:
+        lines[-3:-3] = ["No model was shipped by this run (no `--ship`): the *shipped LR* rows are the file in `src/p2ag/models/` on"
+                        " today's features, the *candidate* rows the `--default` recipe fitted again on them.", ""]
+    before = "LR shipped before" if shipped else "shipped LR"
+    rows = [(f"{before} (`{today['name']}`), no calibration", today["val"]["grower_look"], "8 photos (tuning)"),
             ("the same, `--calibrate` on the 8 photos", res["calibrated_today"], "leave-one-photo-out"),
             (f"{'new shipped default' if shipped else 'candidate'} `{new['name']}` ({_recipe_text(new['recipe'])}), no calibration",
              new["val"]["grower_look"], "8 photos (tuning)"),
@@ -524,7 +589,7 @@ def markdown(res: dict) -> str:
     d_ok = nv["okng_val"]["accuracy"] - tv["okng_val"]["accuracy"]
     within = min(d_lab, d_rg, d_ok) >= -0.01
     lines += ["", f"**{'What was shipped' if shipped else 'The candidate'}.** `{new['name']}` ({_recipe_text(new['recipe'])},"
-              f" {new.get('bytes', '-')} bytes) against the LR shipped before: Laboro val accuracy {tv['laboro_val_none']['accuracy']:.3f} ->"
+              f" {new.get('bytes', '-')} bytes) against the {before}: Laboro val accuracy {tv['laboro_val_none']['accuracy']:.3f} ->"
               f" {nv['laboro_val_none']['accuracy']:.3f}, Laboro val red/green {tv['laboro_val_none']['red_green']:.3f} ->"
               f" {nv['laboro_val_none']['red_green']:.3f}, OK/NG val accuracy {tv['okng_val']['accuracy']:.3f} -> {nv['okng_val']['accuracy']:.3f}"
               f" ({'every one within a point or better' if within else 'NOT within a point'}); on the 8 photos red/green"
@@ -566,7 +631,39 @@ def markdown(res: dict) -> str:
                               f" (green called ripe {r['best']['green_called_red']} -> {r['within_one_crop']['green_called_red']})" for r in sr)
                   + " (best score -> within one crop). The rule costs the LR before one crop; with the new LR it keeps"
                   " two folds nearer the base (0385: 300 instead of 100; 0333: 1000 instead of 300) and two green crops fewer are called ripe."]
-    if res.get("default") and res.get("calibrated_default"):
+    if res.get("error_crops"):
+        summ, rows_e = res["error_crops"][0]["summary"], res["error_crops"][1:]
+        lines += ["", f"**Every crop of the 8 photos that `{today['name']}` gets wrong on the red/green axis**, without calibration"
+                  " (default) or after it (calibrated, leave-one-photo-out): crop = the box's number in its photo (annotation order);"
+                  " p = the default's probabilities ripe / half_ripe / unripe / rotten; rel = the median over the crop (core: over its"
+                  " centre, `features.core_mask`) of log(R/G) and log(B/G) in linear RGB minus the photo's foliage's, the"
+                  " light-strength-free numbers of `colour_foliage_core_texture`:", "",
+                  "| photo | crop | box (px) | label | default | p | calibrated | rel log(R/G), log(B/G) | core rel |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for e in rows_e:
+            lines.append(f"| {e['photo']} | {e['crop']} | {e['box_px'][0]} x {e['box_px'][1]} | {e['label']} | {e['default']} |"
+                         f" {' / '.join(f'{v:.2f}' for v in e['p_default'])} | {e['calibrated']} | {e['rel_rg']:+.2f}, {e['rel_bg']:+.2f} |"
+                         f" {e['core_rel_rg']:+.2f}, {e['core_rel_bg']:+.2f} |")
+        fmt3 = lambda v: " / ".join(f"{t:+.2f}" for t in v)  # noqa: E731
+        lines += ["", "The core's relative log(R/G) over all crops (minimum / median / maximum): green "
+                  + fmt3(summ["green"]["rel_rg_range"]) + ", red " + fmt3(summ["red"]["rel_rg_range"])
+                  + "; on the Laboro val masks (10 / 50 / 90 % quantiles) ripe " + fmt3(summ["laboro_val_ripe"]["rel_rg_q10_50_90"])
+                  + ", half-ripe " + fmt3(summ["laboro_val_half_ripe"]["rel_rg_q10_50_90"]) + ", unripe "
+                  + fmt3(summ["laboro_val_unripe"]["rel_rg_q10_50_90"]) + "."]
+        if res.get("looked_at"):
+            lines += ["", res["looked_at"]]
+    if res.get("calibration_variants"):
+        cv = res["calibration_variants"]
+        ref = cv["rows"][0]["pred"]
+        lines += ["", f"**Calibration variants** (`--calibration-variants`, `{cv['name']}`, measured after the run above, the same day;"
+                  " nested leave-one-photo-out on the 8 photos, as above: tuning; changed = predictions that differ from the calibration as shipped, of 167):", "",
+                  "| calibration | exact | red/green | green called ripe | confusion | changed | strengths per left-out photo |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in cv["rows"]:
+            lines.append(f"| {r['variant']} | {r['exact']:.3f} | {r['red_green']:.3f} | {r['green_called_ripe']} of {r['green']} |"
+                         f" {_conf(r['confusion'])} | {sum(a != b for a, b in zip(r['pred'], ref))} |"
+                         f" {', '.join(f'{v:g}' for v in r['strengths'].values())} |")
+    if res.get("default") and res.get("calibrated_default") and not res.get("error_crops"):  # the look of 2026-12-21 (older JSON)
         lines += ["", "**The green fruit the new default still calls ripe or half-ripe, looked at one by one** (2026-12-21 evening,"
                   " crops of their boxes before and after the white balance; not a measurement): in 0273 (the strongest cast) one"
                   " behind a stem (half-ripe), one mostly hidden by its calyx and hairy stems (ripe) and one whose box is half"
@@ -574,10 +671,12 @@ def markdown(res: dict) -> str:
                   " 0385 and 0161 a pale yellow-green to yellow fruit called half-ripe (0385's looks yellow-orange: a turning fruit"
                   " labelled green). Half of them are arguably labels of a colour between the two classes, which a red/green data"
                   " set cannot name."]
-        g, c = res["default"]["val"]["grower_look"], res["calibrated_default"]
+    if res.get("default") and res.get("calibrated_default"):
+        g, c = (res["default"]["val"]["grower_look"], res["calibrated_default"]) if shipped else \
+            (today["val"]["grower_look"], res["calibrated_today"])
         met = lambda ok: "met" if ok else "missed"  # noqa: E731
         lines += ["", "**The issue's targets, as far as these 8 photos can tell** (they are for 64 other photos; the default's figures"
-                  " here are tuning figures): default red/green >= 0.90: " + f"{g['red_green']:.3f} ({met(g['red_green'] >= 0.90)});"
+                  f" here are tuning figures; `{new['name'] if shipped else today['name']}`, shipped): default red/green >= 0.90: " + f"{g['red_green']:.3f} ({met(g['red_green'] >= 0.90)});"
                   f" default green called ripe or half-ripe <= 5 %: {100 * g['green_called_red_share']:.0f} %"
                   f" ({met(g['green_called_red_share'] <= 0.05)}); calibrated red/green >= 0.97: {c['red_green']:.3f}"
                   f" ({met(c['red_green'] >= 0.97)}); calibrated exact >= 0.95: {c['exact']:.3f} ({met(c['exact'] >= 0.95)});"
@@ -600,7 +699,7 @@ def markdown(res: dict) -> str:
               "Laboro val red/green, red/green under the narrow-band LED, OK/NG val accuracy; then the 8 photos):", "",
               "| features | white balance | LED copies | clip quantile | Laboro | Laboro red/green | Laboro nbLED | Laboro purple | nbLED red/green | OK/NG | bytes | 8 photos exact | 8 photos red/green | green called red |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    shipped_row = {"features": f"shipped before (`{today['name']}`)", "white_balance": "-", "copies": 0,
+    shipped_row = {"features": f"{'shipped before' if shipped else 'shipped'} (`{today['name']}`)", "white_balance": "-", "copies": 0,
                    "clip": "-" if not today.get("clips") else "yes", "bytes": today.get("bytes", "-"), "val": tv}
     for r in [shipped_row] + res["runs"]:
         v = r["val"]
@@ -642,10 +741,12 @@ def markdown(res: dict) -> str:
     if pp_t and pp_n:
         gpp = res["diagnosis"].get("green_per_photo", {})
         lines += ["", "**Why the calibration did not close the gap before.** Green fruit called ripe or half-ripe, per left-out photo"
-                  " (leave-one-photo-out), `" + today["name"] + "` / `" + new["name"] + "` (green fruit in the photo): "
+                  " (leave-one-photo-out), `" + today["name"] + "`" + ("" if shipped else " (shipped)") + " / `" + new["name"] + "`"
+                  + ("" if shipped else " (the candidate)") + " (green fruit in the photo): "
                   + ", ".join(f"{k} {pp_t[k]} / {pp_n[k]} ({gpp.get(k, '-')})" for k in pp_t) + "."]
-    for d in [res["diagnosis"]] + ([res["diagnosis_default"]] if res.get("diagnosis_default") else []):
-        lines += ["", f"**Diagnosis** (`{d.get('name', today['name'])}`, no calibration, on the {d['green']} green fruit of the 8 photos,"
+    for d, who in [(res["diagnosis"], "" if shipped else ", shipped")] + (
+            [(res["diagnosis_default"], "" if shipped else ", the candidate")] if res.get("diagnosis_default") else []):
+        lines += ["", f"**Diagnosis** (`{d.get('name', today['name'])}`{who}, no calibration, on the {d['green']} green fruit of the 8 photos,"
                   f" {d['green_called_red']} of them called ripe or half-ripe"
                   + (", per photo " + ", ".join(f"{k} {v}" for k, v in d["per_photo"].items()) if d.get("per_photo") else "")
                   + "): the features that push those crops towards ripe / half-ripe most (LR weight",
@@ -834,6 +935,44 @@ def strength_rules(paths: list[Path]) -> list[dict]:
     return out
 
 
+def calibration_variants(path: Path) -> list[dict]:
+    """Variants of the calibration of one LR on the eight photos, each scored by nested leave-one-photo-out
+    (:func:`calibrated`): as shipped; the green (unripe) crops weighted 2x and 4x in the calibration's
+    cross-entropy (a harvester must not pick green fruit: the class-balanced weights of
+    :func:`p2ag.classification.train.balanced_weights`, green's times the factor, swapped in for the run); the
+    red (ripe) row pulled towards the mean of the base's ripe and half-ripe rows instead of its ripe row (the
+    red fruit the base calls half-ripe lose that row in a red/green calibration). Tuning: explored here, on the
+    8 photos (runs/led/calibration_variants.json)."""
+    import dataclasses
+
+    import p2ag.classification.train as train
+    from p2ag.classification import RipenessClassifier
+
+    clf = RipenessClassifier.load(path)
+    k = clf.classes.tolist()
+    W, b = clf.params["coef"].astype(np.float64), clf.params["intercept"].astype(np.float64)
+    mean_row = dataclasses.replace(clf, params={**clf.params,
+                                               "coef": np.where(np.arange(len(k))[:, None] == k.index(RIPE), (W[k.index(RIPE)] + W[k.index(HALF)]) / 2, W),
+                                               "intercept": np.where(np.arange(len(k)) == k.index(RIPE), (b[k.index(RIPE)] + b[k.index(HALF)]) / 2, b)})
+    plain = train.balanced_weights
+    out = []
+    for name, base, green_factor in (("as shipped", clf, 1.0), ("green crops weighted 2x", clf, 2.0), ("green crops weighted 4x", clf, 4.0),
+                                     ("red row from the mean of ripe and half-ripe", mean_row, 1.0)):
+        # in a red/green calibration the fit's labels index [ripe, unripe]: 1 = green
+        train.balanced_weights = (plain if green_factor == 1.0 else
+                                  (lambda yi, groups=None, f=green_factor: plain(yi, groups) * np.where(np.asarray(yi) == 1, f, 1.0)))
+        try:
+            c = calibrated(base, clf.white_balance, clf.feature_set)
+        finally:
+            train.balanced_weights = plain
+        out.append({"variant": name, **{key: c[key] for key in ("exact", "red_green", "green_called_red", "green", "green_called_ripe",
+                                                                  "confusion", "strengths")}, "pred": c["pred"]})
+        print({key: v for key, v in out[-1].items() if key != "pred"}, flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "calibration_variants.json").write_text(json.dumps({"model": str(path), "name": clf.name, "rows": out}, indent=1))
+    return out
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -846,13 +985,17 @@ def main() -> None:
     ap.add_argument("--white-balances", default="shades_of_grey", help="comma-separated white balances to extract and compare")
     ap.add_argument("--recipes", default="", help="FEATURES:WB:COPIES[:CLIP],... to compare (CLIP: the clip quantile; default: "
                     "every feature set x wb x {0, copies}, no clipping)")
-    ap.add_argument("--kinds", default="lr")
+    ap.add_argument("--kinds", default="lr", help="comma-separated model kinds to compare (lr, svm, knn)")
     ap.add_argument("--default", help="FEATURES:WB:COPIES[:CLIP]: the recipe of the default models (chosen on the tuning rows)")
     ap.add_argument("--before", type=Path, help="the LR to compare the default with (default: the shipped ripeness_lr.npz; after "
                     "--ship, the one shipped before: `git show 6382f2c:src/p2ag/models/ripeness_lr.npz > runs/led/ripeness_lr_before.npz`)")
     ap.add_argument("--ship", action="store_true", help="write src/p2ag/models/ripeness_{kind}.npz with --default")
-    ap.add_argument("--ship-kinds", default="lr,svm,knn")
-    ap.add_argument("--no-results", action="store_true")
+    ap.add_argument("--ship-kinds", default="lr,svm,knn", help="the kinds --ship writes")
+    ap.add_argument("--no-results", action="store_true", help="print the section, do not write docs/RESULTS.md")
+    ap.add_argument("--section", default=SECTION, help=f"the docs/RESULTS.md section to write (replaced if it exists, else appended at "
+                    f"the end; default {SECTION!r})")
+    ap.add_argument("--looked-at", type=Path, metavar="FILE", help="a hand-written note (markdown) on the error crops, put under "
+                    "their table (it is a look, not a measurement: date it)")
     ap.add_argument("--from-json", type=Path, help="only rewrite the RESULTS.md section from a saved runs/led/bench_led.json")
     ap.add_argument("--also-calibrate", help="FEATURES:WB:COPIES[:CLIP]: one more base recipe to calibrate (nested leave-one-photo-out); "
                     "its scores go to runs/led/also_calibrated.json and into the section")
@@ -864,7 +1007,13 @@ def main() -> None:
                     "with this LR on the 8 photos, default and calibrated (runs/led/gate_sweep.json)")
     ap.add_argument("--strength-rules", nargs="+", type=Path, metavar="MODEL", help="only calibrate these LR files on the 8 "
                     "photos (nested leave-one-photo-out) under both strength rules (runs/led/strength_rules.json)")
+    ap.add_argument("--calibration-variants", type=Path, metavar="MODEL", help="only calibrate this LR on the 8 photos (nested "
+                    "leave-one-photo-out) as shipped, with green crops weighted 2x / 4x, and with the red row started from the mean of "
+                    "the ripe and half-ripe rows (runs/led/calibration_variants.json)")
     args = ap.parse_args()
+    if args.calibration_variants:
+        calibration_variants(args.calibration_variants)
+        return
     if args.strength_rules:
         strength_rules(args.strength_rules)
         return
@@ -889,12 +1038,14 @@ def main() -> None:
         from results_md import update_section
 
         res = json.loads(args.from_json.read_text())
-        for key in ("speed", "sim_check", "gate_sweep", "strength_rules"):
+        for key in ("speed", "sim_check", "gate_sweep", "strength_rules", "calibration_variants"):
             if (CACHE / f"{key}.json").is_file():
                 res[key] = json.loads((CACHE / f"{key}.json").read_text())
         if also.is_file():
             res["also"] = json.loads(also.read_text())
-        update_section("Ripeness under LED grow light", markdown(res))
+        if args.looked_at:
+            res["looked_at"] = args.looked_at.read_text().strip()
+        update_section(args.section, markdown(res))
         return
     wbs = args.white_balances.split(",")
     if args.recipes:
@@ -925,8 +1076,8 @@ def main() -> None:
     from p2ag.classification import RipenessClassifier, shipped_model_path
 
     today_clf = RipenessClassifier.load(args.before or shipped_model_path("lr"))  # the LR shipped before (--ship replaces it)
-    if today_clf.kind != "lr" or today_clf.feature_set not in ("colour_texture", "colour_foliage_texture"):
-        raise SystemExit(f"--before must be an LR of colour_texture or colour_foliage_texture, it is {today_clf.name}")
+    if today_clf.kind != "lr" or today_clf.feature_set not in BEFORE_SETS:
+        raise SystemExit(f"--before must be an LR of {', '.join(BEFORE_SETS)}, it is {today_clf.name}")
     t_fs, t_wb = today_clf.feature_set, today_clf.white_balance
     new_clf, _ = fit("lr", wb, c, args.copies, fs, q)
     res["today"] = {"name": today_clf.name, "val": val_scores(today_clf, t_wb, t_fs), "bytes": today_clf.path.stat().st_size,
@@ -936,12 +1087,15 @@ def main() -> None:
     res["calibrated_default"] = calibrated(new_clf, wb, fs)
     res["diagnosis"] = diagnosis(today_clf, t_wb, t_fs)
     res["diagnosis_default"] = diagnosis(new_clf, wb, fs)
+    res["error_crops"] = error_crops(today_clf, t_wb, t_fs, res["calibrated_today"]["pred"])
+    if args.looked_at:
+        res["looked_at"] = args.looked_at.read_text().strip()
     res["foliage_gate"] = foliage_gate()
     res["colour_table"] = colour_table("shades_of_grey")
     picture()
     if args.ship:
         res["shipped"] = ship(default, args.copies, args.ship_kinds.split(","))
-        res["command_s"] = time_command(wb)
+    res["command_s"] = time_command(wb)
     (CACHE / "bench_led.json").write_text(json.dumps(res, indent=1))
     if also.is_file():
         res["also"] = json.loads(also.read_text())
@@ -950,7 +1104,7 @@ def main() -> None:
     if not args.no_results:
         from results_md import update_section
 
-        update_section("Ripeness under LED grow light", md)
+        update_section(args.section, md)
 
 
 if __name__ == "__main__":
