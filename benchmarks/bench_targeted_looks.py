@@ -1,14 +1,15 @@
 """Harvest with and without targeted looks (p2ag.harvest.inspect: a look again at each fruit the map
 is unsure of from the reachable pose with the clearest line of sight, and a blocked confirming look
 taken again from such a pose), on crowded and normal plants; then the section "Harvest: targeted
-looks on crowded plants" of docs/RESULTS.md.
+looks on crowded plants" of docs/RESULTS.md (or the one ``--section`` names).
 
     .venv/bin/python benchmarks/bench_targeted_looks.py [--seed 6000] [--plants 10]
         [--cells dense/nbv normal/nbv normal/quarter-sphere] [--only on|off] [--from-json]
+        [--tag NAME] [--section HEADING] [--note TEXT ...]
 
 Every cell is ``p2ag eval harvest --plants N --seed S --foliage F --viewpoints V --max-views 8
 --no-baseline [--no-targeted-looks]`` (ideal depth, the shipped pipeline and pick model). Reports go
-to out/bench/targeted_{on|off}_{foliage}_{source}_{seed}_{plants}.json; a cell whose report exists
+to out/bench/targeted_{on|off}_{foliage}_{source}_{seed}_{plants}[_{tag}].json; a cell whose report exists
 is not rerun. Seeds: the targeted looks were tried on dense TUNING plants 2220, 2244, 2221, 2224,
 2240, 2235, 2248 (benchmarks/diag_dense_harvest.py); the figures in docs/RESULTS.md are on held-out
 plants 6000.. (viewpoint held-out, used for nothing else).
@@ -60,15 +61,22 @@ def main() -> int:
     ap.add_argument("--only", choices=("on", "off"), default=None, help="run only the cells with (on) or without (off) targeted looks")
     ap.add_argument("--from-json", action="store_true", help="only rebuild the section from the reports in out/bench")
     ap.add_argument("--note", action="append", default=[])
+    ap.add_argument("--tag", default="", help="added to the report names (out/bench/targeted_..._TAG.json), to keep another "
+                    "version's reports apart")
+    ap.add_argument("--section", default="Harvest: targeted looks on crowded plants",
+                    help="the heading of the docs/RESULTS.md section to write (a new heading appends a section at the end); "
+                    "with --only, the section is written only when this is given")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.commands.evaluate import run_eval_harvest
 
+    section_given = any(a == "--section" or a.startswith("--section=") for a in sys.argv[1:])
     rows = []
     for cell in args.cells:
         foliage, source = cell.split("/")
         for on in (False, True):
-            path = OUT / f"targeted_{'on' if on else 'off'}_{foliage}_{source}_{args.seed}_{args.plants}.json"
+            path = OUT / (f"targeted_{'on' if on else 'off'}_{foliage}_{source}_{args.seed}_{args.plants}"
+                          + (f"_{args.tag}" if args.tag else "") + ".json")
             wanted = args.only is None or args.only == ("on" if on else "off")
             if not path.exists() and wanted and not args.from_json:
                 t = time.perf_counter()
@@ -77,9 +85,9 @@ def main() -> int:
                 run_eval_harvest(path, args.plants, args.seed, "ideal", "pipeline", "default", baseline=False, foliage=foliage,
                                  viewpoints=source, max_views=8, targeted_looks=on)
                 print(f"  {time.perf_counter() - t:.0f} s, load {os.getloadavg()[0]:.1f}", flush=True)
-            if path.exists():
+            if path.exists() and wanted:
                 rows.append(row(json.loads(path.read_text()), on))
-    if not rows or args.only is not None:
+    if not rows or (args.only is not None and not section_given):
         return 0
     load = os.getloadavg()
     body = [machine_line() + f" 2 CPU cores shared with other jobs (a segmenter training and other helpers' runs): load average "
@@ -99,7 +107,7 @@ def main() -> int:
             "detected (first look) | map precision / recall (first look) | targeted looks; confirming looks again | " + " | ".join(LOSS_COLS) + " | cycle s | wall s |",
             "|" + "---|" * (12 + len(LOSS_COLS)), *rows]
     body += [""] + [f"- {n}" for n in args.note]
-    update_section("Harvest: targeted looks on crowded plants", "\n".join(body).rstrip())
+    update_section(args.section, "\n".join(body).rstrip())
     return 0
 
 

@@ -9,7 +9,8 @@ look made of it.
 
 prints a markdown table of such files (the plants every file holds). Writes out/bench/diag_dense_{tag}.json: per plant, the losses (``harvest.losses``), the wrong picks,
 and for each cycle each map fruit near a true fruit: the true class, ripe reachable or not, the true
-and mapped radius, the map label and fused p_ripe, the gate's verdict, and each view's area,
+and mapped radius, the map label and fused p_ripe, the gate's verdict, the pick model's features and
+probability, and each view's area,
 visibility, score and p_ripe; the confirming look's drops and the targeted looks. Tuning plants only
 (viewpoint tuning 2200..2249): the script refuses the held-out 6000.. (and 4000..4019, 9600..).
 """
@@ -40,6 +41,7 @@ def fruit_row(f, gt_by_id, gid, dec) -> dict:
             "label": f.label, "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3), "n_views": f.n_views,
             "gate": None if dec is None else dec.gated.get(f.id), "blocked": None if dec is None else f.id in dec.blocked,
             "p_pick": None if dec is None else round(float(dec.probabilities.get(f.id, 0.0)), 3),
+            "features": None if dec is None or f.id not in dec.features else {k: round(float(v), 4) for k, v in dec.features[f.id].items()},
             "views": {v: {"area": round(pv["area_px"]), "vis": None if pv["visibility"] is None else round(pv["visibility"], 3),
                           "score": round(pv["score"], 3), "dfrac": round(pv["valid_depth_frac"], 2),
                           "p_ripe": round(float(next(o.label_probs.get("ripe", 0.0) for o in f.observations if o.view == v)), 3)}
@@ -82,13 +84,14 @@ def main() -> int:
     ap.add_argument("--viewpoints", default="nbv")
     ap.add_argument("--max-views", type=int, default=8)
     ap.add_argument("--tag", default="now")
+    ap.add_argument("--pick-model", default=None, help="a pick model JSON file to use instead of the shipped default")
     args = ap.parse_args()
     if args.rows is not None:
         print(tabulate(args.rows, args.seeds))
         return 0
     if any(held_out(s) for s in args.seeds):
         raise SystemExit("diag_dense_harvest: held-out plants (4000..4019, 6000.., 9600..) are not for diagnosis")
-    from p2ag.decision.pick import default_pick_model
+    from p2ag.decision.pick import PickModel, default_pick_model
     from p2ag.evaluation.trial import run_trial
     from p2ag.io.atomic import write_json
     from p2ag.sim.config import HarvestConfig, sim_pipeline
@@ -97,7 +100,7 @@ def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     path = OUT / f"diag_dense_{args.tag}.json"
     done = json.loads(path.read_text()) if path.exists() else {"plants": {}}
-    model = default_pick_model()
+    model = PickModel.load(args.pick_model) if args.pick_model else default_pick_model()
     pipe = sim_pipeline()
     cfg = HarvestConfig(foliage=args.foliage, viewpoints=args.viewpoints, max_views=args.max_views)
     for s in args.seeds:

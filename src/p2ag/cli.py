@@ -306,6 +306,9 @@ def train_pick(
     perception: str = typer.Option("gt", "--perception", help=_PERCEPTION_HELP + " Comma-separated to mix them: "
                                    "'pipeline,gt' gives each a full round of depth modes in turn, so one model serves both."),
     depth: str = typer.Option("ideal,stereo", "--depth", help="Comma-separated depth modes, used in turn across plants: ideal, noisy, stereo."),
+    foliage: str = typer.Option("normal", "--foliage", help="Comma-separated foliage levels (sparse, normal, dense), taking turns "
+                                "across plants after a full round of perceptions and depth modes each; dense plants are looked at "
+                                "as the harvest looks at them (the four views, then NBV views, budget 8)."),
 ) -> None:
     """Train the pick models (the paper's three features and the extended map features) on simulated plants."""
     _require("sim", "p2ag train pick")
@@ -316,7 +319,11 @@ def train_pick(
     bad = [p for p in kinds if p not in PERCEPTIONS]
     if not kinds or bad or len(set(kinds)) != len(kinds):
         raise InputError(f"--perception must be 'pipeline', 'gt' or both comma-separated, got {perception!r}")
-    rep = run_train_pick(plants, seed, out, perception=kinds, depth_modes=modes)
+    levels = [f.strip() for f in foliage.split(",") if f.strip()]
+    if not levels or len(set(levels)) != len(levels):
+        raise InputError(f"--foliage must name one or more of sparse, normal, dense, comma-separated, got {foliage!r}")
+    levels = [_foliage(f) for f in levels]
+    rep = run_train_pick(plants, seed, out, perception=kinds, depth_modes=modes, foliage=levels)
     acc = {k: "n/a" if rep[k]["accuracy"] is None else f"{rep[k]['accuracy']:.3f}" for k in ("paper", "extended")}
     _stderr(f"p2ag train pick: {rep['candidates']} candidate fruit on {rep['plants']} plants; held-out accuracy paper "
             f"{acc['paper']}, extended {acc['extended']}; default {rep['default']} -> {out}")

@@ -30,3 +30,10 @@ def test_train_pick_rejects_an_unknown_or_repeated_perception(run_cli, tmp_path)
         res = run_cli("train", "pick", "--plants", "4", "--perception", bad, "--out", tmp_path / "m")
         assert res.returncode == 2 and "--perception" in res.stderr and len(res.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "m").exists()
+
+
+def test_train_pick_rejects_an_unknown_or_repeated_foliage_level(run_cli, tmp_path):
+    for bad in ("normal,lush", "dense,dense", ","):
+        res = run_cli("train", "pick", "--plants", "4", "--foliage", bad, "--out", tmp_path / "m")
+        assert res.returncode == 2 and "--foliage" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "m").exists()

@@ -231,3 +231,20 @@ def test_an_unsure_close_up_detection_still_confirms_the_target():
     choice, _ = loop.decide(look)
     after, dropped, conf = loop.confirmed(look, choice, [])
     assert conf.ok and conf.reason == "confirmed" and not dropped
+
+
+def test_a_close_up_that_sees_a_part_of_the_target_keeps_the_maps_grasp_centre():
+    """A close-up fruit under half the plan's radius is the part a leaf leaves to see: its centre
+    lies toward that part, so the grasp does not move to it; at half or more it does."""
+    moved = {}
+    for width in (0.024, 0.036):  # close-up radius 1.2 cm (under half of 3 cm) and 1.8 cm
+        loop, _ = loop_with(FakeRobot(sphere_fruits()), {1: ("width", width), 2: ("width", width)})
+        look = loop.look()
+        choice, _ = loop.decide(look)
+        before = np.asarray(choice.plan.grasp_center_base_m, float).copy()
+        after, dropped, conf = loop.confirmed(look, choice, [])
+        assert conf.ok and not dropped and abs(conf.radius_m - width / 2) < 1e-6 and conf.offset_m > 0.005
+        assert abs(after.plan.target_radius_m - 0.03) < 1e-6  # a smaller close-up never narrows the fingers
+        moved[width] = float(np.linalg.norm(np.asarray(after.plan.grasp_center_base_m) - before))
+        assert ("sees a part" in conf.reason) == (width == 0.024)
+    assert moved[0.024] == 0.0 and moved[0.036] > 0.005

@@ -16,11 +16,17 @@ from p2ag.sim.perception import perception_description
 from p2ag.sim.survey import collect_rows
 
 
+# crowded plants are surveyed as the harvest looks at them: the four views, then planned ones (budget 8)
+SURVEY_VIEWS = {"dense": ("nbv", 8)}
+
+
 def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequence[str] = "gt",
-                   depth_modes: Sequence[str] = ("ideal", "stereo")) -> dict[str, Any]:
+                   depth_modes: Sequence[str] = ("ideal", "stereo"), foliage: Sequence[str] = ("normal",)) -> dict[str, Any]:
     """``p2ag train pick``: survey ``plants`` simulated plants, fit both models, write them
     (``pick_paper.json``, ``pick_extended.json``) and ``pick_MODEL_CARD.md`` into ``out_dir``.
-    ``perception``: ``"gt"``, ``"pipeline"`` or several of them, taking turns across plants."""
+    ``perception``: ``"gt"``, ``"pipeline"`` or several of them, taking turns across plants;
+    ``foliage``: one or more levels, taking turns after a full round of perceptions and depth modes
+    (``dense`` plants are surveyed with NBV views, :data:`SURVEY_VIEWS`)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     if plants < 4:
@@ -34,12 +40,15 @@ def run_train_pick(plants: int, seed: int, out_dir: Path, perception: str | Sequ
     seeds = list(range(seed, seed + plants))
     with Progress(TextColumn("surveying plants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
-        rows = collect_rows(seeds, kinds, depth_modes, progress=lambda k: prog.update(task, completed=k), pipeline=pipe)
-    meta = {"perception": description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes)}
+        rows = collect_rows(seeds, kinds, depth_modes, progress=lambda k: prog.update(task, completed=k), pipeline=pipe,
+                            foliage=foliage, views_by_foliage=SURVEY_VIEWS)
+    meta = {"perception": description, "plants": plants, "seeds": [seeds[0], seeds[-1]], "depth_modes": list(depth_modes),
+            "foliage": list(foliage)}
     paper, extended, report = fit_models(rows, seed=seed, metadata=meta)
     write_models(paper, extended, report, out_dir)
     with atomic_path(out_dir / "pick_MODEL_CARD.md") as tmp:
-        tmp.write_text(model_card(report, description, seeds, depth_modes, n_perceptions=len(kinds)))
+        tmp.write_text(model_card(report, description, seeds, depth_modes, n_perceptions=len(kinds), foliage=foliage,
+                                  survey_views=SURVEY_VIEWS))
     return report
 
 

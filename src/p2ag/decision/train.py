@@ -116,12 +116,26 @@ def write_models(paper: PickModel, extended: PickModel, report: dict[str, Any], 
 
 
 def model_card(report: dict[str, Any], perception: str, seeds: Sequence[int], depth_modes: Sequence[str],
-               n_perceptions: int = 1) -> str:
+               n_perceptions: int = 1, foliage: Sequence[str] = ("normal",),
+               survey_views: dict[str, tuple[str, int | None]] | None = None) -> str:
     def fmt(m: dict[str, Any]) -> str:
         f = lambda v: "n/a" if v is None or v != v else f"{v:.3f}"  # noqa: E731
         return f"accuracy {f(m['accuracy'])}, precision {f(m['precision'])}, recall {f(m['recall'])} (n = {m['n']})"
 
     turns = " (taking turns across plants, a full round of depth modes each)" if n_perceptions > 1 else ""
+    views = survey_views or {}
+
+    def look(level: str) -> str:
+        kind, n = views.get(level, ("quarter-sphere", None))
+        return "the four quarter-sphere views" if kind == "quarter-sphere" else f"the four views, then {kind} views (budget {n})"
+
+    levels = list(foliage)
+    if len(levels) > 1:
+        per = "; ".join(f"{lv}: {look(lv)}" for lv in levels)
+        plants_text = (f"foliage levels {', '.join(levels)} taking turns after a full round of perceptions and depth modes each "
+                       f"(`--foliage {','.join(levels)}`). One look per plant ({per})")
+    else:
+        plants_text = f"foliage {levels[0]}. One look per plant ({look(levels[0])})"
     return f"""# Pick models: `pick_paper.json`, `pick_extended.json`
 
 Logistic regression (scikit-learn, balanced class weights, standardised features), stored as a
@@ -162,8 +176,8 @@ map policy waits until its neighbours are picked).
 ## Training data
 
 `p2ag train pick` on {len(seeds)} simulated plants (seeds {min(seeds)}..{max(seeds)}, disjoint from the
-evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}{turns}.
-One four-view look per plant; each map fruit is matched to the true fruit it stands for. Label 1
+evaluation seeds 0..), depth modes {', '.join(depth_modes)} alternating, perception: {perception}{turns};
+{plants_text}; each map fruit is matched to the true fruit it stands for. Label 1
 ("should pick") when that fruit is ripe, reachable (IK for the pre-grasp and grasp poses of its
 best true approach) and graspable, and its approach corridor is clear of the other fruit; map
 fruits matching no true fruit get 0. Rows: {report['rows']}, candidates (labelled ripe): {report['candidates']},

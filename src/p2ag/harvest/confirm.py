@@ -13,7 +13,10 @@ the per-view perception on the close-up, places what it sees with the map's own 
   ripe fruit and never a half-ripe one);
 
 then refines the grasp centre to the close-up's estimate (the nearer view measures depth better),
-keeping the approach direction, and takes the close-up's radius when it is larger than the map's by
+keeping the approach direction (not when the close-up's fruit measures under ``min_refine_radius_share``
+of the plan's radius: a leaf hides the rest of it, and the centre of the part it shows lies toward
+that part: on dense tuning plant 2224 such a shift of 1.5 cm, for a close-up radius 1.45 cm against
+the map's 3.2 cm, put the fingers off a fruit that then slipped out), and takes the close-up's radius when it is larger than the map's by
 more than ``min_radius_change_m`` (the gripper opens to fit it: a stereo map can make a fruit
 half its size; a smaller close-up radius is not taken, since fingers opened too narrow push the
 fruit, and one partly hidden in the close-up measures small). A close-up radius larger than the
@@ -90,7 +93,7 @@ class ConfirmingLook:
     def __init__(self, perception: Perception, min_p_ripe: float = 0.8, max_offset_m: float = 0.02,
                  look_back_m: float = 0.08, max_refine_m: float = 0.015, min_radius_change_m: float = 0.003,
                  max_blocked_share: float = 0.5, min_visibility: float = 0.5, occluder_margin_m: float = 0.02,
-                 min_map_views: int = 2):
+                 min_map_views: int = 2, min_refine_radius_share: float = 0.5):
         self.perception = perception
         self.min_p_ripe = float(min_p_ripe)
         self.max_offset_m = float(max_offset_m)
@@ -101,6 +104,9 @@ class ConfirmingLook:
         self.min_visibility = float(min_visibility)  # less of the fruit seen: no evidence of its ripeness
         self.occluder_margin_m = float(occluder_margin_m)  # depth this much in front of the near surface hides it
         self.min_map_views = int(min_map_views)  # a target seen in fewer views must show in the close-up
+        # a close-up fruit smaller than this share of the plan's radius is a part of it (a leaf hides the rest):
+        # its centre lies toward that part, so the grasp centre stays where the map has it
+        self.min_refine_radius_share = float(min_refine_radius_share)
 
     def camera_pose(self, plan: HarvestPlan) -> np.ndarray:
         """The camera at the pre-grasp pose (moved back by ``look_back_m``) looking at the grasp centre."""
@@ -216,6 +222,10 @@ class ConfirmingLook:
         if rf - r > self.min_radius_change_m and not lo <= rf <= hi:
             return done(False, f"the close-up shows it {100 * rf:.1f} cm in radius: not what the gripper holds",
                         offset_m=off, p_ripe=p_ripe, radius_m=rf, blocked_share=blocked, visibility=vis)
+        if rf < self.min_refine_radius_share * r:  # the close-up saw a part of it: keep the map's centre
+            return done(True, f"confirmed (the close-up sees a part: {100 * rf:.1f} cm against {100 * r:.1f} cm, "
+                              "the grasp centre stays the map's)", offset_m=off, p_ripe=p_ripe, radius_m=rf,
+                        blocked_share=blocked, visibility=vis)
         return done(True, "confirmed", self.refined(plan, f.center_base_m, rf), offset_m=off, p_ripe=p_ripe, radius_m=rf,
                     blocked_share=blocked, visibility=vis)
 
