@@ -5,7 +5,7 @@ looks on crowded plants" of docs/RESULTS.md (or the one ``--section`` names).
 
     .venv/bin/python benchmarks/bench_targeted_looks.py [--seed 6000] [--plants 10]
         [--cells dense/nbv normal/nbv normal/quarter-sphere] [--only on|off] [--from-json]
-        [--tag NAME] [--section HEADING] [--note TEXT ...]
+        [--tag NAME] [--section HEADING] [--note TEXT ...] [--min-refine-radius-share S]
 
 Every cell is ``p2ag eval harvest --plants N --seed S --foliage F --viewpoints V --max-views 8
 --no-baseline [--no-targeted-looks]`` (ideal depth, the shipped pipeline and pick model). Reports go
@@ -66,9 +66,23 @@ def main() -> int:
     ap.add_argument("--section", default="Harvest: targeted looks on crowded plants",
                     help="the heading of the docs/RESULTS.md section to write (a new heading appends a section at the end); "
                     "with --only, the section is written only when this is given")
+    ap.add_argument("--min-refine-radius-share", type=float, default=None,
+                    help="a control: the confirming look's ConfirmingLook.min_refine_radius_share for the cells run (0: the "
+                    "grasp always moves to the close-up's centre, as before 2026-12-22); use with its own --tag")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.commands.evaluate import run_eval_harvest
+
+    if args.min_refine_radius_share is not None:
+        import p2ag.harvest.confirm as confirm
+
+        init = confirm.ConfirmingLook.__init__
+
+        def patched(self, *a, **k):
+            k["min_refine_radius_share"] = args.min_refine_radius_share
+            init(self, *a, **k)
+
+        confirm.ConfirmingLook.__init__ = patched
 
     section_given = any(a == "--section" or a.startswith("--section=") for a in sys.argv[1:])
     rows = []
