@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -131,6 +132,11 @@ def speeds(models: dict[str, Path], size: int, threads: int, repeats: int) -> di
     return res
 
 
+def slug(text: str) -> str:
+    """A file-name-safe form of a section name: lower case, runs of other characters as one '_'."""
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+
+
 def render(cache: dict) -> str:
     from p2ag.colour import ILLUMINANTS
 
@@ -184,9 +190,12 @@ def main() -> None:
     ap.add_argument("--no-score", action="store_true", help="time only (the speed of a network does not depend on its "
                     "weights: an interim export of a run times as its final one)")
     ap.add_argument("--render", action="store_true", help="only render docs/RESULTS.md from the cache")
+    ap.add_argument("--section", default=SECTION, help="the docs/RESULTS.md section to write (another name than the "
+                    "default keeps its own cache, out/bench_seg_backbones_<name>.json, and leaves the default section as it is)")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
-    cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
+    cache_path = CACHE if args.section == SECTION else OUT / f"bench_seg_backbones_{slug(args.section)}.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     models = parse_models(args.model)
     if not args.render:
         for name in args.int8:
@@ -202,10 +211,10 @@ def main() -> None:
                 print(f"scoring {name} ({path})", flush=True)
                 done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
                               **score_under_illuminants(path, args.threads)}
-                CACHE.write_text(json.dumps(cache, indent=2))
+                cache_path.write_text(json.dumps(cache, indent=2))
             if not args.no_score and "plant_factory" not in done[name]:
                 done[name]["plant_factory"] = plant_factory(path, args.threads)
-                CACHE.write_text(json.dumps(cache, indent=2))
+                cache_path.write_text(json.dumps(cache, indent=2))
         for opt, key in ((args.minutes, "minutes"), (args.notes, "notes")):
             for spec in opt:
                 name, _, text = spec.partition("=")
@@ -219,8 +228,8 @@ def main() -> None:
             cache["decision"] = args.decision
         if not args.no_speed and models:
             cache["speed"] = speeds(models, args.size, args.threads, args.repeats)
-        CACHE.write_text(json.dumps(cache, indent=2))
-    update_section(SECTION, render(cache))
+        cache_path.write_text(json.dumps(cache, indent=2))
+    update_section(args.section, render(cache))
     print(f"updated {ROOT / 'docs' / 'RESULTS.md'}")
 
 

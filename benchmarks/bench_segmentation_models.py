@@ -42,9 +42,11 @@ SPEED_JSON = OUT / "bench_seg_speed.json"
 ACC_JSON = OUT / "bench_seg_accuracy.json"
 
 YOLO_EXPORT = r"""
-import sys, shutil
+import os, sys, shutil
+os.environ["YOLO_OFFLINE"] = "1"  # no update checks
 from pathlib import Path
-from ultralytics import YOLO
+from ultralytics import YOLO, settings
+settings.update({"sync": False})  # no usage reporting
 out = Path(sys.argv[1]); sizes = [int(s) for s in sys.argv[2:]]
 for s in sizes:
     m = YOLO("yolov8n-seg.yaml")
