@@ -5,7 +5,7 @@ which true fruit are ripe and reachable. Then the map's fused ripeness and the p
 those observations, for ripeness-fusion rules and gate values.
 
     .venv/bin/python benchmarks/bench_ripeness_fusion.py --seed 200 --plants 60 [--depth ideal]
-        [--cache-only] [--classifier FILE] [--diagnose]
+        [--cache-only] [--classifier FILE] [--diagnose] [--gate-only] [--section TITLE]
 
 Step 1 caches out/bench/ripeness_looks_{depth}_{seed}_{plants}.pkl (reused when present). Step 2
 fuses the cached observations with the map of this checkout and counts, over the true fruit:
@@ -245,6 +245,7 @@ def main() -> int:
     ap.add_argument("--missed", action="store_true", help="count the true fruit missing from the map: never segmented, or dropped")
     ap.add_argument("--diagnose", action="store_true", help="list the ripe reachable fruit the gate 0.60 / 0.20 loses, and what it would wrongly pass")
     ap.add_argument("--map-before", default=None, help="KEY=VALUE: the map table's *before* row uses this MapConfig value")
+    ap.add_argument("--gate-only", action="store_true", help="only the pick gate's table (no map precision / recall table)")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
     ap.add_argument("--note", action="append", default=[], help="with --section: a note under the tables (repeatable)")
     args = ap.parse_args()
@@ -274,14 +275,15 @@ def main() -> int:
             "(columns); a fruit must also be labelled ripe and pass the gate's other checks (support: two views, or one "
             "detection scoring >= 0.9 with depth over 80 % of its mask; a radius the gripper holds).", ""]
     body += gate_table(recs, (0.5, 0.6, 0.7, 0.8), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))
-    if args.map_before:
-        key, _, val = args.map_before.partition("=")
-        before = {key: float(val)}
-        what = f"before (`MapConfig.{key}` {val}) and now (this checkout's `MapConfig`)"
-    else:
-        before, what = {"min_single_view_score": 0.0}, "before (no single-view score rule) and now (`MapConfig.min_single_view_score` 0.4)"
-    body += ["", f"Map precision and recall, {what}:",
-             "", *PHANTOM_HEAD, *phantom_table(recs, "before", **before), *phantom_table(recs, "now")]
+    if not args.gate_only:
+        if args.map_before:
+            key, _, val = args.map_before.partition("=")
+            before = {key: float(val)}
+            what = f"before (`MapConfig.{key}` {val}) and now (this checkout's `MapConfig`)"
+        else:
+            before, what = {"min_single_view_score": 0.0}, "before (no single-view score rule) and now (`MapConfig.min_single_view_score` 0.4)"
+        body += ["", f"Map precision and recall, {what}:",
+                 "", *PHANTOM_HEAD, *phantom_table(recs, "before", **before), *phantom_table(recs, "now")]
     text = "\n".join(body)
     print(text)
     if args.section:

@@ -146,6 +146,12 @@ def test_the_shipped_gate_is_the_one_chosen_on_the_tuning_plants():
     half = fruit(1, at, views=("left", "centre", "right", "top"))
     half.observations[1].label_probs = {**half.observations[1].label_probs, "ripe": 0.05}
     assert gate.reason(half) == "below_ripeness_gate"
+    # the view from above of a ripe fruit seen with the stage-6 segmenter: p_ripe 0.18 there passes (it did not at 0.20);
+    # half-ripe fruit labelled ripe had a least ripe view of 0.000 on those plants (0.085 at most before): 0.12 stops
+    ripe.observations[3].label_probs = {**ripe.observations[3].label_probs, "ripe": 0.18}
+    assert gate.reason(ripe) is None
+    half.observations[1].label_probs = {**half.observations[1].label_probs, "ripe": 0.12}
+    assert gate.reason(half) == "below_ripeness_gate"
     assert gate.reason(fruit(1, at, p_ripe=0.58)) == "below_ripeness_gate"
     assert gate.reason(fruit(1, at, views=("left",), score=0.8)) == "too_little_support"
     assert gate.reason(fruit(1, at, views=("left",), score=0.95)) is None

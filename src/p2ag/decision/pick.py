@@ -99,7 +99,7 @@ class PickGate:
     """What a fruit labelled ripe must show before it may be picked (every check must hold)."""
 
     min_p_ripe: float = 0.60  # fused ripe probability (area x score weighted over the views)
-    min_view_p_ripe: float = 0.20  # the least ripe view's probability
+    min_view_p_ripe: float = 0.15  # the least ripe view's probability (0.20 before 2026-12-22)
     min_views: int = 2  # seen in this many views, or in one view with:
     single_view_min_score: float = 0.9  # a confident detection
     single_view_min_depth_frac: float = 0.8  # and valid depth over most of its mask
