@@ -53,6 +53,9 @@ def row(rep: dict, on: bool) -> str:
             f"{rep['wall_s']:.0f} |")
 
 
+SECTION = "Harvest: targeted looks on crowded plants"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=6000)
@@ -63,9 +66,9 @@ def main() -> int:
     ap.add_argument("--note", action="append", default=[])
     ap.add_argument("--tag", default="", help="added to the report names (out/bench/targeted_..._TAG.json), to keep another "
                     "version's reports apart")
-    ap.add_argument("--section", default="Harvest: targeted looks on crowded plants",
-                    help="the heading of the docs/RESULTS.md section to write (a new heading appends a section at the end); "
-                    "with --only, the section is written only when this is given")
+    ap.add_argument("--section", default=None,
+                    help="the heading of the docs/RESULTS.md section to write (a new heading appends a section at the end; "
+                    f"default {SECTION!r}); with --only, the section is written only when this is given")
     ap.add_argument("--min-refine-radius-share", type=float, default=None,
                     help="a control: the confirming look's ConfirmingLook.min_refine_radius_share for the cells run (0: the "
                     "grasp always moves to the close-up's centre, as before 2026-12-22); use with its own --tag")
@@ -84,7 +87,6 @@ def main() -> int:
 
         confirm.ConfirmingLook.__init__ = patched
 
-    section_given = any(a == "--section" or a.startswith("--section=") for a in sys.argv[1:])
     rows = []
     for cell in args.cells:
         foliage, source = cell.split("/")
@@ -101,7 +103,7 @@ def main() -> int:
                 print(f"  {time.perf_counter() - t:.0f} s, load {os.getloadavg()[0]:.1f}", flush=True)
             if path.exists() and wanted:
                 rows.append(row(json.loads(path.read_text()), on))
-    if not rows or (args.only is not None and not section_given):
+    if not rows or (args.only is not None and args.section is None):
         return 0
     load = os.getloadavg()
     body = [machine_line() + f" 2 CPU cores shared with other jobs (a segmenter training and other helpers' runs): load average "
@@ -121,7 +123,7 @@ def main() -> int:
             "detected (first look) | map precision / recall (first look) | targeted looks; confirming looks again | " + " | ".join(LOSS_COLS) + " | cycle s | wall s |",
             "|" + "---|" * (12 + len(LOSS_COLS)), *rows]
     body += [""] + [f"- {n}" for n in args.note]
-    update_section(args.section, "\n".join(body).rstrip())
+    update_section(args.section or SECTION, "\n".join(body).rstrip())
     return 0
 
 

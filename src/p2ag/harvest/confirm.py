@@ -13,10 +13,11 @@ the per-view perception on the close-up, places what it sees with the map's own 
   ripe fruit and never a half-ripe one);
 
 then refines the grasp centre to the close-up's estimate (the nearer view measures depth better),
-keeping the approach direction (not when the close-up's fruit measures under ``min_refine_radius_share``
-of the plan's radius: a leaf hides the rest of it, and the centre of the part it shows lies toward
-that part: on dense tuning plant 2224 such a shift of 1.5 cm, for a close-up radius 1.45 cm against
-the map's 3.2 cm, put the fingers off a fruit that then slipped out), and takes the close-up's radius when it is larger than the map's by
+keeping the approach direction (not when the close-up's fruit measures under
+``min_refine_radius_share`` of the plan's radius: a leaf hides the rest of it, and the centre of the
+part it shows lies toward that part: on dense tuning plant 2224 such a shift of 1.5 cm, for a close-up
+radius 1.45 cm against the map's 3.2 cm, put the fingers off a fruit that then slipped out), and takes
+the close-up's radius when it is larger than the map's by
 more than ``min_radius_change_m`` (the gripper opens to fit it: a stereo map can make a fruit
 half its size; a smaller close-up radius is not taken, since fingers opened too narrow push the
 fruit, and one partly hidden in the close-up measures small). A close-up radius larger than the
