@@ -1,5 +1,7 @@
 """The pipeline's one-thread BLAS: from its first frame on, OpenBLAS uses one thread (no spinning
-worker), and the numbers of a mask-assembly-sized product are the same as with its threads."""
+worker), and the numbers of a mask-assembly-sized product agree with its threads' to float32 rounding
+(bit-equal on some CPUs; OpenBLAS's Haswell kernels on 2 threads split the sums differently, about 1e-6
+relative, far below what moves a mask's 0.5 cut)."""
 
 import numpy as np
 from threadpoolctl import threadpool_info
@@ -23,7 +25,7 @@ def test_product_is_the_same_on_one_thread():
         ref = proto @ coef.T
     with threadpool_limits(limits=1, user_api="blas"):
         one = proto @ coef.T
-    assert np.array_equal(ref, one)
+    np.testing.assert_allclose(one, ref, rtol=1e-5, atol=1e-4)
 
 
 class _Seg:

@@ -148,19 +148,23 @@ def plant_digest(p, colour: bool = True) -> str:
             h.update(repr(f.colour).encode())
         h.update(f.texture.encode())
     for a in arrs:
-        h.update(np.ascontiguousarray(np.asarray(a, np.float64)).tobytes())
+        # rounded to 1e-9 (a nanometre): the last bits of a float differ with the CPU's BLAS kernels (OpenBLAS
+        # picks SkylakeX on one AMD EPYC host and Haswell/Zen on another), the plant does not
+        h.update(np.ascontiguousarray(np.round(np.asarray(a, np.float64), 9) + 0.0).tobytes())
     h.update(p.variety.encode())
     return h.hexdigest()[:16]
 
 
 def test_normal_foliage_is_the_plant_of_every_earlier_figure():
     # geometry digests (colour left out) of the generator before the ripening model (commit 6382f2c), which
-    # drew the same numbers as before the foliage levels existed: same seeds, same plants, bit for bit
-    pinned = {0: "e407646936c04cfe", 7: "91fb2827834cee8f", 1234: "f83e04e5e5542084"}
+    # drew the same numbers as before the foliage levels existed: same seeds, same plants, to the nanometre.
+    # (Pinned unrounded they were e407646936c04cfe, 91fb2827834cee8f, f83e04e5e5542084 and dense 7ad12dd4a7ce0508
+    # with OpenBLAS's SkylakeX kernels; the rounded ones below are the same on SkylakeX, Zen, Haswell, Sandybridge.)
+    pinned = {0: "e6b5c66f0150963c", 7: "540fe40742cb4393", 1234: "0369bdda2a5dc946"}
     for seed, digest in pinned.items():
         assert plant_digest(generate_plant(seed), colour=False) == digest
         assert plant_digest(generate_plant(seed, foliage="normal"), colour=False) == digest
-    assert plant_digest(generate_plant(3, foliage="dense"), colour=False) == "7ad12dd4a7ce0508"
+    assert plant_digest(generate_plant(3, foliage="dense"), colour=False) == "25260c228a7bba0d"
     assert plant_digest(generate_plant(0)) == plant_digest(generate_plant(0))  # colour included: deterministic too
 
 
