@@ -16,6 +16,10 @@ Box AP50 on the eight photos of ``tomato-plant-factory-calib`` (micro tomatoes u
 boxes only; no segmenter was trained or tuned on them) stands in for the plant-factory light.
 ``--int8 NAME`` adds NAME's int8 static quantization (``p2ag.segmentation.yolact.quantize``,
 QDQ, calibrated on 32 training photos: 16 of the Laboro train split, 16 of extra-640) as a row.
+``--yolo-python PY`` (a Python with ultralytics, e.g. /tmp/yolo-venv/bin/python) adds yolov8n-seg
+(random weights, from its yaml, exported there) at the common size, float and its int8 QDQ copy
+(onnxruntime static quantization calibrated on random inputs: speed does not depend on the
+ranges), to the same round-robin as the YOLACT networks of that size.
 Speeds at another size than a model's own are of the same network with random weights (speed
 does not depend on them). Results are cached per file (SHA-256) in out/bench_seg_backbones.json;
 the "Segmentation backbones (YOLACT)" section of docs/RESULTS.md is rendered from the cache.
@@ -33,7 +37,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_seg_robustness import SHARED, fmt, notes_and_decision, parse_models, score_under_illuminants, sha256  # noqa: E402
-from bench_segmentation_models import load_avg, median_segment_ms, open_session, time_interleaved  # noqa: E402
+from bench_segmentation_models import YOLO_EXPORT, load_avg, median_segment_ms, open_session, time_interleaved  # noqa: E402
 from results_md import machine_line, update_section  # noqa: E402
 
 OUT = ROOT / "out"
@@ -96,8 +100,39 @@ def segment_ms(path: Path, threads: int) -> float:
     return median_segment_ms(seg, [cv2.resize(read_rgb(p), (1024, 768), interpolation=cv2.INTER_AREA) for p in photos])
 
 
-def speeds(models: dict[str, Path], size: int, threads: int, repeats: int) -> dict:
-    """Forward ms of every model at its own size and at ``size`` (random weights where the sizes differ)."""
+def yolo_networks(python: str, size: int, tmp: Path) -> list[tuple[str, Path, int]]:
+    """yolov8n-seg at ``size`` exported by ``python`` (ultralytics), and its int8 QDQ copy: (name, file, actual size)."""
+    import subprocess
+
+    import numpy as np
+    import onnx
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quant_pre_process, quantize_static
+
+    subprocess.run([python, "-c", YOLO_EXPORT, str(tmp), str(size)], check=True, cwd=tmp, timeout=900,
+                   capture_output=True, text=True)
+    fp = tmp / f"yolov8n-seg_{size}.onnx"
+    inp = onnx.load(str(fp)).graph.input[0]
+    actual = inp.type.tensor_type.shape.dim[2].dim_value
+    rng = np.random.default_rng(0)
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.left = 8
+
+        def get_next(self):
+            self.left -= 1
+            return None if self.left < 0 else {inp.name: rng.uniform(0, 1, (1, 3, actual, actual)).astype(np.float32)}
+
+    pre, q8 = tmp / "yolo_pre.onnx", tmp / f"yolov8n-seg_{size}_int8.onnx"
+    quant_pre_process(str(fp), str(pre), skip_symbolic_shape=True)
+    quantize_static(str(pre), str(q8), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
+    return [("yolov8n-seg", fp, actual), ("yolov8n-seg int8 (QDQ)", q8, actual)]
+
+
+def speeds(models: dict[str, Path], size: int, threads: int, repeats: int, yolo_python: str | None = None) -> dict:
+    """Forward ms of every model at its own size and at ``size`` (random weights where the sizes differ);
+    with ``yolo_python``, yolov8n-seg (float and int8) at ``size`` in the same round-robin."""
     import torch
 
     from p2ag.segmentation.yolact.config import YolactConfig
@@ -115,9 +150,16 @@ def speeds(models: dict[str, Path], size: int, threads: int, repeats: int) -> di
                 ck = Path(tmpd) / f"{name}_{size}.pt"
                 torch.save({"config": cfg.to_dict(), "model": Yolact(cfg).state_dict(), "state": {}}, ck)
                 groups.setdefault(size, []).append((name, "fixed", export_onnx(ck, Path(tmpd) / f"{name}_{size}.onnx")))
+        if yolo_python:
+            for name, path, actual in yolo_networks(yolo_python, size, Path(tmpd)):
+                groups.setdefault(size, []).append((name, "yolo", path))
+                res.setdefault("yolo", {})[name] = {"actual_size": actual}
         for s, group in groups.items():
             sessions = [open_session(p, (1, 3, s, s), threads) for _, _, p in group]
             for (name, kind, _), (ms, ms_min) in zip(group, time_interleaved(sessions, repeats)):
+                if kind == "yolo":
+                    res["yolo"][name].update(ms=round(ms, 1), ms_min=round(ms_min, 1))
+                    continue
                 row = res["rows"].setdefault(name, {})
                 if kind == "own":
                     row.update(own_size=s, ms_own=round(ms, 1), ms_own_min=round(ms_min, 1))
@@ -171,6 +213,18 @@ def render(cache: dict) -> str:
                  + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {fmt((m.get('plant_factory') or {}).get('box_ap50'))}"
                  f" | {m.get('minutes', '-')} |")
     lines.append(head)
+    yolo = sp.get("yolo") or {}
+    if yolo:
+        table = (f"yolov8n-seg in the same round-robin as the {size} px column (random weights, from ultralytics' yaml; "
+                 "forward only, onnxruntime, the same threads), and each YOLACT row's forward at that size over it:\n\n"
+                 "| network | input px | forward ms median (fastest) |\n|---|---|---|")
+        for name, y in yolo.items():
+            table += f"\n| {name} | {y.get('actual_size')} | {y.get('ms', '-')} ({y.get('ms_min', '-')}) |"
+        ref = yolo.get("yolov8n-seg", {}).get("ms")
+        ref8 = yolo.get("yolov8n-seg int8 (QDQ)", {}).get("ms")
+        ratios = [f"{name}: {row['ms_fixed'] / ref:.2f}x yolov8n-seg float" + (f", {row['ms_fixed'] / ref8:.2f}x its int8 copy" if ref8 else "")
+                  for name, row in sp.get("rows", {}).items() if ref and row.get("ms_fixed")]
+        lines.append(table + ("\n\nRatios (median forward at " + f"{size} px): " + "; ".join(ratios) + "." if ratios else ""))
     lines += notes_and_decision(cache)
     return "\n\n".join(lines)
 
@@ -187,6 +241,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads")
     ap.add_argument("--repeats", type=int, default=20, help="timed runs per network")
     ap.add_argument("--no-speed", action="store_true", help="score only")
+    ap.add_argument("--yolo-python", default=None, help="a Python with ultralytics: time yolov8n-seg (float and int8) "
+                    "at --size in the same round-robin")
     ap.add_argument("--no-score", action="store_true", help="time only (the speed of a network does not depend on its "
                     "weights: an interim export of a run times as its final one)")
     ap.add_argument("--render", action="store_true", help="only render docs/RESULTS.md from the cache")
@@ -227,7 +283,7 @@ def main() -> None:
         if args.decision:
             cache["decision"] = args.decision
         if not args.no_speed and models:
-            cache["speed"] = speeds(models, args.size, args.threads, args.repeats)
+            cache["speed"] = speeds(models, args.size, args.threads, args.repeats, args.yolo_python)
         cache_path.write_text(json.dumps(cache, indent=2))
     update_section(args.section, render(cache))
     print(f"updated {ROOT / 'docs' / 'RESULTS.md'}")

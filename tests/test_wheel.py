@@ -117,7 +117,7 @@ def check_installed(venv: Path, work: Path, frames_src: Path) -> None:
     assert data["frame"] == "f0" and len(data["fruits"]) >= 1
     assert all(f["label"] in ("ripe", "half_ripe", "unripe", "rotten") for f in data["fruits"])
     run_json = json.loads((work / "out" / "run.json").read_text())
-    assert run_json["status"] == "complete" and run_json["segmenter"] == "yolact"  # the shipped ONNX model was found
+    assert run_json["status"] == "complete" and run_json["segmenter"] == "yolact-int8"  # the shipped int8 ONNX model was found
     assert (work / "out" / "f0_overlay.png").is_file()
     assert frames.is_dir()
 

@@ -101,7 +101,7 @@ def _viewpoint_source(text: str, max_views: Optional[int]) -> str:
 def run(
     frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm). Give this or --bag."),
     out: str = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame, and run.json (created if needed; not inside the input)."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped ONNX model), 'yolact-int8' (the same model quantized to int8), 'classical' (colour + watershed baseline), or 'auto' (yolact when its model is present, else classical)."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped float ONNX model), 'yolact-int8' (the same model quantized to int8: 3.5x faster, the same AP50), 'classical' (colour + watershed baseline), or 'auto' (yolact-int8 when shipped, else yolact; yolact with --model; else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),
@@ -162,7 +162,7 @@ def run(
 def plan(
     frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder of recorded views: camera.json with a T_base_cam per frame, rgb/NAME.png|jpg, depth/NAME.png (uint16 mm). Give this or --bag."),
     out: Path = typer.Option(..., "--out", help="Output folder: NAME.json + NAME_overlay.png per view (as p2ag run), map.json, map.png, plan.json, figure5.png."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact', 'yolact-int8' (the same model quantized to int8), 'classical', or 'auto' (yolact when its model is present, else classical)."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (float), 'yolact-int8' (the same model quantized to int8), 'classical', or 'auto' (yolact-int8 when shipped, else yolact; yolact with --model; else classical)."),
     pick_model: str = typer.Option("default", "--pick-model", help="Pick model: 'default' (the better shipped one), 'extended', 'paper', or a pick-model JSON file."),
     views: Optional[str] = typer.Option(None, "--views", help="Comma-separated frame names to use as the views, in that order (default: every frame; a bag's frames are 000000, 000001, ...)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
@@ -465,8 +465,8 @@ def eval_segmentation(
     images: Path = typer.Option(..., "--images", help="Folder of the images named in the annotation file."),
     annotations: Path = typer.Option(..., "--annotations", help="COCO JSON with instance masks (polygons or RLE) or boxes only (then mask metrics are null)."),
     out: Path = typer.Option(..., "--out", help="Report file (JSON): images, instances, agnostic and ripeness COCO AP, ms_per_image (the AP run: score 0.05, up to 100 masks), ms_per_image_runtime (the model's own threshold, as p2ag run), segmenter."),
-    segmenter: str = typer.Option("yolact", "--segmenter", help="'yolact' (ONNX model), 'yolact-int8' (the shipped model quantized to int8) or 'classical' (the baseline)."),
-    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped src/p2ag/models/yolact_tomato.onnx."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="'yolact' (the float ONNX model), 'yolact-int8' (the shipped model quantized to int8), 'classical' (the baseline) or 'auto' (as p2ag run: yolact-int8 when shipped; yolact with --model)."),
+    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model instead of the shipped one (src/p2ag/models/yolact_tomato_int8.onnx for yolact-int8 and auto, yolact_tomato.onnx for yolact)."),
     class_map: Optional[Path] = typer.Option(None, "--class-map", help='JSON {"dataset name": "ripe"|"half_ripe"|"unripe"|"rotten"|null} for the ripeness block (built in: Laboro names, red/green).'),
     split: str = typer.Option("all", "--split", help="'val' or 'train' keeps only that split of the Laboro photos (p2ag.io.splits.laboro_split); 'all' keeps every image."),
     threads: int = typer.Option(2, "--threads", min=1, max=MAX_THREADS, help="CPU threads for the neural segmenter."),

@@ -63,12 +63,18 @@ class FrameResult:
 
 
 def resolve_segmenter_name(name: str, model_path: Path | None = None) -> str:
-    """``auto`` is yolact when a model is given or the shipped one exists, else classical."""
+    """``auto`` is yolact for a given model file, else the shipped int8 YOLACT (``yolact-int8``: 3.5x
+    faster than the float file for the same AP50, docs/RESULTS.md), else the shipped float one, else
+    classical."""
     if name != "auto":
         return name
-    from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
+    from p2ag.segmentation.yolact.runtime import DEFAULT_INT8_MODEL, DEFAULT_MODEL
 
-    return "yolact" if model_path is not None or DEFAULT_MODEL.is_file() else "classical"
+    if model_path is not None:
+        return "yolact"
+    if DEFAULT_INT8_MODEL.is_file():
+        return "yolact-int8"
+    return "yolact" if DEFAULT_MODEL.is_file() else "classical"
 
 
 def load_classifier(path: Path | None = None) -> Classifier | None:
@@ -104,9 +110,10 @@ class Pipeline:
 
     @property
     def description(self) -> str:
-        """``pipeline (Segmenter + Classifier)``: what perceives, in words."""
+        """``pipeline (Segmenter name + Classifier)``: what perceives, in words (the name tells the
+        shipped float YOLACT from its int8 copy)."""
         clf = type(self.classifier).__name__ if self.classifier is not None else "none"
-        return f"pipeline ({type(self.segmenter).__name__} + {clf})"
+        return f"pipeline ({type(self.segmenter).__name__} {self.segmenter.name} + {clf})"
 
     def process(self, frame: Frame, view: str | None = None, keep_masks: bool = False) -> FrameResult:
         one_blas_thread()

@@ -51,7 +51,7 @@ def run_demo(out: Path, seed: int = 0, depth_mode: str = "ideal", perception: st
     t_start = time.perf_counter()
     note = ""
     if perception == "auto":
-        if resolve_segmenter_name("auto") == "yolact" and load_classifier(None) is not None:
+        if resolve_segmenter_name("auto") in ("yolact", "yolact-int8") and load_classifier(None) is not None:
             perception = "pipeline"
         else:
             perception = "gt"

@@ -64,7 +64,7 @@ def _ripeness_classifier(path: Path | None):
         return None  # no shipped classifier yet
 
 
-def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter: str = "yolact", model: Path | None = None,
+def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter: str = "auto", model: Path | None = None,
                           class_map: Path | None = None, split: str | None = None, threads: int | None = 2,
                           classifier: Path | None = None, max_images: int | None = None, progress: bool = True,
                           illuminant: str = "none") -> dict[str, Any]:
@@ -99,7 +99,9 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
     for im in chosen:
         if not (images / im["file_name"]).is_file():
             raise InputError(f"image '{im['file_name']}' listed in {annotations.name} is missing", images / im["file_name"])
-    seg = make_segmenter(segmenter, model, threads)
+    from p2ag.pipeline import resolve_segmenter_name
+
+    seg = make_segmenter(resolve_segmenter_name(segmenter, model), model, threads)
     runtime_threshold = getattr(seg, "score_threshold", None)
     if runtime_threshold is not None:
         seg.score_threshold = AP_SCORE_THRESHOLD

@@ -24,7 +24,9 @@ def make_segmenter(name: str, model_path: str | Path | None = None, threads: int
     if name == "yolact-int8":
         from p2ag.segmentation.yolact.runtime import DEFAULT_INT8_MODEL, YolactOnnxSegmenter
 
-        return YolactOnnxSegmenter(model_path if model_path is not None else DEFAULT_INT8_MODEL, threads=threads)
+        seg = YolactOnnxSegmenter(model_path if model_path is not None else DEFAULT_INT8_MODEL, threads=threads)
+        seg.name = "yolact-int8"  # what run.json and the reports name
+        return seg
     raise InputError(f"unknown segmenter '{name}' (choose from: {', '.join(SEGMENTERS)})")
 
 

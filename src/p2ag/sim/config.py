@@ -22,6 +22,11 @@ MAX_JOINT_STEP_RAD = 0.25
 #: quarter-sphere views of plants that no evaluation uses; src/p2ag/models/ripeness_MODEL_CARD.md). The
 #: pipeline on this robot uses it when it is shipped, as a harvester team would calibrate theirs.
 CAMERA_CLASSIFIER = MODELS_DIR / "ripeness_simcam_lr.npz"
+#: The simulated robot's segmenter: the float YOLACT, not ``auto``'s int8 copy. The shipped pick model and
+#: gate were fitted on the float model's masks, and with stereo depth the int8 copy picked 41 of 69 ripe
+#: reachable fruit on tuning plants 200..259 against 43 (ideal depth 14 against 13 of 19 on 200..219;
+#: docs/RESULTS.md, "Harvest: the int8 segmenter as the default, tuning and held-out plants").
+CAMERA_SEGMENTER = "yolact"
 
 
 @dataclass
@@ -55,11 +60,15 @@ class HarvestConfig:
 
 
 def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
-    """The per-view pipeline of the simulated robot: the default segmenter and the classifier
-    calibrated for its camera (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
+    """The per-view pipeline of the simulated robot: the shipped float YOLACT (:data:`CAMERA_SEGMENTER`;
+    ``auto`` when it is not shipped) and the classifier calibrated for its camera
+    (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
+    from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
+
     if classifier is None and CAMERA_CLASSIFIER.is_file():
         classifier = CAMERA_CLASSIFIER
-    return Pipeline.default(threads=threads, classifier_path=classifier)
+    segmenter = CAMERA_SEGMENTER if DEFAULT_MODEL.is_file() else "auto"
+    return Pipeline.default(segmenter, threads=threads, classifier_path=classifier)
 
 
 def sim_grasp_config() -> GraspConfig:

@@ -56,6 +56,7 @@ def test_int8_model_finds_what_the_float_model_finds(shared_data):
     from p2ag.segmentation.yolact.boxes import box_iou
 
     seg = make_segmenter("yolact-int8", None, threads=2)
+    assert seg.name == "yolact-int8"  # run.json names the int8 file apart from the float one
     assert seg.meta["quantization"]["from"] == SHIPPED.name and seg.meta["quantization"]["calibration_images"] >= 16
     d = shared_data / "laboro-tomato" / "train" / "images"
     rgb = read_rgb(next(p for p in sorted(d.iterdir()) if laboro_split(p.name) == "val"))
