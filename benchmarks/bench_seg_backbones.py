@@ -87,6 +87,17 @@ def quantized(name: str, path: Path) -> Path:
     return quantize_int8(path, out, imgs)
 
 
+def ripeness_scored(path: Path, threads: int) -> dict | None:
+    """Ripeness mask AP on Laboro val with each mask scored once per class (``ripeness_scored`` of
+    ``p2ag eval segmentation``), for a cache entry made before that block existed."""
+    from p2ag.evaluation.segmentation_eval import evaluate_segmentation
+
+    d = LABORO / "train"
+    with tempfile.TemporaryDirectory() as tmp:
+        return evaluate_segmentation(d / "images", d / "annotations.json", Path(tmp) / "r.json", model=path, split="val",
+                                     threads=threads, progress=False)["ripeness_scored"]
+
+
 def segment_ms(path: Path, threads: int) -> float:
     import cv2
 
@@ -193,24 +204,29 @@ def render(cache: dict) -> str:
              "project's Laboro **val** split (29 photos, 405 tomatoes; the only data anything was tuned on), scored as "
              "`p2ag eval segmentation --split val` (class-agnostic, detections down to score 0.05); per-light AP50 under "
              "the fixed illuminants of `p2ag.colour.ILLUMINANTS` as in `bench_seg_robustness.py`; ripeness mask AP with the "
-             f"shipped classifier. Forward: onnxruntime, {sp.get('threads', '?')} threads, batch 1, median of "
+             "shipped classifier, each mask in its most likely class at the segmenter's score (`ripeness`) and, where "
+             "measured, once per class at the segmenter's score times the class probability (`ripeness_scored`, as COCO "
+             f"scores detectors with class probabilities). Forward: onnxruntime, {sp.get('threads', '?')} threads, batch 1, median of "
              f"{sp.get('repeats', '?')} round-robin runs, all networks in the same run; `segment()` of a 1024x768 photo at "
              "the model's own score threshold (median of 10 val photos resized to 1024x768). Plant factory: class-agnostic "
              "box AP50 on the 8 photos of `tomato-plant-factory-calib` (purple LED light, 167 boxes; no segmenter was "
              "trained or tuned on them)."]
     head = (f"| backbone | initial weights | params M | MB | forward ms {size} px | forward ms own size | segment() ms "
             f"1024x768 | mask AP50 | mask AP | " + " | ".join(f"AP50 {k}" for k in ills)
-            + " | ripeness mask AP / AP50 | plant factory box AP50 | training min |\n|" + "---|" * (13 + len(ills)))
+            + " | ripeness mask AP / AP50 | ripeness scored by class, mask AP / AP50 | plant factory box AP50 | training min |\n|"
+            + "---|" * (14 + len(ills)))
     for name, m in models.items():
         d, row = m["describe"], sp.get("rows", {}).get(name, {})
         rip = m.get("ripeness") or {}
+        rs = m.get("ripeness_scored") or {}
         quant = " int8 (QDQ)" if d.get("quantization") else ""
         tag = " (shipped)" if cache.get("shipped") == name else ""
         head += (f"\n| {name}: {d['backbone']}{quant} {d['size']} px{tag} | {d['initial_weights']} | {d['params_m']} | {d['mb']} | "
                  f"{row.get('ms_fixed', '-')} | {row.get('ms_own', '-')} | {row.get('ms_segment_1024x768', '-')} | "
                  f"{fmt(m['per_illuminant']['none']['mask_ap50'])} | {fmt(m['per_illuminant']['none']['mask_ap'])} | "
                  + " | ".join(fmt(m["per_illuminant"][k]["mask_ap50"]) for k in ills)
-                 + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {fmt((m.get('plant_factory') or {}).get('box_ap50'))}"
+                 + f" | {fmt(rip.get('mask_ap'))} / {fmt(rip.get('mask_ap50'))} | {fmt(rs.get('mask_ap'))} / {fmt(rs.get('mask_ap50'))}"
+                 f" | {fmt((m.get('plant_factory') or {}).get('box_ap50'))}"
                  f" | {m.get('minutes', '-')} |")
     lines.append(head)
     yolo = sp.get("yolo") or {}
@@ -267,6 +283,9 @@ def main() -> None:
                 print(f"scoring {name} ({path})", flush=True)
                 done[name] = {"path": str(path), "sha256": digest, "describe": describe(path),
                               **score_under_illuminants(path, args.threads)}
+                cache_path.write_text(json.dumps(cache, indent=2))
+            if not args.no_score and "ripeness_scored" not in done[name]:
+                done[name]["ripeness_scored"] = ripeness_scored(path, args.threads)
                 cache_path.write_text(json.dumps(cache, indent=2))
             if not args.no_score and "plant_factory" not in done[name]:
                 done[name]["plant_factory"] = plant_factory(path, args.threads)

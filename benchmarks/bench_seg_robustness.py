@@ -73,7 +73,8 @@ def score_under_illuminants(model: Path, threads: int) -> dict:
         raise SystemExit(f"untouched loop and p2ag eval segmentation disagree: {per['none']} vs {ref['agnostic']}")
     casts = [k for k in per if k != "none"]
     return {"images": len(ids), "instances": ref["instances"], "per_illuminant": per, "eval_segmentation": ref["agnostic"],
-            "ripeness": ref["ripeness"], "classifier": ref["classifier"], "ms_per_image": ref["ms_per_image"],
+            "ripeness": ref["ripeness"], "ripeness_scored": ref.get("ripeness_scored"), "classifier": ref["classifier"],
+            "ms_per_image": ref["ms_per_image"],
             "ms_per_image_runtime": ref["ms_per_image_runtime"],
             "cast_mean_ap50": sum(per[k]["mask_ap50"] for k in casts) / len(casts),
             "cast_mean_ap": sum(per[k]["mask_ap"] for k in casts) / len(casts),

@@ -9,6 +9,12 @@ trained with the four ripeness classes (``--classes ripeness``) is scored on its
 unless ``--classifier`` names a classifier. The YOLACT segmenter
 keeps detections down to a score of 0.05 here (COCO AP integrates over the whole ranking).
 
+``ripeness`` gives each mask one class, the classifier's most likely, at the segmenter's score (what
+``p2ag run`` reports). ``ripeness_scored`` (null with a ripeness head) scores the same masks the way COCO
+detectors with class probabilities are scored (Mask R-CNN's per-class outputs): each mask once per class
+whose probability is at least :data:`SCORED_MIN_P`, at the segmenter's score times that probability, so
+a fruit between two classes is ranked in both, with the confidence of each.
+
 Two timings: ``ms_per_image`` is the mean ``segment()`` time of that AP run (score 0.05, up to 100
 masks: many more masks to assemble than in use), ``ms_per_image_runtime`` the mean of a second
 pass over the same images at the model's own threshold (``runtime_score_threshold``), which is
@@ -24,7 +30,9 @@ from typing import Any
 import numpy as np
 
 from p2ag.errors import InputError
+from p2ag.choices import LABELS
 from p2ag.metrics.coco import coco_ap, has_masks
+from p2ag.types import Instances
 
 AP_SCORE_THRESHOLD = 0.05
 
@@ -62,6 +70,22 @@ def _ripeness_classifier(path: Path | None):
         if path is not None:
             raise
         return None  # no shipped classifier yet
+
+
+#: ``ripeness_scored``: the smallest class probability that still puts a mask in that class's ranking.
+SCORED_MIN_P = 0.05
+
+
+def scored_by_class(inst: Instances, probs: np.ndarray, names: tuple[str, ...] | list[str],
+                    min_p: float = SCORED_MIN_P) -> tuple[Instances, list[str]]:
+    """Each of ``inst``'s masks once per class of ``names`` whose probability (``probs`` (N, C)) is at
+    least ``min_p``, scored by the mask's score times that probability: the masks and their class names."""
+    rows, cols = np.nonzero(np.asarray(probs) >= min_p)
+    if not len(rows):
+        return inst[np.zeros(0, np.int64)], []
+    out = inst[rows]
+    out.scores = (inst.scores[rows] * np.asarray(probs)[rows, cols]).astype(np.float32)
+    return out, [names[int(c)] for c in cols]
 
 
 def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter: str = "auto", model: Path | None = None,
@@ -108,6 +132,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
     head = _head_classes(seg) if classifier is None else None
     clf = None if head else _ripeness_classifier(classifier)
     preds, labels, times = {}, {}, []
+    scored: dict[Any, tuple[Instances, list[str]]] = {}
     ids = [im["id"] for im in chosen]
     from rich.progress import Progress
 
@@ -127,7 +152,8 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             if head and len(inst):
                 labels[im["id"]] = [head[int(c)] for c in inst.class_ids]
             elif clf is not None and len(inst):
-                labels[im["id"]] = clf.predict(rgb, inst)[0]
+                labels[im["id"]], probs = clf.predict(rgb, inst)
+                scored[im["id"]] = scored_by_class(inst, probs, LABELS)
             bar.advance(task)
         runtime_times = times
         if runtime_threshold is not None and runtime_threshold != AP_SCORE_THRESHOLD:
@@ -144,7 +170,7 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
                 bar.advance(task)
             seg.score_threshold = AP_SCORE_THRESHOLD
     agnostic = coco_ap(gt, preds, ids)
-    ripeness = None
+    ripeness = ripeness_scored = None
     if clf is not None or head:
         from p2ag.io.coco import map_category
 
@@ -160,12 +186,18 @@ def evaluate_segmentation(images: Path, annotations: Path, out: Path, segmenter:
             return labels[inv[id(inst)]][i]
 
         ripeness = coco_ap(gt, preds, ids, gt_class=gt_class, pred_class=pred_class)
+        if scored:
+            spreds = {k: v[0] for k, v in scored.items()}
+            sinv = {id(p): k for k, p in spreds.items()}
+            ripeness_scored = coco_ap(gt, spreds, ids, gt_class=gt_class,
+                                      pred_class=lambda inst, i: scored[sinv[id(inst)]][1][i])
     wanted = set(ids)
     report = {
         "images": len(ids),
         "instances": sum(1 for a in gt["annotations"] if a["image_id"] in wanted and not a.get("iscrowd", 0)),
         "agnostic": agnostic,
         "ripeness": ripeness,
+        "ripeness_scored": ripeness_scored,
         "ms_per_image": round(1000.0 * float(np.mean(times)), 2),
         "ms_per_image_runtime": round(1000.0 * float(np.mean(runtime_times)), 2),
         "runtime_score_threshold": runtime_threshold,

@@ -209,3 +209,43 @@ def test_eval_times_the_ap_run_and_the_runtime_setting_apart(tmp_path, monkeypat
     assert rep["score_threshold"] == AP_SCORE_THRESHOLD and rep["runtime_score_threshold"] == 0.3
     assert rep["ms_per_image"] > 0 and rep["ms_per_image_runtime"] > 0
     assert json.loads((tmp_path / "r.json").read_text())["ms_per_image_runtime"] == rep["ms_per_image_runtime"]
+
+
+class _FakeClassifier:
+    """Square 0 (a ripe fruit) is called unripe at 0.55 (ripe 0.45); square 1 (unripe) unripe at 1.0."""
+
+    name = "fake-clf"
+
+    def predict(self, rgb, inst):
+        probs = np.array([[0.45, 0.0, 0.55, 0.0], [0.0, 0.0, 1.0, 0.0]])[: len(inst)]
+        return ["unripe"] * len(inst), probs
+
+
+def test_ripeness_scored_ranks_each_mask_in_every_likely_class(tmp_path, monkeypatch):
+    import p2ag.evaluation.segmentation_eval as se
+    import p2ag.segmentation as segmentation
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((64, 64, 3), np.uint8))
+    ann = tmp_path / "gt.json"
+    ann.write_text(json.dumps(_gt()))  # square 0 ripe, square 1 unripe
+    seg = _HeadSegmenter([0, 0])
+    seg.class_names = ["tomato"]  # no ripeness head: the classifier labels the masks
+    monkeypatch.setattr(segmentation, "make_segmenter", lambda *a, **k: seg)
+    monkeypatch.setattr(se, "_ripeness_classifier", lambda path: _FakeClassifier())
+    rep = se.evaluate_segmentation(tmp_path, ann, tmp_path / "r.json", progress=False)
+    # top-1 labels: no ripe detection (ripe AP 0) and unripe ranks the wrong mask first (AP50 0.5): mean 0.25
+    assert rep["ripeness"]["mask_ap50"] == pytest.approx(0.25, abs=0.01)
+    # by class: ripe holds square 0 at 0.9 * 0.45 (AP 1); unripe ranks square 1 (0.8) above square 0 (0.495)
+    assert rep["ripeness_scored"]["mask_ap50"] == pytest.approx(1.0)
+
+
+def test_scored_by_class_repeats_masks_with_score_times_probability():
+    from p2ag.evaluation.segmentation_eval import scored_by_class
+
+    inst = _HeadSegmenter([0, 0]).segment(None)
+    out, names = scored_by_class(inst, np.array([[0.7, 0.3, 0.0, 0.0], [0.04, 0.0, 0.96, 0.0]]), ("r", "h", "u", "x"))
+    assert names == ["r", "h", "u"]  # 0.04 is under SCORED_MIN_P
+    np.testing.assert_allclose(out.scores, [0.9 * 0.7, 0.9 * 0.3, 0.8 * 0.96], rtol=1e-6)
+    assert np.array_equal(out.masks[2], inst.masks[1]) and np.array_equal(out.boxes[:2], inst.boxes[[0, 0]])
+    empty, none = scored_by_class(inst, np.zeros((2, 4)), ("r", "h", "u", "x"))
+    assert len(empty) == 0 and none == []
