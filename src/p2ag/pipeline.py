@@ -103,8 +103,13 @@ class Pipeline:
 
     @classmethod
     def default(cls, segmenter: str = "auto", model_path: Path | None = None, classifier_path: Path | None = None,
-                classify: bool = True, threads: int = 2) -> "Pipeline":
+                classify: bool = True, threads: int = 2, class_scores: bool = False) -> "Pipeline":
+        """``class_scores``: YOLACT detections keep their class probability as their score (no mask
+        re-scoring), the scores the map's and the pick gate's thresholds were tuned on (``p2ag plan``
+        and the simulated robot)."""
         seg = make_segmenter(resolve_segmenter_name(segmenter, model_path), model_path=model_path, threads=threads)
+        if class_scores and hasattr(seg, "mask_rescore"):
+            seg.mask_rescore = 0.0
         clf = load_classifier(classifier_path) if classify else None
         return cls(seg, clf)
 

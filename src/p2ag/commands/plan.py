@@ -96,7 +96,8 @@ def run_plan(frames_dir: Path | None, out_dir: Path, segmenter: str = "auto", pi
         check_rrd_path(Path(rerun_path))
     robot = open_recording(frames_dir, bag, views, **bag_options)
     model = resolve_pick_model(pick_model)  # a bad model file fails before the segmenter loads
-    pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads)
+    # class scores: the map's single-view rule and the pick gate were tuned on them
+    pipeline = Pipeline.default(segmenter, model_path, classifier_path, classify=True, threads=threads, class_scores=True)
     recorded_source(viewpoints, robot.viewpoints(), max_views)  # a bad choice fails before anything is written
     look, plan = plan_recorded(robot, pipeline, model, viewpoints=viewpoints, max_views=max_views)
     meta = {"input": None if input_path is None else str(input_path), "segmenter": pipeline.segmenter.name}

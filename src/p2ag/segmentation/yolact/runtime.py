@@ -15,6 +15,10 @@ from p2ag.types import Instances
 DEFAULT_MODEL = shipped_path("yolact_tomato.onnx")
 # int8 (QDQ) static quantization of DEFAULT_MODEL (p2ag.segmentation.yolact.quantize): `--segmenter yolact-int8`
 DEFAULT_INT8_MODEL = shipped_path("yolact_tomato_int8.onnx")
+#: Mask re-scoring (p2ag.segmentation.yolact.postprocess): score = class probability x maskness ** this.
+#: Chosen on Laboro val (the tuning split): mask AP 0.480 -> 0.502 with the int8 file (exponents 0.5, 1, 2, 4:
+#: 0.497, 0.500, 0.502, 0.503; AP50 best at 2; simulated plants never tuned on 0.644 -> 0.687); docs/RESULTS.md, "Segmentation: mask re-scoring (YOLACT)".
+MASK_RESCORE = 2.0
 from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 
 
@@ -27,13 +31,15 @@ class YolactOnnxSegmenter:
 
     ``model_path`` None means the shipped default (src/p2ag/models/yolact_tomato.onnx). ``threads`` sets
     onnxruntime's intra-op threads (None: its default). ``score_threshold`` None takes the one
-    stored in the model; lower it (e.g. 0.05) to compute AP.
+    stored in the model; lower it (e.g. 0.05) to compute AP. ``mask_rescore`` (default
+    :data:`MASK_RESCORE`; 0 = off) multiplies each score by its mask's maskness to that power; the
+    threshold still applies to the class probability.
     """
 
     name = "yolact"
 
     def __init__(self, model_path: str | Path | None = None, threads: int | None = None,
-                 score_threshold: float | None = None):
+                 score_threshold: float | None = None, mask_rescore: float = MASK_RESCORE):
         import onnxruntime as ort
 
         from p2ag.segmentation.yolact.boxes import make_anchors
@@ -78,6 +84,9 @@ class YolactOnnxSegmenter:
         self.score_threshold = thresholds["score_threshold"] if score_threshold is None else float(score_threshold)
         self.nms_iou = thresholds["nms_iou"]
         self.mask_threshold = thresholds["mask_threshold"]
+        if isinstance(mask_rescore, bool) or not isinstance(mask_rescore, (int, float)) or not 0.0 <= mask_rescore <= 16.0:
+            raise InputError(f"mask_rescore must be a number in [0, 16], got {mask_rescore!r}")
+        self.mask_rescore = float(mask_rescore)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         if list(inp.shape[1:]) != [3, self.size, self.size]:
@@ -100,4 +109,5 @@ class YolactOnnxSegmenter:
             raise InputError(f"image must be RGB uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
         loc, conf, coef, proto = self.raw(rgb)
         return postprocess(loc, conf, coef, proto, self.anchors, rgb.shape[0], rgb.shape[1], self.score_threshold,
-                           self.nms_iou, max_detections=100, mask_threshold=self.mask_threshold)
+                           self.nms_iou, max_detections=100, mask_threshold=self.mask_threshold,
+                           mask_rescore=self.mask_rescore)
