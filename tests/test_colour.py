@@ -163,3 +163,22 @@ def test_purple_weight_ramps_between_its_bounds():
     assert purple_weight(np.array([0.2, 0.2, 0.2 * np.exp(hi + 0.5)])) == 1.0
     img, fruit = _scene()
     assert balance_gains(img, "shades_of_grey_leaf", np.ones(img.shape[:2], bool)) is None  # nothing to estimate from
+
+
+def test_purple_scene_weight_and_balance():
+    from p2ag.colour import PURPLE_SCENE, balance_purple_scene, estimate_light, purple_scene_weight
+
+    rng = np.random.default_rng(0)
+    green = np.clip(rng.normal((70, 120, 50), 20, (64, 64, 3)), 0, 255).astype(np.uint8)
+    purple = np.clip(rng.normal((170, 60, 200), 20, (64, 64, 3)), 0, 255).astype(np.uint8)
+    assert purple_scene_weight(green) == 0.0 and balance_purple_scene(green) is green  # daylight passes untouched
+    assert purple_scene_weight(purple) == 1.0
+    est = estimate_light(purple, "grey_world")
+    assert np.log(est[2] / est[1]) > PURPLE_SCENE[1]
+    out = estimate_light(balance_purple_scene(purple), "grey_world")
+    assert np.log(out[2] / out[1]) < PURPLE_SCENE[0]  # corrected towards the (green-over-blue) Laboro light
+    # between the bounds: a partial weight
+    lo, hi = PURPLE_SCENE
+    mid = np.full((64, 64, 3), 128, np.uint8)
+    w = purple_scene_weight(mid)  # grey: log(B/G) = 0 -> the lower bound
+    assert w == pytest.approx(max(0.0, (0.0 - lo) / (hi - lo)), abs=1e-6)

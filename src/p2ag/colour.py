@@ -298,6 +298,33 @@ def purple_weight(foliage: np.ndarray | None) -> float:
     return float(np.clip((bg - lo) / (hi - lo), 0.0, 1.0))
 
 
+#: Grey-world log(B/G) of a whole scene (linear RGB) where :func:`balance_purple_scene` starts correcting
+#: and where it corrects fully. A greenhouse under daylight or white light is greener than it is blue (the
+#: Laboro train, val and extra-640 photos: at most -0.04; the simulator's views: at most 0.02); under purple
+#: LED grow light the scene's mean turns blue over green (the plant-factory photos: -0.12 to 0.87).
+PURPLE_SCENE = (0.0, 0.5)
+
+
+def purple_scene_weight(rgb: np.ndarray) -> float:
+    """0..1: how purple ``rgb``'s light is, by its grey-world log(B/G) between :data:`PURPLE_SCENE`'s
+    bounds (0 below the first, 1 above the second, linear between; 0 without an estimate)."""
+    est = estimate_light(rgb, "grey_world")
+    if est is None:
+        return 0.0
+    lo, hi = PURPLE_SCENE
+    return float(np.clip((np.log(est[2] / est[1]) - lo) / (hi - lo), 0.0, 1.0))
+
+
+def balance_purple_scene(rgb: np.ndarray) -> np.ndarray:
+    """``rgb`` (RGB uint8) as it is, unless its light is purple (:func:`purple_scene_weight` > 0): then
+    corrected towards the Laboro photos' light by the grey-world gains raised to that weight."""
+    w = purple_scene_weight(rgb)
+    if w == 0.0:
+        return rgb
+    gains = balance_gains(rgb, "grey_world")
+    return rgb if gains is None else apply_gains(rgb, gains ** w)
+
+
 def balance_gains(rgb: np.ndarray, method: str, exclude: np.ndarray | None = None) -> np.ndarray | None:
     """The per-channel linear gains (3,) with which ``method`` (of :data:`WHITE_BALANCES` but ``none``)
     corrects ``rgb``, the light estimated outside ``exclude``; None where too few pixels are usable."""

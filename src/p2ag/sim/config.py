@@ -69,7 +69,10 @@ def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
     if classifier is None and CAMERA_CLASSIFIER.is_file():
         classifier = CAMERA_CLASSIFIER
     segmenter = CAMERA_SEGMENTER if DEFAULT_MODEL.is_file() else "auto"
-    return Pipeline.default(segmenter, threads=threads, classifier_path=classifier, class_scores=True)
+    pipe = Pipeline.default(segmenter, threads=threads, classifier_path=classifier, class_scores=True)
+    if hasattr(pipe.segmenter, "purple_balance"):
+        pipe.segmenter.purple_balance = False  # the camera's input as the pick model and gate were tuned on
+    return pipe
 
 
 def sim_grasp_config() -> GraspConfig:

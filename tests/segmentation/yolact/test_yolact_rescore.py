@@ -57,4 +57,6 @@ def test_pipelines_whose_thresholds_were_tuned_on_class_scores_turn_it_off():
     assert Pipeline.default(threads=1, classify=False, class_scores=True).segmenter.mask_rescore == 0.0
     from p2ag.sim.config import sim_pipeline
 
-    assert sim_pipeline(threads=1).segmenter.mask_rescore == 0.0
+    sim = sim_pipeline(threads=1).segmenter
+    assert sim.mask_rescore == 0.0 and sim.purple_balance is False  # the camera's input and scores as tuned
+    assert Pipeline.default(threads=1, classify=False).segmenter.purple_balance is True

@@ -115,7 +115,13 @@ def postprocess(loc: np.ndarray, conf: np.ndarray, coef: np.ndarray, proto: np.n
     return Instances(masks[keep], boxes_px[keep], scores[keep].astype(np.float32), cls[keep])
 
 
-def preprocess(rgb: np.ndarray, size: int) -> np.ndarray:
-    """RGB uint8 (H, W, 3) -> float32 (1, 3, size, size) in 0..255 (stretched, as in training)."""
+def preprocess(rgb: np.ndarray, size: int, purple_balance: bool = False) -> np.ndarray:
+    """RGB uint8 (H, W, 3) -> float32 (1, 3, size, size) in 0..255 (stretched, as in training).
+    ``purple_balance``: the resized image under purple LED light is first corrected towards the
+    training photos' light (:func:`p2ag.colour.balance_purple_scene`; other light passes as it is)."""
     x = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_LINEAR)
+    if purple_balance:
+        from p2ag.colour import balance_purple_scene
+
+        x = balance_purple_scene(x)
     return np.ascontiguousarray(x.transpose(2, 0, 1)[None]).astype(np.float32)

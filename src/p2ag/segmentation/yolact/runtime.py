@@ -33,13 +33,15 @@ class YolactOnnxSegmenter:
     onnxruntime's intra-op threads (None: its default). ``score_threshold`` None takes the one
     stored in the model; lower it (e.g. 0.05) to compute AP. ``mask_rescore`` (default
     :data:`MASK_RESCORE`; 0 = off) multiplies each score by its mask's maskness to that power; the
-    threshold still applies to the class probability.
+    threshold still applies to the class probability. ``purple_balance`` corrects the network's input
+    under purple LED grow light towards the training photos' light (:func:`p2ag.colour.balance_purple_scene`;
+    photos under other light pass untouched).
     """
 
     name = "yolact"
 
     def __init__(self, model_path: str | Path | None = None, threads: int | None = None,
-                 score_threshold: float | None = None, mask_rescore: float = MASK_RESCORE):
+                 score_threshold: float | None = None, mask_rescore: float = MASK_RESCORE, purple_balance: bool = True):
         import onnxruntime as ort
 
         from p2ag.segmentation.yolact.boxes import make_anchors
@@ -87,6 +89,7 @@ class YolactOnnxSegmenter:
         if isinstance(mask_rescore, bool) or not isinstance(mask_rescore, (int, float)) or not 0.0 <= mask_rescore <= 16.0:
             raise InputError(f"mask_rescore must be a number in [0, 16], got {mask_rescore!r}")
         self.mask_rescore = float(mask_rescore)
+        self.purple_balance = bool(purple_balance)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         if list(inp.shape[1:]) != [3, self.size, self.size]:
@@ -98,7 +101,7 @@ class YolactOnnxSegmenter:
         """The network's outputs (loc, conf, coef, proto) for one image, batch axis removed."""
         from p2ag.segmentation.yolact.postprocess import preprocess
 
-        outs = self.session.run(None, {self.input_name: preprocess(rgb, self.size)})
+        outs = self.session.run(None, {self.input_name: preprocess(rgb, self.size, self.purple_balance)})
         return tuple(o[0] for o in outs)
 
     def segment(self, rgb: np.ndarray) -> Instances:
