@@ -33,9 +33,10 @@ def held_out(seed: int) -> bool:
     return any(lo <= seed < hi for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
 
 
-def fruit_row(f, gt_by_id, gid, dec) -> dict:
+def fruit_row(f, gt_by_id, gid, dec, shares: dict | None = None) -> dict:
     g = gt_by_id.get(gid) if gid is not None else None
     return {"map_id": f.id, "gt": gid, "cls": None if g is None else g.cls, "ripe_reachable": bool(g and g.ripe_reachable),
+            "share": None if g is None or shares is None else shares.get(g.id),
             "r_gt": None if g is None else round(g.radius, 4), "r_map": round(f.radius_m, 4),
             "off_cm": None if g is None else round(100 * float(np.linalg.norm(f.center_base_m - g.center)), 2),
             "label": f.label, "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3), "n_views": f.n_views,
@@ -85,6 +86,8 @@ def main() -> int:
     ap.add_argument("--max-views", type=int, default=8)
     ap.add_argument("--tag", default="now")
     ap.add_argument("--pick-model", default=None, help="a pick model JSON file to use instead of the shipped default")
+    ap.add_argument("--classifier", default=None, type=Path,
+                    help="a ripeness model file to use instead of the simulated camera's shipped one")
     args = ap.parse_args()
     if args.rows is not None:
         print(tabulate(args.rows, args.seeds))
@@ -96,12 +99,15 @@ def main() -> int:
     from p2ag.io.atomic import write_json
     from p2ag.sim.config import HarvestConfig, sim_pipeline
     from p2ag.sim.oracle import match_to_gt, nearest_gt_id
+    from p2ag.sim.plant import generate_plant
 
     OUT.mkdir(parents=True, exist_ok=True)
     path = OUT / f"diag_dense_{args.tag}.json"
     done = json.loads(path.read_text()) if path.exists() else {"plants": {}}
     model = PickModel.load(args.pick_model) if args.pick_model else default_pick_model()
-    pipe = sim_pipeline()
+    if args.classifier is not None and not args.classifier.is_file():
+        raise SystemExit(f"diag_dense_harvest: {args.classifier}: no such classifier file")
+    pipe = sim_pipeline(classifier=args.classifier)
     cfg = HarvestConfig(foliage=args.foliage, viewpoints=args.viewpoints, max_views=args.max_views)
     for s in args.seeds:
         if str(s) in done["plants"]:
@@ -124,7 +130,8 @@ def main() -> int:
             gt_by_id = {g.id: g for g in gt}
             m = match_to_gt([f.center_base_m for f in fruits], [g.center for g in gt], [g.radius for g in gt])
             by_map = {i: gt[j].id for i, j, _ in m.pairs}
-            rows = [fruit_row(f, gt_by_id, by_map.get(i, nearest_gt_id(f.center_base_m, gt)), choice.decision)
+            shares = {fs.id: round(float(fs.coloured_share), 3) for fs in self.robot.hw.world.plant.fruits}
+            rows = [fruit_row(f, gt_by_id, by_map.get(i, nearest_gt_id(f.center_base_m, gt)), choice.decision, shares)
                     for i, f in enumerate(fruits)]
             looks.append({"cycle": cycle, "n_views": len(look.captures), "target_gt": self.target_gt,
                           "extra": [i.to_json() for i in getattr(look, "inspections", [])], "fruits": rows})
@@ -134,7 +141,7 @@ def main() -> int:
             trial = run_trial(s, model, "pipeline", cfg, mode="map", pipeline=pipe, on_cycle=on_cycle)
         finally:
             trial_mod.TrialScorer.on_choice = orig
-        gtd = {g.id: g for g in trial.gt}
+        share0 = {fs.id: round(float(fs.coloured_share), 3) for fs in generate_plant(s, foliage=cfg.foliage).fruits}
         for rec, lk in zip(cycles, looks):
             lk["dropped"] = [{**d, "gt": nearest_gt_id(np.asarray(d["center_base_m"]), trial.gt)} for d in rec.dropped]
             lk["confirm"] = rec.confirm
@@ -144,7 +151,7 @@ def main() -> int:
                                   "wrong_pick_kinds": trial.wrong_pick_counts,
                                   "loss_by_fruit": {str(k): v for k, v in trial.loss_by_fruit.items()},
                                   "rr_ids": trial.ripe_reachable_ids,
-                                  "gt": {str(g.id): {"cls": g.cls, "r": round(g.radius, 4), "rr": g.ripe_reachable} for g in trial.gt},
+                                  "gt": {str(g.id): {"cls": g.cls, "r": round(g.radius, 4), "rr": g.ripe_reachable, "share": share0.get(g.id)} for g in trial.gt},
                                   "looks": looks}
         write_json(path, done)
         p = done["plants"][str(s)]

@@ -70,10 +70,32 @@ def pipeline_mask_annotations(folder: Path, out: Path) -> dict:
             if iou[k, j] >= 0.5:
                 rle = {"size": rle["size"], "counts": rle["counts"].decode()}
                 anns.append({"id": len(anns) + 1, "image_id": img["id"], "category_id": gts[j]["category_id"],
-                             "segmentation": rle, "area": float(mask_utils.area(rle)),
+                             "fruit_id": gts[j].get("fruit_id"), "segmentation": rle, "area": float(mask_utils.area(rle)),
                              "bbox": [float(x) for x in mask_utils.toBbox(rle)], "iscrowd": 0})
     out.write_text(json.dumps({"images": coco["images"], "annotations": anns, "categories": coco["categories"]}))
     return {"images": len(coco["images"]), "predicted": n_pred, "matched": len(anns), "labelled": len(coco["annotations"])}
+
+
+def fruit_shares(folder: Path) -> dict[int, float]:
+    """Each simulated fruit's coloured share (``ground_truth.json``), by fruit id."""
+    gt = json.loads((folder / "ground_truth.json").read_text())
+    return {int(f["id"]): float(f["coloured_share"]) for f in gt["fruits"]}
+
+
+def relabel_ripe(ann_path: Path, shares: dict[int, float], ripe_share: float, out: Path) -> dict:
+    """A copy of the COCO file ``ann_path`` in which a ripe fruit whose coloured share is under
+    ``ripe_share`` is labelled half-ripe (the model is taught "clearly ripe" rather than Laboro's
+    0.90 cut); annotations without a fruit id keep their class."""
+    coco = json.loads(ann_path.read_text())
+    ids = {c["name"]: c["id"] for c in coco["categories"]}
+    n = 0
+    for a in coco["annotations"]:
+        fid = a.get("fruit_id")
+        if a["category_id"] == ids["ripe"] and fid is not None and shares.get(int(fid), 1.0) < ripe_share:
+            a["category_id"] = ids["half_ripe"]
+            n += 1
+    out.write_text(json.dumps(coco))
+    return {"relabelled": n, "annotations": len(coco["annotations"])}
 
 
 def p2ag(*args: str) -> str:
@@ -89,6 +111,9 @@ def main() -> int:
     ap.add_argument("--val", type=Path, default=ROOT / "runs/simcam_val_9200")
     ap.add_argument("--out", type=Path, default=ROOT / "src/p2ag/models/ripeness_simcam_lr.npz")
     ap.add_argument("--C", default="10")
+    ap.add_argument("--features", default="colour_texture", help="the feature set (p2ag.classification.features)")
+    ap.add_argument("--ripe-share", type=float, default=None,
+                    help="train ripe only on simulated fruit of at least this coloured share (others: half-ripe)")
     ap.add_argument("--test", type=Path, default=None, help="held-out folder: confusion tables into docs/RESULTS.md")
     ap.add_argument("--no-train", action="store_true", help="evaluate the model at --out on --test only")
     ap.add_argument("--compare", nargs="*", type=Path, default=[], help="more model files to tabulate on --test")
@@ -104,11 +129,21 @@ def main() -> int:
         print(name, report[name], flush=True)
     d = ROOT.parent / "shared" / "data"
     t = args.train
-    data = ["--data-whole", f"{t}/annotations_pipeline_masks.json:{t}", "--data-whole", f"{t}/annotations.json:{t}"]
+    names = ("annotations_pipeline_masks.json", "annotations.json")
+    if args.ripe_share is not None:
+        shares = fruit_shares(t)
+        relabelled = []
+        for nm in names:
+            out_nm = nm.replace(".json", f"_ripe{args.ripe_share:g}.json")
+            print(nm, relabel_ripe(t / nm, shares, args.ripe_share, t / out_nm), flush=True)
+            relabelled.append(out_nm)
+        names = tuple(relabelled)
+    data = [x for nm in names for x in ("--data-whole", f"{t}/{nm}:{t}")]
     lab = d / "laboro-tomato"
     if lab.is_dir():
         data += ["--data", f"{lab}/train/annotations.json:{lab}/train/images"]
-    print(p2ag("train", "classifier", "--model", "lr", "--C", args.C, "--split", "train", *data, "--out", str(args.out)))
+    print(p2ag("train", "classifier", "--model", "lr", "--C", args.C, "--features", args.features, "--split", "train", *data,
+               "--out", str(args.out)))
     v = args.val
     for model in (str(args.out), "lr"):
         for ann in ("annotations_pipeline_masks.json", "annotations.json"):

@@ -54,7 +54,16 @@ mask (or, when there is no mask, its box):
      box crop's inscribed ellipse holds, at its rim, whatever the box caught besides the fruit (stems,
      leaves, a neighbouring fruit); a fruit's centre is its own colour, so the core statistics let the
      model weigh the centre over the rim (197 numbers).  A core of fewer than :data:`CORE_MIN_PIXELS`
-     pixels is the whole mask.
+     pixels is the whole mask;
+   - ``colour_shoulder_texture``: ``colour_texture`` plus the colour of the fruit's *shoulders*: the pixels
+     of the 64 x 64 crop's mask in the top :data:`SHOULDER_BAND` of the mask's rows (a tomato hangs stem up
+     and the robot's camera keeps the base's z up in the image, so the top of the mask is the part round
+     the calyx, the last to colour): the band's share of the mask, the shares of its pixels of
+     yellow-to-green hue (OpenCV H 22..89) and of orange hue (12..21), the 10/25/50/75/90 % quantiles of
+     its shifted hue (as in ``colour``), the mean and standard deviation of its L, a, b, and the band's
+     median a and shifted hue minus the whole mask's (16 numbers after the 125: 141).  A fruit 85 %
+     coloured seen from its coloured side is red in the middle and yellow-green at the top; a fully
+     ripe one is red there too.  An empty band gives zeros.
 
 3. **White balance (optional, per image).**  A model may name a white balance of
    :data:`p2ag.colour.WHITE_BALANCES`: before any crop is cut, the whole image is corrected for
@@ -105,8 +114,14 @@ CORE_SHARE = 0.4  # core: mask pixels at least this share of the largest distanc
 CORE_MIN_PIXELS = 6
 COLOUR_FOLIAGE_CORE_TEXTURE_DIM = COLOUR_FOLIAGE_TEXTURE_DIM + FOLIAGE_DIM
 
+SHOULDER_BAND = 0.3  # share of the mask's rows, from its top, that make the shoulder band
+SHOULDER_GREEN_HUE = (22, 90)  # OpenCV hue: yellow to green (not yet coloured)
+SHOULDER_ORANGE_HUE = (12, 22)  # OpenCV hue: orange (the colour just behind the front)
+SHOULDER_DIM = 3 + len(QUANTILES) + 6 + 2
+COLOUR_SHOULDER_TEXTURE_DIM = COLOUR_TEXTURE_DIM + SHOULDER_DIM
+
 FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
-                "colour_foliage_texture", "colour_foliage_core_texture")
+                "colour_foliage_texture", "colour_foliage_core_texture", "colour_shoulder_texture")
 FOLIAGE_SETS = ("colour_foliage_texture", "colour_foliage_core_texture")
 """The feature sets that read the photo's foliage (:func:`foliage_reference`)."""
 
@@ -125,6 +140,8 @@ def feature_dim(feature_set: str) -> int:
         return COLOUR_FOLIAGE_TEXTURE_DIM
     if feature_set == "colour_foliage_core_texture":
         return COLOUR_FOLIAGE_CORE_TEXTURE_DIM
+    if feature_set == "colour_shoulder_texture":
+        return COLOUR_SHOULDER_TEXTURE_DIM
     m = re.fullmatch(r"raw(\d+)", feature_set)
     if m and 4 <= int(m.group(1)) <= 64:
         return int(m.group(1)) ** 2 * 3
@@ -343,6 +360,42 @@ def core_mask(crop_mask: np.ndarray, share: float = CORE_SHARE) -> np.ndarray:
     return core if int(np.count_nonzero(core)) >= CORE_MIN_PIXELS else m
 
 
+def shoulder_band(crop_mask: np.ndarray, share: float = SHOULDER_BAND) -> np.ndarray:
+    """bool: the pixels of a crop's mask in the top ``share`` of the mask's rows (at least one row)."""
+    m = np.asarray(crop_mask, bool)
+    rows = np.flatnonzero(m.any(axis=1))
+    if not len(rows):
+        return m
+    r0, r1 = int(rows[0]), int(rows[-1])
+    n = max(1, int(math.ceil(share * (r1 - r0 + 1))))
+    band = np.zeros_like(m)
+    band[r0:r0 + n] = m[r0:r0 + n]
+    return band
+
+
+def shoulder_features(crop: np.ndarray, crop_mask: np.ndarray) -> np.ndarray:
+    """Colour statistics of the shoulder band of a crop's mask (float32, :data:`SHOULDER_DIM` numbers)."""
+    m = np.asarray(crop_mask, bool)
+    out = np.zeros(SHOULDER_DIM, np.float32)
+    band = shoulder_band(m)
+    nb = int(np.count_nonzero(band))
+    if not nb:
+        return out
+    crop = np.ascontiguousarray(crop, np.uint8)
+    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)
+    lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB).astype(np.float64) / 255.0
+    hue = hsv[..., 0].astype(np.float64)
+    hue_shift = ((hue + 30.0) % 180.0) / 180.0
+    hb, lb = hue[band], lab[band]
+    green = np.mean((hb >= SHOULDER_GREEN_HUE[0]) & (hb < SHOULDER_GREEN_HUE[1]))
+    orange = np.mean((hb >= SHOULDER_ORANGE_HUE[0]) & (hb < SHOULDER_ORANGE_HUE[1]))
+    q = _quantiles(hue_shift[band], QUANTILES)
+    d_a = float(np.median(lb[:, 1]) - np.median(lab[m][:, 1]))
+    d_h = float(np.median(hue_shift[band]) - np.median(hue_shift[m]))
+    out[:] = np.concatenate([[nb / np.count_nonzero(m), green, orange], q, lb.mean(0), lb.std(0), [d_a, d_h]])
+    return out
+
+
 def _lbp_uniform_table() -> np.ndarray:
     table = np.empty(256, np.int64)
     for v in range(256):
@@ -422,7 +475,7 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
     if feature_set in FOLIAGE_SETS and reference is None:
         raise ValueError(f"feature set {feature_set} needs the photo's foliage reference")
     if feature_set in ("colour_texture", "chroma_texture", "colour_chroma_texture", "colour_foliage_texture",
-                       "colour_foliage_core_texture"):
+                       "colour_foliage_core_texture", "colour_shoulder_texture"):
         crop, cmask = masked_crop(rgb, mask, box, TEXTURE_CROP)
         small = cv2.resize(crop, (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA)
         smask = cv2.resize(cmask.astype(np.float32), (COLOUR_CROP, COLOUR_CROP), interpolation=cv2.INTER_AREA) > 0.5
@@ -434,6 +487,8 @@ def fruit_features(rgb: np.ndarray, mask: np.ndarray | None, box: np.ndarray | N
         parts.append(texture_features(crop, cmask))
         if "core" in feature_set:
             parts.append(foliage_features(small, core_mask(smask), reference))
+        if "shoulder" in feature_set:
+            parts.append(shoulder_features(crop, cmask))
         return np.concatenate(parts)
     crop, _ = masked_crop(rgb, mask, box, _raw_size(feature_set))
     return raw_features(crop)
