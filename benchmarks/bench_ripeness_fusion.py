@@ -248,6 +248,8 @@ def main() -> int:
     ap.add_argument("--gate-only", action="store_true", help="only the pick gate's table (no map precision / recall table)")
     ap.add_argument("--section", default=None, help="write the tables into this section of docs/RESULTS.md")
     ap.add_argument("--note", action="append", default=[], help="with --section: a note under the tables (repeatable)")
+    ap.add_argument("--fused-cuts", type=float, nargs="+", default=[0.5, 0.6, 0.7, 0.8],
+                    help="the gate table's rows: fused ripe probability cuts")
     args = ap.parse_args()
     if args.seed < 4020 and args.seed + args.plants > 4000:
         raise SystemExit("bench_ripeness_fusion: plants 4000..4019 are held out")
@@ -274,7 +276,7 @@ def main() -> int:
             "rotten, or no fruit) that pass*, for the fused ripe probability cut (rows) and the least ripe view's cut "
             "(columns); a fruit must also be labelled ripe and pass the gate's other checks (support: two views, or one "
             "detection scoring >= 0.9 with depth over 80 % of its mask; a radius the gripper holds).", ""]
-    body += gate_table(recs, (0.5, 0.6, 0.7, 0.8), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))
+    body += gate_table(recs, tuple(args.fused_cuts), (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5))
     if not args.gate_only:
         if args.map_before:
             key, _, val = args.map_before.partition("=")

@@ -34,8 +34,9 @@ def crops_by_image(folder: Path, ann_name: str):
 
     coco = json.loads((folder / ann_name).read_text())
     names = {c["id"]: c["name"] for c in coco["categories"]}
-    gt = json.loads((folder / "ground_truth.json").read_text())
-    shares = {int(f["id"]): float(f["coloured_share"]) for f in gt["fruits"]}
+    gt_path = folder / "ground_truth.json"  # p2ag simulate: unique fruit ids; simcam_harvest_views: the share on each annotation
+    shares = ({int(f["id"]): float(f["coloured_share"]) for f in json.loads(gt_path.read_text())["fruits"]}
+              if gt_path.is_file() else {})
     by_image: dict[int, list] = {}
     for a in coco["annotations"]:
         by_image.setdefault(a["image_id"], []).append(a)
@@ -45,7 +46,7 @@ def crops_by_image(folder: Path, ann_name: str):
             continue
         masks = np.stack([mask_utils.decode(a["segmentation"]).astype(bool) for a in anns])
         yield (folder / img["file_name"], masks, [names[a["category_id"]] for a in anns],
-               [shares.get(int(a["fruit_id"])) if a.get("fruit_id") is not None else None for a in anns])
+               [a.get("coloured_share", shares.get(int(a["fruit_id"])) if a.get("fruit_id") is not None else None) for a in anns])
 
 
 def predictions(folder: Path, ann_name: str, models: list) -> tuple[list[str], list[float | None], list[np.ndarray]]:
@@ -99,7 +100,7 @@ def main() -> int:
     args = ap.parse_args()
     from p2ag.classification.model import RipenessClassifier
 
-    for p in [args.test / "annotations.json", args.test / "ground_truth.json", *args.models]:
+    for p in [args.test / "annotations.json", *args.models]:
         if not p.is_file():
             raise SystemExit(f"eval_simcam_share: {p}: no such file")
     ann = "annotations_pipeline_masks.json" if args.masks == "pipeline" else "annotations.json"

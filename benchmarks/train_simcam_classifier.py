@@ -70,16 +70,20 @@ def pipeline_mask_annotations(folder: Path, out: Path) -> dict:
             if iou[k, j] >= 0.5:
                 rle = {"size": rle["size"], "counts": rle["counts"].decode()}
                 anns.append({"id": len(anns) + 1, "image_id": img["id"], "category_id": gts[j]["category_id"],
-                             "fruit_id": gts[j].get("fruit_id"), "segmentation": rle, "area": float(mask_utils.area(rle)),
+                             "fruit_id": gts[j].get("fruit_id"), "segmentation": rle,
+                             **({"coloured_share": gts[j]["coloured_share"]} if "coloured_share" in gts[j] else {}), "area": float(mask_utils.area(rle)),
                              "bbox": [float(x) for x in mask_utils.toBbox(rle)], "iscrowd": 0})
     out.write_text(json.dumps({"images": coco["images"], "annotations": anns, "categories": coco["categories"]}))
     return {"images": len(coco["images"]), "predicted": n_pred, "matched": len(anns), "labelled": len(coco["annotations"])}
 
 
 def fruit_shares(folder: Path) -> dict[int, float]:
-    """Each simulated fruit's coloured share (``ground_truth.json``), by fruit id."""
-    gt = json.loads((folder / "ground_truth.json").read_text())
-    return {int(f["id"]): float(f["coloured_share"]) for f in gt["fruits"]}
+    """Each simulated fruit's coloured share by fruit id (``ground_truth.json`` of a ``p2ag simulate``
+    folder, whose ids are unique; a folder without one has the share on each annotation)."""
+    path = folder / "ground_truth.json"
+    if not path.is_file():
+        return {}
+    return {int(f["id"]): float(f["coloured_share"]) for f in json.loads(path.read_text())["fruits"]}
 
 
 def relabel_ripe(ann_path: Path, shares: dict[int, float], ripe_share: float, out: Path) -> dict:
@@ -91,7 +95,8 @@ def relabel_ripe(ann_path: Path, shares: dict[int, float], ripe_share: float, ou
     n = 0
     for a in coco["annotations"]:
         fid = a.get("fruit_id")
-        if a["category_id"] == ids["ripe"] and fid is not None and shares.get(int(fid), 1.0) < ripe_share:
+        share = a.get("coloured_share", shares.get(int(fid), 1.0) if fid is not None else 1.0)
+        if a["category_id"] == ids["ripe"] and share < ripe_share:
             a["category_id"] = ids["half_ripe"]
             n += 1
     out.write_text(json.dumps(coco))
@@ -107,7 +112,8 @@ def p2ag(*args: str) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", type=Path, default=ROOT / "runs/simcam_train_7200")
+    ap.add_argument("--train", type=Path, nargs="+", default=[ROOT / "runs/simcam_train_7200"],
+                    help="one or more training folders (their crops are pooled)")
     ap.add_argument("--val", type=Path, default=ROOT / "runs/simcam_val_9200")
     ap.add_argument("--out", type=Path, default=ROOT / "src/p2ag/models/ripeness_simcam_lr.npz")
     ap.add_argument("--C", default="10")
@@ -124,21 +130,22 @@ def main() -> int:
     if args.no_train:
         return test_tables(args.test, args.out, args.note, args.compare, args.section) if args.test else 0
     report = {}
-    for name, folder in (("train", args.train), ("val", args.val)):
+    for name, folder in [*(("train", t) for t in args.train), ("val", args.val)]:
         report[name] = pipeline_mask_annotations(folder, folder / "annotations_pipeline_masks.json")
-        print(name, report[name], flush=True)
+        print(name, folder.name, report[name], flush=True)
     d = ROOT.parent / "shared" / "data"
-    t = args.train
-    names = ("annotations_pipeline_masks.json", "annotations.json")
-    if args.ripe_share is not None:
-        shares = fruit_shares(t)
-        relabelled = []
-        for nm in names:
-            out_nm = nm.replace(".json", f"_ripe{args.ripe_share:g}.json")
-            print(nm, relabel_ripe(t / nm, shares, args.ripe_share, t / out_nm), flush=True)
-            relabelled.append(out_nm)
-        names = tuple(relabelled)
-    data = [x for nm in names for x in ("--data-whole", f"{t}/{nm}:{t}")]
+    data = []
+    for t in args.train:
+        names = ("annotations_pipeline_masks.json", "annotations.json")
+        if args.ripe_share is not None:
+            shares = fruit_shares(t)
+            relabelled = []
+            for nm in names:
+                out_nm = nm.replace(".json", f"_ripe{args.ripe_share:g}.json")
+                print(t.name, nm, relabel_ripe(t / nm, shares, args.ripe_share, t / out_nm), flush=True)
+                relabelled.append(out_nm)
+            names = tuple(relabelled)
+        data += [x for nm in names for x in ("--data-whole", f"{t}/{nm}:{t}")]
     lab = d / "laboro-tomato"
     if lab.is_dir():
         data += ["--data", f"{lab}/train/annotations.json:{lab}/train/images"]
