@@ -53,7 +53,12 @@ def tabulate(rows: list[str], seeds: list[int]) -> str:
     """One markdown row per LABEL=FILE over the plants ``seeds`` that every file holds."""
     import collections
 
-    files = [(spec.partition("=")[0], json.loads(Path(spec.partition("=")[2]).read_text())["plants"]) for spec in rows]
+    files = []
+    for spec in rows:
+        label, _, name = spec.rpartition("=")  # the file is after the last "=" (a label may hold one)
+        if not Path(name).is_file():
+            raise SystemExit(f"diag_dense_harvest: {name}: no such diagnosis file")
+        files.append((label, json.loads(Path(name).read_text())["plants"]))
     keep = [str(s) for s in seeds if all(str(s) in p for _, p in files)]
     out = ["| version | plants | harvest (picked / ripe reachable) | attempts | wrong picks | targeted looks (posed, helped) | "
            "confirming looks taken again from a clear pose | losses (non-zero) |", "|---|---|---|---|---|---|---|---|"]
