@@ -13,8 +13,8 @@ shipped classifier on held-out simulated views (other plants), cut by the same s
 
 ``--train`` takes several folders (their crops are pooled). ``--ripe-share S`` teaches ripe only on
 simulated fruit of a coloured share of at least S (a ripe fruit under S, by Laboro's 0.90 cut, is
-taught as half-ripe; Laboro's own crops keep their labels): the shipped model uses 0.95 (its model
-card has the recipe). ``--features`` names another feature set (default ``colour_texture``).
+taught as half-ripe; Laboro's own crops keep their labels): the candidate of 2026-12-24 (not shipped)
+used 0.95 (the model card has its recipe). ``--features`` names another feature set (default ``colour_texture``).
 
 ``--test`` names a third folder of other plants, used for nothing else: the per-class confusion of
 both models on it (the segmenter's masks and the labelled masks), the ripe / half-ripe errors on

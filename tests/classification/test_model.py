@@ -173,12 +173,11 @@ def test_every_shipped_model_loads():
 
 def test_the_simulated_camera_model_predicts_as_it_always_did() -> None:
     """ripeness_simcam_lr.npz (colour_texture, v1 file, no white balance) gives the probabilities it
-    gave when it was trained (2026-12-24: the stage-6 segmenter's masks, views of crowded plants from
-    below and above, ripe only at a coloured share >= 0.95; the files before were pinned with the code of
-    c1edf3b and of 978c082): a guard on the feature code, not on the model's judgement of these flat,
-    unshaded discs, which lie outside what it was trained on (it calls the flat green one ripe; on
-    rendered fruit: docs/RESULTS.md "Harvest: half-ripe fruit picked as ripe on crowded plants, and the
-    simulated camera's classifier retrained (issues 19 and 22)")."""
+    gave when it was trained (2026-12-16, on the ripening fruit of p2ag.sim.ripening; the file before
+    was pinned with the code of c1edf3b): a guard on the feature code, not on the model's judgement of
+    these flat, unshaded discs, which lie outside what it was trained on (it calls the flat red disc
+    half-ripe and the flat green one ripe; on rendered fruit: docs/RESULTS.md "Classifier for the
+    simulated camera")."""
     import cv2
 
     from p2ag.models import MODELS_DIR
@@ -195,6 +194,6 @@ def test_the_simulated_camera_model_predicts_as_it_always_did() -> None:
     clf = RipenessClassifier.load(MODELS_DIR / "ripeness_simcam_lr.npz")
     assert clf.name == "lr-colour_texture"
     p = clf.predict_proba(img, Instances(masks=masks, boxes=boxes, scores=np.ones(4, np.float32)))
-    expected = [[0.998521, 0.001479, 0.0, 0.0], [0.791642, 0.208358, 0.0, 0.0], [0.999998, 2e-06, 0.0, 0.0],
-                [0.0, 4e-06, 6e-06, 0.999989]]
+    expected = [[0.26477, 0.735172, 5.7e-05, 0.0], [5.2e-05, 0.999947, 1e-06, 0.0], [1.0, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.999999, 1e-06]]
     assert np.allclose(p, expected, atol=2e-6)
