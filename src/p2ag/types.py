@@ -252,6 +252,12 @@ class FruitObservation:
     width_m: float | None = None  # distance between the back-projected ends of the centroid row
     width_ends_camera_m: np.ndarray | None = None  # (2, 3) left and right ends
     width_ends_base_m: np.ndarray | None = None  # (2, 3)
+    #: share of the mask's outline that is the fruit's own edge, not hidden by something in front or the
+    #: image border (p2ag.geometry.silhouette.free_edge_share); None without depth
+    edge_free_share: float | None = None
+    #: radius (m) of the sphere whose silhouette is the smallest circle enclosing the mask (a partial mask
+    #: keeps it where it shrinks the width); None without depth
+    enclosing_radius_m: float | None = None
     points_camera_m: np.ndarray | None = None  # (M, 3) sample of the masked surface points, camera frame
     points_base_m: np.ndarray | None = None  # (M, 3) the same points in the base frame (None without a pose)
     label: str | None = None
@@ -276,6 +282,8 @@ class FruitObservation:
             "xyz_camera_m": vec(self.xyz_camera_m, 5),
             "xyz_base_m": vec(self.xyz_base_m, 5),
             "width_m": None if self.width_m is None else round(float(self.width_m), 5),
+            "edge_free_share": None if self.edge_free_share is None else round(float(self.edge_free_share), 3),
+            "enclosing_radius_m": None if self.enclosing_radius_m is None else round(float(self.enclosing_radius_m), 5),
         }
         if self.label is not None:
             out["label"] = self.label
@@ -318,6 +326,16 @@ class Fruit:
     dist_to_points_m: float | None = None  # from the centre to the nearest observed 3D point
     position: str | None = None  # how the centre was bounded (semantic_map: a note, None when not needed)
     best_view: str | None = None  # the view of the largest visibility (then area)
+    #: the fruit's size from its masks' outlines, at least radius_m: half the width of the views that show its
+    #: whole outline (median), else the largest p2ag.mapping.semantic_map.outline_radius of its partial views
+    #: (every mask lies within the fruit's silhouette). A partly hidden fruit's sphere fit takes the small
+    #: radius of the chord it sees; this one does not shrink with what hides it
+    outline_radius_m: float | None = None
+
+    @property
+    def size_radius_m(self) -> float:
+        """The larger of the fitted radius and the outline radius: what the gripper must hold."""
+        return max(float(self.radius_m), float(self.outline_radius_m or 0.0))
 
     @property
     def views(self) -> list[str]:

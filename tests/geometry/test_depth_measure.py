@@ -87,7 +87,10 @@ def test_measure_fills_every_field_and_the_base_frame():
     assert obs.width_m == pytest.approx(17 / 500)
     assert obs.points_base_m.shape[1] == 3 and len(obs.points_base_m) <= 400
     js = obs.to_json()
-    assert set(js) == {"id", "bbox_xyxy", "score", "area_px", "centroid_px", "depth_m", "depth_source", "xyz_camera_m", "xyz_base_m", "width_m"}
+    assert set(js) == {"id", "bbox_xyxy", "score", "area_px", "centroid_px", "depth_m", "depth_source", "xyz_camera_m", "xyz_base_m", "width_m",
+                       "edge_free_share", "enclosing_radius_m"}
+    # a disc on a flat wall at its own depth: nothing in front, so its whole outline is its own
+    assert js["edge_free_share"] == 1.0 and obs.enclosing_radius_m == pytest.approx(8.5 / 500, rel=0.05)
 
 
 def test_measure_without_depth_or_pose():

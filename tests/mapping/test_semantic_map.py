@@ -145,3 +145,40 @@ def test_a_partial_detection_placed_within_the_radius_sum_is_merged_but_touching
         assert len(fruits) == n_expected, gap
         if n_expected == 1:
             assert np.linalg.norm(fruits[0].center_base_m - c) < 0.02
+
+
+def test_the_outline_radius_of_a_partial_mask_is_its_enclosing_circle_and_of_a_whole_one_half_its_width():
+    from p2ag.mapping.semantic_map import MapConfig, outline_radius
+
+    o = FruitObservation(id=0, view="v", bbox_xyxy=np.zeros(4), score=0.9, area_px=500.0, centroid_px=np.zeros(2),
+                         width_m=0.012, edge_free_share=0.4, enclosing_radius_m=0.02)
+    assert abs(outline_radius(o) - 0.93 * 0.02) < 1e-12  # a part: the enclosing circle (less the masks' overreach)
+    o.edge_free_share = 0.9
+    assert outline_radius(o) == 0.006  # the whole outline shows: half the width, as the paper
+    o.edge_free_share, o.width_m = 0.4, 0.05
+    assert outline_radius(o) == 0.025  # never less than half the width
+    o.edge_free_share, o.enclosing_radius_m = None, None
+    assert outline_radius(o, MapConfig()) == 0.025
+
+
+def test_a_fruit_seen_once_in_part_keeps_its_outline_size_and_is_not_dropped_as_a_sliver():
+    """One view of a 3 cm fruit whose mask is a sliver of its chord (half width 6 mm: the fit runs onto the
+    smallest radius) but whose outline is mostly hidden and encloses a 3 cm circle: the map keeps it, with
+    that size; the same view without the outline evidence is dropped as before."""
+    rng = np.random.default_rng(3)
+    c = np.array([0.55, 0.02, 0.82])
+    T = views_around(c)["centre"]
+    for free, kept in ((0.3, True), (None, False)):
+        o = observe(0, "centre", T, c, 0.03, rng)
+        o.width_m = 0.012
+        o.points_base_m = o.points_base_m[:40]
+        o.score = 0.95
+        o.edge_free_share, o.enclosing_radius_m = free, (0.031 if free is not None else None)
+        m = SemanticMap()
+        m.add("centre", [o], T_base_cam=T, camera=CAM)
+        fruits = m.fruits()
+        if kept:
+            assert len(fruits) == 1 and abs(fruits[0].outline_radius_m - 0.93 * 0.031) < 1e-9
+            assert fruits[0].radius_m <= 0.0085 < 0.028 <= fruits[0].size_radius_m  # the fit took the sliver
+        else:
+            assert fruits == [] and len(m.dropped) == 1 and m.dropped[0].radius_m <= 0.0085

@@ -120,7 +120,8 @@ class PickGate:
             if not ok:
                 return "too_little_support"
         lo, hi = self.radius_range_m
-        if not (lo <= fruit.radius_m <= hi):
+        # too small by its outline too (a partly hidden fruit's fit takes the chord it sees), or too big by its fit
+        if fruit.size_radius_m < lo or fruit.radius_m > hi:
             return "not_graspable"
         return None
 

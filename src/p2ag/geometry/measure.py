@@ -2,7 +2,10 @@
 
 For each mask: area and centroid from moments, bounding box, depth at the centroid (with the
 mask-median fallback), the 3D point by equation (1), the fruit width w_f from the two ends of
-the mask on the centroid row, and all of it in the robot-base frame when ``T_base_cam`` is known.
+the mask on the centroid row, and all of it in the robot-base frame when ``T_base_cam`` is known. With
+depth, also how much of the mask's outline is the fruit's own edge (not a leaf's, a neighbour's or the
+image border's) and the radius of the smallest circle enclosing the mask (:mod:`p2ag.geometry.silhouette`),
+which a partly hidden fruit does not shrink as it shrinks the width.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import numpy as np
 from p2ag.geometry.camera import backproject
 from p2ag.geometry.depth import erode_mask, sample_depth, valid_depth
 from p2ag.geometry.moments import mask_bbox, mask_moments
+from p2ag.geometry.silhouette import enclosing_circle, free_edge_share, radius_on_cone
 from p2ag.geometry.transforms import apply_transform
 from p2ag.types import CameraIntrinsics, FruitObservation, Instances
 
@@ -139,6 +143,10 @@ def measure(
                 if width is not None:
                     obs.width_m, obs.width_ends_camera_m = width
                 obs.points_camera_m = surface_points(depth, eroded, crop_cam)
+                obs.edge_free_share = free_edge_share(mask, depth)
+                circle = enclosing_circle(mask)
+                if circle is not None:
+                    obs.enclosing_radius_m = radius_on_cone(obs.points_camera_m, circle[0], circle[1], crop_cam)
                 if T_base_cam is not None:
                     obs.xyz_base_m = apply_transform(T_base_cam, obs.xyz_camera_m)
                     if obs.width_ends_camera_m is not None:

@@ -75,6 +75,8 @@ def silhouette_radius(fruit: Fruit, smap: SemanticMap) -> float | None:
         f = 0.5 * (view.camera.fx + view.camera.fy)
         r = float(np.sqrt(max(float(o.area_px), 0.0) / np.pi) * z / f)
         best = r if best is None else max(best, r)
+    if best is not None and fruit.outline_radius_m is not None:  # the outlines' size, when larger
+        best = max(best, float(fruit.outline_radius_m))
     return best
 
 

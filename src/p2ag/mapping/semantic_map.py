@@ -96,6 +96,13 @@ class MapConfig:
     #: (benchmarks/bench_ripeness_fusion.py --map-before merge_factor=0.7; docs/RESULTS.md). On the held-out
     #: plants 4000..4019 it gained nothing (ideal: one real fruit fewer matched)
     merge_factor: float = 0.9
+    #: a mask with less of its outline free than this is a part of its fruit: its outline radius is then at least
+    #: ``enclosing_radius_share`` of its enclosing circle's (:func:`outline_radius`). Chosen on the segmenter's masks
+    #: of tuning plants (dense 2221, 2224, 2235, 2244; normal 203, 205, 209; docs/RESULTS.md): against the
+    #: renderer's silhouettes, half the width measured fruit seen 50-80 % in their views 29 % small (median), this
+    #: rule 8 %, and fruit seen over 80 % 0 % and +3 %
+    complete_edge_share: float = 0.8
+    enclosing_radius_share: float = 0.93
 
     def depth_sigma_m(self, depth_m: float | None) -> float:
         z = 0.5 if depth_m is None or not math.isfinite(depth_m) else float(depth_m)
@@ -114,6 +121,23 @@ def _points(obs: FruitObservation) -> np.ndarray:
         return np.zeros((0, 3))
     P = np.asarray(P, float).reshape(-1, 3)
     return P[np.all(np.isfinite(P), axis=1)]
+
+
+def outline_radius(obs: FruitObservation, config: "MapConfig | None" = None) -> float | None:
+    """One view's estimate of its fruit's size from the mask's outline (None without a width).
+
+    Half the width on the centroid row, the paper's measure, when the mask shows the fruit's outline (at
+    least ``MapConfig.complete_edge_share`` of it is the fruit's own edge). A partly hidden fruit's width
+    is a chord: then at least ``MapConfig.enclosing_radius_share`` of the radius of the smallest circle
+    enclosing its mask (a part keeps that circle where it shrinks the width; the share takes out the
+    segmenter's masks' overreach on whole fruit)."""
+    cfg = config or MapConfig()
+    half = 0.5 * float(obs.width_m) if obs.width_m is not None and np.isfinite(obs.width_m) else None
+    enc = obs.enclosing_radius_m
+    partial = obs.edge_free_share is not None and obs.edge_free_share < cfg.complete_edge_share
+    if partial and enc is not None and math.isfinite(enc) and enc > 0:
+        return max(half or 0.0, cfg.enclosing_radius_share * float(enc))
+    return half
 
 
 def _unit(v: np.ndarray) -> np.ndarray | None:
@@ -275,7 +299,7 @@ class SemanticMap:
                     continue
                 f = self._fuse(len(fruits), track)
                 if f.n_views == 1 and (
-                        (self.config.drop_single_view_slivers and f.radius_m <= RADIUS_BOUNDS_M[0] + 5e-4)
+                        (self.config.drop_single_view_slivers and f.outline_radius_m <= RADIUS_BOUNDS_M[0] + 5e-4)
                         or min(v["valid_depth_frac"] for v in f.per_view.values()) < self.config.min_single_view_depth_frac
                         or max(v["score"] for v in f.per_view.values()) < self.config.min_single_view_score):
                     self.dropped.append(f)
@@ -363,12 +387,25 @@ class SemanticMap:
                 "fit": p.fit,
             }
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
+        outline = max(float(radius), self._outline(track))
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
                      visibility=float(max(vis_values)) if vis_values else None,
                      width_m=float(np.median(widths)) if widths else None, fit_rms_m=rms, n_fitted=len(fitted),
-                     dist_to_points_m=dist_obs, position=bound_note,
+                     dist_to_points_m=dist_obs, position=bound_note, outline_radius_m=outline,
                      best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])))
+
+    def _outline(self, track: list[_Placed]) -> float:
+        """The fruit's size from its views' outlines: the median of half the widths of the views that show
+        its whole outline when there are such views (they measure it), else the largest
+        :func:`outline_radius` of its partial views (each of them a floor); 0 without widths."""
+        cfg = self.config
+        whole = [0.5 * float(p.obs.width_m) for p in track if p.obs.width_m is not None and np.isfinite(p.obs.width_m)
+                 and p.obs.edge_free_share is not None and p.obs.edge_free_share >= cfg.complete_edge_share]
+        if whole:
+            return float(np.median(whole))
+        parts = [r for r in (outline_radius(p.obs, cfg) for p in track) if r is not None]
+        return float(max(parts)) if parts else 0.0
 
     def _bounded(self, center: np.ndarray, radius: float, track: list[_Placed], clouds: list[np.ndarray]) -> bool | None:
         """True when ``center`` lies within :meth:`MapConfig.bound_m` of every observation's points, else None."""
@@ -414,6 +451,7 @@ class SemanticMap:
                 "id": f.id,
                 "center_base_m": vec(f.center_base_m),
                 "radius_m": round(f.radius_m, 5),
+                "outline_radius_m": None if f.outline_radius_m is None else round(f.outline_radius_m, 5),
                 "label": f.label,
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},
                 "pick_probability": None if f.pick_probability is None else round(float(f.pick_probability), 4),
