@@ -7,7 +7,10 @@ look made of it.
 
     .venv/bin/python benchmarks/diag_dense_harvest.py --seeds ... --rows LABEL=out/bench/diag_dense_TAG.json ...
 
-prints a markdown table of such files (the plants every file holds). Writes out/bench/diag_dense_{tag}.json: per plant, the losses (``harvest.losses``), the wrong picks,
+prints a markdown table of such files (the plants every file holds); with ``--radius-errors`` the map's radius errors
+by how well the fruit was seen, with ``--lost`` every ripe reachable fruit lost as not_mapped / too_little_support /
+not_graspable with each view's measurements (per-view facts are recorded since 2026-12-24; ``--depth stereo`` runs
+the loop with stereo depth). Writes out/bench/diag_dense_{tag}.json: per plant, the losses (``harvest.losses``), the wrong picks,
 and for each cycle each map fruit near a true fruit: the true class, ripe reachable or not, the true
 and mapped radius, the map label and fused p_ripe, the gate's verdict, the pick model's features and
 probability, and each view's area,
@@ -31,6 +34,11 @@ OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
 
 def held_out(seed: int) -> bool:
     return any(lo <= seed < hi for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
+
+
+def size_radius(f) -> float:
+    """The larger of a map fruit's fitted radius and its outline radius (the fit's alone before 2026-12-24)."""
+    return max(float(f.radius_m), float(getattr(f, "outline_radius_m", None) or 0.0))
 
 
 def view_truth(robot, look) -> dict:
@@ -78,7 +86,7 @@ def fruit_row(f, gt_by_id, gid, dec, placed=None, truth=None) -> dict:
     g = gt_by_id.get(gid) if gid is not None else None
     return {"map_id": f.id, "gt": gid, "cls": None if g is None else g.cls, "ripe_reachable": bool(g and g.ripe_reachable),
             "r_gt": None if g is None else round(g.radius, 4), "r_map": round(f.radius_m, 4),
-            "r_size": round(float(getattr(f, "size_radius_m", f.radius_m)), 4),
+            "r_size": round(size_radius(f), 4),
             "off_cm": None if g is None else round(100 * float(np.linalg.norm(f.center_base_m - g.center)), 2),
             "label": f.label, "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3), "n_views": f.n_views,
             "gate": None if dec is None else dec.gated.get(f.id), "blocked": None if dec is None else f.id in dec.blocked,
@@ -103,8 +111,9 @@ def unmapped_rows(look, smap, truth, gt, matched_gt, detected) -> list[dict]:
         cfg = smap.config
         pv = list(f.per_view.values())
         why = []
-        if f.radius_m <= 0.008 + 5e-4:
-            why.append(f"sliver radius {100 * f.radius_m:.2f} cm")
+        size = float(getattr(f, "outline_radius_m", None) or f.radius_m)  # the sliver rule's radius (the fit's before 2026-12-24)
+        if cfg.drop_single_view_slivers and size <= 0.008 + 5e-4:
+            why.append(f"sliver radius {100 * size:.2f} cm")
         if min(v["valid_depth_frac"] for v in pv) < cfg.min_single_view_depth_frac:
             why.append(f"depth on {min(v['valid_depth_frac'] for v in pv):.2f} of the mask")
         if max(v["score"] for v in pv) < cfg.min_single_view_score:
@@ -133,8 +142,45 @@ def mm(errors: list[float]) -> str:
     return f"{1000 * float(np.median(errors)):.1f}" if errors else "-"
 
 
+LOST_REASONS = ("not_mapped", "too_little_support", "not_graspable")
+
+
+def lost_fruit(rows: list[str], seeds: list[int]) -> str:
+    """Markdown: every ripe reachable fruit lost as ``not_mapped``, ``too_little_support`` or ``not_graspable``
+    (the last look): its true and map radii, and per view the mask's area, the renderer's visible share
+    (oracle), the width, the enclosing radius and free edge share (when recorded), the view's own radius and
+    how it was made; for a fruit not mapped, each detection on it and why the map kept nothing."""
+    out = ["| version | plant | fruit | loss | true r cm | map r cm (size r) | views: area px, true visible share, width cm, "
+           "enclosing r cm / free edge share, the view's r cm (how) |", "|---|---|---|---|---|---|---|"]
+    for spec in rows:
+        label, _, fn = spec.partition("=")
+        plants = json.loads(Path(fn).read_text())["plants"]
+        for s in seeds:
+            p = plants.get(str(s))
+            if p is None:
+                continue
+            for fid, loss in sorted(p["loss_by_fruit"].items(), key=lambda kv: int(kv[0])):
+                if loss not in LOST_REASONS:
+                    continue
+                lk = p["looks"][-1]
+                cells, r_map = [], "-"
+                for f in lk["fruits"]:
+                    if str(f["gt"]) != fid:
+                        continue
+                    r_map = f"{100 * f['r_map']:.2f}" + (f" ({100 * f['r_size']:.2f})" if "r_size" in f else "")
+                    for v, pv in f["views"].items():
+                        enc = "" if pv.get("r_enc_cm") is None else f", {pv['r_enc_cm']:.2f} / {pv['free']:.2f}"
+                        cells.append(f"{v}: {pv['area']}, {pv.get('true_vis')}, {pv.get('w_cm')}{enc}, {pv.get('r_view_cm')} ({pv.get('fit')})")
+                for u in lk.get("unmapped", []):
+                    if str(u["gt"]) == fid:
+                        cells += [f"{o['view']}: {o['area']}, {o['true_vis']}, {o['w_cm']}, score {o['score']}: {o['why']}"
+                                  for o in u["observations"]]
+                out.append(f"| {label} | {s} | {fid} | {loss} | {100 * p['gt'][fid]['r']:.2f} | {r_map} | " + "; ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def radius_errors(rows: list[str], seeds: list[int]) -> str:
-    """Markdown: the map's radius error (fitted ``radius_m`` and ``size_radius_m``) over every map fruit of every
+    """Markdown: the map's radius error (fitted ``radius_m`` and the size: the larger of it and ``outline_radius_m``) over every map fruit of every
     look matched to a true fruit, split by how well the best view saw it (the renderer's visible share; oracle)."""
     out = ["| version | best view's visible share | map fruit (all looks) | fitted radius error, median mm (median abs) | "
            "size radius error, median mm (median abs) |", "|---|---|---|---|---|"]
@@ -203,6 +249,7 @@ def main() -> int:
     ap.add_argument("--seeds", nargs="+", type=int, required=True)
     ap.add_argument("--rows", nargs="*", default=None, help="LABEL=FILE: tabulate these diagnosis files instead of running")
     ap.add_argument("--radius-errors", action="store_true", help="with --rows: the map's radius errors by visibility")
+    ap.add_argument("--lost", action="store_true", help="with --rows: the fruit lost as not_mapped / too_little_support / not_graspable")
     ap.add_argument("--foliage", default="dense")
     ap.add_argument("--viewpoints", default="nbv")
     ap.add_argument("--max-views", type=int, default=8)
@@ -211,7 +258,8 @@ def main() -> int:
     ap.add_argument("--pick-model", default=None, help="a pick model JSON file to use instead of the shipped default")
     args = ap.parse_args()
     if args.rows is not None:
-        print(radius_errors(args.rows, args.seeds) if args.radius_errors else tabulate(args.rows, args.seeds))
+        print(lost_fruit(args.rows, args.seeds) if args.lost else
+              radius_errors(args.rows, args.seeds) if args.radius_errors else tabulate(args.rows, args.seeds))
         return 0
     if any(held_out(s) for s in args.seeds):
         raise SystemExit("diag_dense_harvest: held-out plants (4000..4019, 6000.., 9600..) are not for diagnosis")
@@ -254,7 +302,7 @@ def main() -> int:
             rows = [fruit_row(f, gt_by_id, by_map.get(i, nearest_gt_id(f.center_base_m, gt)), choice.decision, placed, truth)
                     for i, f in enumerate(fruits)]
             err = [abs(fruits[i].radius_m - gt[j].radius) for i, j, _ in m.pairs]
-            err_size = [abs(float(getattr(fruits[i], "size_radius_m", fruits[i].radius_m)) - gt[j].radius) for i, j, _ in m.pairs]
+            err_size = [abs(size_radius(fruits[i]) - gt[j].radius) for i, j, _ in m.pairs]
             looks.append({"cycle": cycle, "n_views": len(look.captures), "target_gt": self.target_gt,
                           "extra": [i.to_json() for i in getattr(look, "inspections", [])], "fruits": rows,
                           "radius_abs_err_m": [round(float(e), 5) for e in err],

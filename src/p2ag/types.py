@@ -333,11 +333,6 @@ class Fruit:
     outline_radius_m: float | None = None
 
     @property
-    def size_radius_m(self) -> float:
-        """The larger of the fitted radius and the outline radius: what the gripper must hold."""
-        return max(float(self.radius_m), float(self.outline_radius_m or 0.0))
-
-    @property
     def views(self) -> list[str]:
         return sorted({o.view for o in self.observations})
 

@@ -157,16 +157,12 @@ def test_the_shipped_gate_is_the_one_chosen_on_the_tuning_plants():
     assert gate.reason(fruit(1, at, views=("left",), score=0.95)) is None
 
 
-def test_the_gate_judges_a_small_fruit_by_its_outline_not_by_the_chord_its_fit_took():
-    """A fruit whose sphere fit took a partly hidden mask's chord (1.0 cm) but whose outlines show 1.4 cm is
-    graspable; one whose outlines show no more than its fit is not; a fit too big stays too big."""
+def test_the_gate_judges_graspability_by_the_fit_not_by_the_outline():
+    """The outline radius does not pass a fruit the fit measures too small: on tuning plants it measured ripe
+    fruit under the gripper's smallest radius above it (docs/RESULTS.md)."""
     gate = PickGate()
     f = fruit(1, [0.5, 0.1, 0.6], r=0.010)
+    f.outline_radius_m = 0.016
     assert gate.reason(f) == "not_graspable"
-    f.outline_radius_m = 0.014
-    assert f.size_radius_m == 0.014 and gate.reason(f) is None
-    f.outline_radius_m = 0.011
-    assert gate.reason(f) == "not_graspable"
-    big = fruit(1, [0.5, 0.1, 0.6], r=0.06)
-    big.outline_radius_m = 0.03
-    assert big.size_radius_m == 0.06 and gate.reason(big) == "not_graspable"
+    f.radius_m = 0.013
+    assert gate.reason(f) is None

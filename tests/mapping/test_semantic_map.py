@@ -179,6 +179,6 @@ def test_a_fruit_seen_once_in_part_keeps_its_outline_size_and_is_not_dropped_as_
         fruits = m.fruits()
         if kept:
             assert len(fruits) == 1 and abs(fruits[0].outline_radius_m - 0.93 * 0.031) < 1e-9
-            assert fruits[0].radius_m <= 0.0085 < 0.028 <= fruits[0].size_radius_m  # the fit took the sliver
+            assert fruits[0].radius_m <= 0.0085 < 0.028 <= fruits[0].outline_radius_m  # the fit took the sliver
         else:
             assert fruits == [] and len(m.dropped) == 1 and m.dropped[0].radius_m <= 0.0085

@@ -120,8 +120,10 @@ class PickGate:
             if not ok:
                 return "too_little_support"
         lo, hi = self.radius_range_m
-        # too small by its outline too (a partly hidden fruit's fit takes the chord it sees), or too big by its fit
-        if fruit.size_radius_m < lo or fruit.radius_m > hi:
+        # the fit's radius, not the outline's (Fruit.outline_radius_m): on tuning plants the outline passed ripe
+        # fruit under the gripper's smallest radius (1.07-1.23 cm measured 1.26-1.57 cm; docs/RESULTS.md, section
+        # "Harvest: partly hidden fruit measured by their outline (issues 19 and 22)")
+        if not (lo <= fruit.radius_m <= hi):
             return "not_graspable"
         return None
 

@@ -98,9 +98,9 @@ class MapConfig:
     merge_factor: float = 0.9
     #: a mask with less of its outline free than this is a part of its fruit: its outline radius is then at least
     #: ``enclosing_radius_share`` of its enclosing circle's (:func:`outline_radius`). Chosen on the segmenter's masks
-    #: of tuning plants (dense 2221, 2224, 2235, 2244; normal 203, 205, 209; docs/RESULTS.md): against the
-    #: renderer's silhouettes, half the width measured fruit seen 50-80 % in their views 29 % small (median), this
-    #: rule 8 %, and fruit seen over 80 % 0 % and +3 %
+    #: of tuning plants against the renderer's silhouettes (benchmarks/diag_outline_radius.py, docs/RESULTS.md): on
+    #: dense plants 2221, 2224, 2235, 2244 half the width measured fruit seen 50-80 % 29 % small (median), this rule
+    #: 7 %; fruit seen over 80 %: +1 % and +3 % (the enclosing circle alone +8 %: the masks overreach whole fruit)
     complete_edge_share: float = 0.8
     enclosing_radius_share: float = 0.93
 
