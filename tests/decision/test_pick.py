@@ -155,3 +155,14 @@ def test_the_shipped_gate_is_the_one_chosen_on_the_tuning_plants():
     assert gate.reason(fruit(1, at, p_ripe=0.58)) == "below_ripeness_gate"
     assert gate.reason(fruit(1, at, views=("left",), score=0.8)) == "too_little_support"
     assert gate.reason(fruit(1, at, views=("left",), score=0.95)) is None
+
+
+def test_the_gate_judges_graspability_by_the_fit_not_by_the_outline():
+    """The outline radius does not pass a fruit the fit measures too small: on tuning plants it measured ripe
+    fruit under the gripper's smallest radius above it (docs/RESULTS.md)."""
+    gate = PickGate()
+    f = fruit(1, [0.5, 0.1, 0.6], r=0.010)
+    f.outline_radius_m = 0.016
+    assert gate.reason(f) == "not_graspable"
+    f.radius_m = 0.013
+    assert gate.reason(f) is None

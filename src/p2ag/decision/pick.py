@@ -120,6 +120,9 @@ class PickGate:
             if not ok:
                 return "too_little_support"
         lo, hi = self.radius_range_m
+        # the fit's radius, not the outline's (Fruit.outline_radius_m): on tuning plants the outline passed ripe
+        # fruit under the gripper's smallest radius (1.07-1.23 cm measured 1.26-1.57 cm; docs/RESULTS.md, section
+        # "Harvest: partly hidden fruit measured by their outline (issues 19 and 22)")
         if not (lo <= fruit.radius_m <= hi):
             return "not_graspable"
         return None
