@@ -70,22 +70,14 @@ def main() -> int:
                     help="the heading of the docs/RESULTS.md section to write (a new heading appends a section at the end; "
                     f"default {SECTION!r}); with --only, the section is written only when this is given")
     ap.add_argument("--min-refine-radius-share", type=float, default=None,
-                    help="a control: the confirming look's ConfirmingLook.min_refine_radius_share for the cells run (0: the "
+                    help="a control: the confirming look's min_refine_radius_share (HarvestConfig.confirm_min_refine_radius_share) for the cells run (0: the "
                     "grasp always moves to the close-up's centre, as before 2026-12-22); use with its own --tag")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.commands.evaluate import run_eval_harvest
 
-    if args.min_refine_radius_share is not None:
-        import p2ag.harvest.confirm as confirm
-
-        init = confirm.ConfirmingLook.__init__
-
-        def patched(self, *a, **k):
-            k["min_refine_radius_share"] = args.min_refine_radius_share
-            init(self, *a, **k)
-
-        confirm.ConfirmingLook.__init__ = patched
+    overrides = ({"confirm_min_refine_radius_share": args.min_refine_radius_share}
+                 if args.min_refine_radius_share is not None else None)
 
     rows = []
     for cell in args.cells:
@@ -99,7 +91,7 @@ def main() -> int:
                 print(f"eval harvest: {foliage}, {source}, targeted looks {'on' if on else 'off'}, "
                       f"seeds {args.seed}..{args.seed + args.plants - 1}, load {os.getloadavg()[0]:.1f}", flush=True)
                 run_eval_harvest(path, args.plants, args.seed, "ideal", "pipeline", "default", baseline=False, foliage=foliage,
-                                 viewpoints=source, max_views=8, targeted_looks=on)
+                                 viewpoints=source, max_views=8, targeted_looks=on, config_overrides=overrides)
                 print(f"  {time.perf_counter() - t:.0f} s, load {os.getloadavg()[0]:.1f}", flush=True)
             if path.exists() and wanted:
                 rows.append(row(json.loads(path.read_text()), on))

@@ -160,3 +160,27 @@ def test_wrong_pick_kinds():
     assert wrong_pick_kind(None) == "no_fruit" and wrong_pick_kind(g) == "ripe_out_of_reach"
     g.cls = "half_ripe"
     assert wrong_pick_kind(g) == "half_ripe"
+
+
+def test_the_confirming_look_takes_its_refine_share_from_the_harvest_config(monkeypatch):
+    import dataclasses
+
+    import p2ag.evaluation.trial as trial_mod
+    from p2ag.harvest.confirm import ConfirmingLook
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(perceive, **kw):
+        seen.update(kw)
+        raise Stop
+
+    assert HarvestConfig().confirm_min_refine_radius_share == 0.5  # ConfirmingLook's own default
+    assert ConfirmingLook.__init__.__defaults__[-1] == 0.5
+    monkeypatch.setattr(trial_mod, "ConfirmingLook", fake)
+    cfg = dataclasses.replace(HarvestConfig(), confirm_min_refine_radius_share=0.0)
+    with pytest.raises(Stop):
+        run_trial(EASY_SEED, default_pick_model(), "gt", cfg, mode="map")
+    assert seen["min_refine_radius_share"] == 0.0

@@ -16,8 +16,9 @@ from p2ag.pipeline import load_classifier
 def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, perception: str, pick_model: str = "default",
                      baseline: bool = True, classifier: Path | None = None, threshold: float | None = None,
                      foliage: str = "normal", viewpoints: str = "quarter-sphere", max_views: int | None = None,
-                     targeted_looks: bool = True) -> dict[str, Any]:
-    """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``."""
+                     targeted_looks: bool = True, config_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``p2ag eval harvest`` with a progress bar; writes the report atomically to ``out``
+    (``config_overrides``: see :func:`p2ag.evaluation.harvest.evaluate_harvest`)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     out = Path(out)
@@ -32,6 +33,7 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
         task = prog.add_task("", total=plants)
         rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
                                progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold,
-                               foliage=foliage, viewpoints=viewpoints, max_views=max_views, targeted_looks=targeted_looks)
+                               foliage=foliage, viewpoints=viewpoints, max_views=max_views, targeted_looks=targeted_looks,
+                               config_overrides=config_overrides)
     write_json(out, rep)
     return rep

@@ -8,6 +8,7 @@ map and with the direct baseline, and aggregates map, pick-model and harvest met
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -35,13 +36,18 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                      pick_model: str | PickModel | None = None, baseline: bool = True,
                      progress: Any | None = None, classifier: Path | None = None,
                      threshold: float | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
-                     max_views: int | None = None, targeted_looks: bool = True) -> dict[str, Any]:
+                     max_views: int | None = None, targeted_looks: bool = True,
+                     config_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
-    and, unless ``baseline`` is False, with the direct baseline; the report of the issue."""
+    and, unless ``baseline`` is False, with the direct baseline; the report of the issue.
+    ``config_overrides``: other :class:`HarvestConfig` fields (benchmarks' controls), e.g.
+    ``{"confirm_min_refine_radius_share": 0.0}``."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
     pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
     cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views,
                         targeted_looks=targeted_looks)
+    if config_overrides:
+        cfg = dataclasses.replace(cfg, **config_overrides)
     t0 = time.perf_counter()
     trials, base_trials = [], []
     for k in range(plants):

@@ -281,7 +281,9 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
             raise ValueError(f"mode must be 'map' or 'direct', got {mode!r}")
         scorer = TrialScorer(robot, planner, view_positions, trial, on_cycle=on_cycle, on_look=on_look)
         perceive = make_perception(perception, robot, pipeline)
-        confirm = ConfirmingLook(perceive, min_p_ripe=model.gate.min_view_p_ripe) if mode == "map" and cfg.confirm else None
+        confirm = (ConfirmingLook(perceive, min_p_ripe=model.gate.min_view_p_ripe,
+                                  min_refine_radius_share=cfg.confirm_min_refine_radius_share)
+                   if mode == "map" and cfg.confirm else None)
         inspect = None
         if mode == "map" and cfg.targeted_looks:
             inspect = TargetedLook(model.gate, planner, reach=camera_reach(robot))

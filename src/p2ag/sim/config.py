@@ -48,6 +48,8 @@ class HarvestConfig:
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)
     confirm: bool = True  # the map loop's confirming look from the pre-grasp pose (p2ag.harvest.confirm)
+    #: a close-up fruit under this share of the plan's radius does not move the grasp (ConfirmingLook's own default)
+    confirm_min_refine_radius_share: float = 0.5
     targeted_looks: bool = True  # the map loop looks again at fruit the map is unsure of (p2ag.harvest.inspect)
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
