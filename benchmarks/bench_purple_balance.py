@@ -34,6 +34,8 @@ from bench_mask_rescore import MODELS, ROOT, SHARED  # noqa: E402  (the two ship
 from results_md import machine_line, update_section  # noqa: E402
 
 SECTION = "Segmentation under purple LED light: the input corrected (YOLACT)"
+#: scored on the plant-factory photos only: the other shipped YOLACT (README, "Calibrating to your own greenhouse")
+EXTRA = {"EfficientNet-Lite0 (yolact_effl0.onnx)": ROOT / "src/p2ag/models/yolact_effl0.onnx"}
 CASTS = ("none", "led_purple", "led_pink", "warm_3000k", "cool_7500k", "green_canopy", "dim")
 
 
@@ -83,10 +85,12 @@ def main() -> None:
         return rgb if g is None else apply_gains(rgb, g)
 
     rows = []
-    for mname, path in MODELS.items():
+    for mname, path in {**MODELS, **EXTRA}.items():
         seg = {k: YolactOnnxSegmenter(path, threads=args.threads, score_threshold=0.05, purple_balance=k == "purple gate")
                for k in ("off", "purple gate")}
         for dname, (folder, images, gt) in sets.items():
+            if mname in EXTRA and not dname.startswith("plant factory"):
+                continue
             casts = CASTS if dname == "Laboro val" else ("none",)
             photos = {im["id"]: read_rgb(folder / im["file_name"]) for im in images}
             for cast in casts:
