@@ -481,8 +481,14 @@ def eval_segmentation(
                                 split=None if split == "all" else split, threads=threads, classifier=classifier,
                                 max_images=max_images, illuminant=illuminant)
     a = rep["agnostic"]
+    rip = ""
+    if rep.get("ripeness"):
+        r, sc = rep["ripeness"], rep.get("ripeness_scored") or {}
+        kind = "mask" if r.get("mask_ap") is not None else "box"  # box-only annotations have no mask AP
+        rip = (f"; ripeness {kind} AP {r[kind + '_ap']} AP50 {r[kind + '_ap50']}"
+               + (f" (scored by class {sc[kind + '_ap']} / {sc[kind + '_ap50']})" if sc else ""))
     _stderr(f"p2ag eval segmentation: {rep['segmenter']} on {rep['images']} images: mask AP {a['mask_ap']} AP50 {a['mask_ap50']}, "
-            f"box AP50 {a['box_ap50']}; {rep['ms_per_image']} ms/image in the AP run (score {rep['score_threshold']}), "
+            f"box AP50 {a['box_ap50']}{rip}; {rep['ms_per_image']} ms/image in the AP run (score {rep['score_threshold']}), "
             f"{rep['ms_per_image_runtime']} ms/image at the runtime setting (score {rep['runtime_score_threshold']}) -> {out}")
 
 

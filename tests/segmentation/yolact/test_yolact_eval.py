@@ -130,6 +130,8 @@ def test_eval_cli_classical_writes_report(tmp_path):
     assert set(rep["agnostic"]) == {"mask_ap", "mask_ap50", "mask_ap75", "box_ap", "box_ap50"}
     assert rep["ms_per_image"] > 0 and rep["ms_per_image_runtime"] == rep["ms_per_image"]
     assert rep["runtime_score_threshold"] is None  # no threshold of its own: timed once
+    if rep["ripeness"] is not None:  # the shipped classifier labelled the masks: the summary line says both blocks
+        assert "ripeness mask AP" in r.stderr and "scored by class" in r.stderr
 
 
 def test_train_cli_bad_spec(tmp_path):
