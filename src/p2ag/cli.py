@@ -101,7 +101,7 @@ def _viewpoint_source(text: str, max_views: Optional[int]) -> str:
 def run(
     frames: Optional[Path] = typer.Option(None, "--frames", help="Frame folder: camera.json, rgb/NAME.png|jpg and optionally depth/NAME.png (uint16 mm). Give this or --bag."),
     out: str = typer.Option(..., "--out", help="Output folder: NAME.json and NAME_overlay.png for every frame, and run.json (created if needed; not inside the input)."),
-    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped float ONNX model), 'yolact-int8' (the same model quantized to int8: 3.5x faster, the same AP50), 'classical' (colour + watershed baseline), or 'auto' (yolact-int8 when shipped, else yolact; yolact with --model; else classical)."),
+    segmenter: str = typer.Option("auto", "--segmenter", help="Segmenter: 'yolact' (the shipped float ONNX model), 'yolact-int8' (the same model quantized to int8: faster, the same Laboro val AP50), 'classical' (colour + watershed baseline), or 'auto' (yolact-int8 when shipped, else yolact; yolact with --model; else classical)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Segmenter model file (ONNX) instead of the shipped default; yolact only."),
     classifier: Optional[Path] = typer.Option(None, "--classifier", help="Ripeness classifier model file instead of the shipped default."),
     no_classifier: bool = typer.Option(False, "--no-classifier", help="Skip ripeness classification (no label fields in the JSON)."),

@@ -63,8 +63,8 @@ class FrameResult:
 
 
 def resolve_segmenter_name(name: str, model_path: Path | None = None) -> str:
-    """``auto`` is yolact for a given model file, else the shipped int8 YOLACT (``yolact-int8``: 3.5x
-    faster than the float file for the same AP50, docs/RESULTS.md), else the shipped float one, else
+    """``auto`` is yolact for a given model file, else the shipped int8 YOLACT (``yolact-int8``: faster
+    than the float file for the same Laboro val AP50, docs/RESULTS.md), else the shipped float one, else
     classical."""
     if name != "auto":
         return name
@@ -103,13 +103,13 @@ class Pipeline:
 
     @classmethod
     def default(cls, segmenter: str = "auto", model_path: Path | None = None, classifier_path: Path | None = None,
-                classify: bool = True, threads: int = 2, class_scores: bool = False) -> "Pipeline":
+                classify: bool = True, threads: int = 2, class_scores: bool = False,
+                purple_balance: bool = True) -> "Pipeline":
         """``class_scores``: YOLACT detections keep their class probability as their score (no mask
         re-scoring), the scores the map's and the pick gate's thresholds were tuned on (``p2ag plan``
-        and the simulated robot)."""
-        seg = make_segmenter(resolve_segmenter_name(segmenter, model_path), model_path=model_path, threads=threads)
-        if class_scores and hasattr(seg, "mask_rescore"):
-            seg.mask_rescore = 0.0
+        and the simulated robot). ``purple_balance``: YOLACT's input is corrected under purple LED light."""
+        seg = make_segmenter(resolve_segmenter_name(segmenter, model_path), model_path=model_path, threads=threads,
+                             class_scores=class_scores, purple_balance=purple_balance)
         clf = load_classifier(classifier_path) if classify else None
         return cls(seg, clf)
 

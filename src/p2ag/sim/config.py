@@ -64,17 +64,16 @@ class HarvestConfig:
 def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
     """The per-view pipeline of the simulated robot: the shipped float YOLACT (:data:`CAMERA_SEGMENTER`;
     ``auto`` when it is not shipped) with its class probabilities as scores (no mask re-scoring: the map's
-    and the pick gate's thresholds were tuned on those) and the classifier calibrated for its camera
+    and the pick gate's thresholds were tuned on those) and no purple-light input correction, and the classifier calibrated for its camera
     (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
     from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
 
     if classifier is None and CAMERA_CLASSIFIER.is_file():
         classifier = CAMERA_CLASSIFIER
     segmenter = CAMERA_SEGMENTER if DEFAULT_MODEL.is_file() else "auto"
-    pipe = Pipeline.default(segmenter, threads=threads, classifier_path=classifier, class_scores=True)
-    if hasattr(pipe.segmenter, "purple_balance"):
-        pipe.segmenter.purple_balance = False  # the camera's input as the pick model and gate were tuned on
-    return pipe
+    # class scores and the camera's input as they are: what the pick model and gate were tuned on
+    return Pipeline.default(segmenter, threads=threads, classifier_path=classifier, class_scores=True,
+                            purple_balance=False)
 
 
 def sim_grasp_config() -> GraspConfig:

@@ -16,8 +16,9 @@ DEFAULT_MODEL = shipped_path("yolact_tomato.onnx")
 # int8 (QDQ) static quantization of DEFAULT_MODEL (p2ag.segmentation.yolact.quantize): `--segmenter yolact-int8`
 DEFAULT_INT8_MODEL = shipped_path("yolact_tomato_int8.onnx")
 #: Mask re-scoring (p2ag.segmentation.yolact.postprocess): score = class probability x maskness ** this.
-#: Chosen on Laboro val (the tuning split): mask AP 0.480 -> 0.502 with the int8 file (exponents 0.5, 1, 2, 4:
-#: 0.497, 0.500, 0.502, 0.503; AP50 best at 2; simulated plants never tuned on 0.644 -> 0.687); docs/RESULTS.md, "Segmentation: mask re-scoring (YOLACT)".
+#: Chosen on Laboro val (the tuning split): mask AP 0.480 -> 0.502 with the int8 file (exponents 0.5, 1, 2,
+#: 4: 0.497, 0.500, 0.502, 0.503; AP50 best at 2); simulated plants never tuned on: 0.644 -> 0.687
+#: (docs/RESULTS.md, "Segmentation: mask re-scoring (YOLACT)").
 MASK_RESCORE = 2.0
 from p2ag.segmentation.yolact.config import METADATA_KEY  # noqa: E402
 
