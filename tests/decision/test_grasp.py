@@ -121,3 +121,26 @@ def test_a_small_neighbour_in_front_between_the_pads_blocks_the_pull():
     beside = fruit(2, [0.55, 0.0, 0.6 - 0.015 - 0.013 - 0.001], r=0.013)
     g = [c for c in GraspPlanner().candidates(target, [target, beside]) if c.viewpoint is None][0]
     assert g.clearance_m > 0
+
+
+def test_a_truss_closed_on_one_side_of_the_front_is_approached_from_the_open_side():
+    """Neighbours over one half of the fruit's front (0 to 40 degrees off the arm's line, level,
+    above and below) block every approach turned up to 40 degrees, level or tilted; turned 80
+    degrees to the open side, level, the gripper comes in clear."""
+    c = np.array([0.55, 0.0, 0.6])
+    target = fruit(0, c)
+    blockers = []
+    for az in range(-40, 1, 10):
+        for el in (-60, -30, 0, 30):
+            a, e = math.radians(180 + az), math.radians(el)  # azimuth 180 = straight in front, toward the shoulder
+            d = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+            blockers.append(fruit(len(blockers) + 1, c + 0.09 * d, r=0.012))
+    fruits = [target, *blockers]
+    old = GraspPlanner(GraspConfig(extra_azimuths_deg=(-40.0, -20.0, 20.0, 40.0))).best(target, fruits)
+    assert old.clearance_m < 0
+    best = GraspPlanner().best(target, fruits)
+    assert best.clearance_m > 0.01, best.clearance_m
+    assert best.viewpoint == "radial+80" and abs(best.approach[2]) < 1e-9
+    radial = c / np.linalg.norm(c[:2])
+    assert math.isclose(math.degrees(math.acos(float(best.approach[:2] @ radial[:2]))), 80.0, abs_tol=1e-6)
+    assert best.approach[1] > 0  # it moves toward +y: it comes in from y < 0, the open side (the neighbours sit at y > 0)

@@ -54,6 +54,16 @@ def test_sim_robot_is_a_robot():
         assert isinstance(SimRobot(world), Robot)
 
 
+def test_the_approach_turns_and_tilts_of_the_harvest_config_reach_the_robots_planner():
+    with SimWorld(generate_plant(1), scene_seed=1, max_size=(320, 240)) as world:
+        own = SimRobot(world).grasp_config
+        assert max(own.extra_azimuths_deg) == 80.0 and max(own.extra_elevations_deg) == 30.0
+        cfg = HarvestConfig(approach_azimuths_deg=(-40, 40), approach_elevations_deg=(-15,))
+        g = SimRobot(world, cfg).grasp_config
+        assert g.extra_azimuths_deg == (-40.0, 40.0) and g.extra_elevations_deg == (-15.0,)
+        assert g.reach_max_m == own.reach_max_m  # the arm's limits are the simulated arm's either way
+
+
 def test_grasp_of_an_easy_fruit_detaches_it_and_nothing_else():
     world, robot, planner, vps, gt, target = easy_plant()
     try:

@@ -8,11 +8,16 @@ surface point moved by half the fruit's width along the horizontal approach dire
 fitted a sphere, the grasp centre is the fitted centre (the same point, better estimated), and
 the approach is chosen among the viewpoints' horizontal directions for the most clearance.
 
-Candidates: the radial approach from the arm's shoulder, the same turned by +-20/40 degrees, and
-the horizontal directions from each viewpoint; when all of those are blocked (less than 1 cm of
+Candidates: the radial approach from the arm's shoulder, the same turned by +-20/40/60/80 degrees,
+and the horizontal directions from each viewpoint; when all of those are blocked (less than 1 cm of
 clearance), approaches tilted over a cone around each of the radial ones: 15 and 30 degrees from
 above, 15 to 60 degrees from below (an extension of the paper's, whose approach is always level;
-harvesters often come from under the truss). Clearance is checked against the map's fruit only,
+harvesters often come from under the truss). The turns of 60 and 80 degrees (added 2026-12-24) come
+into a truss from its side: on 100 tuning plants 23 of 116 ripe reachable fruit had no clear approach
+among the turns up to 40 degrees, and with them the harvest picked 77 instead of 74 (docs/RESULTS.md,
+section "Harvest: approaches from the side of the truss"). Steeper approaches from above (45 and 60
+degrees) picked more still in the simulator, but there they pass through the truss's stems, which
+the simulator does not collide with: they are left out. Clearance is checked against the map's fruit only,
 never the simulator's truth. Clearance is measured between the fingers' and palm's swept volume
 and the other fruit of the map.
 
@@ -88,7 +93,7 @@ class GraspConfig:
     palm_half_height_m: float = 0.02
     palm_depth_m: float = 0.03
     safety_m: float = 0.003
-    extra_azimuths_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)  # approaches turned from the radial one
+    extra_azimuths_deg: tuple[float, ...] = (-80.0, -60.0, -40.0, -20.0, 20.0, 40.0, 60.0, 80.0)  # turned from the radial one
     # tilted approaches (+ = from above), over a cone around each horizontal one: fruit hang, and a
     # truss is often open from below, so the tilts from below go steeper
     extra_elevations_deg: tuple[float, ...] = (-60.0, -45.0, -30.0, -15.0, 15.0, 30.0)

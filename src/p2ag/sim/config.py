@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +53,10 @@ class HarvestConfig:
     #: a close-up fruit under this share of the plan's radius does not move the grasp (ConfirmingLook's own default)
     confirm_min_refine_radius_share: float = 0.5
     targeted_looks: bool = True  # the map loop looks again at fruit the map is unsure of (p2ag.harvest.inspect)
+    #: the grasp planner's turns and tilts of the approach (GraspConfig.extra_azimuths_deg / extra_elevations_deg;
+    #: None: the planner's own); benchmarks' controls (benchmarks/bench_approaches.py)
+    approach_azimuths_deg: tuple[float, ...] | None = None
+    approach_elevations_deg: tuple[float, ...] | None = None
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
     viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
@@ -76,8 +82,14 @@ def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
                             purple_balance=False)
 
 
-def sim_grasp_config() -> GraspConfig:
-    """Reach limits of the UR5e-like arm of :mod:`p2ag.sim.build`, for a horizontal grasp."""
-    return GraspConfig(shoulder_base_m=(0.0, 0.0, 0.1625), reach_min_m=0.3, reach_max_m=0.98, standoff_m=0.12,
-                       min_height_m=-0.45)
+def sim_grasp_config(config: "HarvestConfig | None" = None) -> GraspConfig:
+    """Reach limits of the UR5e-like arm of :mod:`p2ag.sim.build`, for a horizontal grasp; the
+    approaches' turns and tilts of ``config`` where it sets them."""
+    g = GraspConfig(shoulder_base_m=(0.0, 0.0, 0.1625), reach_min_m=0.3, reach_max_m=0.98, standoff_m=0.12,
+                    min_height_m=-0.45)
+    if config is not None and config.approach_azimuths_deg is not None:
+        g = dataclasses.replace(g, extra_azimuths_deg=tuple(float(a) for a in config.approach_azimuths_deg))
+    if config is not None and config.approach_elevations_deg is not None:
+        g = dataclasses.replace(g, extra_elevations_deg=tuple(float(a) for a in config.approach_elevations_deg))
+    return g
 

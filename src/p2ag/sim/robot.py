@@ -46,7 +46,7 @@ class SimRobot:
         self.cfg = config or HarvestConfig()
         self.world = world
         self.hw = HarvestWorld(world, self.cfg)
-        self.grasp_config = sim_grasp_config()
+        self.grasp_config = sim_grasp_config(self.cfg)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xA11]))
         self.last_pick: PickPhysics | None = None
         #: the tool (grasp site) in the camera frame: ``T_base_tool = T_base_cam @ T_cam_tool`` (same axes)
