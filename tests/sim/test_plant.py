@@ -196,3 +196,22 @@ def test_dense_plants_are_crowded_and_sparse_ones_deleafed():
 def test_unknown_foliage_is_refused():
     with pytest.raises(ValueError, match="foliage"):
         generate_plant(1, foliage="jungle")
+
+
+def test_a_green_fruit_is_never_painted_orange():
+    """Plant 240's fruit 8 (coloured share 0.003) drew its hue 3.6 standard deviations low, which painted
+    its green skin orange; the draw is cut at Z_HUE_MAX, so the skin stays yellow-green or greener (the
+    cut comes after the draw: the geometry digests pinned above are those of the uncut generator)."""
+    import cv2
+
+    from p2ag.sim.ripening import GREEN_HSV, PER_FRUIT_SD, Z_HUE_MAX, fruit_surface
+
+    p = generate_plant(240)
+    f = next(x for x in p.fruits if x.id == 8)
+    assert f.cls == "unripe" and f.coloured_share < 0.01
+    assert f.colour.z_hue == -Z_HUE_MAX
+    rgb, coloured = fruit_surface(f.colour, f.radii_m)
+    hue = cv2.cvtColor(rgb[None, ~coloured], cv2.COLOR_RGB2HSV)[0, :, 0].astype(float)
+    assert np.median(hue) >= GREEN_HSV[0] - PER_FRUIT_SD["h_green"] * Z_HUE_MAX - 1.5  # mottling: +-1 hue unit
+    assert np.median(hue) > 20  # the break colour (orange) is hue 15
+    assert all(abs(g.colour.z_hue) <= Z_HUE_MAX for g in p.fruits)

@@ -26,7 +26,8 @@ import numpy as np
 
 from p2ag.choices import LABELS as FRUIT_CLASSES
 from p2ag.geometry.transforms import rot_x, rot_y, rot_z
-from p2ag.sim.ripening import FruitColour, coloured_mask, coloured_share, laboro_class, mean_skin_rgb, usda_stage
+from p2ag.sim.ripening import (Z_HUE_MAX, FruitColour, coloured_mask, coloured_share, laboro_class, mean_skin_rgb,
+                               usda_stage)
 
 VARIETIES = ("normal", "cherry")
 
@@ -113,6 +114,7 @@ def _fruit_colour(seed: int, fruit_id: int, draw: float, rotten: bool, rng: np.r
     if rotten:  # rotten fruit had coloured (ripe or half-ripe) skin under the rot
         maturity = max(maturity, 0.45 + 0.55 * rng.random())
     z_hue, z_sat, z_val = rng.standard_normal(), rng.standard_normal(), rng.standard_normal()
+    z_hue = float(np.clip(z_hue, -Z_HUE_MAX, Z_HUE_MAX))  # cut after the draw: the stream stays as it was
     if rotten:
         rot = 0.25 + 0.3 * rng.random()
         z_sat -= rng.random()

@@ -58,6 +58,11 @@ GREEN_HSV = (33.0, 185.0, 185.0)  # mature green; immature fruit darker
 HALO_HUE = 29.0  # the yellowish ring just ahead of the colour front
 HALO_WIDTH = 0.25  # its width (area share)
 PER_FRUIT_SD = {"h_red": 2.0, "h_green": 4.5, "s": 22.0, "v": 28.0}
+#: The per-fruit hue draw is cut to this many standard deviations (a truncated normal): 3.6 below, a
+#: green skin is painted hue 17, the break colour's, and an unripe fruit (plant 240, fruit 8: coloured
+#: share 0.003) looked orange in every view and was picked as ripe (docs/RESULTS.md, section
+#: "Simulator: green skin stays green"). About 1 % of the fruit draw beyond 2.5.
+Z_HUE_MAX = 2.5
 MOTTLE = {"hue": 0.8, "sat": 0.03, "val": 0.03}  # amplitude of the skin's mottling (hue units; relative S and V)
 AGE_WIDTH = 0.45  # area share over which colour deepens from the front's break colour to full red
 FRONT_NOISE = 0.07  # amplitude of the blotchy colour front (area-share units)
