@@ -132,9 +132,7 @@ def blocked_at_start(seed: int, plants: int) -> dict:
                         n_reach += 1
                         turns.append([s, g.id, best[1], best[2]])
             finally:
-                close = getattr(world, "close", None)
-                if close is not None:
-                    close()
+                world.close()
         out["ripe_reachable"] = n_rr
         out["blocked"][variant] = n_blocked
         out["clear_direction"][variant] = n_any
@@ -179,8 +177,9 @@ def main() -> int:
              "2026-12-24); *shipped*: turned by up to +-80 degrees (`GraspConfig.extra_azimuths_deg`); *steep-above*: "
              "the shipped turns plus tilts of 45 and 60 degrees from above (not shipped). Every turn gets the same "
              "tilts (from below 15 to 60 degrees, from above 15 and 30). Which plants: tuning 200..299 and dense "
-             "2200..2249 (the variants were chosen on them); held-out 3000..3049 and dense 3500..3529 (used for "
-             "nothing else, run once after the choice).", "",
+             "2200..2249 (the variants were chosen on them). The held-out check is the section \"Harvest: fresh held-out "
+             "plants 3000..3049 and dense 3500..3529, the session's start against its end (issues 19 and 22)\" (`--sets "
+             "held-out dense-held-out` runs the variants there).", "",
              "| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
              "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) | cycle s (median) |",
              "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]

@@ -12,15 +12,18 @@ Candidates: the radial approach from the arm's shoulder, the same turned by +-20
 and the horizontal directions from each viewpoint; when all of those are blocked (less than 1 cm of
 clearance), approaches tilted over a cone around each of the radial ones: 15 and 30 degrees from
 above, 15 to 60 degrees from below (an extension of the paper's, whose approach is always level;
-harvesters often come from under the truss). The turns of 60 and 80 degrees (added 2026-12-24) come
-into a truss from its side: on 100 tuning plants 23 of 116 ripe reachable fruit had no clear approach
-among the turns up to 40 degrees, and with them the harvest picked 77 instead of 74 (docs/RESULTS.md,
-section "Harvest: approaches from the side of the truss"); on fresh held-out plants the fruit they
-cleared were mostly refused by the arm's IK instead (the reach check here is geometric). Steeper approaches from above (45 and 60
-degrees) picked more still in the simulator, but there they pass through the truss's stems, which
-the simulator does not collide with: they are left out. Clearance is checked against the map's fruit only,
-never the simulator's truth. Clearance is measured between the fingers' and palm's swept volume
-and the other fruit of the map.
+harvesters often come from under the truss).
+
+The turns of 60 and 80 degrees (added 2026-12-24) come into a truss from its side: on 100 tuning
+plants 23 of 116 ripe reachable fruit had no clear approach among the turns up to 40 degrees, and
+with them the harvest picked 77 instead of 74 (docs/RESULTS.md, section "Harvest: approaches from the
+side of the truss"); on fresh held-out plants the arm's IK refused most of the approaches they cleared
+(the reach check here is geometric). Steeper approaches from above (45 and 60 degrees) picked more
+still in the simulator, but there they pass through the truss's stems, which the simulator does not
+collide with: they are left out.
+
+Clearance is checked against the map's fruit only, never the simulator's truth. It is measured
+between the fingers' and palm's swept volume and the other fruit of the map.
 
 Tool frame of the poses: z = approach direction, y = down (orthogonal to z), x = y cross z (the
 fingers close along x, horizontally).

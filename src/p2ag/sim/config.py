@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import dataclasses
-
 import math
 from dataclasses import dataclass
 from pathlib import Path
