@@ -4,8 +4,8 @@ the gate's two ripeness cuts (fused ripe probability / the least ripe view's) se
     .venv/bin/python benchmarks/bench_gate_sweep.py [--seed 200] [--plants 20] [--depth ideal stereo]
         [--gates 0.70/0.50 0.60/0.40 ...]
 
-Tuning plants 200..219 only (the script refuses a range that overlaps the held-out 4000..4019).
-Reports: out/bench/sweep_{depth}_{seed}_{fused}_{view}.json (a cell whose report exists is not rerun);
+Tuning plants only (the script refuses a range that overlaps the held-out 4000..4019, 3000..3049 or 3500..3529).
+Reports: out/bench/sweep_{depth}_{seed}_{plants}p_{fused}_{view}.json (a cell whose report exists is not rerun);
 the table is printed, not written into docs/RESULTS.md (the choice is recorded in the pick model card).
 """
 
@@ -20,6 +20,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
+HELD_OUT = ((4000, 4020), (3000, 3050), (3500, 3530))  # [first, last + 1] of the held-out seed ranges
 
 
 def main() -> int:
@@ -29,8 +30,9 @@ def main() -> int:
     ap.add_argument("--depth", nargs="+", default=["ideal"])
     ap.add_argument("--gates", nargs="+", default=["0.70/0.50", "0.60/0.40", "0.50/0.30"])
     args = ap.parse_args()
-    if args.seed < 4020 and args.seed + args.plants > 4000:
-        raise SystemExit("bench_gate_sweep: plants 4000..4019 are held out")
+    for lo, hi in HELD_OUT:
+        if args.seed < hi and args.seed + args.plants > lo:
+            raise SystemExit(f"bench_gate_sweep: plants {lo}..{hi - 1} are held out")
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.decision.pick import default_pick_model
     from p2ag.evaluation.harvest import evaluate_harvest
@@ -41,7 +43,7 @@ def main() -> int:
     for g in args.gates:
         fused, view = (float(x) for x in g.split("/"))
         for depth in args.depth:
-            path = OUT / f"sweep_{depth}_{args.seed}_{fused:.2f}_{view:.2f}.json"
+            path = OUT / f"sweep_{depth}_{args.seed}_{args.plants}p_{fused:.2f}_{view:.2f}.json"
             if not path.exists():
                 model = default_pick_model()
                 model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, min_p_ripe=fused, min_view_p_ripe=view))
