@@ -39,9 +39,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_harvest_gate import row  # noqa: E402
-from bench_harvest_losses import OUT, REASONS as LOSS_REASONS  # noqa: E402  (sets MUJOCO_GL too)
-from results_md import machine_line, update_section  # noqa: E402
+from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
+from harvest_table import publish, table  # noqa: E402
+from results_md import machine_line  # noqa: E402
 
 SECTION = "Harvest: approaches from the side of the truss"
 VARIANTS = {
@@ -180,13 +180,7 @@ def main() -> int:
              "2200..2249 (the variants were chosen on them). The held-out check is the section \"Harvest: fresh held-out "
              "plants 3000..3049 and dense 3500..3529, the session's start against its end (issues 19 and 22)\" (`--sets "
              "held-out dense-held-out` runs the variants there).", "",
-             "| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
-             "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) | cycle s (median) |",
-             "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]
-    for variant, set_name, depth, path in cells:
-        rep = json.loads(path.read_text())
-        cyc = (rep.get("cycle_s") or {}).get("total_median")
-        lines.append(row(variant, SETS[set_name][6], rep) + (f" {cyc:.2f} |" if cyc is not None else " - |"))
+             *table([(variant, SETS[set_name][6], json.loads(path.read_text())) for variant, set_name, _, path in cells])]
     if blocked_path.exists():
         b = json.loads(blocked_path.read_text())
         lines += ["", f"The truth at the start of the tuning plants 200..299 (`--blocked`; `p2ag.sim.oracle.ground_truth`, "
@@ -197,12 +191,7 @@ def main() -> int:
                   + ". Densely sampled: turns of the radial approach every 10 degrees up to 90, tilts every 15 degrees "
                   "from 75 below to 60 above. (turn, tilt) of the clearest reached direction, *before*'s blocked fruit "
                   "(+ tilt = from above): " + ", ".join(f"({t[2]}, {t[3]})" for t in b["turns"]["before"]) + "."]
-    lines += ["", *[f"- {n}" for n in args.note]] if args.note else []
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_results:
-        update_section(SECTION, text)
-        print(f"updated docs/RESULTS.md: {SECTION}")
+    publish(lines, args.note, SECTION, write=not args.no_results)
     return 0
 
 

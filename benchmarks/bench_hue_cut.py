@@ -22,9 +22,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_approaches import SETS, run_one  # noqa: E402
-from bench_harvest_gate import row  # noqa: E402
-from bench_harvest_losses import OUT, REASONS as LOSS_REASONS  # noqa: E402  (sets MUJOCO_GL too)
-from results_md import machine_line, update_section  # noqa: E402
+from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
+from harvest_table import publish, table  # noqa: E402
+from results_md import machine_line  # noqa: E402
 
 SECTION = "Simulator: green skin stays green"
 TUNING = ("tuning", "dense-tuning")
@@ -32,10 +32,8 @@ TUNING = ("tuning", "dense-tuning")
 
 def cut_fruit() -> dict:
     """The fruit whose hue draw the cut changes, over the tuning and pick-training plants."""
-    import numpy as np
-
     from p2ag.sim.plant import generate_plant
-    from p2ag.sim.ripening import Z_HUE_MAX
+    from p2ag.sim.ripening import GREEN_HSV, PER_FRUIT_SD, Z_HUE_MAX
 
     ranges = {"tuning 200..299": (range(200, 300), "normal"), "dense tuning 2200..2249": (range(2200, 2250), "dense"),
               "pick training 1000..1119": (range(1000, 1120), "normal")}
@@ -49,7 +47,9 @@ def cut_fruit() -> dict:
                     cut[f.cls] += 1
         out[name] = {"fruit": n, "cut": dict(cut)}
     out["z_hue_max"] = float(Z_HUE_MAX)
-    out["green_hue_at_cut"] = [float(np.round(33.0 - 4.5 * Z_HUE_MAX, 2)), float(np.round(33.0 + 4.5 * Z_HUE_MAX, 2))]
+    out["green_hue"] = float(GREEN_HSV[0])
+    spread = PER_FRUIT_SD["h_green"] * Z_HUE_MAX
+    out["green_hue_at_cut"] = [round(GREEN_HSV[0] - spread, 2), round(GREEN_HSV[0] + spread, 2)]
     return out
 
 
@@ -78,24 +78,15 @@ def main() -> int:
              "draw (green skin: 4.5 OpenCV hue units per standard deviation, `p2ag.sim.ripening.PER_FRUIT_SD`); the draw "
              f"is now cut to +-{counts['z_hue_max']:g} (`Z_HUE_MAX`, after the draw, so every other draw and the plants' "
              f"geometry stay as they were): a green skin's hue stays within {counts['green_hue_at_cut'][0]:g}.."
-             f"{counts['green_hue_at_cut'][1]:g} (mature green 33). Fruit whose draw the cut changes: "
-             + "; ".join(f"{k}: {v['cut'] and sum(v['cut'].values()) or 0} of {v['fruit']} "
+             f"{counts['green_hue_at_cut'][1]:g} (mature green {counts['green_hue']:g}). Fruit whose draw the cut changes: "
+             + "; ".join(f"{k}: {sum(v['cut'].values())} of {v['fruit']} "
                          f"({', '.join(f'{n} {c}' for c, n in sorted(v['cut'].items())) or 'none'})"
                          for k, v in counts.items() if isinstance(v, dict)) + ".", "",
              "The harvest (`p2ag eval harvest --no-baseline`, shipped models; *before*: bench_approaches.py's *shipped* "
              "rows, the code before the cut; *after*: this checkout), tuning plants:", "",
-             "| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
-             "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) |",
-             "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|"]
-    for set_name, before, after in cells:
-        for label, path in (("before", before), ("after", after)):
-            lines.append(row(label, SETS[set_name][6], json.loads(path.read_text())))
-    lines += ["", *[f"- {n}" for n in args.note]] if args.note else []
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_results:
-        update_section(SECTION, text)
-        print(f"updated docs/RESULTS.md: {SECTION}")
+             *table([(label, SETS[set_name][6], json.loads(path.read_text()))
+                     for set_name, before, after in cells for label, path in (("before", before), ("after", after))])]
+    publish(lines, args.note, SECTION, write=not args.no_results)
     return 0
 
 

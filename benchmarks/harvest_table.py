@@ -23,6 +23,27 @@ from bench_harvest_losses import REASONS as LOSS_REASONS  # noqa: E402
 from results_md import machine_line, update_section  # noqa: E402
 
 
+def table(reports: list[tuple[str, str, dict]]) -> list[str]:
+    """The markdown table of ``reports`` ((label, plants, eval-harvest report) each): header, rule, one row each."""
+    lines = ["| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
+             "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) | cycle s (median) |",
+             "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]
+    for label, plants, rep in reports:
+        cyc = (rep.get("cycle_s") or {}).get("total_median")
+        lines.append(row(label, plants, rep) + (f" {cyc:.2f} |" if cyc is not None else " - |"))
+    return lines
+
+
+def publish(lines: list[str], notes: list[str], section: str, write: bool = True) -> None:
+    """Print ``lines`` with ``notes`` as a list under them and, with ``write``, put them in ``section`` of
+    docs/RESULTS.md."""
+    text = "\n".join(lines + (["", *[f"- {n}" for n in notes]] if notes else []))
+    print(text)
+    if write:
+        update_section(section, text)
+        print(f"updated docs/RESULTS.md: {section}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("reports", nargs="+", help="LABEL:PLANTS=FILE")
@@ -31,25 +52,16 @@ def main() -> int:
     ap.add_argument("--note", action="append", default=[], help="a note under the table (repeatable)")
     ap.add_argument("--no-results", action="store_true", help="print only")
     args = ap.parse_args()
-    lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
-             args.intro, "",
-             "| version | plants | depth | success (picked / ripe reachable) | attempts | wrong picks | knocked off | "
-             "map precision / recall | " + " | ".join(LOSS_REASONS) + " | wall (s) | cycle s (median) |",
-             "|---|---|---|---|---|---|---|---|" + "---|" * len(LOSS_REASONS) + "---|---|"]
+    reports = []
     for spec in args.reports:
         head, sep, path = spec.partition("=")
         if not sep:
             ap.error(f"{spec!r}: expected LABEL:PLANTS=FILE")
         label, _, plants = head.partition(":")
-        rep = json.loads(Path(path).read_text())
-        cyc = (rep.get("cycle_s") or {}).get("total_median")
-        lines.append(row(label, plants or "plants", rep) + (f" {cyc:.2f} |" if cyc is not None else " - |"))
-    lines += ["", *[f"- {n}" for n in args.note]] if args.note else []
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_results:
-        update_section(args.section, text)
-        print(f"updated docs/RESULTS.md: {args.section}")
+        reports.append((label, plants or "plants", json.loads(Path(path).read_text())))
+    lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
+             args.intro, "", *table(reports)]
+    publish(lines, args.note, args.section, write=not args.no_results)
     return 0
 
 

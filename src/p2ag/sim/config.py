@@ -81,7 +81,7 @@ def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
                             purple_balance=False)
 
 
-def sim_grasp_config(config: "HarvestConfig | None" = None) -> GraspConfig:
+def sim_grasp_config(config: HarvestConfig | None = None) -> GraspConfig:
     """Reach limits of the UR5e-like arm of :mod:`p2ag.sim.build`, for a horizontal grasp; the
     approaches' turns and tilts of ``config`` where it sets them."""
     g = GraspConfig(shoulder_base_m=(0.0, 0.0, 0.1625), reach_min_m=0.3, reach_max_m=0.98, standoff_m=0.12,

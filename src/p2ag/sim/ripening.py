@@ -73,7 +73,7 @@ class FruitColour:
     """One fruit's ripening state and colour draws (see the module doc)."""
 
     maturity: float  # in [0, 1]: 0 immature green, 1 fully red
-    z_hue: float  # the fruit's standard-normal draws of hue, saturation and value
+    z_hue: float  # the fruit's standard-normal draws of hue (cut at +-Z_HUE_MAX), saturation and value
     z_sat: float
     z_val: float
     blossom_hue_drop: float  # OpenCV hue units lower at the blossom end than at the equator (1-6 = 2-12 degrees)
