@@ -103,6 +103,19 @@ class MapConfig:
     #: 7 %; fruit seen over 80 %: +1 % and +3 % (the enclosing circle alone +8 %: the masks overreach whole fruit)
     complete_edge_share: float = 0.8
     enclosing_radius_share: float = 0.93
+    #: each view's radius before its sphere fit (the fit's prior, and the view's radius where the fit is
+    #: ill-posed or rejected): ``width`` (half the mask's width on its centroid row, the paper's measure) or
+    #: ``outline`` (:func:`outline_radius`: at least the enclosing circle's share where the mask is cut). On tuning
+    #: plants ``outline`` measures radii better (fewer partly hidden fruit measured small, stereo depth most of all;
+    #: benchmarks/diag_map_radius.py, docs/RESULTS.md, section "Map: a fruit's radius with stereo depth") and passes
+    #: more fruit too small for the gripper; in a trial harvest of tuning plants with stereo depth (a temporary
+    #: switch, so no figure in RESULTS) it picked fewer fruit with more wrong picks: larger radii leave less
+    #: clearance and merge neighbours. A benchmark control, not shipped
+    radius_prior: str = "width"
+
+    def __post_init__(self) -> None:
+        if self.radius_prior not in ("outline", "width"):
+            raise ValueError(f"MapConfig.radius_prior must be 'outline' or 'width', got {self.radius_prior!r}")
 
     def depth_sigma_m(self, depth_m: float | None) -> float:
         z = 0.5 if depth_m is None or not math.isfinite(depth_m) else float(depth_m)
@@ -200,7 +213,8 @@ class SemanticMap:
             obs.not_mapped = reason
             return None
         surface = np.asarray(obs.xyz_base_m, dtype=float)
-        r_prior = DEFAULT_RADIUS_M if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
+        r_view = self._view_radius(obs)
+        r_prior = DEFAULT_RADIUS_M if r_view is None else r_view
         r_prior = float(np.clip(r_prior, *RADIUS_BOUNDS_M))
         view_dir = None
         if view.T_base_cam is not None:
@@ -219,6 +233,13 @@ class SemanticMap:
         if why is not None:
             return _Placed(obs, center, r_prior, view_dir, fit=why)
         return _Placed(obs, np.asarray(fit.center, float), float(fit.radius), view_dir, rms_m=float(fit.rms_m))
+
+    def _view_radius(self, obs: FruitObservation) -> float | None:
+        """One view's radius before its sphere fit (the fit's prior, and its fallback where the fit is
+        ill-posed): :func:`outline_radius` (``MapConfig.radius_prior`` ``outline``), or half the width."""
+        if self.config.radius_prior == "outline":
+            return outline_radius(obs, self.config)
+        return None if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
 
     def _supported(self, p: _Placed) -> _Placed | None:
         """``p`` when its centre lies within the bound of its own 3D points; else the observation is
