@@ -383,6 +383,9 @@ class RealSenseSource:
             except RuntimeError:
                 pass
         self._started, self._open = [], []
+        # the sensors' and the device's wrappers go here, while the recording is still loaded, rather than whenever
+        # this source is freed (a make test run under load once crashed natively just after run_realsense returned)
+        self._chosen, self._device = [], None
         if not self.live and self._ctx is not None:
             try:
                 self._ctx.unload_device(self.name)
