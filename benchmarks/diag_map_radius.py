@@ -1,7 +1,8 @@
 """How well the map measures a fruit's radius, with stereo and with ideal depth: the map's fused radius
 against the true one on the quarter-sphere views of TUNING plants, for each rule of a view's radius before
-its sphere fit (``MapConfig.radius_prior``: ``width``, half the mask's width, as shipped; ``outline``,
-:func:`p2ag.mapping.semantic_map.outline_radius`, a control that was measured and not shipped).
+its sphere fit (``MapConfig.radius_prior``: ``width``, half the mask's width, as shipped; ``fallback``, the outline radius
+(:func:`p2ag.mapping.semantic_map.outline_radius`) only where a view's fit is ill-posed or rejected; ``outline``,
+the outline radius as the fit's prior too; the last two are controls, not shipped).
 
     .venv/bin/python benchmarks/diag_map_radius.py [--seed 200] [--plants 30] [--masks segmenter|renderer]
         [--no-results]
@@ -50,7 +51,7 @@ from p2ag.sim.robot import SimRobot  # noqa: E402
 from p2ag.sim.scene import SimWorld  # noqa: E402
 
 HELD_OUT = ((3000, 3050), (3500, 3530), (4000, 4020), (6000, 6100), (9600, 9700))
-PRIORS = ("width", "outline")
+PRIORS = ("width", "fallback", "outline")
 DEPTHS = ("ideal", "stereo")
 SMALL_M = 0.0145
 
@@ -151,18 +152,16 @@ def main() -> None:
             r = rep["rows"].get(f"{d}/{p}")
             if r is None:
                 continue
-            name = "half the width (shipped)" if p == "width" else "outline (not shipped)"
+            name = {"width": "half the width (shipped)", "fallback": "outline where the fit fails (not shipped)",
+                    "outline": "outline (not shipped)"}[p]
             lines.append(f"| {d} | {name} | {r['n']} | {r['median_mm']} | {r['q10_mm']} | {r['q90_mm']} | {r['small_n']} | "
                          f"{r['small_median_mm']} | {r['small_q10_mm']} | {r['holdable_mapped_under']} | {r['too_small_mapped_holdable']} |")
     lines += ["", "Reading: with half the width as each view's radius, a partly hidden fruit's chord pulls its map radius down "
               "(the q10 column), and more so with stereo depth, whose holes and smoothing reject or flatten more of the per-view "
               "sphere fits, which then fall back to that radius. The outline rule (`MapConfig.radius_prior = \"outline\"`) "
-              "centres the errors and halves the low tail but passes more fruit too small for the gripper (last column); it is "
-              "a control, not shipped (the comment at `MapConfig.radius_prior` says why). Measured with the stereo hole fix of "
-              "`p2ag.geometry.silhouette.hidden_edge` (2026-12-24: the fruit's depth at an edge pixel is at least the 90 % "
-              "quantile of the mask's own readings, where stereo holes and smoothing leave the edge window without the fruit's "
-              "own), which changed no figure of a 100-plant tuning harvest in either depth mode (section \"Harvest: the stereo "
-              "hole fix of the free edge (tuning plants)\")."]
+              "centres the errors and shortens the low tail but passes more fruit too small for the gripper (last column); it is "
+              "a control, not shipped (the comment at `MapConfig.radius_prior` says why; section \"Harvest: the map's radius "
+              "rule (tuning plants)\"). `fallback` (the outline only where a view's fit fails) lies between the two."]
     update_section(f"Map: a fruit's radius with stereo depth ({a.masks} masks)", "\n".join(lines))
 
 

@@ -62,26 +62,6 @@ def test_the_edge_along_an_occluder_in_front_is_hidden_and_the_rest_free():
     assert free_edge_share(behind, d2) == 1.0
 
 
-def test_a_stereo_hole_beside_the_occluder_does_not_free_the_cut():
-    # stereo leaves no reading in the fruit just right of a board's edge (the band the right camera cannot
-    # see, wider than the edge window): the cut is still hidden, and the free arc stays free
-    c = np.array([0.0, 0.0, 0.35])
-    mask, depth = sphere_scene(c, 0.02)
-    u0, _, _ = silhouette_px(c, 0.02)
-    v, u = np.mgrid[0:CAM.height, 0:CAM.width]
-    part, d = hide(mask, depth, u < u0, 0.30)
-    d[part & (u < u0 + 9)] = 0.0  # the hole, 9 px wide
-    pts = edge_points(part)
-    hidden = hidden_edge(part, pts, d)
-    assert np.all(hidden[pts[:, 0] <= int(u0) + 1])
-    assert not np.any(hidden[pts[:, 0] >= int(u0) + 14])
-    assert free_edge_share(part, d) < 0.8
-    # an occluder behind the fruit still hides nothing, hole or not
-    behind, d2 = hide(mask, depth, (u < u0) & ~mask, 0.60)
-    d2[mask & (u < u0 + 9)] = 0.0
-    assert free_edge_share(behind, d2) == 1.0
-
-
 def test_the_image_border_cuts_the_edge():
     mask = np.zeros((40, 40), bool)
     mask[0:10, 5:15] = True

@@ -158,3 +158,14 @@ def test_reach_answers_are_kept_by_pose_not_by_name():
     src = RandomViewpoints(quarter_sphere_viewpoints(PLANT), [a], reach, max_views=5)
     assert src.reachable(a) and not src.reachable(b) and src.reachable(a)
     assert len(calls) == 2
+
+
+def test_a_look_takes_the_map_settings_it_is_given_and_keeps_the_plants_region():
+    from p2ag.mapping.semantic_map import MapConfig
+
+    robot = FakeRobot(sphere_fruits())
+    src = make_viewpoint_source("quarter-sphere", PLANT)
+    default = observe_source(robot, FakePerception(robot), src).semantic_map.config
+    look = observe_source(robot, FakePerception(robot), src, map_config=MapConfig(radius_prior="outline"))
+    assert default.radius_prior == "width" and look.semantic_map.config.radius_prior == "outline"
+    assert look.semantic_map.config.roi_center_m == default.roi_center_m is not None

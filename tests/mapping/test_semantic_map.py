@@ -186,8 +186,8 @@ def test_a_fruit_seen_once_in_part_keeps_its_outline_size_and_is_not_dropped_as_
 
 def test_the_radius_prior_control_takes_a_cut_views_outline_instead_of_its_chord():
     """One near-planar view (too few points for a fit: the view's own radius is its prior) of a 2 cm fruit
-    whose mask is cut to a 2 cm chord: ``width`` (shipped) keeps the chord's half, ``outline`` the
-    enclosing circle's share; an unknown rule is refused."""
+    whose mask is cut to a 2 cm chord: ``width`` (shipped) keeps the chord's half, ``outline`` and
+    ``fallback`` the enclosing circle's share; an unknown rule is refused."""
     import pytest
 
     from p2ag.mapping.semantic_map import MapConfig
@@ -196,7 +196,7 @@ def test_the_radius_prior_control_takes_a_cut_views_outline_instead_of_its_chord
     c = np.array([0.55, 0.02, 0.82])
     T = views_around(c)["centre"]
     radii = {}
-    for rule in ("width", "outline"):
+    for rule in ("width", "fallback", "outline"):
         o = observe(0, "centre", T, c, 0.02, rng)
         o.width_m, o.points_base_m = 0.02, o.points_base_m[:5]
         o.edge_free_share, o.enclosing_radius_m = 0.4, 0.02
@@ -204,5 +204,6 @@ def test_the_radius_prior_control_takes_a_cut_views_outline_instead_of_its_chord
         m.add("centre", [o], T_base_cam=T, camera=CAM)
         radii[rule] = m.fruits()[0].radius_m
     assert abs(radii["width"] - 0.01) < 1e-9 and abs(radii["outline"] - 0.93 * 0.02) < 1e-9
+    assert radii["fallback"] == radii["outline"]  # no fit here: the fallback is the outline's
     with pytest.raises(ValueError, match="radius_prior"):
         MapConfig(radius_prior="fit")

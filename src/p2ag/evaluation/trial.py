@@ -23,6 +23,7 @@ from p2ag.harvest.records import CycleRecord
 from p2ag.harvest.viewpoints import camera_reach, make_viewpoint_source
 from p2ag.evaluation.harvest_metrics import LOSS_REASONS, map_record
 from p2ag.evaluation.visibility import add_planning, first_look_record
+from p2ag.mapping.semantic_map import MapConfig
 from p2ag.mapping.viewpoints import quarter_sphere_viewpoints
 from p2ag.pipeline import Pipeline
 from p2ag.sim.oracle import (GTFruit, detected_ids, ground_truth, match_to_gt, nearest_gt_id, score_pick, visible_ids)
@@ -293,7 +294,7 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
                                            max_views=cfg.max_views, seed=plant_seed)
         loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
-                           confirm=confirm, inspect=inspect)
+                           confirm=confirm, inspect=inspect, map_config=MapConfig(radius_prior=cfg.map_radius_prior))
         run = loop.run()
         trial.loss_by_fruit = scorer.losses(run.ended)
         rr = set(trial.ripe_reachable_ids)

@@ -5,8 +5,8 @@ width on the centroid row is then a chord, not the diameter (the centroid of a C
 the leaf that cuts it), so half the width measures such a fruit small. Two things are measured here:
 
 - which of the mask's outer edge pixels are the fruit's own edge (:func:`hidden_edge`): an edge pixel is
-  hidden when a depth reading just outside the mask lies nearer than the fruit's own just inside it, or than
-  the far part of the mask's readings where stereo leaves none of the fruit's own there (something in front), when it lies on the image border, or (without depth) when it touches another
+  hidden when a depth reading just outside the mask lies nearer than the fruit's own just inside it
+  (something in front), when it lies on the image border, or (without depth) when it touches another
   detection; :func:`free_edge_share` is the share of the outline that is not hidden;
 - the smallest circle that encloses the mask (``cv2.minEnclosingCircle``): a mask lies within its
   fruit's silhouette, so this circle is never larger than the silhouette of a correctly segmented fruit,
@@ -35,12 +35,6 @@ from p2ag.types import CameraIntrinsics
 #: farthest reading within it by more than ``OCCLUDER_MARGIN_M``
 EDGE_WINDOW_PX = 5
 OCCLUDER_MARGIN_M = 0.005
-#: the fruit's depth at an edge pixel is at least the mask's own readings at this quantile (its far part, near
-#: its outline): stereo leaves a hole in the fruit beside the left edge of a leaf in front of it, as wide as the
-#: two disparities differ (more than the window), and smooths the leaf's depth over the fruit's edge, so the
-#: window alone may hold no reading of the fruit's own, or only the leaf's; a whole fruit's edge readings lie
-#: beyond this quantile anyway
-FAR_QUANTILE = 0.9
 #: contour points are the centres of the mask's outer pixels; its edge runs half a pixel further out
 EDGE_OFFSET_PX = 0.5
 
@@ -72,9 +66,6 @@ def hidden_edge(mask: np.ndarray, pts: np.ndarray, depth_m: np.ndarray | None = 
         inside = np.where(valid & mask, d, np.float32(-np.inf)).astype(np.float32)
         nearest_out = cv2.erode(outside, kernel, borderType=cv2.BORDER_REPLICATE)[v, u]  # min filter
         farthest_in = cv2.dilate(inside, kernel, borderType=cv2.BORDER_REPLICATE)[v, u]  # max filter
-        own = d[valid & mask]
-        if own.size:  # a stereo hole or the occluder's smoothed depth at the edge: the mask's far readings stand in
-            farthest_in = np.maximum(farthest_in, np.float32(np.quantile(own, FAR_QUANTILE)))
         hidden |= np.isfinite(nearest_out) & np.isfinite(farthest_in) & (nearest_out < farthest_in - margin_m)
     elif others is not None:
         hidden |= cv2.dilate(np.asarray(others, np.uint8), kernel).astype(bool)[v, u]

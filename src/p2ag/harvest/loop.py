@@ -41,6 +41,7 @@ from p2ag.harvest.policy import Choice, FailureMemory, Policy
 from p2ag.harvest.records import CycleRecord, PickReport
 from p2ag.harvest.robot import Robot
 from p2ag.harvest.viewpoints import FixedViewpoints, ViewpointSource, observe_source
+from p2ag.mapping.semantic_map import MapConfig
 from p2ag.mapping.viewpoints import Viewpoint
 from p2ag.types import HarvestPlan
 
@@ -95,7 +96,7 @@ class HarvestLoop:
     def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint] | ViewpointSource,
                  max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
                  listener: LoopListener | None = None, confirm: ConfirmingLook | None = None,
-                 inspect: TargetedLook | None = None):
+                 inspect: TargetedLook | None = None, map_config: MapConfig | None = None):
         if max_cycles < 1:
             raise ValueError("max_cycles must be at least 1")
         self.robot = robot
@@ -116,6 +117,7 @@ class HarvestLoop:
         self.max_cycles = int(max_cycles)
         self.max_refusals = int(max_refusals)
         self.max_alternatives = int(max_alternatives)
+        self.map_config = map_config  # the looks' map settings (observe_source; the default's when None)
         self.rng = np.random.default_rng(seed)
         self.memory = FailureMemory()
         self.listener = listener or LoopListener()
@@ -124,7 +126,8 @@ class HarvestLoop:
 
     def look(self) -> Look:
         """The source's views, then (with ``inspect``) the targeted looks at the fruit the map is unsure of."""
-        look = observe_source(self.robot, self.perception, self.source, seed=int(self.rng.integers(1 << 31)))
+        look = observe_source(self.robot, self.perception, self.source, seed=int(self.rng.integers(1 << 31)),
+                              map_config=self.map_config)
         if self.inspect is not None:
             self.inspect.run(self.robot, self.perception, look)
         return look

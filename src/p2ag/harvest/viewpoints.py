@@ -18,6 +18,7 @@ builds a source by name around a plant centroid.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Callable, Protocol, Sequence, runtime_checkable
@@ -73,15 +74,16 @@ class FixedViewpoints:
 
 
 def observe_source(robot: Robot, perception: Perception, source: ViewpointSource, seed: int = 0,
-                   max_views: int = 64) -> Look:
+                   max_views: int = 64, map_config: MapConfig | None = None) -> Look:
     """One look: the source's views in turn, each captured, perceived and mapped; the time spent in
     the source's ``next_view`` is ``Look.planning_s`` (wall) and ``Look.planning_cpu_s`` (CPU time of
     the calling thread, where the source plans). The map keeps to the plant's region around
     the point where the source's known views (``source.viewpoints``) look together, as
     :func:`~p2ag.harvest.observe.observe_views` does: a planned view that also sees a neighbouring
-    plant maps none of its fruit."""
+    plant maps none of its fruit. ``map_config``: the map's other settings (the default's otherwise)."""
     centre = axes_meeting_point([vp.T_base_cam for vp in source.viewpoints])
-    smap = SemanticMap(MapConfig(roi_center_m=None if centre is None else tuple(float(x) for x in centre)), seed=int(seed))
+    smap = SemanticMap(dataclasses.replace(map_config or MapConfig(), roi_center_m=None if centre is None else tuple(float(x) for x in centre)),
+                       seed=int(seed))
     captures: list[ViewCapture] = []
     perception_s = capture_s = planning_s = planning_cpu_s = 0.0
     source.start()

@@ -37,6 +37,8 @@ from p2ag.types import CameraIntrinsics, Fruit, FruitObservation
 
 DEFAULT_RADIUS_M = 0.03
 MIN_FIT_POINTS = 12
+#: the rules of a view's radius before its sphere fit (``MapConfig.radius_prior``)
+RADIUS_PRIORS = ("width", "fallback", "outline")
 
 
 @dataclass
@@ -104,18 +106,20 @@ class MapConfig:
     complete_edge_share: float = 0.8
     enclosing_radius_share: float = 0.93
     #: each view's radius before its sphere fit (the fit's prior, and the view's radius where the fit is
-    #: ill-posed or rejected): ``width`` (half the mask's width on its centroid row, the paper's measure) or
-    #: ``outline`` (:func:`outline_radius`: at least the enclosing circle's share where the mask is cut). On tuning
-    #: plants ``outline`` measures radii better (fewer partly hidden fruit measured small, stereo depth most of all;
-    #: benchmarks/diag_map_radius.py, docs/RESULTS.md, section "Map: a fruit's radius with stereo depth") and passes
-    #: more fruit too small for the gripper; in a trial harvest of tuning plants with stereo depth (a temporary
-    #: switch, so no figure in RESULTS) it picked fewer fruit with more wrong picks: larger radii leave less
-    #: clearance and merge neighbours. A benchmark control, not shipped
+    #: ill-posed or rejected): ``width`` (half the mask's width on its centroid row, the paper's measure),
+    #: ``fallback`` (the fit's prior as ``width``, the view's radius where the fit fails as ``outline``) or
+    #: ``outline`` (:func:`outline_radius`: at least the enclosing circle's share where the mask is cut). The other
+    #: two measure radii better (fewer partly hidden fruit measured small, with stereo depth most of all;
+    #: benchmarks/diag_map_radius.py) but pass more fruit too small for the gripper, and in the harvest on tuning
+    #: plants (benchmarks/bench_map_radius_harvest.py; docs/RESULTS.md, section "Harvest: the map's radius rule
+    #: (tuning plants)") ``fallback`` picked more with ideal depth (81 against 77 of 116) but not with stereo depth
+    #: (68 against 69, one wrong pick more) and fewer on crowded plants (33 against 38 of 82); ``outline`` as many or
+    #: fewer (77, 62, 32; larger radii leave less clearance). Controls, not shipped
     radius_prior: str = "width"
 
     def __post_init__(self) -> None:
-        if self.radius_prior not in ("outline", "width"):
-            raise ValueError(f"MapConfig.radius_prior must be 'outline' or 'width', got {self.radius_prior!r}")
+        if self.radius_prior not in RADIUS_PRIORS:
+            raise ValueError(f"MapConfig.radius_prior must be one of {', '.join(RADIUS_PRIORS)}, got {self.radius_prior!r}")
 
     def depth_sigma_m(self, depth_m: float | None) -> float:
         z = 0.5 if depth_m is None or not math.isfinite(depth_m) else float(depth_m)
@@ -213,33 +217,33 @@ class SemanticMap:
             obs.not_mapped = reason
             return None
         surface = np.asarray(obs.xyz_base_m, dtype=float)
-        r_view = self._view_radius(obs)
-        r_prior = DEFAULT_RADIUS_M if r_view is None else r_view
-        r_prior = float(np.clip(r_prior, *RADIUS_BOUNDS_M))
+        r_prior, r_fall = self._view_radii(obs)
         view_dir = None
         if view.T_base_cam is not None:
             view_dir = _unit(surface - view.T_base_cam[:3, 3])
-        center = surface + view_dir * r_prior if view_dir is not None else surface
+        center = surface + view_dir * r_fall if view_dir is not None else surface
         pts = _points(obs)
         if len(pts) < MIN_FIT_POINTS:
-            return _Placed(obs, center, r_prior, view_dir, fit=f"fewer than {MIN_FIT_POINTS} depth points")
+            return _Placed(obs, center, r_fall, view_dir, fit=f"fewer than {MIN_FIT_POINTS} depth points")
         if view_dir is None:
-            return _Placed(obs, center, r_prior, view_dir, fit="no viewing direction")
+            return _Placed(obs, center, r_fall, view_dir, fit="no viewing direction")
         sigma = self.config.depth_sigma_m(obs.depth_m)
         if self._near_planar(pts, view_dir, r_prior, sigma):
-            return _Placed(obs, center, r_prior, view_dir, fit="near-planar patch")
+            return _Placed(obs, center, r_fall, view_dir, fit="near-planar patch")
         fit = fit_sphere(pts, radius_prior=r_prior, prior_weight=self.config.prior_weight, view_dirs=view_dir[None])
         why = self._check_fit(fit, pts, surface, view_dir, r_prior, sigma)
         if why is not None:
-            return _Placed(obs, center, r_prior, view_dir, fit=why)
+            return _Placed(obs, center, r_fall, view_dir, fit=why)
         return _Placed(obs, np.asarray(fit.center, float), float(fit.radius), view_dir, rms_m=float(fit.rms_m))
 
-    def _view_radius(self, obs: FruitObservation) -> float | None:
-        """One view's radius before its sphere fit (the fit's prior, and its fallback where the fit is
-        ill-posed): :func:`outline_radius` (``MapConfig.radius_prior`` ``outline``), or half the width."""
-        if self.config.radius_prior == "outline":
-            return outline_radius(obs, self.config)
-        return None if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
+    def _view_radii(self, obs: FruitObservation) -> tuple[float, float]:
+        """One view's radius before its sphere fit, as the fit's prior and as the view's radius where the fit
+        is ill-posed or rejected (``MapConfig.radius_prior``): half the width, or :func:`outline_radius`."""
+        half = None if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
+        rule = self.config.radius_prior
+        outline = outline_radius(obs, self.config) if rule != "width" else half
+        prior = outline if rule == "outline" else half
+        return tuple(float(np.clip(DEFAULT_RADIUS_M if r is None else r, *RADIUS_BOUNDS_M)) for r in (prior, outline))  # type: ignore[return-value]
 
     def _supported(self, p: _Placed) -> _Placed | None:
         """``p`` when its centre lies within the bound of its own 3D points; else the observation is

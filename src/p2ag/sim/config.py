@@ -56,6 +56,9 @@ class HarvestConfig:
     #: None: the planner's own); benchmarks' controls (benchmarks/bench_approaches.py)
     approach_azimuths_deg: tuple[float, ...] | None = None
     approach_elevations_deg: tuple[float, ...] | None = None
+    #: the map's rule for a view's radius before its sphere fit (MapConfig.radius_prior); a benchmarks' control
+    #: (benchmarks/bench_map_radius_harvest.py)
+    map_radius_prior: str = "width"
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
     viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
