@@ -19,8 +19,10 @@ import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from seeds import held_out  # noqa: E402
+
 OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
-HELD_OUT = ((4000, 4020), (3000, 3050), (3500, 3530))  # [first, last + 1] of the held-out seed ranges
 
 
 def main() -> int:
@@ -30,9 +32,8 @@ def main() -> int:
     ap.add_argument("--depth", nargs="+", default=["ideal"])
     ap.add_argument("--gates", nargs="+", default=["0.70/0.50", "0.60/0.40", "0.50/0.30"])
     args = ap.parse_args()
-    for lo, hi in HELD_OUT:
-        if args.seed < hi and args.seed + args.plants > lo:
-            raise SystemExit(f"bench_gate_sweep: plants {lo}..{hi - 1} are held out")
+    if held_out(args.seed, args.plants):
+        raise SystemExit(f"bench_gate_sweep: plants {args.seed}..{args.seed + args.plants - 1} include held-out plants")
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.decision.pick import default_pick_model
     from p2ag.evaluation.harvest import evaluate_harvest

@@ -25,11 +25,10 @@ import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from seeds import held_out  # noqa: E402
+
 OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
-
-
-def held_out(seed: int, plants: int) -> bool:
-    return any(seed < hi and seed + plants > lo for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
 
 
 def totals(plants: dict, seeds: list[str]) -> dict:
@@ -98,7 +97,7 @@ def main() -> int:
     if args.rows is not None:
         return tabulate(args)
     if held_out(args.seed, args.plants):
-        raise SystemExit("bench_harvest_tuning: held-out plants (4000..4019, 6000.., 9600..) are not for tuning")
+        raise SystemExit("bench_harvest_tuning: held-out plants (benchmarks/seeds.py) are not for tuning")
     from p2ag.decision.pick import default_pick_model
     from p2ag.evaluation.trial import run_trial
     from p2ag.io.atomic import write_json

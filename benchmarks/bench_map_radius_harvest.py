@@ -63,9 +63,10 @@ def main() -> int:
     shipped = HarvestConfig().map_radius_prior
     runs = [(r, s, d) for s in a.sets for d in SETS[s][3] for r in a.rules]
     todo = [x for x in runs if a.force or not report_path(*x).exists()]
-    with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        for path in pool.map(harvest, *zip(*todo)) if todo else []:
-            print(f"wrote {path}", flush=True)
+    if todo:
+        with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+            for path in pool.map(harvest, *zip(*todo)):
+                print(f"wrote {path}", flush=True)
     rows = []
     for r, s, d in runs:
         rows.append((f"{r}{' (shipped)' if r == shipped else ''}", s, json.loads(report_path(r, s, d).read_text())))

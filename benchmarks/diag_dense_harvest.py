@@ -15,7 +15,7 @@ and for each cycle each map fruit near a true fruit: the true class, ripe reacha
 and mapped radius, the map label and fused p_ripe, the gate's verdict, the pick model's features and
 probability, and each view's area,
 visibility, score and p_ripe; the confirming look's drops and the targeted looks. Tuning plants only
-(viewpoint tuning 2200..2249): the script refuses the held-out 6000.. (and 4000..4019, 9600..).
+(viewpoint tuning 2200..2249): the script refuses the held-out plants (benchmarks/seeds.py).
 """
 
 from __future__ import annotations
@@ -29,11 +29,10 @@ from pathlib import Path
 import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from seeds import held_out  # noqa: E402
+
 OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
-
-
-def held_out(seed: int) -> bool:
-    return any(lo <= seed < hi for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
 
 
 def size_radius(f) -> float:
@@ -270,7 +269,7 @@ def main() -> int:
               radius_errors(args.rows, args.seeds) if args.radius_errors else tabulate(args.rows, args.seeds))
         return 0
     if any(held_out(s) for s in args.seeds):
-        raise SystemExit("diag_dense_harvest: held-out plants (4000..4019, 6000.., 9600..) are not for diagnosis")
+        raise SystemExit("diag_dense_harvest: held-out plants (benchmarks/seeds.py) are not for diagnosis")
     from p2ag.decision.pick import PickModel, default_pick_model
     from p2ag.evaluation.trial import run_trial
     from p2ag.io.atomic import write_json

@@ -15,7 +15,7 @@ of its observations cover. Reported: the fused radius's error (median, 10 / 90 %
 fruit under 14.5 mm (near the gripper's smallest radius, 12.5 mm: ``GRASP_RADIUS_RANGE_M``), and the two
 ways the gate's radius check goes wrong: true radius at least 12.5 mm but mapped under it (the pick gate
 drops the fruit as ``not_graspable``), and the other way (a fruit the gripper cannot hold, passed).
-Refuses held-out plants (3000..3049, 3500..3529, 4000..4019, 6000..6099, 9600..9699).
+Refuses held-out plants (benchmarks/seeds.py).
 Writes out/bench/map_radius_{masks}_{seed}_{plants}p.json and the section
 "Map: a fruit's radius with stereo depth" of docs/RESULTS.md.
 """
@@ -38,6 +38,7 @@ sys.path.insert(0, str(HERE))
 OUT = HERE.parent / "out" / "bench"
 
 from results_md import machine_line, update_section  # noqa: E402
+from seeds import held_out  # noqa: E402
 
 from p2ag.decision.pick import GRASP_RADIUS_RANGE_M  # noqa: E402
 from p2ag.geometry.measure import measure  # noqa: E402
@@ -50,7 +51,6 @@ from p2ag.sim.plant import generate_plant  # noqa: E402
 from p2ag.sim.robot import SimRobot  # noqa: E402
 from p2ag.sim.scene import SimWorld  # noqa: E402
 
-HELD_OUT = ((3000, 3050), (3500, 3530), (4000, 4020), (6000, 6100), (9600, 9700))
 PRIORS = ("width", "fallback", "outline")
 DEPTHS = ("ideal", "stereo")
 SMALL_M = 0.0145
@@ -82,11 +82,11 @@ def plant_rows(seed: int, masks: str, pipe) -> dict[str, list[tuple[float, float
                 inst, _ = gt_instances(rr.instance_ids, cfg.min_gt_area_px)
             else:
                 inst = pipe.process(frame, view=vp.name).instances
+            for i in range(len(inst)):
+                owner[(vp.name, i)] = owner_of(rr.instance_ids, inst.masks[i])
             for d, dm in (("stereo", rr.depth_m), ("ideal", rr.depth_ideal_m)):
-                for p in PRIORS:
+                for p in PRIORS:  # each map its own observations: mapping writes into them (not_mapped)
                     obs = measure(inst, dm, rr.camera, T_base_cam=rr.T_base_cam, view=vp.name)
-                    for o in obs:
-                        owner[(vp.name, o.id)] = owner_of(rr.instance_ids, inst.masks[o.id])
                     maps[(d, p)].add(vp.name, obs, rr.T_base_cam, rr.camera)
         out: dict[str, list[tuple[float, float]]] = collections.defaultdict(list)
         for (d, p), m in maps.items():
@@ -120,7 +120,7 @@ def main() -> None:
     ap.add_argument("--no-results", action="store_true", help="do not write docs/RESULTS.md")
     a = ap.parse_args()
     seeds = range(a.seed, a.seed + a.plants)
-    if any(lo <= s < hi for s in seeds for lo, hi in HELD_OUT):
+    if held_out(a.seed, a.plants):
         sys.exit("diag_map_radius: error: held-out plants are not for diagnosis")
     pipe = sim_pipeline() if a.masks == "segmenter" else None
     rows: dict[str, list] = collections.defaultdict(list)

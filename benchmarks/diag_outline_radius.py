@@ -12,7 +12,7 @@ equal-area disc, the smallest enclosing circle (``p2ag.geometry.silhouette.enclo
 outline rule (``p2ag.mapping.semantic_map.outline_radius`` in pixels: half the width when at least
 ``complete_edge_share`` of the outline is free, else max(half width, ``enclosing_radius_share`` x enclosing)).
 Prints a markdown table: median relative error and median absolute relative error per visible-share bin.
-Tuning plants only: the script refuses the held-out 4000..4019, 6000.. and 9600...
+Tuning plants only: the script refuses the held-out plants (benchmarks/seeds.py).
 """
 
 from __future__ import annotations
@@ -23,13 +23,11 @@ import os
 
 import numpy as np
 
+from seeds import held_out
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 ESTIMATES = ("half width", "equal-area disc", "enclosing circle", "outline rule (map)")
-
-
-def held_out(seed: int) -> bool:
-    return any(lo <= seed < hi for lo, hi in ((4000, 4020), (6000, 6100), (9600, 9700)))
 
 
 def first_look_masks(seed: int, foliage: str, viewpoints: str, max_views: int, depth: str) -> list[tuple[float, float, list[float]]]:
@@ -100,7 +98,7 @@ def main() -> int:
     ap.add_argument("--depth", default="ideal")
     args = ap.parse_args()
     if any(held_out(s) for s in args.seeds):
-        raise SystemExit("diag_outline_radius: held-out plants (4000..4019, 6000.., 9600..) are not for diagnosis")
+        raise SystemExit("diag_outline_radius: held-out plants (benchmarks/seeds.py) are not for diagnosis")
     rows = [r for s in args.seeds for r in first_look_masks(s, args.foliage, args.viewpoints, args.max_views, args.depth)]
     print(f"plants {' '.join(map(str, args.seeds))}, {args.foliage} foliage, {args.viewpoints} (up to {args.max_views} views), "
           f"{args.depth} depth: {len(rows)} masks")

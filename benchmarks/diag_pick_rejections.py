@@ -6,7 +6,7 @@ probability under the model's threshold, with the model's features.
     .venv/bin/python benchmarks/diag_pick_rejections.py [--seed 200] [--plants 100] [--depth ideal]
 
 Prints one block per such plant and, at the end, which of ``margin_m``'s three parts (clearance, reach margin,
-radius over the gripper's smallest) was the smallest for each. Refuses held-out plants.
+radius over the gripper's smallest) was the smallest for each. Refuses held-out plants (benchmarks/seeds.py).
 """
 
 from __future__ import annotations
@@ -21,8 +21,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from p2ag.decision.pick import GRASP_RADIUS_RANGE_M, resolve_pick_model  # noqa: E402
 from p2ag.evaluation.trial import run_trial  # noqa: E402
 from p2ag.sim.config import HarvestConfig, sim_pipeline  # noqa: E402
-
-HELD_OUT = ((3000, 3050), (3500, 3530), (4000, 4020), (6000, 6100), (9600, 9700))
+from seeds import held_out  # noqa: E402
 
 
 def main() -> None:
@@ -32,7 +31,7 @@ def main() -> None:
     ap.add_argument("--depth", default="ideal", help="ideal or stereo")
     a = ap.parse_args()
     seeds = range(a.seed, a.seed + a.plants)
-    if any(lo <= s < hi for s in seeds for lo, hi in HELD_OUT):
+    if held_out(a.seed, a.plants):
         sys.exit("diag_pick_rejections: error: held-out plants are not for diagnosis")
     model = resolve_pick_model(None)
     pipe = sim_pipeline()

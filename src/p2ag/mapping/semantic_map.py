@@ -239,11 +239,13 @@ class SemanticMap:
     def _view_radii(self, obs: FruitObservation) -> tuple[float, float]:
         """One view's radius before its sphere fit, as the fit's prior and as the view's radius where the fit
         is ill-posed or rejected (``MapConfig.radius_prior``): half the width, or :func:`outline_radius`."""
+        def bounded(r: float | None) -> float:
+            return float(np.clip(DEFAULT_RADIUS_M if r is None else r, *RADIUS_BOUNDS_M))
+
         half = None if obs.width_m is None or not np.isfinite(obs.width_m) else 0.5 * float(obs.width_m)
         rule = self.config.radius_prior
-        outline = outline_radius(obs, self.config) if rule != "width" else half
-        prior = outline if rule == "outline" else half
-        return tuple(float(np.clip(DEFAULT_RADIUS_M if r is None else r, *RADIUS_BOUNDS_M)) for r in (prior, outline))  # type: ignore[return-value]
+        fallback = half if rule == "width" else outline_radius(obs, self.config)
+        return bounded(fallback if rule == "outline" else half), bounded(fallback)
 
     def _supported(self, p: _Placed) -> _Placed | None:
         """``p`` when its centre lies within the bound of its own 3D points; else the observation is

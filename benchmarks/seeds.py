@@ -1,0 +1,15 @@
+"""Plant seeds the benchmarks keep apart (docs/RESULTS.md says which set served for what).
+
+Held-out plants are for a final measurement only: diagnosis and tuning scripts refuse them.
+"""
+
+from __future__ import annotations
+
+#: [first, last + 1] of every held-out seed range: the fresh held-out plants 3000..3049 and dense 3500..3529,
+#: the older held-out plants 4000..4019 and 6000..6099, and the simulated camera's classifier test views 9600..9699
+HELD_OUT = ((3000, 3050), (3500, 3530), (4000, 4020), (6000, 6100), (9600, 9700))
+
+
+def held_out(first: int, count: int = 1) -> bool:
+    """Whether any of the plants ``first`` .. ``first + count - 1`` is held out."""
+    return any(first < hi and first + count > lo for lo, hi in HELD_OUT)
