@@ -37,16 +37,30 @@ def report_path(rule: str, set_name: str, depth: str) -> Path:
     return OUT / f"map_radius_{rule}_{set_name}_{depth}.json"
 
 
-def harvest(rule: str, set_name: str, depth: str) -> str:
+def write_report(path: Path, set_name: str, depth: str, overrides: dict) -> str:
+    """`p2ag eval harvest` on the set ``set_name`` of :data:`SETS` in ``depth`` mode with ``overrides``
+    (HarvestConfig fields), its report written to ``path`` whole (a .part file renamed)."""
     from p2ag.evaluation.harvest import evaluate_harvest
 
     seed, plants, foliage, _, viewpoints, max_views = SETS[set_name]
     rep = evaluate_harvest(plants, seed, depth_mode=depth, baseline=False, foliage=foliage, viewpoints=viewpoints,
-                           max_views=max_views, config_overrides={"map_radius_prior": rule})
-    path = report_path(rule, set_name, depth)
+                           max_views=max_views, config_overrides=overrides)
     path.with_suffix(".part").write_text(json.dumps(rep))
     os.replace(path.with_suffix(".part"), path)
     return str(path)
+
+
+def run_missing(runs: list[tuple], path_of, fn, force: bool, jobs: int) -> None:
+    """``fn(*run)`` for each run whose report ``path_of(*run)`` is missing (all with ``force``), ``jobs`` at a time."""
+    todo = [x for x in runs if force or not path_of(*x).exists()]
+    if todo:
+        with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+            for path in pool.map(fn, *zip(*todo)):
+                print(f"wrote {path}", flush=True)
+
+
+def harvest(rule: str, set_name: str, depth: str) -> str:
+    return write_report(report_path(rule, set_name, depth), set_name, depth, {"map_radius_prior": rule})
 
 
 def main() -> int:
@@ -62,11 +76,7 @@ def main() -> int:
 
     shipped = HarvestConfig().map_radius_prior
     runs = [(r, s, d) for s in a.sets for d in SETS[s][3] for r in a.rules]
-    todo = [x for x in runs if a.force or not report_path(*x).exists()]
-    if todo:
-        with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-            for path in pool.map(harvest, *zip(*todo)):
-                print(f"wrote {path}", flush=True)
+    run_missing(runs, report_path, harvest, a.force, a.jobs)
     rows = []
     for r, s, d in runs:
         rows.append((f"{r}{' (shipped)' if r == shipped else ''}", s, json.loads(report_path(r, s, d).read_text())))

@@ -331,6 +331,16 @@ class Fruit:
     #: (every mask lies within the fruit's silhouette). A partly hidden fruit's sphere fit takes the small
     #: radius of the chord it sees; this one does not shrink with what hides it
     outline_radius_m: float | None = None
+    #: the fruit's radius across (horizontal), where the gripper's fingers meet it: the equatorial radius of a
+    #: spheroid fitted (stem axis vertical) to the points of its views, when that fit is close to the points and
+    #: to the sphere's radius (p2ag.mapping.semantic_map.SemanticMap, ``MapConfig.grip_fit``); else None, and
+    #: :attr:`holding_radius_m` is ``radius_m``. Fitted for fruit labelled ripe only (the only pick candidates)
+    grip_radius_m: float | None = None
+
+    @property
+    def holding_radius_m(self) -> float:
+        """The radius the gripper's range is checked against: ``grip_radius_m`` when measured, else ``radius_m``."""
+        return float(self.grip_radius_m) if self.grip_radius_m is not None else float(self.radius_m)
 
     @property
     def views(self) -> list[str]:

@@ -207,3 +207,45 @@ def test_the_radius_prior_control_takes_a_cut_views_outline_instead_of_its_chord
     assert radii["fallback"] == radii["outline"]  # no fit here: the fallback is the outline's
     with pytest.raises(ValueError, match="radius_prior"):
         MapConfig(radius_prior="fit")
+
+
+def observe_spheroid(oid, view, T_base_cam, center, a, c, rng, probs=RIPE, noise=0.0001, n=300):
+    """The observation of a flattened fruit (radius across ``a``, height ``c``, axis z): its visible side's points."""
+    obs = observe(oid, view, T_base_cam, center, a, rng, probs=probs, noise=0.0, n=n)
+    P = center + (obs.points_base_m - center) * np.array([1.0, 1.0, c / a])
+    obs.points_base_m = P + rng.normal(scale=noise, size=P.shape)
+    return obs
+
+
+def test_a_ripe_flattened_fruit_gets_its_radius_across_and_the_gate_checks_it():
+    from p2ag.decision.pick import PickGate, derive_features
+    from p2ag.mapping.semantic_map import MapConfig
+
+    c = np.array([0.55, 0.02, 0.82])
+    maps = {}
+    for name, cfg, probs in (("grip", MapConfig(), RIPE), ("off", MapConfig(grip_fit=False), RIPE), ("unripe", MapConfig(), UNRIPE)):
+        rng = np.random.default_rng(7)
+        m = SemanticMap(cfg)
+        for view, T in views_around(c).items():
+            m.add(view, [observe_spheroid(0, view, T, c, 0.0131, 0.0115, rng, probs=probs)], T_base_cam=T, camera=CAM)
+        (maps[name],) = m.fruits()
+    f = maps["grip"]
+    assert abs(f.grip_radius_m - 0.0131) < 0.0003 and f.holding_radius_m == f.grip_radius_m
+    assert f.radius_m < 0.0127  # the sphere meets the flattened fruit's curve over its top and bottom
+    assert maps["off"].grip_radius_m is None and maps["off"].holding_radius_m == maps["off"].radius_m
+    assert maps["unripe"].grip_radius_m is None  # only pick candidates are fitted
+    gate = PickGate(min_views=1)
+    assert gate.reason(f) is None and gate.reason(maps["off"]) == "not_graspable"
+    row = {"radius_m": f.radius_m, "grip_radius_m": f.grip_radius_m, "clearance_m": 0.02, "reach_margin_m": 0.05}
+    assert abs(derive_features(row)["margin_m"] - (f.grip_radius_m - 0.0125)) < 1e-12
+
+
+def test_map_json_carries_the_grip_radius(tmp_path):
+    rng = np.random.default_rng(8)
+    c = np.array([0.55, 0.0, 0.82])
+    m = SemanticMap()
+    for name, T in views_around(c).items():
+        m.add(name, [observe_spheroid(0, name, T, c, 0.02, 0.017, rng)], T, CAM)
+    m.save(tmp_path / "map.json")
+    (fruit,) = json.loads((tmp_path / "map.json").read_text())["fruits"]
+    assert abs(fruit["grip_radius_m"] - 0.02) < 0.0005 and fruit["radius_m"] < fruit["grip_radius_m"]

@@ -81,6 +81,8 @@ def fruit_features(fruit: Fruit, grasp: GraspCandidate | None, planner: GraspPla
         "visibility": float(vis) if vis is not None else 0.5,
         "clearance_m": float(np.clip(clearance, -0.1, 0.1)),
         "reach_margin_m": float(np.clip(margin, -0.3, 0.3)),
+        # what the gripper's range is checked against (``margin_m``): the radius across where it was measured
+        "grip_radius_m": fruit.holding_radius_m,
     }
     return derive_features(out)
 
@@ -89,7 +91,7 @@ def derive_features(row: dict[str, float]) -> dict[str, float]:
     """Add the features computed from others (``margin_m``) when missing; returns ``row``."""
     if "margin_m" not in row:
         lo, hi = GRASP_RADIUS_RANGE_M
-        r = row["radius_m"]
+        r = row.get("grip_radius_m", row["radius_m"])  # rows recorded before 2026-12-24 have no grip radius
         row["margin_m"] = float(min(row["clearance_m"], row["reach_margin_m"], r - lo, hi - r))
     return row
 
@@ -120,10 +122,11 @@ class PickGate:
             if not ok:
                 return "too_little_support"
         lo, hi = self.radius_range_m
-        # the fit's radius, not the outline's (Fruit.outline_radius_m): on tuning plants the outline passed ripe
-        # fruit under the gripper's smallest radius (1.07-1.23 cm measured 1.26-1.57 cm; docs/RESULTS.md, section
-        # "Harvest: partly hidden fruit measured by their outline (issues 19 and 22)")
-        if not (lo <= fruit.radius_m <= hi):
+        # the fit's radius (across, Fruit.grip_radius_m, where the spheroid fit measured it), not the outline's
+        # (Fruit.outline_radius_m): on tuning plants the outline passed ripe fruit under the gripper's smallest
+        # radius (1.07-1.23 cm measured 1.26-1.57 cm; docs/RESULTS.md, section "Harvest: partly hidden fruit
+        # measured by their outline (issues 19 and 22)")
+        if not (lo <= fruit.holding_radius_m <= hi):
             return "not_graspable"
         return None
 

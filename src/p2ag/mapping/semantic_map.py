@@ -32,7 +32,7 @@ from scipy.optimize import linear_sum_assignment
 
 from p2ag import LABELS
 from p2ag.geometry.measure import DEFAULT_WORKING_RANGE_M, out_of_range_reason
-from p2ag.mapping.sphere import RADIUS_BOUNDS_M, SphereFit, fit_sphere
+from p2ag.mapping.sphere import RADIUS_BOUNDS_M, SphereFit, fit_sphere, fit_spheroid
 from p2ag.types import CameraIntrinsics, Fruit, FruitObservation
 
 DEFAULT_RADIUS_M = 0.03
@@ -116,6 +116,16 @@ class MapConfig:
     #: (68 against 69, one wrong pick more) and fewer on crowded plants (33 against 38 of 82); ``outline`` as many or
     #: fewer (77, 62, 32; larger radii leave less clearance). Controls, not shipped
     radius_prior: str = "width"
+    #: fit a spheroid (stem axis vertical) to the pooled points of each fruit labelled ripe, for its radius across
+    #: (``Fruit.grip_radius_m``): a sphere fit of a flattened fruit's visible side returns a radius between its
+    #: radius across and its height, by where it was seen from, and the gripper's range is about the radius across
+    #: (benchmarks/bench_grip_radius.py; docs/RESULTS.md, section "Map: a fruit's radius across, from a spheroid fit")
+    grip_fit: bool = True
+    #: the spheroid's radius across is kept only within this share of the sphere's radius (a larger change is a
+    #: fit that ran onto a neighbour's or a leaf's points) and when the points kept lie within ``grip_fit_max_rms_m``
+    #: of it (rms): with stereo depth, whose surfaces are smoothed, the fit is refused and the sphere's radius stands
+    grip_fit_tolerance: float = 0.15
+    grip_fit_max_rms_m: float = 0.0007
 
     def __post_init__(self) -> None:
         if self.radius_prior not in RADIUS_PRIORS:
@@ -155,6 +165,21 @@ def outline_radius(obs: FruitObservation, config: "MapConfig | None" = None) -> 
     if partial and enc is not None and math.isfinite(enc) and enc > 0:
         return max(half or 0.0, cfg.enclosing_radius_share * float(enc))
     return half
+
+
+def grip_radius(clouds: Sequence[np.ndarray], center: np.ndarray, radius: float, config: MapConfig | None = None) -> float | None:
+    """A fruit's radius across (``Fruit.grip_radius_m``): the equatorial radius of a spheroid (axis: the base
+    frame's z) through its views' pooled points (:func:`p2ag.mapping.sphere.fit_spheroid`, started from the
+    sphere's ``center`` and ``radius``), when the fit is accepted (``MapConfig.grip_fit_tolerance``,
+    ``grip_fit_max_rms_m``); else None."""
+    cfg = config or MapConfig()
+    pts = [np.asarray(c, float).reshape(-1, 3) for c in clouds if len(c)]
+    if not pts:
+        return None
+    fit = fit_spheroid(np.concatenate(pts), center, radius)
+    if fit is None or abs(fit.equatorial_radius - radius) > cfg.grip_fit_tolerance * radius or fit.rms_m > cfg.grip_fit_max_rms_m:
+        return None
+    return float(fit.equatorial_radius)
 
 
 def _unit(v: np.ndarray) -> np.ndarray | None:
@@ -415,11 +440,12 @@ class SemanticMap:
             }
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
         outline = max(float(radius), self._outline(track))
+        grip = grip_radius(clouds, center, radius, cfg) if label == "ripe" and cfg.grip_fit else None
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
                      visibility=float(max(vis_values)) if vis_values else None,
                      width_m=float(np.median(widths)) if widths else None, fit_rms_m=rms, n_fitted=len(fitted),
-                     dist_to_points_m=dist_obs, position=bound_note, outline_radius_m=outline,
+                     dist_to_points_m=dist_obs, position=bound_note, outline_radius_m=outline, grip_radius_m=grip,
                      best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])))
 
     def _outline(self, track: list[_Placed]) -> float:
@@ -479,6 +505,7 @@ class SemanticMap:
                 "center_base_m": vec(f.center_base_m),
                 "radius_m": round(f.radius_m, 5),
                 "outline_radius_m": None if f.outline_radius_m is None else round(f.outline_radius_m, 5),
+                "grip_radius_m": None if f.grip_radius_m is None else round(f.grip_radius_m, 5),
                 "label": f.label,
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},
                 "pick_probability": None if f.pick_probability is None else round(float(f.pick_probability), 4),

@@ -116,3 +116,88 @@ def fit_sphere(
             break
     res = np.linalg.norm(P - x[:3], axis=1) - x[3]
     return SphereFit(center=x[:3].copy(), radius=float(x[3]), rms_m=float(np.sqrt(np.mean(res**2))), n_points=int(n))
+
+
+@dataclass(frozen=True)
+class SpheroidFit:
+    """A spheroid with its symmetry axis along ``axis``: ``equatorial_radius`` across it (where a gripper's
+    fingers close on a hanging fruit), ``polar_radius`` along it."""
+
+    center: np.ndarray  # (3,)
+    equatorial_radius: float
+    polar_radius: float
+    rms_m: float  # rms of the approximate geometric residuals of the points kept
+    n_points: int  # points kept after the trimming
+    kept_share: float  # of the points given
+
+
+def _spheroid_residuals(P: np.ndarray, center: np.ndarray, a: float, c: float) -> np.ndarray:
+    """Approximate geometric distance of each point (axis along z) to the spheroid: the radial distance
+    from the centre to the surface along the point's own direction, ``|q| (1 - 1 / f)``."""
+    q = P - center
+    f = np.sqrt((q[:, 0] ** 2 + q[:, 1] ** 2) / (a * a) + (q[:, 2] / c) ** 2)
+    return np.linalg.norm(q, axis=1) * (1.0 - 1.0 / np.maximum(f, 1e-9))
+
+
+def fit_spheroid(
+    points: np.ndarray,
+    center: np.ndarray,
+    radius: float,
+    axis: np.ndarray = (0.0, 0.0, 1.0),
+    flatness_bounds: tuple[float, float] = (0.7, 1.05),
+    trim_m: float = 0.0015,
+    rounds: int = 3,
+    max_points: int = 300,
+) -> SpheroidFit | None:
+    """A spheroid with its symmetry axis along ``axis`` through ``points`` (M, 3), started from a sphere fit
+    (``center``, ``radius``); None when too few points remain.
+
+    A tomato is a flattened ellipsoid hanging stem up, so a sphere fit of its visible side returns a
+    radius between its radius across and its height, depending on where it was seen from (a view from
+    the side sees the tighter curve over its top and bottom). The spheroid's radius across is the one
+    the gripper's fingers meet. The fit is scipy's robust least squares (``soft_l1``); each round then
+    drops the points farther than ``trim_m`` (or 2.5 times the median residual) from the surface, which
+    are what a mask caught of a leaf or a neighbour, and fits again. The polar radius is bounded to
+    ``flatness_bounds`` times the radius across, and the radius across to 0.6-1.6 times ``radius``.
+    """
+    from scipy.optimize import least_squares
+
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    P = P[np.all(np.isfinite(P), axis=1)]
+    n_all = len(P)
+    if n_all < 20 or not np.isfinite(radius) or radius <= 0:
+        return None
+    if n_all > max_points:
+        P = P[np.linspace(0, n_all - 1, max_points).round().astype(int)]
+    n_given = len(P)
+    # rotate so that the axis is z
+    z = np.asarray(axis, float)
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    R = np.stack([x, np.cross(z, x), z])  # rows: the fit frame's axes in the input frame
+    c0 = np.asarray(center, float)
+    Q = (P - c0) @ R.T
+    r0 = float(radius)
+    lo = np.array([-2 * r0, -2 * r0, -2 * r0, 0.6 * r0, flatness_bounds[0]])
+    hi = np.array([2 * r0, 2 * r0, 2 * r0, 1.6 * r0, flatness_bounds[1]])
+    sol = np.clip(np.array([0.0, 0.0, 0.0, r0, 0.9]), lo + 1e-9, hi - 1e-9)
+    keep = np.ones(len(Q), bool)
+    for _ in range(max(1, rounds)):
+        Qk = Q[keep]
+
+        def res(v, Qk=Qk):
+            return _spheroid_residuals(Qk, v[:3], v[3], v[3] * v[4])
+
+        sol = least_squares(res, np.clip(sol, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), loss="soft_l1",
+                            f_scale=trim_m).x
+        d = np.abs(_spheroid_residuals(Q, sol[:3], sol[3], sol[3] * sol[4]))
+        new_keep = d < max(trim_m, 2.5 * float(np.median(d)))
+        if new_keep.sum() < 20:
+            return None
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    d = _spheroid_residuals(Q[keep], sol[:3], sol[3], sol[3] * sol[4])
+    return SpheroidFit(center=c0 + sol[:3] @ R, equatorial_radius=float(sol[3]), polar_radius=float(sol[3] * sol[4]),
+                       rms_m=float(np.sqrt(np.mean(d ** 2))), n_points=int(keep.sum()), kept_share=float(keep.sum() / n_given))

@@ -59,6 +59,9 @@ class HarvestConfig:
     #: the map's rule for a view's radius before its sphere fit (MapConfig.radius_prior); a benchmarks' control
     #: (benchmarks/bench_map_radius_harvest.py)
     map_radius_prior: str = "width"
+    #: the map's spheroid fit of a ripe fruit's radius across (MapConfig.grip_fit); a benchmarks' control
+    #: (benchmarks/bench_grip_radius.py)
+    map_grip_fit: bool = True
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
     viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
