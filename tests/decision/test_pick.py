@@ -166,3 +166,26 @@ def test_the_gate_judges_graspability_by_the_fit_not_by_the_outline():
     assert gate.reason(f) == "not_graspable"
     f.radius_m = 0.013
     assert gate.reason(f) is None
+
+
+def test_the_least_ripe_view_check_can_leave_out_views_that_saw_little_of_the_fruit(tmp_path):
+    """With ``min_view_visibility`` a view that saw a sliver of the fruit does not veto it (the confirming
+    look's rule for its close-up); a view that saw enough still does, and with no such view every view counts."""
+    at = [0.5, 0.1, 0.6]
+    f = fruit(1, at, views=("left", "centre", "right", "top"))
+    for v, vis in zip(("left", "centre", "right", "top"), (0.9, 0.3, 0.8, 0.7)):
+        f.per_view[v]["visibility"] = vis
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.02}  # the sliver sees it green
+    assert PickGate().reason(f) == "below_ripeness_gate"
+    gate = PickGate(min_view_visibility=0.5)
+    assert gate.reason(f) is None
+    f.observations[3].label_probs = {**f.observations[3].label_probs, "ripe": 0.02}  # a view of 0.7 sees it green
+    assert gate.reason(f) == "below_ripeness_gate"
+    slivers = fruit(1, at, views=("left", "centre"))
+    for v in slivers.per_view:
+        slivers.per_view[v]["visibility"] = 0.2
+    slivers.observations[0].label_probs = {**slivers.observations[0].label_probs, "ripe": 0.02}
+    assert gate.reason(slivers) == "below_ripeness_gate"
+    m = PickModel(**{**fallback_model("extended").__dict__, "gate": gate})
+    m.save(tmp_path / "m.json")
+    assert PickModel.load(tmp_path / "m.json").gate.min_view_visibility == 0.5

@@ -106,12 +106,21 @@ class PickGate:
     single_view_min_score: float = 0.9  # a confident detection
     single_view_min_depth_frac: float = 0.8  # and valid depth over most of its mask
     radius_range_m: tuple[float, float] = GRASP_RADIUS_RANGE_M  # what the gripper holds
+    #: views that saw less of the fruit than this (the map's per-view visibility: mask area over the fruit's disc)
+    #: are left out of the least ripe view's check, as the confirming look does with its close-up (the part a
+    #: sliver shows may be the shoulders, the last part to colour); when no view is left, every view counts.
+    #: 0: every view counts
+    min_view_visibility: float = 0.0
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
         ``not_graspable``), or None."""
         per_view = fruit.per_view
-        probs = [float(o.label_probs.get("ripe", 0.0)) for o in fruit.observations if o.label_probs]
+        judged = [o for o in fruit.observations if o.label_probs]
+        if self.min_view_visibility > 0:
+            seen = [o for o in judged if (per_view.get(o.view, {}).get("visibility") or 0.0) >= self.min_view_visibility]
+            judged = seen or judged
+        probs = [float(o.label_probs.get("ripe", 0.0)) for o in judged]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
             return "below_ripeness_gate"
         n_views = fruit.n_views
@@ -133,7 +142,8 @@ class PickGate:
     def to_json(self) -> dict[str, Any]:
         return {"min_p_ripe": self.min_p_ripe, "min_view_p_ripe": self.min_view_p_ripe, "min_views": self.min_views,
                 "single_view_min_score": self.single_view_min_score,
-                "single_view_min_depth_frac": self.single_view_min_depth_frac, "radius_range_m": list(self.radius_range_m)}
+                "single_view_min_depth_frac": self.single_view_min_depth_frac, "radius_range_m": list(self.radius_range_m),
+                "min_view_visibility": self.min_view_visibility}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":
