@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, run_missing, write_report  # noqa: E402  (the same plant sets)
+from bench_map_radius_harvest import SETS, first_look_pairs, run_missing, write_report  # noqa: E402  (the same plant sets)
 from harvest_table import publish, table  # noqa: E402
 from results_md import machine_line, update_section  # noqa: E402
 from seeds import held_out  # noqa: E402
@@ -42,24 +42,14 @@ HOLD_MIN_M = 0.0125  # the gripper's smallest radius (p2ag.decision.pick.GRASP_R
 
 def first_look_rows(seed: int, depth: str) -> list[dict]:
     """Every map fruit of plant ``seed``'s first look matched to a true fruit: truth and both radii (m)."""
-    from p2ag.decision.pick import default_pick_model
-    from p2ag.evaluation import trial as trial_mod
-    from p2ag.evaluation.trial import run_trial
     from p2ag.mapping.semantic_map import MapConfig, grip_radius
-    from p2ag.sim.config import HarvestConfig, sim_pipeline
-    from p2ag.sim.oracle import match_to_gt
+    from p2ag.sim.config import HarvestConfig
 
     rows: list[dict] = []
-    orig = trial_mod.TrialScorer.on_choice
 
-    def on_choice(self, cycle, look, choice):
-        orig(self, cycle, look, choice)
-        if cycle != 0:
-            return
-        fruits, gt = look.semantic_map.fruits(), self.gt
-        plant = {f.id: f for f in self.robot.hw.world.plant.fruits}
-        m = match_to_gt([f.center_base_m for f in fruits], [g.center for g in gt], [g.radius for g in gt])
-        for i, j, _ in m.pairs:
+    def visit(scorer, look, choice, fruits, gt, pairs):
+        plant = {f.id: f for f in scorer.robot.hw.world.plant.fruits}
+        for i, j, _ in pairs:
             f, g = fruits[i], gt[j]
             clouds = [o.points_base_m for o in f.observations if o.points_base_m is not None and len(o.points_base_m)]
             t0 = time.process_time()
@@ -69,13 +59,7 @@ def first_look_rows(seed: int, depth: str) -> list[dict]:
                          "across_m": float(min(plant[g.id].radii_m[:2])), "sphere_m": float(f.radius_m),
                          "grip_m": grip})
 
-    trial_mod.TrialScorer.on_choice = on_choice
-    try:
-        # one cycle is enough: the rows are the first look's
-        cfg = HarvestConfig(depth_mode=depth, max_cycles=1)
-        run_trial(seed, default_pick_model(), "pipeline", cfg, mode="map", pipeline=sim_pipeline())
-    finally:
-        trial_mod.TrialScorer.on_choice = orig
+    first_look_pairs(seed, HarvestConfig(depth_mode=depth), visit)  # one cycle: the rows are the first look's
     return rows
 
 

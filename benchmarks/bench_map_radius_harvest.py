@@ -14,6 +14,7 @@ Reports: out/bench/map_radius_RULE_SET_DEPTH.json, reused unless --force.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -37,14 +38,15 @@ def report_path(rule: str, set_name: str, depth: str) -> Path:
     return OUT / f"map_radius_{rule}_{set_name}_{depth}.json"
 
 
-def write_report(path: Path, set_name: str, depth: str, overrides: dict) -> str:
+def write_report(path: Path, set_name: str, depth: str, overrides: dict, pick_model=None) -> str:
     """`p2ag eval harvest` on the set ``set_name`` of :data:`SETS` in ``depth`` mode with ``overrides``
-    (HarvestConfig fields), its report written to ``path`` whole (a .part file renamed)."""
+    (HarvestConfig fields) and ``pick_model`` (a PickModel; None: the shipped default), its report written to
+    ``path`` whole (a .part file renamed)."""
     from p2ag.evaluation.harvest import evaluate_harvest
 
     seed, plants, foliage, _, viewpoints, max_views = SETS[set_name]
     rep = evaluate_harvest(plants, seed, depth_mode=depth, baseline=False, foliage=foliage, viewpoints=viewpoints,
-                           max_views=max_views, config_overrides=overrides)
+                           max_views=max_views, config_overrides=overrides, pick_model=pick_model)
     path.with_suffix(".part").write_text(json.dumps(rep))
     os.replace(path.with_suffix(".part"), path)
     return str(path)
@@ -59,6 +61,42 @@ def run_missing(runs: list[tuple], path_of, fn, force: bool, jobs: int) -> None:
                 print(f"wrote {path}", flush=True)
 
 
+def common_args(ap, default_sets: list[str], jobs_help: str = "runs side by side (processes)") -> None:
+    """The options every harvest benchmark of these sets shares: --sets, --jobs, --force, --no-results, --note."""
+    ap.add_argument("--sets", nargs="+", default=default_sets, choices=sorted(SETS))
+    ap.add_argument("--jobs", type=int, default=2, help=jobs_help)
+    ap.add_argument("--force", action="store_true", help="run again even where a report is kept")
+    ap.add_argument("--no-results", action="store_true", help="do not write docs/RESULTS.md")
+    ap.add_argument("--note", action="append", default=[], help="a note under the table (repeatable)")
+
+
+def first_look_pairs(seed: int, config, visit) -> None:
+    """Plant ``seed``'s first look (one cycle of the map loop, ``config`` a HarvestConfig, the shipped pipeline and
+    pick model): ``visit(scorer, look, choice, fruits, gt, pairs)`` with every map fruit matched to a true fruit
+    (``pairs``: (map index, truth index, distance))."""
+    from p2ag.decision.pick import default_pick_model
+    from p2ag.evaluation import trial as trial_mod
+    from p2ag.evaluation.trial import run_trial
+    from p2ag.sim.config import sim_pipeline
+    from p2ag.sim.oracle import match_to_gt
+
+    orig = trial_mod.TrialScorer.on_choice
+
+    def on_choice(self, cycle, look, choice):
+        orig(self, cycle, look, choice)
+        if cycle == 0:
+            fruits, gt = look.semantic_map.fruits(), self.gt
+            m = match_to_gt([f.center_base_m for f in fruits], [g.center for g in gt], [g.radius for g in gt])
+            visit(self, look, choice, fruits, gt, m.pairs)
+
+    trial_mod.TrialScorer.on_choice = on_choice
+    try:
+        run_trial(seed, default_pick_model(), "pipeline", dataclasses.replace(config, max_cycles=1), mode="map",
+                  pipeline=sim_pipeline())
+    finally:
+        trial_mod.TrialScorer.on_choice = orig
+
+
 def harvest(rule: str, set_name: str, depth: str) -> str:
     return write_report(report_path(rule, set_name, depth), set_name, depth, {"map_radius_prior": rule})
 
@@ -66,11 +104,7 @@ def harvest(rule: str, set_name: str, depth: str) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rules", nargs="+", default=list(RULES), choices=RULES)
-    ap.add_argument("--sets", nargs="+", default=["tuning"], choices=sorted(SETS))
-    ap.add_argument("--jobs", type=int, default=2, help="runs side by side (processes)")
-    ap.add_argument("--force", action="store_true", help="run again even where a report is kept")
-    ap.add_argument("--no-results", action="store_true", help="do not write docs/RESULTS.md")
-    ap.add_argument("--note", action="append", default=[], help="a note under the table (repeatable)")
+    common_args(ap, ["tuning"])
     a = ap.parse_args()
     from p2ag.sim.config import HarvestConfig
 

@@ -94,6 +94,7 @@ def fruit_row(f, gt_by_id, gid, dec, placed=None, truth=None, shares: dict | Non
             "features": None if dec is None or f.id not in dec.features else {k: round(float(v), 4) for k, v in dec.features[f.id].items()},
             "views": {v: {"area": round(pv["area_px"]), "vis": None if pv["visibility"] is None else round(pv["visibility"], 3),
                           "score": round(pv["score"], 3), "dfrac": round(pv["valid_depth_frac"], 2),
+                          "border": next(o.border_px for o in f.observations if o.view == v),
                           "p_ripe": round(float(next(o.label_probs.get("ripe", 0.0) for o in f.observations if o.view == v)), 3),
                           **(view_facts(next(o for o in f.observations if o.view == v), placed, truth) if placed is not None else {})}
                       for v, pv in f.per_view.items()}}

@@ -258,10 +258,16 @@ class FruitObservation:
     #: radius (m) of the sphere whose silhouette is the smallest circle enclosing the mask (a partial mask
     #: keeps it where it shrinks the width); None without depth
     enclosing_radius_m: float | None = None
+    #: pixels between the mask and the nearest image edge (0: the mask touches it, so the image cuts the fruit
+    #: off there); None for an empty mask
+    border_px: int | None = None
     points_camera_m: np.ndarray | None = None  # (M, 3) sample of the masked surface points, camera frame
     points_base_m: np.ndarray | None = None  # (M, 3) the same points in the base frame (None without a pose)
     label: str | None = None
     label_probs: dict[str, float] | None = None
+    #: share of the mask's pixels that are red to orange (p2ag.classification.features.coloured_pixel_share);
+    #: set with the label, None without a classifier
+    coloured_px_share: float | None = None
     mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool
     not_mapped: str | None = None  # why the semantic map left this detection out (depth outside the working range, none)
 
@@ -284,10 +290,13 @@ class FruitObservation:
             "width_m": None if self.width_m is None else round(float(self.width_m), 5),
             "edge_free_share": None if self.edge_free_share is None else round(float(self.edge_free_share), 3),
             "enclosing_radius_m": None if self.enclosing_radius_m is None else round(float(self.enclosing_radius_m), 5),
+            "border_px": self.border_px,
         }
         if self.label is not None:
             out["label"] = self.label
             out["label_probs"] = {k: round(float(v), 4) for k, v in (self.label_probs or {}).items()}
+            if self.coloured_px_share is not None:
+                out["coloured_px_share"] = round(float(self.coloured_px_share), 3)
         if self.not_mapped is not None:
             out["not_mapped"] = self.not_mapped
         return out

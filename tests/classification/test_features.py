@@ -126,3 +126,23 @@ def test_instance_features_shapes() -> None:
     X = instance_features(rgb, inst, "raw16")
     assert X.shape == (2, 768)
     assert instance_features(rgb, Instances.empty(10, 10), "colour").shape == (0, COLOUR_DIM)
+
+
+def test_coloured_pixel_share_counts_red_to_orange_pixels_of_the_mask_only() -> None:
+    """5 x 5 image: red, orange, yellow, green and magenta-red columns; the mask leaves out the last row."""
+    from p2ag.classification.features import coloured_pixel_share
+
+    rgb = np.zeros((5, 5, 3), np.uint8)
+    rgb[:, 0] = (220, 20, 20)  # hue 0: red
+    rgb[:, 1] = (230, 120, 20)  # hue 14: orange
+    rgb[:, 2] = (220, 220, 20)  # hue 30: yellow, not yet coloured
+    rgb[:, 3] = (40, 200, 40)  # hue 60: green
+    rgb[:, 4] = (220, 20, 60)  # hue 173: a red past magenta
+    mask = np.ones((5, 5), bool)
+    mask[4] = False
+    rgb[4] = (20, 200, 20)  # outside the mask: does not count
+    assert coloured_pixel_share(rgb, mask) == pytest.approx(3 / 5)
+    only_green = np.zeros((5, 5), bool)
+    only_green[1:3, 3] = True
+    assert coloured_pixel_share(rgb, only_green) == 0.0
+    assert coloured_pixel_share(rgb, np.zeros((5, 5), bool)) is None

@@ -189,3 +189,45 @@ def test_the_least_ripe_view_check_can_leave_out_views_that_saw_little_of_the_fr
     m = PickModel(**{**fallback_model("extended").__dict__, "gate": gate})
     m.save(tmp_path / "m.json")
     assert PickModel.load(tmp_path / "m.json").gate.min_view_visibility == 0.5
+
+
+def test_the_least_ripe_view_check_can_leave_out_views_the_image_cuts_off(tmp_path):
+    """With ``min_view_border_px`` a view whose mask reaches the image's edge does not veto the fruit (the part
+    left in the image may be its green shoulders); a whole view still does, and with no whole view every view counts."""
+    at = [0.5, 0.1, 0.6]
+    f = fruit(1, at, views=("left", "centre", "right", "top"))
+    for o, b in zip(f.observations, (40, 0, 25, 1)):
+        o.border_px = b
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.02}  # cut off by the image, green
+    assert PickGate().reason(f) == "below_ripeness_gate"
+    gate = PickGate(min_view_border_px=2)
+    assert gate.reason(f) is None
+    f.observations[2].label_probs = {**f.observations[2].label_probs, "ripe": 0.02}  # a whole view sees it green
+    assert gate.reason(f) == "below_ripeness_gate"
+    cut = fruit(1, at, views=("left", "centre"))
+    for o in cut.observations:
+        o.border_px = 0
+    cut.observations[0].label_probs = {**cut.observations[0].label_probs, "ripe": 0.02}
+    assert gate.reason(cut) == "below_ripeness_gate"
+    m = PickModel(**{**fallback_model("extended").__dict__, "gate": gate})
+    m.save(tmp_path / "m.json")
+    assert PickModel.load(tmp_path / "m.json").gate.min_view_border_px == 2
+
+
+def test_a_fruit_whose_views_show_mostly_green_skin_is_not_picked_whatever_its_label(tmp_path):
+    """``min_coloured_px_share``: the area-weighted share of red-to-orange pixels over the views must reach the
+    cut; views without the share do not count, and with none the check is skipped."""
+    f = fruit(1, [0.5, 0.1, 0.6], views=("left", "centre", "right"))
+    assert PickGate().reason(f) is None  # no view measured its pixels: skipped
+    for o, area, share in zip(f.observations, (1000.0, 3000.0, 1000.0), (0.9, 0.3, 0.9)):
+        o.area_px, o.coloured_px_share = area, share
+    # (0.9 + 0.9 + 3 x 0.3) / 5 = 0.54: just over the shipped 0.5
+    assert PickGate().min_coloured_px_share == 0.5 and PickGate().reason(f) is None
+    f.observations[0].coloured_px_share = 0.4  # (0.4 + 0.9 + 0.9) / 5 = 0.44
+    assert PickGate().reason(f) == "below_ripeness_gate"
+    assert PickGate(min_coloured_px_share=0.0).reason(f) is None
+    f.observations[1].coloured_px_share = None  # the big green view unmeasured: (0.4 + 0.9) / 2 = 0.65
+    assert PickGate().reason(f) is None
+    m = PickModel(**{**fallback_model("extended").__dict__, "gate": PickGate(min_coloured_px_share=0.7)})
+    m.save(tmp_path / "m.json")
+    assert PickModel.load(tmp_path / "m.json").gate.min_coloured_px_share == 0.7

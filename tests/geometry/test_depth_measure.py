@@ -88,7 +88,7 @@ def test_measure_fills_every_field_and_the_base_frame():
     assert obs.points_base_m.shape[1] == 3 and len(obs.points_base_m) <= 400
     js = obs.to_json()
     assert set(js) == {"id", "bbox_xyxy", "score", "area_px", "centroid_px", "depth_m", "depth_source", "xyz_camera_m", "xyz_base_m", "width_m",
-                       "edge_free_share", "enclosing_radius_m"}
+                       "edge_free_share", "enclosing_radius_m", "border_px"}
     # a disc on a flat wall at its own depth: nothing in front, so its whole outline is its own
     assert js["edge_free_share"] == 1.0 and obs.enclosing_radius_m == pytest.approx(8.5 / 500, rel=0.05)
 
@@ -106,3 +106,19 @@ def test_measure_empty_and_empty_mask():
     inst = Instances(np.zeros((1, 81, 101), bool), np.zeros((1, 4)), np.ones(1))
     (obs,) = measure(inst, np.full((81, 101), 0.5, np.float32), CAM)
     assert obs.area_px == 0 and obs.depth_m is None
+
+
+def test_border_px_is_the_masks_distance_to_the_nearest_image_edge():
+    """0 where the mask touches the edge (the image cuts the fruit off), else the pixels between them."""
+    mask = np.zeros((20, 30), bool)
+    mask[5:9, 3:7] = True  # box x 3..7, y 5..9: 3 px from the left edge
+    (obs,) = measure(Instances.from_masks(mask[None]), None, CameraIntrinsics(100, 100, 15, 10, 30, 20))
+    assert obs.border_px == 3 and obs.to_json()["border_px"] == 3
+    mask[:, :] = False
+    mask[12:20, 10:14] = True  # reaches the last row
+    (obs,) = measure(Instances.from_masks(mask[None]), None, CameraIntrinsics(100, 100, 15, 10, 30, 20))
+    assert obs.border_px == 0
+    mask[:, :] = False
+    mask[5:9, 24:29] = True  # 1 px from the right edge (x2 exclusive = 29 of 30)
+    (obs,) = measure(Instances.from_masks(mask[None]), None, CameraIntrinsics(100, 100, 15, 10, 30, 20))
+    assert obs.border_px == 1

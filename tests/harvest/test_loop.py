@@ -181,6 +181,38 @@ def test_another_approach_is_tried_before_the_target_is_dropped():
     assert "another approach" in run.cycles[0].plan.reason
 
 
+class ManyWaysBlockedRobot(FakeRobot):
+    """Refuses the first ``n`` approach directions it is asked about for each fruit, reaches the others."""
+
+    def __init__(self, fruits, n):
+        super().__init__(fruits)
+        self.n = n
+        self.refused: dict[int, list[np.ndarray]] = {}
+
+    def can_reach(self, poses):
+        fid = self._at(poses[-1])
+        d = np.asarray(poses[-1])[:3, 2]
+        seen = self.refused.setdefault(fid, [])
+        if any(np.allclose(d, r) for r in seen):
+            return False
+        if len(seen) < self.n:
+            seen.append(d)
+            return False
+        return True
+
+
+def test_up_to_max_alternatives_other_approaches_are_tried():
+    """The arm's IK refuses 6 directions to each fruit: the default 16 alternatives find a seventh, 4 do not."""
+    robot = ManyWaysBlockedRobot(sphere_fruits(), n=6)
+    run = make_loop(robot).run()
+    assert sorted(robot.executed) == [1, 2] and all(c.refused == [] for c in run.cycles)
+    robot = ManyWaysBlockedRobot(sphere_fruits(), n=6)
+    loop = make_loop(robot)
+    loop.max_alternatives = 4
+    run = loop.run()
+    assert robot.executed == [] and run.cycles[0].refused != []
+
+
 def test_a_second_attempt_after_a_miss_comes_from_another_direction():
     robot = FakeRobot(sphere_fruits(), fail_picks={1})
     dirs = []

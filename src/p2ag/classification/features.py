@@ -118,6 +118,8 @@ SHOULDER_BAND = 0.3  # share of the mask's rows, from its top, that make the sho
 SHOULDER_GREEN_HUE = (22, 90)  # OpenCV hue: yellow to green (not yet coloured)
 SHOULDER_ORANGE_HUE = (12, 22)  # OpenCV hue: orange (the colour just behind the front)
 SHOULDER_DIM = 3 + len(QUANTILES) + 6 + 2
+COLOURED_HUE = 22  # OpenCV hue: below it red to orange (coloured), as SHOULDER_GREEN_HUE's start
+COLOURED_HUE_WRAP = 165  # and above it, the reds past magenta (hue wraps at 180)
 COLOUR_SHOULDER_TEXTURE_DIM = COLOUR_TEXTURE_DIM + SHOULDER_DIM
 
 FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
@@ -358,6 +360,22 @@ def core_mask(crop_mask: np.ndarray, share: float = CORE_SHARE) -> np.ndarray:
     dist = ndimage.distance_transform_edt(np.pad(m, 1))[1:-1, 1:-1]
     core = m & (dist >= share * float(dist.max()))
     return core if int(np.count_nonzero(core)) >= CORE_MIN_PIXELS else m
+
+
+def coloured_pixel_share(rgb: np.ndarray, mask: np.ndarray) -> float | None:
+    """The share of a mask's pixels whose colour is red to orange: OpenCV hue below
+    :data:`COLOURED_HUE` or above :data:`COLOURED_HUE_WRAP` (the ripening colour; yellow to green,
+    from 22 up, is not yet coloured, as :data:`SHOULDER_GREEN_HUE`), on the mask's box only; None for an
+    empty mask. A check beside the classifier, not a feature of it: a fruit whose visible skin is mostly
+    green is not ripe whatever its crop's features say (the pick gate's ``min_coloured_px_share``)."""
+    m = np.asarray(mask, bool)
+    ys, xs = np.nonzero(m)
+    if not len(ys):
+        return None
+    y0, y1, x0, x1 = int(ys.min()), int(ys.max()) + 1, int(xs.min()), int(xs.max()) + 1
+    crop = np.ascontiguousarray(np.asarray(rgb)[y0:y1, x0:x1], dtype=np.uint8)
+    hue = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[..., 0][m[y0:y1, x0:x1]]
+    return float(np.count_nonzero((hue < COLOURED_HUE) | (hue > COLOURED_HUE_WRAP)) / hue.size)
 
 
 def shoulder_band(crop_mask: np.ndarray, share: float = SHOULDER_BAND) -> np.ndarray:

@@ -111,6 +111,15 @@ class PickGate:
     #: sliver shows may be the shoulders, the last part to colour); when no view is left, every view counts.
     #: 0: every view counts
     min_view_visibility: float = 0.0
+    #: views whose mask comes closer than this many pixels to the image's edge (FruitObservation.border_px) are
+    #: left out of the least ripe view's check: the image cuts such a fruit off, and the part left in it may be
+    #: the shoulders, the last part to colour; when no view is left, every view counts. 0: every view counts
+    min_view_border_px: float = 0.0
+    #: the share of red-to-orange pixels over the views' masks (FruitObservation.coloured_px_share, weighted by
+    #: mask area) a fruit labelled ripe must show: the classifier's features can call a fruit ripe whose skin is
+    #: mostly green (on tuning plants a half-ripe fruit of coloured share 0.54, 0.21-0.47 of its pixels red in every
+    #: view, was picked); views without the share do not count, and without any the check is skipped. 0: off
+    min_coloured_px_share: float = 0.5
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
@@ -120,9 +129,18 @@ class PickGate:
         if self.min_view_visibility > 0:
             seen = [o for o in judged if (per_view.get(o.view, {}).get("visibility") or 0.0) >= self.min_view_visibility]
             judged = seen or judged
+        if self.min_view_border_px > 0:
+            whole = [o for o in judged if o.border_px is None or o.border_px >= self.min_view_border_px]
+            judged = whole or judged
         probs = [float(o.label_probs.get("ripe", 0.0)) for o in judged]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
             return "below_ripeness_gate"
+        if self.min_coloured_px_share > 0:
+            shares = [(float(o.area_px), float(o.coloured_px_share)) for o in fruit.observations
+                      if o.coloured_px_share is not None and o.area_px > 0]
+            area = sum(a for a, _ in shares)
+            if area > 0 and sum(a * c for a, c in shares) / area < self.min_coloured_px_share:
+                return "below_ripeness_gate"
         n_views = fruit.n_views
         if n_views < self.min_views:
             views = list(per_view.values())
@@ -143,7 +161,8 @@ class PickGate:
         return {"min_p_ripe": self.min_p_ripe, "min_view_p_ripe": self.min_view_p_ripe, "min_views": self.min_views,
                 "single_view_min_score": self.single_view_min_score,
                 "single_view_min_depth_frac": self.single_view_min_depth_frac, "radius_range_m": list(self.radius_range_m),
-                "min_view_visibility": self.min_view_visibility}
+                "min_view_visibility": self.min_view_visibility, "min_view_border_px": self.min_view_border_px,
+                "min_coloured_px_share": self.min_coloured_px_share}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":

@@ -292,7 +292,7 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         if mode == "map":
             source = make_viewpoint_source(cfg.viewpoints, world.plant.centroid_base_m, robot, radius=cfg.view_radius_m,
                                            max_views=cfg.max_views, seed=plant_seed)
-        loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles,
+        loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles, max_alternatives=cfg.max_alternatives,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
                            confirm=confirm, inspect=inspect, map_config=MapConfig(radius_prior=cfg.map_radius_prior,
                                                                                         grip_fit=cfg.map_grip_fit))

@@ -127,6 +127,7 @@ def measure(
             area_px=area,
             centroid_px=np.array([cu + x0, cv + y0]),
             mask=full_mask if keep_masks else None,
+            border_px=int(min(box[0], box[1], w - box[2], h - box[3])) if area > 0 else None,
         )
         if depth_m is not None and area > 0:
             depth = depth_m[y0:y1, x0:x1]

@@ -7,8 +7,10 @@ One cycle:
    what the views so far captured) and the semantic map fuses what the perception found;
 2. the policy chooses a target and a grasp (or "no pick", which ends the plant);
 3. the robot has the last word on reach: when the arm cannot reach a plan's pre-grasp or grasp
-   pose, the policy's other approach directions to the same fruit are tried, and when none is
-   reachable the target is dropped and the policy decides again (up to ``max_refusals`` times);
+   pose, the policy's other approach directions to the same fruit are tried (up to
+   ``max_alternatives``, best first: 16 since 2026-12-24, 4 before; the planner's reach check is
+   geometric, the arm's IK is not), and when none is reachable the target is dropped and the policy
+   decides again (up to ``max_refusals`` times);
 2a. with a :class:`~p2ag.harvest.inspect.TargetedLook`, before the decision, the camera looks again
    at each fruit the map is unsure of (the gate stopped it, or its label is unsure) from the
    reachable pose with the clearest line of sight to it, and the map takes those views in;
@@ -94,7 +96,7 @@ class HarvestLoop:
     """
 
     def __init__(self, robot: Robot, perception: Perception, policy: Policy, viewpoints: Sequence[Viewpoint] | ViewpointSource,
-                 max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 4, seed: int = 0,
+                 max_cycles: int = 12, max_refusals: int = 4, max_alternatives: int = 16, seed: int = 0,
                  listener: LoopListener | None = None, confirm: ConfirmingLook | None = None,
                  inspect: TargetedLook | None = None, map_config: MapConfig | None = None):
         if max_cycles < 1:

@@ -45,6 +45,9 @@ class HarvestConfig:
     close_s: float = 0.35
     retreat_s: float = 0.8
     max_cycles: int = 12
+    #: the loop's other approach directions tried when the arm refuses a plan (HarvestLoop.max_alternatives; 4
+    #: before 2026-12-24); a benchmarks' control (benchmarks/bench_border_views.py)
+    max_alternatives: int = 16
     finger_clearance_m: float = 0.010  # open the pads this much wider than the expected fruit radius
     min_gt_area_px: int = 40  # gt perception: smaller visible masks are not "seen"
     threshold: float | None = None  # pick threshold (model's own when None)

@@ -1,0 +1,94 @@
+"""Three changes to the harvest loop on TUNING plants, alone and together, then the section "Harvest: the gate's
+red-pixel check, views the image cuts off, and more approaches when the arm refuses (tuning plants)" of
+docs/RESULTS.md.
+
+    .venv/bin/python benchmarks/bench_border_views.py [--variants before border alternatives both pixels
+        pixels+alternatives] [--sets tuning dense-tuning] [--jobs 2] [--force] [--no-results]
+
+- *pixels*: the pick gate's check of the masks' red pixels (``PickGate.min_coloured_px_share`` 0.5;
+  ``benchmarks/bench_coloured_pixels.py`` shows the first looks it was chosen on);
+
+- *border*: the pick gate leaves a view whose mask comes within 1 px of the image's edge out of its least
+  ripe view's check (``PickGate.min_view_border_px`` 2; ``FruitObservation.border_px``): the image cuts that
+  fruit off, and the part left in it may be the green shoulders;
+- *alternatives*: when the arm refuses a plan, the loop tries up to 16 of the policy's other approach
+  directions to the fruit before it drops it, instead of 4 (``HarvestLoop.max_alternatives``, set through
+  ``HarvestConfig.max_alternatives``).
+
+Everything else is the shipped pipeline, gate and pick model; each variant sets all three. Sets as in bench_map_radius_harvest.py
+(``tuning``: plants 200..299, ideal and stereo depth; ``dense-tuning``: dense plants 2200..2249, NBV 8, ideal).
+Reports: out/bench/border_VARIANT_SET_DEPTH.json, reused unless --force.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
+from bench_map_radius_harvest import SETS, common_args, run_missing, write_report  # noqa: E402  (the same plant sets)
+from harvest_table import publish, table  # noqa: E402
+from results_md import machine_line  # noqa: E402
+
+SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, and more approaches when the arm refuses "
+           "(tuning plants)")
+# variant: (gate min_view_border_px, loop max_alternatives, gate min_coloured_px_share)
+VARIANTS = {"before": (0.0, 4, 0.0), "border": (2.0, 4, 0.0), "alternatives": (0.0, 16, 0.0), "both": (2.0, 16, 0.0),
+            "pixels": (0.0, 4, 0.5), "pixels+alternatives": (0.0, 16, 0.5)}
+
+
+def report_path(variant: str, set_name: str, depth: str) -> Path:
+    return OUT / f"border_{variant}_{set_name}_{depth}.json"
+
+
+def harvest(variant: str, set_name: str, depth: str) -> str:
+    from p2ag.decision.pick import default_pick_model
+
+    border_px, alternatives, px_share = VARIANTS[variant]
+    model = default_pick_model()
+    model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, min_view_border_px=border_px,
+                                                                min_coloured_px_share=px_share))
+    return write_report(report_path(variant, set_name, depth), set_name, depth, {"max_alternatives": alternatives}, model)
+
+
+def shipped_variant() -> str | None:
+    from p2ag.decision.pick import default_pick_model
+    from p2ag.sim.config import HarvestConfig
+
+    gate = default_pick_model().gate
+    now = (gate.min_view_border_px, HarvestConfig().max_alternatives, gate.min_coloured_px_share)
+    return next((k for k, v in VARIANTS.items() if v == now), None)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    common_args(ap, ["tuning", "dense-tuning"])
+    a = ap.parse_args()
+    runs = [(v, s, d) for s in a.sets for d in SETS[s][3] for v in a.variants]
+    run_missing(runs, report_path, harvest, a.force, a.jobs)
+    shipped = shipped_variant()
+    rows = []
+    for v, s, d in runs:
+        b, n, c = VARIANTS[v]
+        label = f"{v} (border {b:g} px, {n} alternatives, red pixels {c:g}){' (shipped)' if v == shipped else ''}"
+        rows.append((label, s, json.loads(report_path(v, s, d).read_text())))
+    lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
+             "`benchmarks/bench_border_views.py`: `p2ag eval harvest --no-baseline` with the shipped pipeline and pick "
+             "model; *pixels*: a fruit labelled ripe must show at least 0.5 of red-to-orange pixels over its masks "
+             "(area-weighted; `PickGate.min_coloured_px_share`); *border*: the gate's least ripe view's check leaves out views whose mask comes within 1 px of the "
+             "image's edge (`PickGate.min_view_border_px` 2); *alternatives*: the loop tries up to 16 other approach "
+             "directions when the arm refuses a plan, not 4 (`HarvestConfig.max_alternatives`). Tuning plants only. "
+             "Reports: out/bench/border_VARIANT_SET_DEPTH.json.", "", *table(rows)]
+    publish(lines, a.note, SECTION, write=not a.no_results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
