@@ -105,6 +105,12 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--modes", nargs="+", default=["cpu", "wall"], choices=["cpu", "wall"])
     ap.add_argument("--from-json", action="store_true", help="only rebuild the section from out/bench/speed_*.json")
+    ap.add_argument("--section", default=SECTION, help="the docs/RESULTS.md section to write")
+    ap.add_argument("--load-note", default="The 2 cores were shared with other jobs (a segmenter training and other helpers' runs); ",
+                    help="what else ran on the machine, before the load averages' sentence")
+    ap.add_argument("--note", action="append", default=[], help="with another --section: a note (repeatable)")
+    ap.add_argument("--change", default="the stages this change works on",
+                    help="what *own* stands for, in words")
     args = ap.parse_args()
     if args.seed < 4020 and args.seed + args.plants > 4000:
         print("plants 4000..4019 are held out; time tuning plants", file=sys.stderr)
@@ -127,7 +133,7 @@ def main() -> int:
             reps.setdefault((label, mode), []).append(json.loads(p.read_text()))
     meta = json.loads((OUT / "speed_meta.json").read_text())
     first = next(iter(reps.values()))[0]
-    lines = [machine_line() + " The 2 cores were shared with other jobs (a segmenter training and other helpers' runs); "
+    lines = [machine_line() + " " + args.load_note +
              "the load averages (1 min, at the start and the end of each run) are in the table.", "",
              f"`benchmarks/bench_cycle_speed.py`: `p2ag bench --plants {first['plants']} --repeats {first['repeats']} "
              f"--seed {args.seed}` (harvest TUNING plants 200.., saved {first['image_size'][0]}x{first['image_size'][1]} "
@@ -136,7 +142,7 @@ def main() -> int:
              f"({meta['rounds']} round(s); the median over rounds). *cpu*: one segmenter thread, every stage timer reading "
              "the process's CPU time (`time.process_time`); *wall*: as `p2ag bench` reports (2 threads, wall clock). "
              "Median milliseconds per four-view cycle. *own* = classification + measurement + fusion + the confirming "
-             "look: the stages this change works on (the confirming look includes its close-up's segmentation).", "",
+             "look: " + args.change + " (the confirming look includes its close-up's segmentation).", "",
              "| version | timer | segmentation | classification | measurement | fusion | decision | confirming look | own | "
              "four-view cycle | cycle + confirming look (median / p90) | load average |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -144,8 +150,7 @@ def main() -> int:
         for label in ("old", "new"):
             if (label, mode) in reps:
                 lines.append(row({"old": "before", "new": "after"}[label], mode, reps[(label, mode)]))
-    lines += ["", "Notes:", "",
-              "- What changed (speed only; the outputs stay the same: while working, the features, observations, map "
+    specific = ["- What changed (speed only; the outputs stay the same: while working, the features, observations, map "
               "fruits, decisions and the confirming look's verdict on the saved views of these three plants were "
               "compared old against new and were equal to the last bit, the timings apart; the tests named below pin "
               "each step against a plain reference): `p2ag.pipeline` runs numpy's BLAS on one thread from its first "
@@ -158,15 +163,18 @@ def main() -> int:
               "- Most of the gain is the BLAS thread (it is the only change that touches segmentation, measurement "
               "and fusion, and they fell too): the feature code itself got only a little faster. Tried and dropped as no faster "
               "on this machine: every crop's colour and texture statistics of an image computed together in one set "
-              "of numpy calls, and a sphere fit with its arrays allocated once.",
+              "of numpy calls, and a sphere fit with its arrays allocated once."]
+    if args.section != SECTION:  # another change: its own notes
+        specific = [f"- {n}" for n in args.note]
+    lines += ["", "Notes:", "", *specific,
               "- *confirming look* reads 0 as a median: at the first decision of these three plants only one "
               "(201) has a target to confirm, so two cycles of three have no close-up; the p90 of the cycle + look "
               "column includes it.",
               "- Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The *cpu* rows "
               "are the cost of a cycle on one free core; the *wall* rows are inflated several times by the other "
               "jobs on the 2 shared cores and say little about a robot's own computer."]
-    update_section(SECTION, "\n".join(lines))
-    print(f"updated docs/RESULTS.md: {SECTION}")
+    update_section(args.section, "\n".join(lines))
+    print(f"updated docs/RESULTS.md: {args.section}")
     return 0
 
 

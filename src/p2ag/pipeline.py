@@ -144,7 +144,7 @@ class Pipeline:
             for obs in observations:
                 obs.label = labels[obs.id]
                 obs.label_probs = {lab: float(p) for lab, p in zip(LABELS, probs[obs.id])}
-                obs.coloured_px_share = coloured_pixel_share(frame.rgb, instances.masks[obs.id])
+                obs.coloured_px_share = coloured_pixel_share(frame.rgb, instances.masks[obs.id], obs.bbox_xyxy)
         timings["measurement"] = time.perf_counter() - t2
         return FrameResult(frame, instances, observations, timings)
 

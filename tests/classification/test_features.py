@@ -142,6 +142,7 @@ def test_coloured_pixel_share_counts_red_to_orange_pixels_of_the_mask_only() -> 
     mask[4] = False
     rgb[4] = (20, 200, 20)  # outside the mask: does not count
     assert coloured_pixel_share(rgb, mask) == pytest.approx(3 / 5)
+    assert coloured_pixel_share(rgb, mask, np.array([0, 0, 5, 4], np.float32)) == pytest.approx(3 / 5)  # its box given
     only_green = np.zeros((5, 5), bool)
     only_green[1:3, 3] = True
     assert coloured_pixel_share(rgb, only_green) == 0.0

@@ -362,20 +362,28 @@ def core_mask(crop_mask: np.ndarray, share: float = CORE_SHARE) -> np.ndarray:
     return core if int(np.count_nonzero(core)) >= CORE_MIN_PIXELS else m
 
 
-def coloured_pixel_share(rgb: np.ndarray, mask: np.ndarray) -> float | None:
+def coloured_pixel_share(rgb: np.ndarray, mask: np.ndarray, box: np.ndarray | None = None) -> float | None:
     """The share of a mask's pixels whose colour is red to orange: OpenCV hue below
     :data:`COLOURED_HUE` or above :data:`COLOURED_HUE_WRAP` (the ripening colour; yellow to green,
     from 22 up, is not yet coloured, as :data:`SHOULDER_GREEN_HUE`), on the mask's box only; None for an
     empty mask. A check beside the classifier, not a feature of it: a fruit whose visible skin is mostly
-    green is not ripe whatever its crop's features say (the pick gate's ``min_coloured_px_share``)."""
+    green is not ripe whatever its crop's features say (the pick gate's ``min_coloured_px_share``).
+    ``box``: the mask's xyxy box (x2/y2 exclusive) when known, which spares a search of the whole frame."""
     m = np.asarray(mask, bool)
-    ys, xs = np.nonzero(m)
-    if not len(ys):
+    if box is None:
+        box = _box_from_mask(m)
+        if box is None:
+            return None
+    h, w = m.shape
+    x0, y0 = max(int(box[0]), 0), max(int(box[1]), 0)
+    x1, y1 = min(int(math.ceil(box[2])), w), min(int(math.ceil(box[3])), h)
+    inside = m[y0:y1, x0:x1]
+    n = int(np.count_nonzero(inside))
+    if n == 0:
         return None
-    y0, y1, x0, x1 = int(ys.min()), int(ys.max()) + 1, int(xs.min()), int(xs.max()) + 1
     crop = np.ascontiguousarray(np.asarray(rgb)[y0:y1, x0:x1], dtype=np.uint8)
-    hue = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[..., 0][m[y0:y1, x0:x1]]
-    return float(np.count_nonzero((hue < COLOURED_HUE) | (hue > COLOURED_HUE_WRAP)) / hue.size)
+    hue = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[..., 0][inside]
+    return float(np.count_nonzero((hue < COLOURED_HUE) | (hue > COLOURED_HUE_WRAP)) / n)
 
 
 def shoulder_band(crop_mask: np.ndarray, share: float = SHOULDER_BAND) -> np.ndarray:
