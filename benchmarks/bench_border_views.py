@@ -11,6 +11,9 @@ docs/RESULTS.md.
 - *border*: the pick gate leaves a view whose mask comes within 1 px of the image's edge out of its least
   ripe view's check (``PickGate.min_view_border_px`` 2; ``FruitObservation.border_px``): the image cuts that
   fruit off, and the part left in it may be the green shoulders;
+- *views-floor*: the shipped gate and loop, and where the spheroid fit is refused a ripe fruit's radius across is
+  the median of its views' own radii when that is larger (``MapConfig.grip_views_floor``, through
+  ``HarvestConfig.map_grip_views_floor``);
 - *alternatives*: when the arm refuses a plan, the loop tries up to 16 of the policy's other approach
   directions to the fruit before it drops it, instead of 4 (``HarvestLoop.max_alternatives``, set through
   ``HarvestConfig.max_alternatives``).
@@ -41,6 +44,8 @@ SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, and m
 # variant: (gate min_view_border_px, loop max_alternatives, gate min_coloured_px_share)
 VARIANTS = {"before": (0.0, 4, 0.0), "border": (2.0, 4, 0.0), "alternatives": (0.0, 16, 0.0), "both": (2.0, 16, 0.0),
             "pixels": (0.0, 4, 0.5), "pixels+alternatives": (0.0, 16, 0.5)}
+#: variants over the shipped gate and loop with a map control (HarvestConfig fields)
+MAP_VARIANTS = {"views-floor": {"map_grip_views_floor": True}}
 
 
 def report_path(variant: str, set_name: str, depth: str) -> Path:
@@ -50,6 +55,8 @@ def report_path(variant: str, set_name: str, depth: str) -> Path:
 def harvest(variant: str, set_name: str, depth: str) -> str:
     from p2ag.decision.pick import default_pick_model
 
+    if variant in MAP_VARIANTS:
+        return write_report(report_path(variant, set_name, depth), set_name, depth, MAP_VARIANTS[variant], default_pick_model())
     border_px, alternatives, px_share = VARIANTS[variant]
     model = default_pick_model()
     model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, min_view_border_px=border_px,
@@ -68,7 +75,7 @@ def shipped_variant() -> str | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS) + list(MAP_VARIANTS), choices=[*VARIANTS, *MAP_VARIANTS])
     common_args(ap, ["tuning", "dense-tuning"])
     a = ap.parse_args()
     runs = [(v, s, d) for s in a.sets for d in SETS[s][3] for v in a.variants]
@@ -76,8 +83,11 @@ def main() -> int:
     shipped = shipped_variant()
     rows = []
     for v, s, d in runs:
-        b, n, c = VARIANTS[v]
-        label = f"{v} (border {b:g} px, {n} alternatives, red pixels {c:g}){' (shipped)' if v == shipped else ''}"
+        if v in MAP_VARIANTS:
+            label = f"{v} (shipped gate and loop; {', '.join(f'{k} {x}' for k, x in MAP_VARIANTS[v].items())})"
+        else:
+            b, n, c = VARIANTS[v]
+            label = f"{v} (border {b:g} px, {n} alternatives, red pixels {c:g}){' (shipped)' if v == shipped else ''}"
         rows.append((label, s, json.loads(report_path(v, s, d).read_text())))
     lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
              "`benchmarks/bench_border_views.py`: `p2ag eval harvest --no-baseline` with the shipped pipeline and pick "

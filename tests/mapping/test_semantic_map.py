@@ -249,3 +249,24 @@ def test_map_json_carries_the_grip_radius(tmp_path):
     m.save(tmp_path / "map.json")
     (fruit,) = json.loads((tmp_path / "map.json").read_text())["fruits"]
     assert abs(fruit["grip_radius_m"] - 0.02) < 0.0005 and fruit["radius_m"] < fruit["grip_radius_m"]
+
+
+def test_the_views_floor_keeps_a_ripe_fruits_radius_across_at_its_views_median_where_the_fit_is_refused():
+    """``MapConfig.grip_views_floor`` (a control, off): without the spheroid fit, a ripe fruit whose fused sphere
+    comes out under its views' own radii is held by their median; off, or for an unripe fruit, nothing changes."""
+    from p2ag.mapping.semantic_map import MapConfig
+
+    c = np.array([0.55, 0.02, 0.82])
+    maps = {}
+    for name, cfg, probs in (("off", MapConfig(grip_fit=False), RIPE), ("floor", MapConfig(grip_fit=False, grip_views_floor=True), RIPE),
+                             ("unripe", MapConfig(grip_fit=False, grip_views_floor=True), UNRIPE)):
+        rng = np.random.default_rng(7)
+        m = SemanticMap(cfg)
+        for view, T in views_around(c).items():
+            m.add(view, [observe_spheroid(0, view, T, c, 0.0131, 0.0115, rng, probs=probs)], T_base_cam=T, camera=CAM)
+        (maps[name],) = m.fruits()
+    off, floor = maps["off"], maps["floor"]
+    assert off.grip_radius_m is None and floor.radius_m == off.radius_m  # the sphere itself is left as it was
+    assert floor.grip_radius_m is not None and floor.grip_radius_m > floor.radius_m
+    assert floor.holding_radius_m == floor.grip_radius_m and floor.grip_radius_m < 0.0131 + 0.001
+    assert maps["unripe"].grip_radius_m is None

@@ -295,7 +295,8 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
         loop = HarvestLoop(robot, perceive, policy, source, max_cycles=cfg.max_cycles, max_alternatives=cfg.max_alternatives,
                            seed=int(np.random.SeedSequence([int(plant_seed), 0x3A9]).generate_state(1)[0]), listener=scorer,
                            confirm=confirm, inspect=inspect, map_config=MapConfig(radius_prior=cfg.map_radius_prior,
-                                                                                        grip_fit=cfg.map_grip_fit))
+                                                                                        grip_fit=cfg.map_grip_fit,
+                                                                                        grip_views_floor=cfg.map_grip_views_floor))
         run = loop.run()
         trial.loss_by_fruit = scorer.losses(run.ended)
         rr = set(trial.ripe_reachable_ids)

@@ -126,6 +126,12 @@ class MapConfig:
     #: of it (rms): with stereo depth, whose surfaces are smoothed, the fit is refused and the sphere's radius stands
     grip_fit_tolerance: float = 0.15
     grip_fit_max_rms_m: float = 0.0007
+    #: where the spheroid fit is refused, a ripe fruit's radius across (``Fruit.grip_radius_m``) is the median of its
+    #: views' own radii when that is larger than the fused sphere's: with stereo depth the joint fit over the views'
+    #: points came out 1.5-2.5 mm under the views' radii for small fruit (docs/RESULTS.md, section "Map: why small
+    #: fruit are not graspable with stereo depth (diagnosis, tuning plants)"). A control, off: on tuning plants it
+    #: picked 8 more with stereo depth for 2 more half-ripe wrong picks (benchmarks/bench_border_views.py)
+    grip_views_floor: bool = False
 
     def __post_init__(self) -> None:
         if self.radius_prior not in RADIUS_PRIORS:
@@ -441,6 +447,8 @@ class SemanticMap:
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
         outline = max(float(radius), self._outline(track))
         grip = grip_radius(clouds, center, radius, cfg) if label == "ripe" and cfg.grip_fit else None
+        if grip is None and label == "ripe" and cfg.grip_views_floor and float(np.median(radii)) > float(radius):
+            grip = float(np.median(radii))
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
                      visibility=float(max(vis_values)) if vis_values else None,
