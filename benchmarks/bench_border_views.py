@@ -1,24 +1,27 @@
-"""Three changes to the harvest loop on TUNING plants, alone and together, then the section "Harvest: the gate's
+"""Changes to the harvest loop on TUNING plants, alone and together, then the section "Harvest: the gate's
 red-pixel check, views the image cuts off, and more approaches when the arm refuses (tuning plants)" of
 docs/RESULTS.md.
 
     .venv/bin/python benchmarks/bench_border_views.py [--variants before border alternatives both pixels
-        pixels+alternatives] [--sets tuning dense-tuning] [--jobs 2] [--force] [--no-results]
+        pixels+alternatives views-floor] [--sets tuning dense-tuning] [--jobs 2] [--force] [--no-results]
+
+Three gate and loop changes, each variant setting all three (``before`` none, ``both`` border and alternatives):
 
 - *pixels*: the pick gate's check of the masks' red pixels (``PickGate.min_coloured_px_share`` 0.5;
   ``benchmarks/bench_coloured_pixels.py`` shows the first looks it was chosen on);
-
 - *border*: the pick gate leaves a view whose mask comes within 1 px of the image's edge out of its least
   ripe view's check (``PickGate.min_view_border_px`` 2; ``FruitObservation.border_px``): the image cuts that
   fruit off, and the part left in it may be the green shoulders;
-- *views-floor*: the shipped gate and loop, and where the spheroid fit is refused a ripe fruit's radius across is
-  the median of its views' own radii when that is larger (``MapConfig.grip_views_floor``, through
-  ``HarvestConfig.map_grip_views_floor``);
 - *alternatives*: when the arm refuses a plan, the loop tries up to 16 of the policy's other approach
   directions to the fruit before it drops it, instead of 4 (``HarvestLoop.max_alternatives``, set through
   ``HarvestConfig.max_alternatives``).
 
-Everything else is the shipped pipeline, gate and pick model; each variant sets all three. Sets as in bench_map_radius_harvest.py
+And one map control over the shipped gate and loop:
+
+- *views-floor*: where the spheroid fit is refused, a ripe fruit's radius across is the median of its views' own
+  radii when that is larger (``MapConfig.grip_views_floor``, through ``HarvestConfig.map_grip_views_floor``).
+
+Everything else is the shipped pipeline, gate and pick model. Sets as in bench_map_radius_harvest.py
 (``tuning``: plants 200..299, ideal and stereo depth; ``dense-tuning``: dense plants 2200..2249, NBV 8, ideal).
 Reports: out/bench/border_VARIANT_SET_DEPTH.json, reused unless --force.
 """

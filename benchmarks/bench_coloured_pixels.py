@@ -33,13 +33,6 @@ LOOP_SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, 
 SECTION = "Map fruit labelled ripe: the share of red pixels in their masks (first looks, tuning plants)"
 
 
-def weighted_share(f) -> float | None:
-    """The gate's measure: the views' coloured_px_share weighted by mask area (None when no view has one)."""
-    pairs = [(float(o.area_px), float(o.coloured_px_share)) for o in f.observations if o.coloured_px_share is not None and o.area_px > 0]
-    area = sum(a for a, _ in pairs)
-    return None if area <= 0 else sum(a * c for a, c in pairs) / area
-
-
 def first_look_rows(seed: int, set_name: str) -> list[dict]:
     """Every map fruit labelled ripe of plant ``seed``'s first look, matched to a true fruit."""
     from p2ag.sim.config import HarvestConfig
@@ -56,7 +49,7 @@ def first_look_rows(seed: int, set_name: str) -> list[dict]:
             rows.append({"plant": seed, "fruit": g.id, "cls": g.cls, "ripe_reachable": g.ripe_reachable,
                          "share": round(shares.get(g.id, -1.0), 3), "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3),
                          "gate": None if choice.decision is None else choice.decision.gated.get(f.id),
-                         "px_share": weighted_share(f),
+                         "px_share": f.coloured_px_share,
                          "views": {o.view: [round(float(o.label_probs.get("ripe", 0.0)), 3),
                                             None if o.coloured_px_share is None else round(o.coloured_px_share, 3)]
                                    for o in f.observations if o.label_probs}})

@@ -347,6 +347,15 @@ class Fruit:
     grip_radius_m: float | None = None
 
     @property
+    def coloured_px_share(self) -> float | None:
+        """The share of red-to-orange pixels over its views' masks, weighted by mask area
+        (:attr:`FruitObservation.coloured_px_share`); None when no view measured it."""
+        pairs = [(float(o.area_px), float(o.coloured_px_share)) for o in self.observations
+                 if o.coloured_px_share is not None and o.area_px > 0]
+        area = sum(a for a, _ in pairs)
+        return None if area <= 0 else sum(a * c for a, c in pairs) / area
+
+    @property
     def holding_radius_m(self) -> float:
         """The radius the gripper's range is checked against: ``grip_radius_m`` when measured, else ``radius_m``."""
         return float(self.grip_radius_m) if self.grip_radius_m is not None else float(self.radius_m)

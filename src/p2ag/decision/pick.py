@@ -135,12 +135,9 @@ class PickGate:
         probs = [float(o.label_probs.get("ripe", 0.0)) for o in judged]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
             return "below_ripeness_gate"
-        if self.min_coloured_px_share > 0:
-            shares = [(float(o.area_px), float(o.coloured_px_share)) for o in fruit.observations
-                      if o.coloured_px_share is not None and o.area_px > 0]
-            area = sum(a for a, _ in shares)
-            if area > 0 and sum(a * c for a, c in shares) / area < self.min_coloured_px_share:
-                return "below_ripeness_gate"
+        red = fruit.coloured_px_share if self.min_coloured_px_share > 0 else None
+        if red is not None and red < self.min_coloured_px_share:
+            return "below_ripeness_gate"
         n_views = fruit.n_views
         if n_views < self.min_views:
             views = list(per_view.values())

@@ -447,8 +447,8 @@ class SemanticMap:
         vis_values = [v["visibility"] for v in per_view.values() if v["visibility"] is not None]
         outline = max(float(radius), self._outline(track))
         grip = grip_radius(clouds, center, radius, cfg) if label == "ripe" and cfg.grip_fit else None
-        if grip is None and label == "ripe" and cfg.grip_views_floor and float(np.median(radii)) > float(radius):
-            grip = float(np.median(radii))
+        if grip is None and label == "ripe" and cfg.grip_views_floor and r_prior > float(radius):
+            grip = r_prior  # the median of the views' own radii
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
                      visibility=float(max(vis_values)) if vis_values else None,
