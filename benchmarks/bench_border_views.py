@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -39,8 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
 from bench_map_radius_harvest import SETS, common_args, run_missing, write_report  # noqa: E402  (the same plant sets)
-from harvest_table import publish, table  # noqa: E402
-from results_md import machine_line  # noqa: E402
+from harvest_table import publish_table  # noqa: E402
 
 SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, and more approaches when the arm refuses "
            "(tuning plants)")
@@ -92,14 +90,13 @@ def main() -> int:
             b, n, c = VARIANTS[v]
             label = f"{v} (border {b:g} px, {n} alternatives, red pixels {c:g}){' (shipped)' if v == shipped else ''}"
         rows.append((label, s, json.loads(report_path(v, s, d).read_text())))
-    lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
-             "`benchmarks/bench_border_views.py`: `p2ag eval harvest --no-baseline` with the shipped pipeline and pick "
+    intro = ("`benchmarks/bench_border_views.py`: `p2ag eval harvest --no-baseline` with the shipped pipeline and pick "
              "model; *pixels*: a fruit labelled ripe must show at least 0.5 of red-to-orange pixels over its masks "
              "(area-weighted; `PickGate.min_coloured_px_share`); *border*: the gate's least ripe view's check leaves out views whose mask comes within 1 px of the "
              "image's edge (`PickGate.min_view_border_px` 2); *alternatives*: the loop tries up to 16 other approach "
              "directions when the arm refuses a plan, not 4 (`HarvestConfig.max_alternatives`). Tuning plants only. "
-             "Reports: out/bench/border_VARIANT_SET_DEPTH.json.", "", *table(rows)]
-    publish(lines, a.note, SECTION, write=not a.no_results)
+             "Reports: out/bench/border_VARIANT_SET_DEPTH.json.")
+    publish_table(intro, rows, a.note, SECTION, write=not a.no_results)
     return 0
 
 

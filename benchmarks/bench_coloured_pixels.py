@@ -24,8 +24,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, first_look_pairs  # noqa: E402
-from results_md import machine_line, update_section  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, first_look_rows  # noqa: E402
+from harvest_table import publish  # noqa: E402
+from results_md import machine_line  # noqa: E402
 from seeds import held_out  # noqa: E402
 
 LOOP_SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, and more approaches when the arm refuses "
@@ -33,35 +34,26 @@ LOOP_SECTION = ("Harvest: the gate's red-pixel check, views the image cuts off, 
 SECTION = "Map fruit labelled ripe: the share of red pixels in their masks (first looks, tuning plants)"
 
 
-def first_look_rows(seed: int, set_name: str) -> list[dict]:
+def _row(f, g, share: float, choice) -> dict | None:
+    if f.label != "ripe":
+        return None
+    return {"fruit": g.id, "cls": g.cls, "ripe_reachable": g.ripe_reachable, "share": round(share, 3),
+            "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3),
+            "gate": None if choice.decision is None else choice.decision.gated.get(f.id), "px_share": f.coloured_px_share,
+            "views": {o.view: [round(float(o.label_probs.get("ripe", 0.0)), 3),
+                               None if o.coloured_px_share is None else round(o.coloured_px_share, 3)]
+                      for o in f.observations if o.label_probs}}
+
+
+def plant_rows(seed: int, set_name: str) -> list[dict]:
     """Every map fruit labelled ripe of plant ``seed``'s first look, matched to a true fruit."""
-    from p2ag.sim.config import HarvestConfig
-
-    _, _, foliage, _, viewpoints, max_views = SETS[set_name]
-    rows: list[dict] = []
-
-    def visit(scorer, look, choice, fruits, gt, pairs):
-        shares = {f.id: float(f.coloured_share) for f in scorer.robot.hw.world.plant.fruits}
-        for i, j, _ in pairs:
-            f, g = fruits[i], gt[j]
-            if f.label != "ripe":
-                continue
-            rows.append({"plant": seed, "fruit": g.id, "cls": g.cls, "ripe_reachable": g.ripe_reachable,
-                         "share": round(shares.get(g.id, -1.0), 3), "p_ripe": round(float(f.label_probs.get("ripe", 0.0)), 3),
-                         "gate": None if choice.decision is None else choice.decision.gated.get(f.id),
-                         "px_share": f.coloured_px_share,
-                         "views": {o.view: [round(float(o.label_probs.get("ripe", 0.0)), 3),
-                                            None if o.coloured_px_share is None else round(o.coloured_px_share, 3)]
-                                   for o in f.observations if o.label_probs}})
-
-    first_look_pairs(seed, HarvestConfig(foliage=foliage, viewpoints=viewpoints, max_views=max_views), visit)
-    return rows
+    return first_look_rows(seed, set_name, _row)
 
 
 def first_looks(set_name: str, jobs: int) -> Path:
     seed, plants = SETS[set_name][:2]
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        rows = [r for part in pool.map(first_look_rows, range(seed, seed + plants), [set_name] * plants) for r in part]
+        rows = [r for part in pool.map(plant_rows, range(seed, seed + plants), [set_name] * plants) for r in part]
     path = OUT / f"coloured_px_{set_name}.json"
     path.write_text(json.dumps(rows))
     return path
@@ -105,11 +97,7 @@ def main() -> int:
     for s in sorted(SETS):
         if (OUT / f"coloured_px_{s}.json").exists():
             lines += first_look_lines(s)
-    text = "\n".join(lines + (["", *[f"- {n}" for n in a.note]] if a.note else []))
-    print(text)
-    if not a.no_results:
-        update_section(SECTION, text)
-        print(f"updated docs/RESULTS.md: {SECTION}")
+    publish(lines, a.note, SECTION, write=not a.no_results)
     return 0
 
 

@@ -97,6 +97,26 @@ def first_look_pairs(seed: int, config, visit) -> None:
         trial_mod.TrialScorer.on_choice = orig
 
 
+def first_look_rows(seed: int, set_name: str, row_of, depth: str = "ideal") -> list[dict]:
+    """``row_of(fruit, truth, true_coloured_share, choice)`` (a dict, or None to skip) for every map fruit of plant
+    ``seed``'s first look matched to a true fruit, on the set ``set_name`` of :data:`SETS` in ``depth`` mode."""
+    from p2ag.sim.config import HarvestConfig
+
+    _, _, foliage, _, viewpoints, max_views = SETS[set_name]
+    rows: list[dict] = []
+
+    def visit(scorer, look, choice, fruits, gt, pairs):
+        shares = {f.id: float(f.coloured_share) for f in scorer.robot.hw.world.plant.fruits}
+        for i, j, _ in pairs:
+            r = row_of(fruits[i], gt[j], shares.get(gt[j].id, -1.0), choice)
+            if r is not None:
+                rows.append({"plant": seed, **r})
+
+    config = HarvestConfig(foliage=foliage, viewpoints=viewpoints, max_views=max_views, depth_mode=depth)
+    first_look_pairs(seed, config, visit)
+    return rows
+
+
 def harvest(rule: str, set_name: str, depth: str) -> str:
     return write_report(report_path(rule, set_name, depth), set_name, depth, {"map_radius_prior": rule})
 

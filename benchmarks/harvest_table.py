@@ -34,6 +34,14 @@ def table(reports: list[tuple[str, str, dict]]) -> list[str]:
     return lines
 
 
+def publish_table(intro: str, reports: list[tuple[str, str, dict]], notes: list[str], section: str,
+                  write: bool = True) -> None:
+    """:func:`publish` the machine line (with the load average), ``intro`` and the :func:`table` of ``reports``."""
+    lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the table was written.", "",
+             intro, "", *table(reports)]
+    publish(lines, notes, section, write)
+
+
 def publish(lines: list[str], notes: list[str], section: str, write: bool = True) -> None:
     """Print ``lines`` with ``notes`` as a list under them and, with ``write``, put them in ``section`` of
     docs/RESULTS.md."""

@@ -33,8 +33,12 @@ def test_classified_fruit_carry_their_coloured_pixel_share():
     (obs,) = Pipeline(_Seg(), _Ripe()).process(_frame(), view="v").observations
     assert obs.label == "ripe" and obs.coloured_px_share == 0.5
     assert obs.to_json()["coloured_px_share"] == 0.5
+    sample = obs.colour_sample  # every pixel of the 32-pixel mask, for the map's surface colour
+    assert len(sample.uv) == 32 and int(sample.red.sum()) == 16
+    assert "colour_sample" not in obs.to_json()
 
 
 def test_without_a_classifier_there_is_no_share():
     (obs,) = Pipeline(_Seg(), None).process(_frame(), view="v").observations
     assert obs.coloured_px_share is None and "coloured_px_share" not in obs.to_json()
+    assert obs.colour_sample is None

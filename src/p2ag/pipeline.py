@@ -139,12 +139,14 @@ class Pipeline:
         observations = measure(instances, frame.depth_m, frame.camera, frame.T_base_cam, view=view or frame.name, keep_masks=keep_masks)
         if labels is not None and probs is not None:
             from p2ag import LABELS
-            from p2ag.classification.features import coloured_pixel_share
+            from p2ag.classification.features import coloured_pixels
 
             for obs in observations:
                 obs.label = labels[obs.id]
                 obs.label_probs = {lab: float(p) for lab, p in zip(LABELS, probs[obs.id])}
-                obs.coloured_px_share = coloured_pixel_share(frame.rgb, instances.masks[obs.id], obs.bbox_xyxy)
+                px = coloured_pixels(frame.rgb, instances.masks[obs.id], obs.bbox_xyxy)
+                if px is not None:
+                    obs.coloured_px_share, obs.colour_sample = px
         timings["measurement"] = time.perf_counter() - t2
         return FrameResult(frame, instances, observations, timings)
 

@@ -232,6 +232,18 @@ DEPTH_SOURCES = ("centroid", "mask_median")
 
 
 @dataclass
+class PixelColourSample:
+    """An even sample of one mask's pixels: ``uv`` (M, 2) float32 pixel coordinates (column, row),
+    ``hsv`` (M, 3) uint8 their OpenCV HSV colour and ``red`` (M,) bool, whether each is red to orange
+    (:func:`p2ag.classification.features.coloured_pixels`). The semantic map lays it onto the fused
+    fruit's sphere (:func:`p2ag.mapping.surface_colour.surface_coloured_share`)."""
+
+    uv: np.ndarray
+    hsv: np.ndarray
+    red: np.ndarray
+
+
+@dataclass
 class FruitObservation:
     """Everything measured for one fruit in one view.
 
@@ -268,6 +280,8 @@ class FruitObservation:
     #: share of the mask's pixels that are red to orange (p2ag.classification.features.coloured_pixel_share);
     #: set with the label, None without a classifier
     coloured_px_share: float | None = None
+    #: the mask's pixels sampled with their colour (set with the label, None without a classifier); not in the JSON
+    colour_sample: PixelColourSample | None = field(default=None, repr=False)
     mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool
     not_mapped: str | None = None  # why the semantic map left this detection out (depth outside the working range, none)
 
@@ -345,6 +359,15 @@ class Fruit:
     #: to the sphere's radius (p2ag.mapping.semantic_map.SemanticMap, ``MapConfig.grip_fit``); else None, and
     #: :attr:`holding_radius_m` is ``radius_m``. Fitted for fruit labelled ripe only (the only pick candidates)
     grip_radius_m: float | None = None
+    #: the share of its surface (outside the calyx's cap) that shows colour, as its views' pixels laid onto its
+    #: sphere tell it, in bands of height about the base frame's vertical (the stem axis of a hanging tomato;
+    #: p2ag.mapping.surface_colour); the rule the fruit's class is cut on (Laboro: ripe at 0.90). None: no view
+    #: sampled its colour
+    surface_coloured_share: float | None = None
+    #: the share of those bands (equal areas) that some view saw; the others take the nearest seen band's colour
+    surface_observed_share: float | None = None
+    #: whether some view saw its shoulders (the top bands, round the calyx: the last part to colour)
+    surface_shoulders_seen: bool | None = None
 
     @property
     def coloured_px_share(self) -> float | None:

@@ -147,3 +147,22 @@ def test_coloured_pixel_share_counts_red_to_orange_pixels_of_the_mask_only() -> 
     only_green[1:3, 3] = True
     assert coloured_pixel_share(rgb, only_green) == 0.0
     assert coloured_pixel_share(rgb, np.zeros((5, 5), bool)) is None
+
+
+def test_coloured_pixels_samples_the_mask_evenly_with_each_pixels_colour() -> None:
+    """The same 5 x 5 columns: the sample keeps (column, row), the HSV and whether each pixel is red."""
+    from p2ag.classification.features import coloured_pixels
+
+    rgb = np.zeros((5, 5, 3), np.uint8)
+    rgb[:, 0] = (220, 20, 20)  # red
+    rgb[:, 3] = (40, 200, 40)  # green
+    mask = np.zeros((5, 5), bool)
+    mask[1:4, 0] = mask[1:4, 3] = True  # 6 pixels, 3 red
+    share, sample = coloured_pixels(rgb, mask)
+    assert share == pytest.approx(0.5)
+    assert sample.uv.tolist() == [[0, 1], [3, 1], [0, 2], [3, 2], [0, 3], [3, 3]]  # row-major, (u, v)
+    assert sample.red.tolist() == [True, False] * 3
+    assert sample.hsv[0, 0] == 0 and sample.hsv[1, 0] == 60
+    share2, few = coloured_pixels(rgb, mask, max_sample=3)  # every 2nd pixel
+    assert share2 == share and few.uv.tolist() == [[0, 1], [0, 2], [0, 3]]
+    assert coloured_pixels(rgb, mask, max_sample=0) == (0.5, None)

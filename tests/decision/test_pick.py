@@ -231,3 +231,23 @@ def test_a_fruit_whose_views_show_mostly_green_skin_is_not_picked_whatever_its_l
     m = PickModel(**{**fallback_model("extended").__dict__, "gate": PickGate(min_coloured_px_share=0.7)})
     m.save(tmp_path / "m.json")
     assert PickModel.load(tmp_path / "m.json").gate.min_coloured_px_share == 0.7
+
+
+def test_a_fruit_whose_surface_shows_too_little_colour_or_whose_shoulders_no_view_saw_is_not_picked(tmp_path):
+    """``min_surface_coloured_share`` and ``require_shoulders_seen`` read the map's surface colour
+    (Fruit.surface_coloured_share, Fruit.surface_shoulders_seen); unmeasured, they are skipped; both off by default."""
+    f = fruit(1, [0.5, 0.1, 0.6])
+    gate = PickGate(min_surface_coloured_share=0.88, require_shoulders_seen=1.0)
+    assert gate.reason(f) is None  # nothing measured: skipped
+    f.surface_coloured_share, f.surface_shoulders_seen = 0.87, True
+    assert gate.reason(f) == "below_ripeness_gate"
+    assert PickGate().reason(f) is None  # off by default
+    f.surface_coloured_share = 0.93
+    assert gate.reason(f) is None
+    f.surface_shoulders_seen = False  # every view from below: the shoulders, the last part to colour, unseen
+    assert gate.reason(f) == "below_ripeness_gate"
+    assert PickGate(min_surface_coloured_share=0.88).reason(f) is None
+    m = PickModel(**{**fallback_model("extended").__dict__, "gate": gate})
+    m.save(tmp_path / "m.json")
+    loaded = PickModel.load(tmp_path / "m.json").gate
+    assert loaded.min_surface_coloured_share == 0.88 and loaded.require_shoulders_seen == 1.0

@@ -147,6 +147,21 @@ def test_the_targeted_pose_sees_the_fruit_past_the_leaf():
     assert vp is None and clear == 0.0
 
 
+def test_a_ripe_fruit_whose_shoulders_no_view_saw_is_looked_at_from_above():
+    c, r, grid, _ = free_grid()
+    planner = GraspPlanner(DepthRobot(sphere_fruits()).grasp_config)
+    gate = PickGate(require_shoulders_seen=1.0)
+    t = TargetedLook(gate, planner, radii=(0.25,))
+    f = fruit(1, "ripe", 0.95)
+    f.surface_shoulders_seen = False
+    assert t.why(f) == "below_ripeness_gate" and t.needs_shoulders(f)
+    vp, _ = t.best_pose(grid, c, r, "insp0", from_above=t.needs_shoulders(f))
+    assert vp.eye_base_m[2] > c[2] + 0.25 * np.sin(np.radians(14.0))  # from 15 degrees up or more
+    assert not TargetedLook(PickGate(), planner).needs_shoulders(f)  # the gate does not ask: any pose
+    f.surface_shoulders_seen = True
+    assert t.why(f) is None and not t.needs_shoulders(f)
+
+
 def test_a_blocked_close_up_is_taken_again_from_a_clear_pose():
     robot = LeafAtRobot(sphere_fruits())
     strict = ConfirmingLook(HiddenPerception(robot), min_map_views=99)  # the map's views alone never suffice

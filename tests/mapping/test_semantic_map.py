@@ -270,3 +270,34 @@ def test_the_views_floor_keeps_a_ripe_fruits_radius_across_at_its_views_median_w
     assert floor.grip_radius_m is not None and floor.grip_radius_m > floor.radius_m
     assert floor.holding_radius_m == floor.grip_radius_m and floor.grip_radius_m < 0.0131 + 0.001
     assert maps["unripe"].grip_radius_m is None
+
+
+def test_the_map_lays_its_views_colour_samples_onto_the_fruit_and_writes_the_surface_share(tmp_path):
+    """Each view's pixel sample (projected from the true sphere: red below 0.8 of the visible surface from the
+    blossom end, green shoulders above) goes onto the fused sphere; map.json carries the three keys."""
+    from p2ag.geometry.camera import project
+    from p2ag.mapping.surface_colour import CALYX_CAP_RAD
+    from p2ag.types import PixelColourSample
+
+    rng = np.random.default_rng(3)
+    c = np.array([0.55, 0.02, 0.82])
+    front = -1.0 + 0.8 * (1.0 + np.cos(CALYX_CAP_RAD))  # cos of the polar angle where the colour ends
+    m = SemanticMap()
+    for name, T in views_around(c).items():
+        o = observe(0, name, T, c, 0.03, rng)
+        d = rng.normal(size=(4000, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        eye = T[:3, 3]
+        d = d[(d @ ((eye - c) / np.linalg.norm(eye - c))) > 0.3]  # the side the camera sees, away from the rim
+        P = c + 0.03 * d
+        uv = project((P - T[:3, 3]) @ T[:3, :3], CAM).astype(np.float32)
+        red = d[:, 2] < front
+        hsv = np.where(red[:, None], [[5, 200, 150]], [[30, 190, 170]]).astype(np.uint8)
+        o.colour_sample = PixelColourSample(uv=uv, hsv=hsv, red=red)
+        m.add(name, [o], T_base_cam=T, camera=CAM)
+    (f,) = m.fruits()
+    assert f.surface_shoulders_seen and abs(f.surface_coloured_share - 0.8) < 0.05
+    m.save(tmp_path / "map.json")
+    (j,) = json.loads((tmp_path / "map.json").read_text())["fruits"]
+    assert abs(j["surface_coloured_share"] - f.surface_coloured_share) < 1e-3
+    assert j["surface_shoulders_seen"] is True and 0 < j["surface_observed_share"] <= 1

@@ -84,7 +84,7 @@ import numpy as np
 from scipy import ndimage
 
 from p2ag.colour import GRID_STRIDE, WHITE_BALANCES, white_balance
-from p2ag.types import Instances
+from p2ag.types import Instances, PixelColourSample
 
 BACKGROUND = 128
 """Grey level given to pixels outside the mask."""
@@ -120,6 +120,8 @@ SHOULDER_ORANGE_HUE = (12, 22)  # OpenCV hue: orange (the colour just behind the
 SHOULDER_DIM = 3 + len(QUANTILES) + 6 + 2
 COLOURED_HUE = 22  # OpenCV hue: below it red to orange (coloured), as SHOULDER_GREEN_HUE's start
 COLOURED_HUE_WRAP = 165  # and above it, the reds past magenta (hue wraps at 180)
+#: pixels of each classified mask the pipeline keeps (with whether each is red) for the map's surface colour
+COLOUR_SAMPLE_PX = 400
 COLOUR_SHOULDER_TEXTURE_DIM = COLOUR_TEXTURE_DIM + SHOULDER_DIM
 
 FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
@@ -369,6 +371,17 @@ def coloured_pixel_share(rgb: np.ndarray, mask: np.ndarray, box: np.ndarray | No
     empty mask. A check beside the classifier, not a feature of it: a fruit whose visible skin is mostly
     green is not ripe whatever its crop's features say (the pick gate's ``min_coloured_px_share``).
     ``box``: the mask's xyxy box (x2/y2 exclusive) when known, which spares a search of the whole frame."""
+    out = coloured_pixels(rgb, mask, box, max_sample=0)
+    return None if out is None else out[0]
+
+
+def coloured_pixels(rgb: np.ndarray, mask: np.ndarray, box: np.ndarray | None = None,
+                    max_sample: int = COLOUR_SAMPLE_PX) -> tuple[float, PixelColourSample | None] | None:
+    """``(share, sample)``: :func:`coloured_pixel_share` and an even sample of at most ``max_sample`` of
+    the mask's pixels (row-major order, every k-th) with whether each is red to orange
+    (:class:`~p2ag.types.PixelColourSample`, pixel coordinates (u, v) = (column, row); None when
+    ``max_sample`` is 0), from one HSV conversion of the mask's box; None for an empty mask. The semantic
+    map lays the sample onto the fused fruit's sphere (:mod:`p2ag.mapping.surface_colour`)."""
     m = np.asarray(mask, bool)
     if box is None:
         box = _box_from_mask(m)
@@ -382,8 +395,17 @@ def coloured_pixel_share(rgb: np.ndarray, mask: np.ndarray, box: np.ndarray | No
     if n == 0:
         return None
     crop = np.ascontiguousarray(np.asarray(rgb)[y0:y1, x0:x1], dtype=np.uint8)
-    hue = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)[..., 0][inside]
-    return float(np.count_nonzero((hue < COLOURED_HUE) | (hue > COLOURED_HUE_WRAP)) / n)
+    hsv = cv2.cvtColor(crop, cv2.COLOR_RGB2HSV)
+    hue = hsv[..., 0]
+    red_px = (hue < COLOURED_HUE) | (hue > COLOURED_HUE_WRAP)
+    share = float(np.count_nonzero(red_px & inside) / n)
+    if max_sample <= 0:
+        return share, None
+    rows, cols = np.nonzero(inside)
+    step = max(1, int(math.ceil(n / max_sample)))
+    rows, cols = rows[::step], cols[::step]
+    uv = np.stack([cols + x0, rows + y0], axis=1).astype(np.float32)
+    return share, PixelColourSample(uv=uv, hsv=hsv[rows, cols].copy(), red=red_px[rows, cols].copy())
 
 
 def shoulder_band(crop_mask: np.ndarray, share: float = SHOULDER_BAND) -> np.ndarray:

@@ -120,6 +120,14 @@ class PickGate:
     #: mostly green (on tuning plants a half-ripe fruit of coloured share 0.54, 0.21-0.47 of its pixels red in every
     #: view, was picked); views without the share do not count, and without any the check is skipped. 0: off
     min_coloured_px_share: float = 0.5
+    #: the share of its surface that shows colour (Fruit.surface_coloured_share: its views' pixels laid onto its
+    #: sphere, in bands about the vertical; p2ag.mapping.surface_colour) a fruit labelled ripe must show, the
+    #: rule its class is cut on (Laboro: ripe at 0.90); without it the check is skipped. 0: off
+    min_surface_coloured_share: float = 0.0
+    #: a fruit labelled ripe must have had its shoulders seen (Fruit.surface_shoulders_seen: the top band round
+    #: the calyx, the last part to colour; a view from below shows a half-ripe fruit's red lower part only); the
+    #: targeted look then looks from above. 0: off, 1: on (a number, as every key of the gate)
+    require_shoulders_seen: float = 0.0
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
@@ -137,6 +145,11 @@ class PickGate:
             return "below_ripeness_gate"
         red = fruit.coloured_px_share if self.min_coloured_px_share > 0 else None
         if red is not None and red < self.min_coloured_px_share:
+            return "below_ripeness_gate"
+        surface = fruit.surface_coloured_share if self.min_surface_coloured_share > 0 else None
+        if surface is not None and surface < self.min_surface_coloured_share:
+            return "below_ripeness_gate"
+        if self.require_shoulders_seen and fruit.surface_shoulders_seen is False:
             return "below_ripeness_gate"
         n_views = fruit.n_views
         if n_views < self.min_views:
@@ -159,7 +172,9 @@ class PickGate:
                 "single_view_min_score": self.single_view_min_score,
                 "single_view_min_depth_frac": self.single_view_min_depth_frac, "radius_range_m": list(self.radius_range_m),
                 "min_view_visibility": self.min_view_visibility, "min_view_border_px": self.min_view_border_px,
-                "min_coloured_px_share": self.min_coloured_px_share}
+                "min_coloured_px_share": self.min_coloured_px_share,
+                "min_surface_coloured_share": self.min_surface_coloured_share,
+                "require_shoulders_seen": self.require_shoulders_seen}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":

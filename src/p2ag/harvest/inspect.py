@@ -110,6 +110,9 @@ class TargetedLook:
     radii: tuple[float, ...] = (0.25, 0.32)
     azimuths_deg: tuple[float, ...] = (-60.0, -40.0, -20.0, 0.0, 20.0, 40.0, 60.0)
     elevations_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
+    #: the elevations for a fruit labelled ripe whose shoulders no view saw (Fruit.surface_shoulders_seen False)
+    #: when the gate asks for them (PickGate.require_shoulders_seen): from above, where they show
+    shoulder_elevations_deg: tuple[float, ...] = (15.0, 30.0, 45.0)
     towards_robot: tuple[float, float, float] = (-1.0, 0.0, 0.0)
     reasons: tuple[str, ...] = INSPECT_REASONS
     min_p_ripe: float = 0.25  # a fruit labelled other than ripe is looked at again from this fused p_ripe
@@ -148,16 +151,24 @@ class TargetedLook:
         out.sort(key=lambda fw: -float(fw[0].label_probs.get("ripe", 0.0)))
         return out[: self.max_per_look]
 
-    def candidates(self, center: np.ndarray, prefix: str) -> list[Viewpoint]:
-        return candidate_viewpoints(center, self.radii, self.azimuths_deg, self.elevations_deg,
+    def candidates(self, center: np.ndarray, prefix: str, from_above: bool = False) -> list[Viewpoint]:
+        return candidate_viewpoints(center, self.radii, self.azimuths_deg,
+                                    self.shoulder_elevations_deg if from_above else self.elevations_deg,
                                     towards_robot=np.asarray(self.towards_robot, float), prefix=prefix)
 
+    def needs_shoulders(self, fruit: Fruit) -> bool:
+        """Whether ``fruit`` wants a look from above: labelled ripe, its shoulders seen by no view, and the gate
+        asks for them."""
+        return bool(self.gate.require_shoulders_seen and fruit.label == "ripe" and fruit.surface_shoulders_seen is False)
+
     def best_pose(self, grid: OccupancyGrid, center: np.ndarray, radius: float, prefix: str,
-                  in_limits: Callable[[np.ndarray], bool] | None = None) -> tuple[Viewpoint | None, float | None]:
+                  in_limits: Callable[[np.ndarray], bool] | None = None,
+                  from_above: bool = False) -> tuple[Viewpoint | None, float | None]:
         """The reachable candidate pose with the clearest line of sight to the fruit at ``center``
-        of ``radius`` (at least ``min_clear``), and that line of sight; ``(None, best seen)`` when there is none."""
+        of ``radius`` (at least ``min_clear``), and that line of sight; ``(None, best seen)`` when there is none.
+        ``from_above``: among the poses of ``shoulder_elevations_deg``."""
         c = np.asarray(center, float)
-        cands = [v for v in self.candidates(c, prefix) if in_limits is None or in_limits(v.T_base_cam)]
+        cands = [v for v in self.candidates(c, prefix, from_above) if in_limits is None or in_limits(v.T_base_cam)]
         if not cands:
             return None, None
         clear = grid.line_of_sight(np.stack([v.eye_base_m for v in cands]), c, float(radius),
@@ -229,7 +240,8 @@ class TargetedLook:
         for k, (f, why) in enumerate(todo):
             t1 = time.perf_counter()
             c = np.asarray(f.center_base_m, float)
-            vp, clear = self.best_pose(grid, c, float(f.radius_m), f"insp{len(look.inspections)}", in_limits)
+            vp, clear = self.best_pose(grid, c, float(f.radius_m), f"insp{len(look.inspections)}", in_limits,
+                                       from_above=self.needs_shoulders(f))
             ins = Inspection(int(f.id), c, why, None if vp is None else vp.name, clear,
                              planning_s=time.perf_counter() - t1 + (planning if k == 0 else 0.0))
             if vp is not None:

@@ -33,6 +33,7 @@ from scipy.optimize import linear_sum_assignment
 from p2ag import LABELS
 from p2ag.geometry.measure import DEFAULT_WORKING_RANGE_M, out_of_range_reason
 from p2ag.mapping.sphere import RADIUS_BOUNDS_M, SphereFit, fit_sphere, fit_spheroid
+from p2ag.mapping.surface_colour import SurfaceColour, surface_coloured_share
 from p2ag.types import CameraIntrinsics, Fruit, FruitObservation
 
 DEFAULT_RADIUS_M = 0.03
@@ -449,12 +450,25 @@ class SemanticMap:
         grip = grip_radius(clouds, center, radius, cfg) if label == "ripe" and cfg.grip_fit else None
         if grip is None and label == "ripe" and cfg.grip_views_floor and r_prior > float(radius):
             grip = r_prior  # the median of the views' own radii
+        surface = self._surface_colour(track, center, radius)
         return Fruit(id=fid, center_base_m=np.asarray(center, float), radius_m=float(radius), label=label,
                      label_probs=label_probs, observations=[p.obs for p in track], per_view=per_view,
                      visibility=float(max(vis_values)) if vis_values else None,
                      width_m=float(np.median(widths)) if widths else None, fit_rms_m=rms, n_fitted=len(fitted),
                      dist_to_points_m=dist_obs, position=bound_note, outline_radius_m=outline, grip_radius_m=grip,
-                     best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])))
+                     best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])),
+                     surface_coloured_share=None if surface is None else surface.share,
+                     surface_observed_share=None if surface is None else surface.observed_share,
+                     surface_shoulders_seen=None if surface is None else surface.shoulders_seen)
+
+    def _surface_colour(self, track: list[_Placed], center: np.ndarray, radius: float) -> SurfaceColour | None:
+        """The fruit's coloured surface share from its views' colour samples (p2ag.mapping.surface_colour)."""
+        looks = []
+        for p in track:
+            view = self.views.get(p.obs.view)
+            if p.obs.colour_sample is not None and view is not None and view.T_base_cam is not None and view.camera is not None:
+                looks.append((view.T_base_cam, view.camera, p.obs.colour_sample))
+        return surface_coloured_share(center, float(radius), looks) if looks else None
 
     def _outline(self, track: list[_Placed]) -> float:
         """The fruit's size from its views' outlines: the median of half the widths of the views that show
@@ -514,6 +528,9 @@ class SemanticMap:
                 "radius_m": round(f.radius_m, 5),
                 "outline_radius_m": None if f.outline_radius_m is None else round(f.outline_radius_m, 5),
                 "grip_radius_m": None if f.grip_radius_m is None else round(f.grip_radius_m, 5),
+                "surface_coloured_share": None if f.surface_coloured_share is None else round(f.surface_coloured_share, 4),
+                "surface_observed_share": None if f.surface_observed_share is None else round(f.surface_observed_share, 3),
+                "surface_shoulders_seen": f.surface_shoulders_seen,
                 "label": f.label,
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},
                 "pick_probability": None if f.pick_probability is None else round(float(f.pick_probability), 4),
