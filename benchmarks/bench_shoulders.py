@@ -2,15 +2,16 @@
 gate's check of the fruit's surface, its shoulders seen (tuning plants)" of docs/RESULTS.md.
 
     .venv/bin/python benchmarks/bench_shoulders.py [--variants shipped surface surface+thr040 ...]
-        [--sets tuning dense-tuning] [--jobs 2] [--force] [--no-results]
+        [--sets tuning dense-tuning] [--depths ideal stereo] [--jobs 2] [--force] [--kept] [--no-results]
 
 Variants (everything else the shipped pipeline, gate and pick model):
 
-- *shipped*: as shipped (read from the shipped gate, so after a change it is the new default);
+- *before*: none of the surface checks, the pick threshold 0.50, no views floor (the gate and loop before them);
 - *surface*: a fruit labelled ripe must have had its shoulders seen by some view (``PickGate.require_shoulders_seen``;
   the targeted look then looks from above) and at least 0.88 of its surface coloured
   (``PickGate.min_surface_coloured_share``; ``Fruit.surface_coloured_share``, ``p2ag.mapping.surface_colour``;
   ``benchmarks/bench_surface_colour.py`` shows the first looks the cut was chosen on);
+- *shipped*: the shipped gate, pick threshold and map (after this benchmark's choice: *surface+rescue+thr040+floor*);
 - *shoulders*: the shoulders rule alone; *share*: the 0.88 cut alone;
 - *surface+thr040*: *surface* with the pick model's threshold 0.40 (0.50 shipped), which picked more but let
   half-ripe fruit through before (section "Harvest: the pick threshold 0.40 with the red-pixel check (tuning
@@ -19,6 +20,9 @@ Variants (everything else the shipped pipeline, gate and pick model):
   which did so with stereo depth (section "Harvest: the gate's red-pixel check, views the image cuts off, and more
   approaches when the arm refuses (tuning plants)");
 - *surface+thr040+floor*: both;
+- *rescue*: a fruit labelled ripe that the classifier's checks stop passes them when at least 0.96 of its surface shows
+  colour with its shoulders seen (``PickGate.surface_rescue_share``); *surface+rescue*, *surface+rescue+thr040*: with
+  *surface*, and the threshold 0.40; *surface+rescue+thr040+floor*: and the views floor;
 - *surface92*, *surface92+thr040*: as *surface*, *surface+thr040* with the cut 0.92 instead of 0.88.
 
 Sets as in bench_map_radius_harvest.py (``tuning``: plants 200..299, ideal and stereo depth; ``dense-tuning``: dense
@@ -41,19 +45,40 @@ from harvest_table import publish_table  # noqa: E402
 
 SECTION = "Harvest: the gate's check of the fruit's surface, its shoulders seen (tuning plants)"
 CUT = 0.88
-# variant: (gate changes, pick threshold or None, HarvestConfig overrides)
+RESCUE = 0.96
+#: the gate, pick threshold and map before the surface checks: every variant but *shipped* starts from it
+BASE_GATE = {"require_shoulders_seen": 0.0, "min_surface_coloured_share": 0.0, "surface_rescue_share": 0.0}
+BASE_THRESHOLD = 0.50
+BASE_OVERRIDES = {"map_grip_views_floor": False}
+_S = {"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}
+_R = {"surface_rescue_share": RESCUE}
+_F = {"map_grip_views_floor": True}
+# variant: (gate changes, pick threshold or None, HarvestConfig overrides), over the BASE settings
 VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
-    "shipped": ({}, None, {}),
+    "before": ({}, None, {}),
+    "shipped": ({}, None, {}),  # the shipped defaults, not the BASE
     "shoulders": ({"require_shoulders_seen": 1.0}, None, {}),
     "share": ({"min_surface_coloured_share": CUT}, None, {}),
-    "surface": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}, None, {}),
-    "surface+thr040": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}, 0.40, {}),
-    "surface+floor": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}, None, {"map_grip_views_floor": True}),
-    "surface+thr040+floor": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}, 0.40,
-                             {"map_grip_views_floor": True}),
-    "surface92": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": 0.92}, None, {}),
-    "surface92+thr040": ({"require_shoulders_seen": 1.0, "min_surface_coloured_share": 0.92}, 0.40, {}),
+    "surface": (_S, None, {}),
+    "surface+thr040": (_S, 0.40, {}),
+    "surface+floor": (_S, None, _F),
+    "surface+thr040+floor": (_S, 0.40, _F),
+    "rescue": (_R, None, {}),
+    "surface+rescue": ({**_S, **_R}, None, {}),
+    "surface+rescue+thr040": ({**_S, **_R}, 0.40, {}),
+    "surface+rescue+thr040+floor": ({**_S, **_R}, 0.40, _F),
+    "surface92": ({**_S, "min_surface_coloured_share": 0.92}, None, {}),
+    "surface92+thr040": ({**_S, "min_surface_coloured_share": 0.92}, 0.40, {}),
 }
+
+
+def settings(variant: str) -> tuple[dict, float | None, dict]:
+    """``(gate keys, pick threshold or None, HarvestConfig overrides)`` of ``variant``: its changes over the BASE
+    settings (*shipped*: none, the shipped defaults)."""
+    gate, threshold, overrides = VARIANTS[variant]
+    if variant == "shipped":
+        return {}, None, {}
+    return {**BASE_GATE, **gate}, BASE_THRESHOLD if threshold is None else threshold, {**BASE_OVERRIDES, **overrides}
 
 
 def report_path(variant: str, set_name: str, depth: str) -> Path:
@@ -63,7 +88,7 @@ def report_path(variant: str, set_name: str, depth: str) -> Path:
 def harvest(variant: str, set_name: str, depth: str) -> str:
     from p2ag.decision.pick import default_pick_model
 
-    gate, threshold, overrides = VARIANTS[variant]
+    gate, threshold, overrides = settings(variant)
     model = default_pick_model()
     model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, **gate),
                                 threshold=model.threshold if threshold is None else threshold)
@@ -72,30 +97,38 @@ def harvest(variant: str, set_name: str, depth: str) -> str:
 
 def label(variant: str) -> str:
     from p2ag.decision.pick import default_pick_model
+    from p2ag.sim.config import HarvestConfig
 
-    gate, threshold, overrides = VARIANTS[variant]
+    gate, threshold, overrides = settings(variant)
     shipped = default_pick_model()
-    parts = [f"shoulders {'on' if gate.get('require_shoulders_seen', shipped.gate.require_shoulders_seen) else 'off'}",
-             f"surface share {gate.get('min_surface_coloured_share', shipped.gate.min_surface_coloured_share):g}",
-             f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}"]
-    parts += [f"{k} {v}" for k, v in overrides.items()]
+    g = {k: gate.get(k, getattr(shipped.gate, k)) for k in BASE_GATE}
+    floor = overrides.get("map_grip_views_floor", HarvestConfig().map_grip_views_floor)
+    parts = [f"shoulders {'on' if g['require_shoulders_seen'] else 'off'}", f"surface share {g['min_surface_coloured_share']:g}",
+             f"rescue {g['surface_rescue_share']:g}", f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}",
+             f"views floor {'on' if floor else 'off'}"]
     return f"{variant} ({', '.join(parts)})"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--variants", nargs="+", default=["shipped", "surface", "surface+thr040"], choices=list(VARIANTS))
+    ap.add_argument("--variants", nargs="+", default=["before", "surface", "surface+thr040"], choices=list(VARIANTS))
     ap.add_argument("--depths", nargs="+", default=["ideal", "stereo"], choices=["ideal", "stereo"])
+    ap.add_argument("--kept", action="store_true", help="tabulate the reports kept, run nothing")
     common_args(ap, ["tuning", "dense-tuning"])
     a = ap.parse_args()
     runs = [(v, s, d) for s in a.sets for d in SETS[s][3] if d in a.depths for v in a.variants]
-    run_missing(runs, report_path, harvest, a.force, a.jobs)
+    if a.kept:
+        runs = [x for x in runs if report_path(*x).exists()]
+    else:
+        run_missing(runs, report_path, harvest, a.force, a.jobs)
     rows = [(label(v), s, json.loads(report_path(v, s, d).read_text())) for v, s, d in runs]
     intro = ("`benchmarks/bench_shoulders.py`: `p2ag eval harvest --no-baseline` with the shipped pipeline, gate and pick "
              "model but for what the variant sets; *shoulders on*: a fruit labelled ripe must have had its shoulders (the top band "
              "of its surface, round the calyx) seen by some view (`PickGate.require_shoulders_seen`; the targeted look "
              "then looks from above); *surface share*: at least that share of its surface coloured, its views' pixels laid "
-             "onto its sphere (`PickGate.min_surface_coloured_share`, `Fruit.surface_coloured_share`). Tuning plants only. "
+             "onto its sphere (`PickGate.min_surface_coloured_share`, `Fruit.surface_coloured_share`); *rescue*: a fruit labelled "
+             "ripe that the classifier's checks stop passes them with at least that share of its surface coloured and its "
+             "shoulders seen (`PickGate.surface_rescue_share`). Tuning plants only. "
              "Reports: out/bench/shoulders_VARIANT_SET_DEPTH.json.")
     publish_table(intro, rows, a.note, SECTION, write=not a.no_results)
     return 0

@@ -235,19 +235,37 @@ def test_a_fruit_whose_views_show_mostly_green_skin_is_not_picked_whatever_its_l
 
 def test_a_fruit_whose_surface_shows_too_little_colour_or_whose_shoulders_no_view_saw_is_not_picked(tmp_path):
     """``min_surface_coloured_share`` and ``require_shoulders_seen`` read the map's surface colour
-    (Fruit.surface_coloured_share, Fruit.surface_shoulders_seen); unmeasured, they are skipped; both off by default."""
+    (Fruit.surface_coloured_share, Fruit.surface_shoulders_seen); unmeasured, they are skipped; shipped 0.88 and on."""
     f = fruit(1, [0.5, 0.1, 0.6])
-    gate = PickGate(min_surface_coloured_share=0.88, require_shoulders_seen=1.0)
+    gate = PickGate()
+    assert gate.min_surface_coloured_share == 0.88 and gate.require_shoulders_seen == 1.0
     assert gate.reason(f) is None  # nothing measured: skipped
     f.surface_coloured_share, f.surface_shoulders_seen = 0.87, True
     assert gate.reason(f) == "below_ripeness_gate"
-    assert PickGate().reason(f) is None  # off by default
+    assert PickGate(min_surface_coloured_share=0.0).reason(f) is None  # off
     f.surface_coloured_share = 0.93
     assert gate.reason(f) is None
     f.surface_shoulders_seen = False  # every view from below: the shoulders, the last part to colour, unseen
     assert gate.reason(f) == "below_ripeness_gate"
-    assert PickGate(min_surface_coloured_share=0.88).reason(f) is None
+    assert PickGate(require_shoulders_seen=0.0).reason(f) is None
+    gate = PickGate(min_surface_coloured_share=0.9, require_shoulders_seen=1.0)
     m = PickModel(**{**fallback_model("extended").__dict__, "gate": gate})
     m.save(tmp_path / "m.json")
     loaded = PickModel.load(tmp_path / "m.json").gate
-    assert loaded.min_surface_coloured_share == 0.88 and loaded.require_shoulders_seen == 1.0
+    assert loaded.min_surface_coloured_share == 0.9 and loaded.require_shoulders_seen == 1.0
+
+
+def test_a_fruit_whose_every_side_seen_is_red_passes_a_doubting_view_with_the_surface_rescue():
+    """``surface_rescue_share``: the classifier's checks may be overruled by the surface, with the shoulders seen only."""
+    f = fruit(1, [0.5, 0.1, 0.6], views=("left", "centre", "right"))
+    f.observations[1].label_probs = {**f.observations[1].label_probs, "ripe": 0.05}  # one view doubts it
+    f.surface_coloured_share, f.surface_shoulders_seen = 0.98, True
+    assert PickGate(surface_rescue_share=0.0).reason(f) == "below_ripeness_gate"  # off
+    gate = PickGate()
+    assert gate.surface_rescue_share == 0.96 and gate.reason(f) is None
+    f.surface_shoulders_seen = False
+    assert gate.reason(f) == "below_ripeness_gate"
+    f.surface_shoulders_seen, f.surface_coloured_share = True, 0.95
+    assert gate.reason(f) == "below_ripeness_gate"
+    f.surface_coloured_share, f.radius_m = 0.98, 0.008  # the checks after the classifier's still apply
+    assert gate.reason(f) == "not_graspable"

@@ -157,7 +157,7 @@ def test_a_ripe_fruit_whose_shoulders_no_view_saw_is_looked_at_from_above():
     assert t.why(f) == "below_ripeness_gate" and t.needs_shoulders(f)
     vp, _ = t.best_pose(grid, c, r, "insp0", from_above=t.needs_shoulders(f))
     assert vp.eye_base_m[2] > c[2] + 0.25 * np.sin(np.radians(14.0))  # from 15 degrees up or more
-    assert not TargetedLook(PickGate(), planner).needs_shoulders(f)  # the gate does not ask: any pose
+    assert not TargetedLook(PickGate(require_shoulders_seen=0.0), planner).needs_shoulders(f)  # the gate does not ask
     f.surface_shoulders_seen = True
     assert t.why(f) is None and not t.needs_shoulders(f)
 

@@ -223,7 +223,8 @@ def test_a_ripe_flattened_fruit_gets_its_radius_across_and_the_gate_checks_it():
 
     c = np.array([0.55, 0.02, 0.82])
     maps = {}
-    for name, cfg, probs in (("grip", MapConfig(), RIPE), ("off", MapConfig(grip_fit=False), RIPE), ("unripe", MapConfig(), UNRIPE)):
+    for name, cfg, probs in (("grip", MapConfig(), RIPE), ("off", MapConfig(grip_fit=False, grip_views_floor=False), RIPE),
+                              ("unripe", MapConfig(), UNRIPE)):
         rng = np.random.default_rng(7)
         m = SemanticMap(cfg)
         for view, T in views_around(c).items():
@@ -252,13 +253,14 @@ def test_map_json_carries_the_grip_radius(tmp_path):
 
 
 def test_the_views_floor_keeps_a_ripe_fruits_radius_across_at_its_views_median_where_the_fit_is_refused():
-    """``MapConfig.grip_views_floor`` (a control, off): without the spheroid fit, a ripe fruit whose fused sphere
+    """``MapConfig.grip_views_floor`` (on since 2026-12-25): without the spheroid fit, a ripe fruit whose fused sphere
     comes out under its views' own radii is held by their median; off, or for an unripe fruit, nothing changes."""
     from p2ag.mapping.semantic_map import MapConfig
 
     c = np.array([0.55, 0.02, 0.82])
     maps = {}
-    for name, cfg, probs in (("off", MapConfig(grip_fit=False), RIPE), ("floor", MapConfig(grip_fit=False, grip_views_floor=True), RIPE),
+    assert MapConfig().grip_views_floor
+    for name, cfg, probs in (("off", MapConfig(grip_fit=False, grip_views_floor=False), RIPE), ("floor", MapConfig(grip_fit=False), RIPE),
                              ("unripe", MapConfig(grip_fit=False, grip_views_floor=True), UNRIPE)):
         rng = np.random.default_rng(7)
         m = SemanticMap(cfg)

@@ -122,12 +122,20 @@ class PickGate:
     min_coloured_px_share: float = 0.5
     #: the share of its surface that shows colour (Fruit.surface_coloured_share: its views' pixels laid onto its
     #: sphere, in bands about the vertical; p2ag.mapping.surface_colour) a fruit labelled ripe must show, the
-    #: rule its class is cut on (Laboro: ripe at 0.90); without it the check is skipped. 0: off
-    min_surface_coloured_share: float = 0.0
+    #: rule its class is cut on (Laboro: ripe at 0.90); without it the check is skipped. 0: off. 0.88 chosen on tuning
+    #: plants (docs/RESULTS.md, sections "Map: the coloured share of a fruit's surface from its views (first looks,
+    #: tuning plants)" and "Harvest: the gate's check of the fruit's surface, its shoulders seen (tuning plants)")
+    min_surface_coloured_share: float = 0.88
     #: a fruit labelled ripe must have had its shoulders seen (Fruit.surface_shoulders_seen: the top band round
     #: the calyx, the last part to colour; a view from below shows a half-ripe fruit's red lower part only); the
     #: targeted look then looks from above. 0: off, 1: on (a number, as every key of the gate)
-    require_shoulders_seen: float = 0.0
+    require_shoulders_seen: float = 1.0
+    #: a fruit labelled ripe that the classifier's checks above (min_p_ripe, min_view_p_ripe) stop passes them when
+    #: at least this share of its surface shows colour with its shoulders seen (Fruit.surface_coloured_share,
+    #: Fruit.surface_shoulders_seen): one view that doubts a fruit whose every side seen is red is the view's
+    #: error (a shadow, a leaf's edge in its mask); the checks after them still apply. 0: off. 0.96: on the first looks
+    #: of tuning plants no half-ripe fruit the checks stopped measured over 0.94 with its shoulders seen
+    surface_rescue_share: float = 0.96
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
@@ -142,7 +150,10 @@ class PickGate:
             judged = whole or judged
         probs = [float(o.label_probs.get("ripe", 0.0)) for o in judged]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
-            return "below_ripeness_gate"
+            vouched = (self.surface_rescue_share > 0 and fruit.surface_shoulders_seen is True
+                       and fruit.surface_coloured_share is not None and fruit.surface_coloured_share >= self.surface_rescue_share)
+            if not vouched:
+                return "below_ripeness_gate"
         red = fruit.coloured_px_share if self.min_coloured_px_share > 0 else None
         if red is not None and red < self.min_coloured_px_share:
             return "below_ripeness_gate"
@@ -174,7 +185,7 @@ class PickGate:
                 "min_view_visibility": self.min_view_visibility, "min_view_border_px": self.min_view_border_px,
                 "min_coloured_px_share": self.min_coloured_px_share,
                 "min_surface_coloured_share": self.min_surface_coloured_share,
-                "require_shoulders_seen": self.require_shoulders_seen}
+                "require_shoulders_seen": self.require_shoulders_seen, "surface_rescue_share": self.surface_rescue_share}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":

@@ -130,9 +130,10 @@ class MapConfig:
     #: where the spheroid fit is refused, a ripe fruit's radius across (``Fruit.grip_radius_m``) is the median of its
     #: views' own radii when that is larger than the fused sphere's: with stereo depth the joint fit over the views'
     #: points came out 1.5-2.5 mm under the views' radii for small fruit (docs/RESULTS.md, section "Map: why small
-    #: fruit are not graspable with stereo depth (diagnosis, tuning plants)"). A control, off: on tuning plants it
-    #: picked 8 more with stereo depth for 2 more half-ripe wrong picks (benchmarks/bench_border_views.py)
-    grip_views_floor: bool = False
+    #: fruit are not graspable with stereo depth (diagnosis, tuning plants)"). On since 2026-12-25: alone it picked 8
+    #: more on tuning plants with stereo depth for 2 more half-ripe wrong picks (benchmarks/bench_border_views.py),
+    #: with the gate's surface checks 5 more and none (benchmarks/bench_shoulders.py)
+    grip_views_floor: bool = True
 
     def __post_init__(self) -> None:
         if self.radius_prior not in RADIUS_PRIORS:

@@ -65,9 +65,9 @@ class HarvestConfig:
     #: the map's spheroid fit of a ripe fruit's radius across (MapConfig.grip_fit); a benchmarks' control
     #: (benchmarks/bench_grip_radius.py)
     map_grip_fit: bool = True
-    #: the map's floor of a ripe fruit's radius across at its views' median radius (MapConfig.grip_views_floor); a
-    #: benchmarks' control (benchmarks/bench_border_views.py)
-    map_grip_views_floor: bool = False
+    #: the map's floor of a ripe fruit's radius across at its views' median radius (MapConfig.grip_views_floor; on);
+    #: a benchmarks' control (benchmarks/bench_border_views.py, benchmarks/bench_shoulders.py)
+    map_grip_views_floor: bool = True
     scene_seed: int | None = None  # default: the plant seed
     foliage: str = "normal"  # how crowded the plants are (p2ag.sim.plant.FOLIAGE)
     viewpoints: str = "quarter-sphere"  # the map policy's viewpoint source (p2ag.harvest.viewpoints)
