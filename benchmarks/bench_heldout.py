@@ -68,8 +68,7 @@ def main() -> int:
             sys.exit(f"bench_heldout: error: plants {seed}..{seed + plants - 1} are not held out in benchmarks/seeds.py")
     runs = [(v, r, d) for v in a.variants for r in RANGES for d in RANGES[r][3]]
     run_missing(runs, report_path, harvest, a.force, a.jobs)
-    rows = [(label(v), f"{r} {RANGES[r][0]}..{RANGES[r][0] + RANGES[r][1] - 1}", json.loads(report_path(v, r, d).read_text()))
-            for v, r, d in runs]
+    rows = [(label(v), r, json.loads(report_path(v, r, d).read_text())) for v, r, d in runs]  # the table adds the seeds
     intro = ("`benchmarks/bench_heldout.py`: `p2ag eval harvest --no-baseline` on held-out plants 3100..3149 (normal, ideal "
              "and stereo depth) and 3600..3629 (dense, NBV 8 views, ideal depth), each variant run once after the choice on "
              "tuning plants (variants of benchmarks/bench_shoulders.py). These plants were used for no choice. Reports: "
