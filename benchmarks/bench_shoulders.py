@@ -23,6 +23,7 @@ Variants (everything else the shipped pipeline, gate and pick model):
 - *rescue*: a fruit labelled ripe that the classifier's checks stop passes them when at least 0.96 of its surface shows
   colour with its shoulders seen (``PickGate.surface_rescue_share``); *surface+rescue*, *surface+rescue+thr040*: with
   *surface*, and the threshold 0.40; *surface+rescue+thr040+floor*: and the views floor;
+- *cut0.86*, *cut0.90*: *surface+rescue+thr040+floor* with the surface cut 0.86 or 0.90 instead of 0.88;
 - *surface92*, *surface92+thr040*: as *surface*, *surface+thr040* with the cut 0.92 instead of 0.88.
 
 Sets as in bench_map_radius_harvest.py (``tuning``: plants 200..299, ideal and stereo depth; ``dense-tuning``: dense
@@ -67,6 +68,8 @@ VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "surface+rescue": ({**_S, **_R}, None, {}),
     "surface+rescue+thr040": ({**_S, **_R}, 0.40, {}),
     "surface+rescue+thr040+floor": ({**_S, **_R}, 0.40, _F),
+    "cut0.86": ({**_S, **_R, "min_surface_coloured_share": 0.86}, 0.40, _F),
+    "cut0.90": ({**_S, **_R, "min_surface_coloured_share": 0.90}, 0.40, _F),
     "surface92": ({**_S, "min_surface_coloured_share": 0.92}, None, {}),
     "surface92+thr040": ({**_S, "min_surface_coloured_share": 0.92}, 0.40, {}),
 }
