@@ -31,7 +31,9 @@ SECTION = "Harvest: the map's radius rule (tuning plants)"
 RULES = ("width", "fallback", "outline")
 # name: first seed, plants, foliage, depth modes, viewpoints, max views
 SETS = {"tuning": (200, 100, "normal", ("ideal", "stereo"), "quarter-sphere", None),
-        "dense-tuning": (2200, 50, "dense", ("ideal",), "nbv", 8)}
+        "dense-tuning": (2200, 50, "dense", ("ideal",), "nbv", 8),
+        # more tuning plants (2026-12-25), first run on the shipped surface checks
+        "tuning300": (300, 50, "normal", ("ideal", "stereo"), "quarter-sphere", None)}
 
 
 def report_path(rule: str, set_name: str, depth: str) -> Path:

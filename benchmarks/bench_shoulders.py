@@ -24,6 +24,8 @@ Variants (everything else the shipped pipeline, gate and pick model):
   colour with its shoulders seen (``PickGate.surface_rescue_share``); *surface+rescue*, *surface+rescue+thr040*: with
   *surface*, and the threshold 0.40; *surface+rescue+thr040+floor*: and the views floor;
 - *cut0.86*, *cut0.90*: *surface+rescue+thr040+floor* with the surface cut 0.86 or 0.90 instead of 0.88;
+- *radius13*: *surface+rescue+thr040+floor* with the gate's smallest holding radius 1.3 cm instead of the gripper's
+  1.25 cm (``PickGate.radius_range_m``);
 - *surface92*, *surface92+thr040*: as *surface*, *surface+thr040* with the cut 0.92 instead of 0.88.
 
 Sets as in bench_map_radius_harvest.py (``tuning``: plants 200..299, ideal and stereo depth; ``dense-tuning``: dense
@@ -70,6 +72,7 @@ VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "surface+rescue+thr040+floor": ({**_S, **_R}, 0.40, _F),
     "cut0.86": ({**_S, **_R, "min_surface_coloured_share": 0.86}, 0.40, _F),
     "cut0.90": ({**_S, **_R, "min_surface_coloured_share": 0.90}, 0.40, _F),
+    "radius13": ({**_S, **_R, "radius_range_m": (0.013, 0.05)}, 0.40, _F),
     "surface92": ({**_S, "min_surface_coloured_share": 0.92}, None, {}),
     "surface92+thr040": ({**_S, "min_surface_coloured_share": 0.92}, 0.40, {}),
 }
@@ -109,6 +112,8 @@ def label(variant: str) -> str:
     parts = [f"shoulders {'on' if g['require_shoulders_seen'] else 'off'}", f"surface share {g['min_surface_coloured_share']:g}",
              f"rescue {g['surface_rescue_share']:g}", f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}",
              f"views floor {'on' if floor else 'off'}"]
+    if "radius_range_m" in gate:
+        parts.append(f"smallest radius {100 * gate['radius_range_m'][0]:g} cm")
     return f"{variant} ({', '.join(parts)})"
 
 
