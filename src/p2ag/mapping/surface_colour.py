@@ -8,7 +8,8 @@ view. So the share is measured on the surface, not on the image:
 
 - every sampled pixel of every view (:class:`~p2ag.types.PixelColourSample`: its position and whether it
   is red to orange) is cast as a ray from that view's camera onto the fruit's fused sphere (the nearer
-  intersection; a ray that misses it, at the mask's rim, takes the sphere's point nearest to it);
+  intersection; a ray that misses it, at the mask's rim, meets it tangentially at its nearest point and is
+  left out with the other grazing rays);
 - the sphere's surface outside the calyx's cap (the top, ``CALYX_CAP_RAD`` from the vertical, as the
   simulator and Laboro leave it out) is cut into ``n_bands`` bands of equal area about the base frame's
   vertical (a hanging fruit's stem axis): equal steps of the cosine of the polar angle;
