@@ -14,17 +14,15 @@ unless --force.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import os
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import run_missing  # noqa: E402
-from bench_shoulders import VARIANTS, label, settings  # noqa: E402
+from bench_map_radius_harvest import run_missing, write_report  # noqa: E402
+from bench_shoulders import VARIANTS, label, variant_run  # noqa: E402
 from harvest_table import publish_table  # noqa: E402
 from seeds import held_out  # noqa: E402
 
@@ -39,20 +37,8 @@ def report_path(variant: str, range_name: str, depth: str) -> Path:
 
 
 def harvest(variant: str, range_name: str, depth: str) -> str:
-    from p2ag.decision.pick import default_pick_model
-    from p2ag.evaluation.harvest import evaluate_harvest
-
-    seed, plants, foliage, _, viewpoints, max_views = RANGES[range_name]
-    gate, threshold, overrides = settings(variant)
-    model = default_pick_model()
-    model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, **gate),
-                                threshold=model.threshold if threshold is None else threshold)
-    rep = evaluate_harvest(plants, seed, depth_mode=depth, baseline=False, foliage=foliage, viewpoints=viewpoints,
-                           max_views=max_views, config_overrides=overrides, pick_model=model)
-    path = report_path(variant, range_name, depth)
-    path.with_suffix(".part").write_text(json.dumps(rep))
-    os.replace(path.with_suffix(".part"), path)
-    return str(path)
+    model, overrides = variant_run(variant)
+    return write_report(report_path(variant, range_name, depth), range_name, depth, overrides, model, sets=RANGES)
 
 
 def main() -> int:

@@ -40,13 +40,13 @@ def report_path(rule: str, set_name: str, depth: str) -> Path:
     return OUT / f"map_radius_{rule}_{set_name}_{depth}.json"
 
 
-def write_report(path: Path, set_name: str, depth: str, overrides: dict, pick_model=None) -> str:
-    """`p2ag eval harvest` on the set ``set_name`` of :data:`SETS` in ``depth`` mode with ``overrides``
-    (HarvestConfig fields) and ``pick_model`` (a PickModel; None: the shipped default), its report written to
-    ``path`` whole (a .part file renamed)."""
+def write_report(path: Path, set_name: str, depth: str, overrides: dict, pick_model=None, sets: dict | None = None) -> str:
+    """`p2ag eval harvest` on the set ``set_name`` of ``sets`` (default :data:`SETS`; the same tuple per set) in
+    ``depth`` mode with ``overrides`` (HarvestConfig fields) and ``pick_model`` (a PickModel; None: the shipped
+    default), its report written to ``path`` whole (a .part file renamed)."""
     from p2ag.evaluation.harvest import evaluate_harvest
 
-    seed, plants, foliage, _, viewpoints, max_views = SETS[set_name]
+    seed, plants, foliage, _, viewpoints, max_views = (SETS if sets is None else sets)[set_name]
     rep = evaluate_harvest(plants, seed, depth_mode=depth, baseline=False, foliage=foliage, viewpoints=viewpoints,
                            max_views=max_views, config_overrides=overrides, pick_model=pick_model)
     path.with_suffix(".part").write_text(json.dumps(rep))

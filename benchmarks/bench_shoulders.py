@@ -91,13 +91,19 @@ def report_path(variant: str, set_name: str, depth: str) -> Path:
     return OUT / f"shoulders_{variant}_{set_name}_{depth}.json"
 
 
-def harvest(variant: str, set_name: str, depth: str) -> str:
+def variant_run(variant: str):
+    """``(pick model, HarvestConfig overrides)`` of ``variant``: the shipped model with its gate and threshold set."""
     from p2ag.decision.pick import default_pick_model
 
     gate, threshold, overrides = settings(variant)
     model = default_pick_model()
     model = dataclasses.replace(model, gate=dataclasses.replace(model.gate, **gate),
                                 threshold=model.threshold if threshold is None else threshold)
+    return model, overrides
+
+
+def harvest(variant: str, set_name: str, depth: str) -> str:
+    model, overrides = variant_run(variant)
     return write_report(report_path(variant, set_name, depth), set_name, depth, overrides, model)
 
 

@@ -366,7 +366,7 @@ class Fruit:
     surface_coloured_share: float | None = None
     #: the share of those bands (equal areas) that some view saw; the others take the nearest seen band's colour
     surface_observed_share: float | None = None
-    #: whether some view saw its shoulders (the top bands, round the calyx: the last part to colour)
+    #: whether some view saw its shoulders (the top band, round the calyx: the last part to colour)
     surface_shoulders_seen: bool | None = None
 
     @property

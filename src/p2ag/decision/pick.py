@@ -160,7 +160,7 @@ class PickGate:
         surface = fruit.surface_coloured_share if self.min_surface_coloured_share > 0 else None
         if surface is not None and surface < self.min_surface_coloured_share:
             return "below_ripeness_gate"
-        if self.require_shoulders_seen and fruit.surface_shoulders_seen is False:
+        if self.wants_shoulders(fruit):
             return "below_ripeness_gate"
         n_views = fruit.n_views
         if n_views < self.min_views:
@@ -177,6 +177,11 @@ class PickGate:
         if not (lo <= fruit.holding_radius_m <= hi):
             return "not_graspable"
         return None
+
+    def wants_shoulders(self, fruit: Fruit) -> bool:
+        """Whether the gate stops ``fruit`` for want of a view of its shoulders (``require_shoulders_seen`` on, and
+        the map measured its surface without seeing them)."""
+        return bool(self.require_shoulders_seen and fruit.surface_shoulders_seen is False)
 
     def to_json(self) -> dict[str, Any]:
         return {"min_p_ripe": self.min_p_ripe, "min_view_p_ripe": self.min_view_p_ripe, "min_views": self.min_views,

@@ -159,7 +159,7 @@ class TargetedLook:
     def needs_shoulders(self, fruit: Fruit) -> bool:
         """Whether ``fruit`` wants a look from above: labelled ripe, its shoulders seen by no view, and the gate
         asks for them."""
-        return bool(self.gate.require_shoulders_seen and fruit.label == "ripe" and fruit.surface_shoulders_seen is False)
+        return fruit.label == "ripe" and self.gate.wants_shoulders(fruit)
 
     def best_pose(self, grid: OccupancyGrid, center: np.ndarray, radius: float, prefix: str,
                   in_limits: Callable[[np.ndarray], bool] | None = None,
