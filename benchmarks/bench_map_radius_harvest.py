@@ -33,7 +33,10 @@ RULES = ("width", "fallback", "outline")
 SETS = {"tuning": (200, 100, "normal", ("ideal", "stereo"), "quarter-sphere", None),
         "dense-tuning": (2200, 50, "dense", ("ideal",), "nbv", 8),
         # more tuning plants (2026-12-25), first run on the shipped surface checks
-        "tuning300": (300, 50, "normal", ("ideal", "stereo"), "quarter-sphere", None)}
+        "tuning300": (300, 50, "normal", ("ideal", "stereo"), "quarter-sphere", None),
+        # more tuning plants (2026-12-25): the gate's dark-patch check (bench_dark_patches.py) was chosen on their first looks
+        "tuning350": (350, 100, "normal", ("ideal", "stereo"), "quarter-sphere", None),
+        "dense-tuning2250": (2250, 50, "dense", ("ideal",), "nbv", 8)}
 
 
 def report_path(rule: str, set_name: str, depth: str) -> Path:

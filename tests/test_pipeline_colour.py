@@ -42,3 +42,15 @@ def test_without_a_classifier_there_is_no_share():
     (obs,) = Pipeline(_Seg(), None).process(_frame(), view="v").observations
     assert obs.coloured_px_share is None and "coloured_px_share" not in obs.to_json()
     assert obs.colour_sample is None
+
+
+def test_classified_fruit_carry_their_dark_skin_share():
+    """One of the mask's four rows of red skin is dark brown-red (value 60 under 0.4 x 210): 4 of its 16 skin pixels
+    (the green half is not skin) are dark, in the observation and in its JSON; without a classifier there is none."""
+    frame = _frame()
+    frame.rgb[2, :6] = (60, 9, 7)
+    (obs,) = Pipeline(_Seg(), _Ripe()).process(frame, view="v").observations
+    assert obs.coloured_px_share == 0.5 and obs.dark_px_share == 0.25
+    assert obs.to_json()["dark_px_share"] == 0.25
+    (bare,) = Pipeline(_Seg(), None).process(frame, view="v").observations
+    assert bare.dark_px_share is None and "dark_px_share" not in bare.to_json()

@@ -139,7 +139,7 @@ class Pipeline:
         observations = measure(instances, frame.depth_m, frame.camera, frame.T_base_cam, view=view or frame.name, keep_masks=keep_masks)
         if labels is not None and probs is not None:
             from p2ag import LABELS
-            from p2ag.classification.features import coloured_pixels
+            from p2ag.classification.features import coloured_pixels, dark_skin_share
 
             for obs in observations:
                 obs.label = labels[obs.id]
@@ -147,6 +147,7 @@ class Pipeline:
                 px = coloured_pixels(frame.rgb, instances.masks[obs.id], obs.bbox_xyxy)
                 if px is not None:
                     obs.coloured_px_share, obs.colour_sample = px
+                    obs.dark_px_share = dark_skin_share(obs.colour_sample)
         timings["measurement"] = time.perf_counter() - t2
         return FrameResult(frame, instances, observations, timings)
 

@@ -280,6 +280,9 @@ class FruitObservation:
     #: share of the mask's pixels that are red to orange (p2ag.classification.features.coloured_pixel_share);
     #: set with the label, None without a classifier
     coloured_px_share: float | None = None
+    #: share of the mask's skin pixels that are dark, as rot's brown patches are
+    #: (p2ag.classification.features.dark_skin_share, from the colour sample); set with the label, None without one
+    dark_px_share: float | None = None
     #: the mask's pixels sampled with their colour (set with the label, None without a classifier); not in the JSON
     colour_sample: PixelColourSample | None = field(default=None, repr=False)
     mask: np.ndarray | None = field(default=None, repr=False)  # (H, W) bool
@@ -311,6 +314,8 @@ class FruitObservation:
             out["label_probs"] = {k: round(float(v), 4) for k, v in (self.label_probs or {}).items()}
             if self.coloured_px_share is not None:
                 out["coloured_px_share"] = round(float(self.coloured_px_share), 3)
+            if self.dark_px_share is not None:
+                out["dark_px_share"] = round(float(self.dark_px_share), 3)
         if self.not_mapped is not None:
             out["not_mapped"] = self.not_mapped
         return out
@@ -377,6 +382,14 @@ class Fruit:
                  if o.coloured_px_share is not None and o.area_px > 0]
         area = sum(a for a, _ in pairs)
         return None if area <= 0 else sum(a * c for a, c in pairs) / area
+
+    @property
+    def dark_px_share(self) -> float | None:
+        """The median over its views of their share of dark skin pixels (rot's patches,
+        :attr:`FruitObservation.dark_px_share`): one view's shadow or leaf does not make it, rot's patches show
+        from most sides; None when no view measured it."""
+        shares = [float(o.dark_px_share) for o in self.observations if o.dark_px_share is not None]
+        return float(np.median(shares)) if shares else None
 
     @property
     def holding_radius_m(self) -> float:

@@ -166,3 +166,23 @@ def test_coloured_pixels_samples_the_mask_evenly_with_each_pixels_colour() -> No
     share2, few = coloured_pixels(rgb, mask, max_sample=3)  # every 2nd pixel
     assert share2 == share and few.uv.tolist() == [[0, 1], [0, 2], [0, 3]]
     assert coloured_pixels(rgb, mask, max_sample=0) == (0.5, None)
+
+
+def test_dark_skin_share_counts_the_skin_pixels_under_four_tenths_of_the_lit_skin() -> None:
+    """20 lit red pixels (value 200), 5 dark brown ones (value 50: a rotten patch), 10 sepal-green ones (hue 50,
+    not skin): 5 of the 25 skin pixels are dark; the lit value is the skin's 90th percentile, 200, so 79 is dark
+    (under 80) and 81 is not; a sample of fewer than 10 skin pixels has no share."""
+    from p2ag.classification.features import dark_skin_share, skin_pixels
+    from p2ag.types import PixelColourSample
+
+    def sample(rows):
+        hsv = np.array(rows, np.uint8)
+        return PixelColourSample(uv=np.zeros((len(hsv), 2), np.float32), hsv=hsv, red=hsv[:, 0] < 22)
+
+    rows = [(3, 210, 200)] * 20 + [(12, 150, 50)] * 5 + [(50, 200, 90)] * 10
+    assert skin_pixels(np.array(rows, np.uint8)).tolist() == [True] * 25 + [False] * 10
+    assert dark_skin_share(sample(rows)) == pytest.approx(5 / 25)
+    assert dark_skin_share(sample([(3, 210, 200)] * 20 + [(175, 200, 79)] * 5)) == pytest.approx(5 / 25)  # hue past 165: red
+    assert dark_skin_share(sample([(3, 210, 200)] * 20 + [(3, 210, 81)] * 5)) == 0.0
+    assert dark_skin_share(sample([(3, 40, 30)] * 20 + [(3, 210, 200)] * 9)) is None  # grey is not skin: 9 left
+    assert dark_skin_share(None) is None

@@ -122,6 +122,18 @@ COLOURED_HUE = 22  # OpenCV hue: below it red to orange (coloured), as SHOULDER_
 COLOURED_HUE_WRAP = 165  # and above it, the reds past magenta (hue wraps at 180)
 #: pixels of each classified mask the pipeline keeps (with whether each is red) for the map's surface colour
 COLOUR_SAMPLE_PX = 400
+#: Pixels of OpenCV hue from this up to COLOURED_HUE_WRAP (green past the yellow-green of a tomato's shoulders,
+#: cyan, blue, purple) or of saturation under SKIN_MIN_SATURATION (highlights, grey) are not the fruit's skin:
+#: the calyx's sepals (hue 46-54 on simulated fruit, where a ripening fruit's green skin reads 22-35) and leaves
+#: at the mask's rim (:func:`skin_pixels`).
+SKIN_MAX_HUE = 40
+SKIN_MIN_SATURATION = 60
+#: a skin pixel is dark (a rotten patch, a bruise) when its HSV value is under this share of the 90th percentile
+#: of the mask's skin values (the lit skin): a rotten simulated fruit's brown patches keep 0.3-0.4 of the skin's
+#: value, a shading's fall towards the rim of a lit sphere stays above it over most of the mask
+DARK_VALUE_SHARE = 0.4
+#: fewer skin pixels than this in the sample: no dark share
+DARK_MIN_SKIN_PX = 10
 COLOUR_SHOULDER_TEXTURE_DIM = COLOUR_TEXTURE_DIM + SHOULDER_DIM
 
 FEATURE_SETS = ("raw16", "raw24", "raw32", "colour", "colour_texture", "chroma_texture", "colour_chroma_texture",
@@ -406,6 +418,30 @@ def coloured_pixels(rgb: np.ndarray, mask: np.ndarray, box: np.ndarray | None = 
     rows, cols = rows[::step], cols[::step]
     uv = np.stack([cols + x0, rows + y0], axis=1).astype(np.float32)
     return share, PixelColourSample(uv=uv, hsv=hsv[rows, cols].copy(), red=red_px[rows, cols].copy())
+
+
+def skin_pixels(hsv: np.ndarray) -> np.ndarray:
+    """bool (M,): which of the OpenCV HSV colours ``hsv`` (M, 3) are a tomato's skin (:data:`SKIN_MAX_HUE`,
+    :data:`SKIN_MIN_SATURATION`): not the sepals' green, not leaves, not highlights."""
+    hsv = np.asarray(hsv).reshape(-1, 3)
+    return ((hsv[:, 0] < SKIN_MAX_HUE) | (hsv[:, 0] > COLOURED_HUE_WRAP)) & (hsv[:, 1] >= SKIN_MIN_SATURATION)
+
+
+def dark_skin_share(sample: PixelColourSample | None) -> float | None:
+    """The share of a mask's skin pixels (:func:`skin_pixels`, from its colour sample) that are dark: HSV value
+    under :data:`DARK_VALUE_SHARE` of the 90th percentile of the skin's values. Rot shows as dark brown
+    patches over a quarter of the skin or more; a sound fruit's shading keeps this share near 0 (the pick
+    gate's ``max_dark_px_share``). None without a sample or with fewer than :data:`DARK_MIN_SKIN_PX` skin pixels."""
+    if sample is None:
+        return None
+    skin = skin_pixels(sample.hsv)
+    if int(np.count_nonzero(skin)) < DARK_MIN_SKIN_PX:
+        return None
+    value = sample.hsv[skin, 2].astype(np.float64)
+    lit = float(np.quantile(value, 0.9))
+    if lit <= 0:
+        return None
+    return float(np.count_nonzero(value < DARK_VALUE_SHARE * lit) / value.size)
 
 
 def shoulder_band(crop_mask: np.ndarray, share: float = SHOULDER_BAND) -> np.ndarray:

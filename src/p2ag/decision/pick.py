@@ -136,6 +136,13 @@ class PickGate:
     #: error (a shadow, a leaf's edge in its mask); the checks after them still apply. 0: off. 0.96: on the first looks
     #: of tuning plants no half-ripe fruit the checks stopped measured over 0.94 with its shoulders seen
     surface_rescue_share: float = 0.96
+    #: the share of dark skin pixels (Fruit.dark_px_share, the median over its views: rot's brown patches;
+    #: p2ag.classification.features.dark_skin_share) over which a fruit labelled ripe is refused: a rotten fruit
+    #: is as red as a ripe one between its patches, and the classifier can call it ripe. Without it the check is
+    #: skipped. 1: off. 0.12 chosen on the first looks of tuning plants, where no ripe fruit measured over 0.10 and
+    #: 158 of 180 rotten ones over 0.12 (docs/RESULTS.md, section "Harvest: rotten fruit labelled ripe, the gate's
+    #: dark-patch check")
+    max_dark_px_share: float = 0.12
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
@@ -161,6 +168,9 @@ class PickGate:
         if surface is not None and surface < self.min_surface_coloured_share:
             return "below_ripeness_gate"
         if self.wants_shoulders(fruit):
+            return "below_ripeness_gate"
+        dark = fruit.dark_px_share if self.max_dark_px_share < 1 else None
+        if dark is not None and dark > self.max_dark_px_share:
             return "below_ripeness_gate"
         n_views = fruit.n_views
         if n_views < self.min_views:
@@ -190,7 +200,8 @@ class PickGate:
                 "min_view_visibility": self.min_view_visibility, "min_view_border_px": self.min_view_border_px,
                 "min_coloured_px_share": self.min_coloured_px_share,
                 "min_surface_coloured_share": self.min_surface_coloured_share,
-                "require_shoulders_seen": self.require_shoulders_seen, "surface_rescue_share": self.surface_rescue_share}
+                "require_shoulders_seen": self.require_shoulders_seen, "surface_rescue_share": self.surface_rescue_share,
+                "max_dark_px_share": self.max_dark_px_share}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":

@@ -532,6 +532,7 @@ class SemanticMap:
                 "surface_coloured_share": None if f.surface_coloured_share is None else round(f.surface_coloured_share, 4),
                 "surface_observed_share": None if f.surface_observed_share is None else round(f.surface_observed_share, 3),
                 "surface_shoulders_seen": f.surface_shoulders_seen,
+                "dark_px_share": None if f.dark_px_share is None else round(f.dark_px_share, 3),
                 "label": f.label,
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},
                 "pick_probability": None if f.pick_probability is None else round(float(f.pick_probability), 4),

@@ -29,7 +29,7 @@ from typing import Iterable
 
 import numpy as np
 
-from p2ag.classification.features import COLOURED_HUE_WRAP
+from p2ag.classification.features import skin_pixels
 from p2ag.geometry.camera import backproject
 from p2ag.types import CameraIntrinsics, PixelColourSample
 
@@ -41,12 +41,6 @@ N_BANDS = 10
 SHOULDER_BANDS = 1
 #: A band counts as seen with at least this many sampled pixels in it.
 MIN_BAND_PX = 4
-#: Pixels of OpenCV hue from this up to COLOURED_HUE_WRAP (green past the yellow-green of a tomato's shoulders,
-#: cyan, blue, purple) or of saturation under SKIN_MIN_SATURATION (highlights, grey) are not the fruit's skin:
-#: the calyx's sepals (hue 46-54 on simulated fruit, where a ripening fruit's green skin reads 22-35) and leaves
-#: at the mask's rim. They do not count, unless they are most of the sample (then every pixel counts: a green fruit).
-SKIN_MAX_HUE = 40
-SKIN_MIN_SATURATION = 60
 #: Pixels whose ray meets the sphere at an incidence cosine below this do not count: a grazing ray's pixel
 #: covers much surface, poorly placed, and a mask's rim holds what lies behind the fruit.
 MIN_INCIDENCE_COS = 0.25
@@ -102,8 +96,8 @@ def surface_coloured_share(center: np.ndarray, radius: float,
         cz = n @ _UP
         ok = (s > 0) & (cz < top) & (inc >= MIN_INCIDENCE_COS)
         hsv = np.asarray(sample.hsv)
-        skin = ((hsv[:, 0] < SKIN_MAX_HUE) | (hsv[:, 0] > COLOURED_HUE_WRAP)) & (hsv[:, 1] >= SKIN_MIN_SATURATION)
-        if np.count_nonzero(skin) * 2 >= len(skin):
+        skin = skin_pixels(hsv)  # not the calyx's sepals, leaves at the rim, highlights
+        if np.count_nonzero(skin) * 2 >= len(skin):  # unless they are most of the sample (a green fruit)
             ok &= skin
         if not ok.any():
             continue
