@@ -1,6 +1,6 @@
 """The pick gate's dark-patch check (``PickGate.max_dark_px_share``) on TUNING plants' first looks, then the section
 "Harvest: rotten fruit labelled ripe, the gate's dark-patch check" of docs/RESULTS.md (with the loop's rows of
-benchmarks/bench_shoulders.py, variants *shipped* and *shipped-nodark*, where they are kept).
+benchmarks/bench_shoulders.py, variants *shipped-nodark*, *shipped-norotguard* and *shipped*, where they are kept).
 
     .venv/bin/python benchmarks/bench_dark_patches.py [--sets tuning350 dense-tuning2250] [--depths ideal stereo] [--jobs 2]
 
@@ -99,23 +99,29 @@ def lines_for(set_name: str, depth: str) -> list[str]:
     return out + [""]
 
 
+LOOP_VARIANTS = (("shipped-nodark", "neither"), ("shipped-norotguard", "the dark-patch check"),
+                 ("shipped", "both (shipped)"))
+
+
 def loop_lines() -> list[str]:
-    """The loop's rows (benchmarks/bench_shoulders.py, *shipped* against *shipped-nodark*), where kept."""
+    """The loop's rows (benchmarks/bench_shoulders.py: the shipped settings without the dark-patch check and the
+    rescue's rot guard, with the check only, with both), where all three are kept."""
     from bench_shoulders import report_path
 
     out = []
     for s in sorted(SETS):
         for d in SETS[s][3]:
-            a, b = report_path("shipped-nodark", s, d), report_path("shipped", s, d)
-            if not (a.exists() and b.exists()):
+            paths = [(name, report_path(v, s, d)) for v, name in LOOP_VARIANTS]
+            if not all(p.exists() for _, p in paths):
                 continue
-            for name, p in (("without the check", a), ("with it (shipped)", b)):
+            for name, p in paths:
                 h = json.loads(p.read_text())
                 hv = h["harvest"]
                 if not out:
-                    out += ["The whole loop (`benchmarks/bench_shoulders.py --variants shipped-nodark shipped`; the shipped "
-                            "settings with and without the check):", "",
-                            "| set | depth | gate | picked ripe reachable | wrong picks (kinds) | below ripeness gate |",
+                    out += ["The whole loop (`benchmarks/bench_shoulders.py --variants shipped-nodark shipped-norotguard "
+                            "shipped`: the shipped settings without the dark-patch check and the surface rescue's rot guard "
+                            "`PickGate.surface_rescue_max_p_rotten`, with the check only, with both):", "",
+                            "| set | depth | checks | picked ripe reachable | wrong picks (kinds) | below ripeness gate |",
                             "|---|---|---|---|---|---|"]
                 kinds = ", ".join(f"{k} {v}" for k, v in sorted(hv.get("wrong_pick_kinds", {}).items())) or "-"
                 out.append(f"| {s} | {d} | {name} | {hv['picked_ripe_reachable']} / {h['ripe_reachable']} | "

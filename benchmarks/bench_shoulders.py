@@ -12,8 +12,9 @@ Variants (everything else the shipped pipeline, gate and pick model):
   (``PickGate.min_surface_coloured_share``; ``Fruit.surface_coloured_share``, ``p2ag.mapping.surface_colour``;
   ``benchmarks/bench_surface_colour.py`` shows the first looks the cut was chosen on);
 - *shipped*: the shipped gate, pick threshold and map (after this benchmark's choice: *surface+rescue+thr040+floor*,
-  and since 2026-12-25 the dark-patch check ``PickGate.max_dark_px_share``, benchmarks/bench_dark_patches.py);
-  *shipped-nodark*: the same without the dark-patch check;
+  and since 2026-12-25 the dark-patch check ``PickGate.max_dark_px_share``, benchmarks/bench_dark_patches.py,
+  and the rescue's rot guard ``PickGate.surface_rescue_max_p_rotten``; *shipped-norotguard*: the same without the
+  rot guard; *shipped-nodark*: without either (the shipped settings of the morning of 2026-12-25);
 - *shoulders*: the shoulders rule alone; *share*: the 0.88 cut alone;
 - *surface+thr040*: *surface* with the pick model's threshold 0.40 (0.50 shipped), which picked more but let
   half-ripe fruit through before (section "Harvest: the pick threshold 0.40 with the red-pixel check (tuning
@@ -53,7 +54,7 @@ CUT = 0.88
 RESCUE = 0.96
 #: the gate, pick threshold and map before the surface checks: every variant but *shipped* starts from it
 BASE_GATE = {"require_shoulders_seen": 0.0, "min_surface_coloured_share": 0.0, "surface_rescue_share": 0.0,
-             "max_dark_px_share": 1.0}
+             "surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0}
 BASE_THRESHOLD = 0.50
 BASE_OVERRIDES = {"map_grip_views_floor": False}
 _S = {"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}
@@ -63,7 +64,9 @@ _F = {"map_grip_views_floor": True}
 VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "before": ({}, None, {}),
     "shipped": ({}, None, {}),  # the shipped defaults, not the BASE
-    "shipped-nodark": ({"max_dark_px_share": 1.0}, None, {}),  # the shipped defaults without the dark-patch check
+    # the shipped defaults without the rescue's rot guard, and without it and the dark-patch check
+    "shipped-norotguard": ({"surface_rescue_max_p_rotten": 1.0}, None, {}),
+    "shipped-nodark": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0}, None, {}),
     "shoulders": ({"require_shoulders_seen": 1.0}, None, {}),
     "share": ({"min_surface_coloured_share": CUT}, None, {}),
     "surface": (_S, None, {}),
@@ -120,7 +123,8 @@ def label(variant: str) -> str:
     g = {k: gate.get(k, getattr(shipped.gate, k)) for k in BASE_GATE}
     floor = overrides.get("map_grip_views_floor", HarvestConfig().map_grip_views_floor)
     parts = [f"shoulders {'on' if g['require_shoulders_seen'] else 'off'}", f"surface share {g['min_surface_coloured_share']:g}",
-             f"rescue {g['surface_rescue_share']:g}", f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}",
+             f"rescue {g['surface_rescue_share']:g}" + (f" under p rotten {g['surface_rescue_max_p_rotten']:g}"
+                                                        if g['surface_rescue_share'] and g['surface_rescue_max_p_rotten'] < 1 else ""), f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}",
              f"views floor {'on' if floor else 'off'}", f"dark patches {'off' if g['max_dark_px_share'] >= 1 else g['max_dark_px_share']}"]
     if "radius_range_m" in gate:
         parts.append(f"smallest radius {100 * gate['radius_range_m'][0]:g} cm")

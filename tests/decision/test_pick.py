@@ -289,3 +289,17 @@ def test_a_fruit_with_dark_patches_over_its_skin_in_most_views_is_not_picked(tmp
     m = PickModel(**{**fallback_model("extended").__dict__, "gate": PickGate(max_dark_px_share=0.2)})
     m.save(tmp_path / "m.json")
     assert PickModel.load(tmp_path / "m.json").gate.max_dark_px_share == 0.2
+
+
+def test_the_surface_rescue_does_not_vouch_for_a_fruit_the_classifier_thinks_may_be_rotten():
+    """``surface_rescue_max_p_rotten`` (shipped 0.10): a red surface says nothing against rot; a fruit of fused
+    0.54 ripe / 0.45 rotten stays below the gate however red its surface, one of 0.54 ripe / 0.45 half-ripe is rescued."""
+    f = fruit(1, [0.5, 0.1, 0.6], views=("left", "centre", "right"))
+    f.surface_coloured_share, f.surface_shoulders_seen = 1.0, True
+    f.label_probs = {"ripe": 0.54, "half_ripe": 0.01, "unripe": 0.0, "rotten": 0.45}
+    gate = PickGate()
+    assert gate.surface_rescue_max_p_rotten == 0.10 and gate.reason(f) == "below_ripeness_gate"
+    assert PickGate(surface_rescue_max_p_rotten=1.0).reason(f) is None
+    f.label_probs = {"ripe": 0.54, "half_ripe": 0.45, "unripe": 0.01, "rotten": 0.0}
+    assert gate.reason(f) is None
+    assert PickGate.from_json(PickGate(surface_rescue_max_p_rotten=0.2).to_json()).surface_rescue_max_p_rotten == 0.2

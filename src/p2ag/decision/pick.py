@@ -136,6 +136,11 @@ class PickGate:
     #: error (a shadow, a leaf's edge in its mask); the checks after them still apply. 0: off. 0.96: on the first looks
     #: of tuning plants no half-ripe fruit the checks stopped measured over 0.94 with its shoulders seen
     surface_rescue_share: float = 0.96
+    #: the rescue above vouches only for a fruit whose fused rotten probability is under this: a coloured surface says
+    #: nothing against rot (a rotten fruit is red between its patches; on tuning plant 390 the classifier gave one
+    #: 0.54 ripe / 0.45 rotten, the rescue passed it and it was picked). 1: no limit. 0.10: no ripe fruit labelled
+    #: ripe on the first looks of tuning plants 350..449 and 2250..2299 had over 0.072
+    surface_rescue_max_p_rotten: float = 0.10
     #: the share of dark skin pixels (Fruit.dark_px_share, the median over its views: rot's brown patches;
     #: p2ag.classification.features.dark_skin_share) over which a fruit labelled ripe is refused: a rotten fruit
     #: is as red as a ripe one between its patches, and the classifier can call it ripe. Without it the check is
@@ -158,7 +163,8 @@ class PickGate:
         probs = [float(o.label_probs.get("ripe", 0.0)) for o in judged]
         if float(fruit.label_probs.get("ripe", 0.0)) < self.min_p_ripe or (probs and min(probs) < self.min_view_p_ripe):
             vouched = (self.surface_rescue_share > 0 and fruit.surface_shoulders_seen is True
-                       and fruit.surface_coloured_share is not None and fruit.surface_coloured_share >= self.surface_rescue_share)
+                       and fruit.surface_coloured_share is not None and fruit.surface_coloured_share >= self.surface_rescue_share
+                       and float(fruit.label_probs.get("rotten", 0.0)) < self.surface_rescue_max_p_rotten)
             if not vouched:
                 return "below_ripeness_gate"
         red = fruit.coloured_px_share if self.min_coloured_px_share > 0 else None
@@ -201,7 +207,7 @@ class PickGate:
                 "min_coloured_px_share": self.min_coloured_px_share,
                 "min_surface_coloured_share": self.min_surface_coloured_share,
                 "require_shoulders_seen": self.require_shoulders_seen, "surface_rescue_share": self.surface_rescue_share,
-                "max_dark_px_share": self.max_dark_px_share}
+                "surface_rescue_max_p_rotten": self.surface_rescue_max_p_rotten, "max_dark_px_share": self.max_dark_px_share}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":
