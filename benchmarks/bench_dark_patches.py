@@ -1,6 +1,7 @@
 """The pick gate's dark-patch check (``PickGate.max_dark_px_share``) on TUNING plants' first looks, then the section
 "Harvest: rotten fruit labelled ripe, the gate's dark-patch check" of docs/RESULTS.md (with the loop's rows of
-benchmarks/bench_shoulders.py, variants *shipped-nodark*, *shipped-norotguard* and *shipped*, where they are kept).
+benchmarks/bench_shoulders.py, variants *shipped-nodark*, *shipped-dark012-norotguard*, *shipped*, *shipped-dark012* and
+*shipped-dark015*, where they are kept).
 
     .venv/bin/python benchmarks/bench_dark_patches.py [--sets tuning350 dense-tuning2250] [--depths ideal stereo] [--jobs 2]
 
@@ -37,6 +38,8 @@ from seeds import held_out  # noqa: E402
 SECTION = "Harvest: rotten fruit labelled ripe, the gate's dark-patch check"
 CUTS = (0.08, 0.10, 0.12, 0.15, 0.20)
 CLASSES = ("ripe", "rotten", "half_ripe")
+#: the cut the first looks' gate column is taken at (the check is not shipped: PickGate.max_dark_px_share 1)
+CHECK = 0.15
 
 
 def _row(f, g, share: float, choice) -> dict | None:
@@ -46,8 +49,9 @@ def _row(f, g, share: float, choice) -> dict | None:
 
     if g.cls not in CLASSES:
         return None
-    gate = default_pick_model().gate
-    without = dataclasses.replace(gate, max_dark_px_share=1.0)
+    shipped = default_pick_model().gate
+    gate = dataclasses.replace(shipped, max_dark_px_share=CHECK)
+    without = dataclasses.replace(shipped, max_dark_px_share=1.0)
     return {"fruit": g.id, "cls": g.cls, "ripe_reachable": g.ripe_reachable, "label": f.label,
             "dark": f.dark_px_share, "per_view": [o.dark_px_share for o in f.observations],
             "gate": gate.reason(f) if f.label == "ripe" else None,
@@ -89,9 +93,9 @@ def lines_for(set_name: str, depth: str) -> list[str]:
     wrong = [r for r in rows if r["label"] == "ripe" and r["cls"] != "ripe"]
     ripe = [r for r in rows if r["label"] == "ripe" and r["cls"] == "ripe" and r["ripe_reachable"]]
     stopped = [r for r in ripe if r["gate"] and not r["gate_without"]]
-    out += ["", f"Labelled ripe: {len(ripe)} ripe reachable fruit, of which the check stops {len(stopped)} that the gate "
-            f"would otherwise pass; {len(wrong)} rotten or half-ripe fruit:", "",
-            "| plant | fruit | class | dark share | per view | gate without the check | shipped gate |", "|---|---|---|---|---|---|---|"]
+    out += ["", f"Labelled ripe: {len(ripe)} ripe reachable fruit, of which the check at {CHECK:.2f} stops {len(stopped)} that "
+            f"the gate would otherwise pass; {len(wrong)} rotten or half-ripe fruit:", "",
+            f"| plant | fruit | class | dark share | per view | gate without the check (shipped) | gate with it at {CHECK:.2f} |", "|---|---|---|---|---|---|---|"]
     for r in sorted(wrong, key=lambda r: (r["cls"], -r["dark"])) + stopped:
         views = ", ".join("-" if v is None else f"{v:.2f}" for v in r["per_view"])
         out.append(f"| {r['plant']} | {r['fruit']} | {r['cls']} | {r['dark']:.3f} | {views} | {r['gate_without'] or 'passes'} | "
@@ -99,28 +103,31 @@ def lines_for(set_name: str, depth: str) -> list[str]:
     return out + [""]
 
 
-LOOP_VARIANTS = (("shipped-nodark", "neither"), ("shipped-norotguard", "the dark-patch check"),
-                 ("shipped", "both (shipped)"))
+LOOP_VARIANTS = (("shipped-nodark", "neither"), ("shipped-dark012-norotguard", "the dark-patch check at 0.12"),
+                 ("shipped", "the rot guard (shipped)"), ("shipped-dark012", "both, the dark-patch check at 0.12"),
+                 ("shipped-dark015", "both, at 0.15"))
 
 
 def loop_lines() -> list[str]:
     """The loop's rows (benchmarks/bench_shoulders.py: the shipped settings without the dark-patch check and the
-    rescue's rot guard, with the check only, with both), where all three are kept."""
+    rescue's rot guard, with the check at 0.12 only, with both at 0.12, with both at 0.15), those kept, for every
+    set with at least two of them."""
     from bench_shoulders import report_path
 
     out = []
     for s in sorted(SETS):
         for d in SETS[s][3]:
-            paths = [(name, report_path(v, s, d)) for v, name in LOOP_VARIANTS]
-            if not all(p.exists() for _, p in paths):
+            paths = [(name, report_path(v, s, d)) for v, name in LOOP_VARIANTS if report_path(v, s, d).exists()]
+            if len(paths) < 2:
                 continue
             for name, p in paths:
                 h = json.loads(p.read_text())
                 hv = h["harvest"]
                 if not out:
-                    out += ["The whole loop (`benchmarks/bench_shoulders.py --variants shipped-nodark shipped-norotguard "
-                            "shipped`: the shipped settings without the dark-patch check and the surface rescue's rot guard "
-                            "`PickGate.surface_rescue_max_p_rotten`, with the check only, with both):", "",
+                    out += ["The whole loop (`benchmarks/bench_shoulders.py --variants shipped-nodark "
+                            "shipped-dark012-norotguard shipped shipped-dark012 shipped-dark015`: the shipped settings without "
+                            "the dark-patch check and the surface rescue's rot guard `PickGate.surface_rescue_max_p_rotten`, "
+                            "with the check at 0.12 only, with the guard only (shipped), with both at 0.12, with both at 0.15):", "",
                             "| set | depth | checks | picked ripe reachable | wrong picks (kinds) | below ripeness gate |",
                             "|---|---|---|---|---|---|"]
                 kinds = ", ".join(f"{k} {v}" for k, v in sorted(hv.get("wrong_pick_kinds", {}).items())) or "-"
@@ -146,9 +153,10 @@ def main() -> int:
              "`dark_px_share` in map.json): in each view's mask sample (400 pixels at most), the skin pixels (OpenCV hue "
              "under 40 or over 165, saturation 60 or more) whose HSV value is under 0.4 of the skin's 90th percentile "
              "(`p2ag.classification.features.dark_skin_share`), the median over the fruit's views. The simulator's rotten "
-             "fruit carry dark brown patches over 25-55 % of their texture. The shipped pipeline, gate (its check "
-             "`PickGate.max_dark_px_share` 0.12: a fruit labelled ripe over it is refused, `below_ripeness_gate`) and pick "
-             "model, the first look of each plant. Tuning plants only: the cut was chosen on these tables.", ""]
+             "fruit carry dark brown patches over 25-55 % of their texture. The shipped pipeline, gate and pick model, the "
+             "first look of each plant; the gate's check `PickGate.max_dark_px_share` (a fruit labelled ripe over the cut is "
+             "refused, `below_ripeness_gate`) is measured, not shipped (notes below). Tuning plants only: the cut was chosen "
+             "on these tables (0.12) and moved to 0.15 for a ripe fruit of tuning plant 514 that measured 0.13 in the loop.", ""]
     for s in sorted(SETS):
         for d in ("ideal", "stereo"):
             if report(s, d).exists():

@@ -9,7 +9,8 @@ gate and loop before the surface checks; *shipped-nodark*: the shipped ones with
 S..S+49 (normal, ideal and stereo depth) and D..D+29 (dense, NBV 8 views, ideal depth), held out in
 benchmarks/seeds.py: no diagnosis or tuning script runs them, and this one only measures (run each range once,
 after the choice; 3100 / 3600 on 2026-12-25 with the surface checks, 3200 / 3700 on 2026-12-25 with the dark-patch
-check). Reports: out/bench/heldout_VARIANT_SEED_DEPTH.json, reused unless --force.
+check at 0.12, 3300 / 3800 on 2026-12-25 with it at 0.15, 3400 / 3900 on 2026-12-25 with the rescue's rot guard alone,
+as shipped). Reports: out/bench/heldout_VARIANT_SEED_DEPTH.json, reused unless --force.
 """
 
 from __future__ import annotations

@@ -36,7 +36,9 @@ SETS = {"tuning": (200, 100, "normal", ("ideal", "stereo"), "quarter-sphere", No
         "tuning300": (300, 50, "normal", ("ideal", "stereo"), "quarter-sphere", None),
         # more tuning plants (2026-12-25): the gate's dark-patch check (bench_dark_patches.py) was chosen on their first looks
         "tuning350": (350, 100, "normal", ("ideal", "stereo"), "quarter-sphere", None),
-        "dense-tuning2250": (2250, 50, "dense", ("ideal",), "nbv", 8)}
+        "dense-tuning2250": (2250, 50, "dense", ("ideal",), "nbv", 8),
+        # more tuning plants (2026-12-25): the dark-patch check's cost in the whole loop, after the held-out check
+        "tuning450": (450, 100, "normal", ("ideal", "stereo"), "quarter-sphere", None)}
 
 
 def report_path(rule: str, set_name: str, depth: str) -> Path:

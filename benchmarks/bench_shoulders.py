@@ -12,9 +12,10 @@ Variants (everything else the shipped pipeline, gate and pick model):
   (``PickGate.min_surface_coloured_share``; ``Fruit.surface_coloured_share``, ``p2ag.mapping.surface_colour``;
   ``benchmarks/bench_surface_colour.py`` shows the first looks the cut was chosen on);
 - *shipped*: the shipped gate, pick threshold and map (after this benchmark's choice: *surface+rescue+thr040+floor*,
-  and since 2026-12-25 the dark-patch check ``PickGate.max_dark_px_share``, benchmarks/bench_dark_patches.py,
-  and the rescue's rot guard ``PickGate.surface_rescue_max_p_rotten``; *shipped-norotguard*: the same without the
-  rot guard; *shipped-nodark*: without either (the shipped settings of the morning of 2026-12-25);
+  and since 2026-12-25 the surface rescue's rot guard ``PickGate.surface_rescue_max_p_rotten``; the dark-patch check
+  ``PickGate.max_dark_px_share`` is measured, not shipped (benchmarks/bench_dark_patches.py); *shipped-nodark*:
+  neither (the shipped settings of the morning of 2026-12-25); *shipped-dark012-norotguard*: the dark-patch check at
+  0.12 without the guard; *shipped-dark012*, *shipped-dark015*: both, the check at 0.12 or 0.15;
 - *shoulders*: the shoulders rule alone; *share*: the 0.88 cut alone;
 - *surface+thr040*: *surface* with the pick model's threshold 0.40 (0.50 shipped), which picked more but let
   half-ripe fruit through before (section "Harvest: the pick threshold 0.40 with the red-pixel check (tuning
@@ -64,9 +65,12 @@ _F = {"map_grip_views_floor": True}
 VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "before": ({}, None, {}),
     "shipped": ({}, None, {}),  # the shipped defaults, not the BASE
-    # the shipped defaults without the rescue's rot guard, and without it and the dark-patch check
-    "shipped-norotguard": ({"surface_rescue_max_p_rotten": 1.0}, None, {}),
+    # over the shipped defaults (the rescue's rot guard on, the dark-patch check off): without the guard (neither),
+    # the dark-patch check at 0.12 without the guard, both at 0.12, both at 0.15
     "shipped-nodark": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0}, None, {}),
+    "shipped-dark012-norotguard": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 0.12}, None, {}),
+    "shipped-dark012": ({"max_dark_px_share": 0.12}, None, {}),
+    "shipped-dark015": ({"max_dark_px_share": 0.15}, None, {}),
     "shoulders": ({"require_shoulders_seen": 1.0}, None, {}),
     "share": ({"min_surface_coloured_share": CUT}, None, {}),
     "surface": (_S, None, {}),

@@ -271,19 +271,20 @@ def test_a_fruit_whose_every_side_seen_is_red_passes_a_doubting_view_with_the_su
     assert gate.reason(f) == "not_graspable"
 
 
-def test_a_fruit_with_dark_patches_over_its_skin_in_most_views_is_not_picked(tmp_path):
-    """``max_dark_px_share`` (shipped 0.12) reads Fruit.dark_px_share, the median of its views' dark skin shares
-    (rot's brown patches): one view's shadow does not stop a fruit, patches seen from most sides do; unmeasured, the
-    check is skipped; 1 turns it off."""
+def test_a_fruit_with_dark_patches_over_its_skin_in_most_views_is_not_picked_when_the_check_is_on(tmp_path):
+    """``max_dark_px_share`` (off in the shipped gate: 1; measured at 0.15) reads Fruit.dark_px_share, the median of its
+    views' dark skin shares (rot's brown patches): one view's shadow does not stop a fruit, patches seen from most
+    sides do; unmeasured, the check is skipped."""
     f = fruit(1, [0.5, 0.1, 0.6], views=("left", "centre", "right"))
-    gate = PickGate()
-    assert gate.max_dark_px_share == 0.12 and gate.reason(f) is None  # nothing measured: skipped
+    assert PickGate().max_dark_px_share == 1.0
+    gate = PickGate(max_dark_px_share=0.15)
+    assert gate.reason(f) is None  # nothing measured: skipped
     for o, dark in zip(f.observations, (0.02, 0.61, 0.05)):  # a leaf's shadow in one view
         o.dark_px_share = dark
     assert f.dark_px_share == pytest.approx(0.05) and gate.reason(f) is None
     f.observations[0].dark_px_share = 0.25  # patches from two sides: median 0.25
     assert gate.reason(f) == "below_ripeness_gate"
-    assert PickGate(max_dark_px_share=1.0).reason(f) is None
+    assert PickGate().reason(f) is None  # the shipped gate: off
     f.observations[0].dark_px_share = f.observations[1].dark_px_share = None  # one view measured: its share
     assert f.dark_px_share == pytest.approx(0.05) and gate.reason(f) is None
     m = PickModel(**{**fallback_model("extended").__dict__, "gate": PickGate(max_dark_px_share=0.2)})

@@ -144,10 +144,11 @@ class PickGate:
     #: the share of dark skin pixels (Fruit.dark_px_share, the median over its views: rot's brown patches;
     #: p2ag.classification.features.dark_skin_share) over which a fruit labelled ripe is refused: a rotten fruit
     #: is as red as a ripe one between its patches, and the classifier can call it ripe. Without it the check is
-    #: skipped. 1: off. 0.12 chosen on the first looks of tuning plants, where no ripe fruit measured over 0.10 and
-    #: 158 of 180 rotten ones over 0.12 (docs/RESULTS.md, section "Harvest: rotten fruit labelled ripe, the gate's
-    #: dark-patch check")
-    max_dark_px_share: float = 0.12
+    #: skipped. 1: off, the default: at 0.12 (chosen on first looks of tuning plants) and at 0.15 it stopped no wrong
+    #: pick in the whole loop of tuning or held-out plants (the rot guard above stopped the rotten ones on tuning
+    #: plants) and cost ripe fruit on held-out ones (docs/RESULTS.md, section "Harvest: rotten fruit labelled ripe,
+    #: the gate's dark-patch check"); a grower whose rot shows as dark patches may set it (0.15)
+    max_dark_px_share: float = 1.0
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
