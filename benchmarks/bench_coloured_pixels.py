@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, first_look_rows  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, write_first_looks  # noqa: E402
 from harvest_table import publish  # noqa: E402
 from results_md import machine_line  # noqa: E402
 from seeds import held_out  # noqa: E402
@@ -43,20 +42,6 @@ def _row(f, g, share: float, choice) -> dict | None:
             "views": {o.view: [round(float(o.label_probs.get("ripe", 0.0)), 3),
                                None if o.coloured_px_share is None else round(o.coloured_px_share, 3)]
                       for o in f.observations if o.label_probs}}
-
-
-def plant_rows(seed: int, set_name: str) -> list[dict]:
-    """Every map fruit labelled ripe of plant ``seed``'s first look, matched to a true fruit."""
-    return first_look_rows(seed, set_name, _row)
-
-
-def first_looks(set_name: str, jobs: int) -> Path:
-    seed, plants = SETS[set_name][:2]
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        rows = [r for part in pool.map(plant_rows, range(seed, seed + plants), [set_name] * plants) for r in part]
-    path = OUT / f"coloured_px_{set_name}.json"
-    path.write_text(json.dumps(rows))
-    return path
 
 
 def first_look_lines(set_name: str) -> list[str]:
@@ -84,7 +69,7 @@ def main() -> int:
         if held_out(SETS[s][0], SETS[s][1]):
             sys.exit("bench_coloured_pixels: error: held-out plants are not for tuning")
     for s in a.sets:
-        print(f"wrote {first_looks(s, a.jobs)}", flush=True)
+        print(f"wrote {write_first_looks(OUT / f'coloured_px_{s}.json', s, _row, jobs=a.jobs)}", flush=True)
     from p2ag.decision.pick import PickGate
 
     cut = PickGate().min_coloured_px_share

@@ -22,7 +22,6 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, first_look_rows  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, write_first_looks  # noqa: E402
 from harvest_table import publish  # noqa: E402
 from results_md import machine_line  # noqa: E402
 from seeds import held_out  # noqa: E402
@@ -58,23 +57,8 @@ def _row(f, g, share: float, choice) -> dict | None:
             "gate_without": without.reason(f) if f.label == "ripe" else None}
 
 
-def plant_rows(seed: int, set_name: str, depth: str) -> list[dict]:
-    """Every map fruit of plant ``seed``'s first look matched to a true ripe, rotten or half-ripe fruit."""
-    return first_look_rows(seed, set_name, _row, depth)
-
-
 def report(set_name: str, depth: str) -> Path:
     return OUT / f"dark_patches_{set_name}_{depth}.json"
-
-
-def first_looks(set_name: str, depth: str, jobs: int) -> Path:
-    seed, plants = SETS[set_name][:2]
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        parts = pool.map(plant_rows, range(seed, seed + plants), [set_name] * plants, [depth] * plants)
-        rows = [r for part in parts for r in part]
-    path = report(set_name, depth)
-    path.write_text(json.dumps(rows))
-    return path
 
 
 def lines_for(set_name: str, depth: str) -> list[str]:
@@ -147,7 +131,7 @@ def main() -> int:
     runs = [(s, d) for s in a.sets for d in a.depths if d in SETS[s][3]]
     for s, d in runs:
         if a.force or not report(s, d).exists():
-            print(f"wrote {first_looks(s, d, a.jobs)}", flush=True)
+            print(f"wrote {write_first_looks(report(s, d), s, _row, d, a.jobs)}", flush=True)
     lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the tables were written.", "",
              "`benchmarks/bench_dark_patches.py`: the map's dark share of a fruit's skin (`Fruit.dark_px_share`, "
              "`dark_px_share` in map.json): in each view's mask sample (400 pixels at most), the skin pixels (OpenCV hue "

@@ -28,13 +28,13 @@ from bench_shoulders import VARIANTS, label, variant_run  # noqa: E402
 from harvest_table import publish_table  # noqa: E402
 from seeds import held_out  # noqa: E402
 
-# name: first seed, plants, foliage, depth modes, viewpoints, max views (the first seeds set by --seed, --dense-seed)
+# name: first seed (the default of --seed, --dense-seed), plants, foliage, depth modes, viewpoints, max views
 RANGES = {"held-out": (3100, 50, "normal", ("ideal", "stereo"), "quarter-sphere", None),
           "held-out dense": (3600, 30, "dense", ("ideal",), "nbv", 8)}
 
 
-def section(title: str) -> str:
-    (s, n), (d, m) = (RANGES["held-out"][:2]), (RANGES["held-out dense"][:2])
+def section(title: str, ranges: dict) -> str:
+    (s, n), (d, m) = ranges["held-out"][:2], ranges["held-out dense"][:2]
     return f"Harvest: held-out plants {s}..{s + n - 1} and dense {d}..{d + m - 1} {title} (issues 19 and 22)"
 
 
@@ -60,20 +60,19 @@ def main() -> int:
     ap.add_argument("--no-results", action="store_true", help="do not write docs/RESULTS.md")
     ap.add_argument("--note", action="append", default=[], help="a note under the table (repeatable)")
     a = ap.parse_args()
-    RANGES["held-out"] = (a.seed, *RANGES["held-out"][1:])  # for the table and the checks; the runs carry their seed
-    RANGES["held-out dense"] = (a.dense_seed, *RANGES["held-out dense"][1:])
-    for seed, plants, *_ in RANGES.values():
+    ranges = {"held-out": (a.seed, *RANGES["held-out"][1:]), "held-out dense": (a.dense_seed, *RANGES["held-out dense"][1:])}
+    for seed, plants, *_ in ranges.values():
         if not held_out(seed, plants):
             sys.exit(f"bench_heldout: error: plants {seed}..{seed + plants - 1} are not held out in benchmarks/seeds.py")
-    runs = [(v, r, d, RANGES[r][0]) for v in a.variants for r in RANGES for d in RANGES[r][3]]
+    runs = [(v, r, d, ranges[r][0]) for v in a.variants for r in ranges for d in ranges[r][3]]
     run_missing(runs, report_path, harvest, a.force, a.jobs)
     rows = [(label(v), r, json.loads(report_path(v, r, d, first).read_text())) for v, r, d, first in runs]  # the table adds the seeds
-    (s, n), (d, m) = RANGES["held-out"][:2], RANGES["held-out dense"][:2]
+    (s, n), (d, m) = ranges["held-out"][:2], ranges["held-out dense"][:2]
     intro = (f"`benchmarks/bench_heldout.py --seed {s} --dense-seed {d}`: `p2ag eval harvest --no-baseline` on held-out plants "
              f"{s}..{s + n - 1} (normal, ideal and stereo depth) and {d}..{d + m - 1} (dense, NBV 8 views, ideal depth), each variant run once after the choice on "
              "tuning plants (variants of benchmarks/bench_shoulders.py). These plants were used for no choice. Reports: "
              "out/bench/heldout_VARIANT_SEED_DEPTH.json.")
-    publish_table(intro, rows, a.note, section(a.title), write=not a.no_results)
+    publish_table(intro, rows, a.note, section(a.title, ranges), write=not a.no_results)
     return 0
 
 

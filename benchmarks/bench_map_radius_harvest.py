@@ -124,6 +124,20 @@ def first_look_rows(seed: int, set_name: str, row_of, depth: str = "ideal") -> l
     return rows
 
 
+def write_first_looks(path: Path, set_name: str, row_of, depth: str = "ideal", jobs: int = 2) -> Path:
+    """:func:`first_look_rows` of every plant of the set ``set_name`` (``jobs`` processes; ``row_of`` a module-level
+    function), written to ``path`` as one JSON list (through a temporary file: never half written)."""
+    seed, plants = SETS[set_name][:2]
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        parts = pool.map(first_look_rows, range(seed, seed + plants), [set_name] * plants, [row_of] * plants,
+                         [depth] * plants)
+        rows = [r for part in parts for r in part]
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rows))
+    os.replace(tmp, path)
+    return path
+
+
 def harvest(rule: str, set_name: str, depth: str) -> str:
     return write_report(report_path(rule, set_name, depth), set_name, depth, {"map_radius_prior": rule})
 

@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, first_look_rows  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, write_first_looks  # noqa: E402
 from harvest_table import publish  # noqa: E402
 from results_md import machine_line  # noqa: E402
 from seeds import held_out  # noqa: E402
@@ -46,23 +45,8 @@ def _row(f, g, share: float, choice) -> dict | None:
             "views": len(f.observations)}
 
 
-def plant_rows(seed: int, set_name: str, depth: str) -> list[dict]:
-    """Every map fruit labelled ripe or half-ripe of plant ``seed``'s first look, matched to a true fruit."""
-    return first_look_rows(seed, set_name, _row, depth)
-
-
 def report(set_name: str, depth: str) -> Path:
     return OUT / f"surface_colour_{set_name}_{depth}.json"
-
-
-def first_looks(set_name: str, depth: str, jobs: int) -> Path:
-    seed, plants = SETS[set_name][:2]
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        parts = pool.map(plant_rows, range(seed, seed + plants), [set_name] * plants, [depth] * plants)
-        rows = [r for part in parts for r in part]
-    path = report(set_name, depth)
-    path.write_text(json.dumps(rows))
-    return path
 
 
 def lines_for(set_name: str, depth: str) -> list[str]:
@@ -107,7 +91,7 @@ def main() -> int:
     runs = [(s, d) for s in a.sets for d in a.depths if d in SETS[s][3]]
     for s, d in runs:
         if a.force or not report(s, d).exists():
-            print(f"wrote {first_looks(s, d, a.jobs)}", flush=True)
+            print(f"wrote {write_first_looks(report(s, d), s, _row, d, a.jobs)}", flush=True)
     lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the tables were written.", "",
              "`benchmarks/bench_surface_colour.py`: the map's coloured surface share (`Fruit.surface_coloured_share`, "
              "`surface_coloured_share` in map.json): each view's mask pixels (an even sample of 400 at most, red to orange or not, "
