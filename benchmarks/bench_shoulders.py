@@ -71,6 +71,8 @@ VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "shipped-dark012-norotguard": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 0.12}, None, {}),
     "shipped-dark012": ({"max_dark_px_share": 0.12}, None, {}),
     "shipped-dark015": ({"max_dark_px_share": 0.15}, None, {}),
+    # the shipped settings with more targeted looks: 5 a look (3 shipped), 2 unhelpful ones per fruit (1 shipped)
+    "shipped-looks5": ({}, None, {"targeted_max_per_look": 5, "targeted_max_per_fruit": 2}),
     "shoulders": ({"require_shoulders_seen": 1.0}, None, {}),
     "share": ({"min_surface_coloured_share": CUT}, None, {}),
     "surface": (_S, None, {}),

@@ -2,6 +2,7 @@
 against the simulator's painted truth, on a TUNING plant.
 
     .venv/bin/python benchmarks/diag_surface_bands.py PLANT FRUIT [--foliage normal] [--depth ideal]
+        [--viewpoints quarter-sphere] [--max-views N]
 
 Prints the fruit's true coloured share and its true share in each of the ten bands of equal area the map uses
 (``p2ag.mapping.surface_colour``: about the vertical, outside the calyx's cap; band 0 at the blossom end, band 9
@@ -73,6 +74,8 @@ def main() -> int:
     ap.add_argument("fruit", type=int, help="the fruit's id on that plant (as diag_wrong_picks.py prints it)")
     ap.add_argument("--foliage", default="normal", help="sparse, normal or dense")
     ap.add_argument("--depth", default="ideal", help="ideal or stereo")
+    ap.add_argument("--viewpoints", default="quarter-sphere", help="quarter-sphere, sphere8, random8 or nbv (the dense sets: nbv)")
+    ap.add_argument("--max-views", type=int, default=None, help="views of a look for nbv / random8 (the dense sets: 8)")
     a = ap.parse_args()
     if held_out(a.plant):
         sys.exit("diag_surface_bands: error: held-out plants are not for diagnosis")
@@ -101,7 +104,8 @@ def main() -> int:
                     print(f"  {view.name:<28}" + " ".join(f"{c:3d}:{'  - ' if np.isnan(r) else f'{r:.2f}'}" for c, r in zip(*vb)))
             print(f"  the map's estimate {f.surface_coloured_share}")
 
-    first_look_pairs(a.plant, HarvestConfig(foliage=a.foliage, depth_mode=a.depth), visit)
+    first_look_pairs(a.plant, HarvestConfig(foliage=a.foliage, depth_mode=a.depth, viewpoints=a.viewpoints, max_views=a.max_views),
+                     visit)
     if not found:
         print(f"diag_surface_bands: fruit {a.fruit} of plant {a.plant} is in no map fruit of the first look", file=sys.stderr)
         return 1

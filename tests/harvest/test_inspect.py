@@ -251,3 +251,34 @@ def test_eval_harvest_passes_targeted_looks_through(monkeypatch, tmp_path):
         res = runner.invoke(app, ["eval", "harvest", "--plants", "1", "--out", str(tmp_path / "r.json"), *flag])
         assert res.exit_code == 0, res.output
         assert seen[-1] is want
+
+
+def test_the_trial_takes_the_targeted_looks_counts_from_its_config(monkeypatch):
+    import pytest
+
+    import p2ag.evaluation.trial as trial
+    from p2ag.decision.pick import default_pick_model
+    from p2ag.sim.config import HarvestConfig
+
+    made = []
+
+    class Spy(TargetedLook):
+        def __init__(self, *a, **kw):
+            made.append(kw)
+            super().__init__(*a, **kw)
+
+    class Stop(Exception):
+        pass
+
+    def no_loop(*a, **kw):
+        raise Stop
+
+    monkeypatch.setattr(trial, "TargetedLook", Spy)
+    monkeypatch.setattr(trial, "HarvestLoop", no_loop)
+    for per_look, per_fruit in ((3, 1), (5, 2)):
+        with pytest.raises(Stop):
+            trial.run_trial(0, default_pick_model(), "gt", HarvestConfig(targeted_max_per_look=per_look,
+                                                                         targeted_max_per_fruit=per_fruit))
+        assert (made[-1]["max_per_look"], made[-1]["max_per_fruit"]) == (per_look, per_fruit)
+    assert HarvestConfig().targeted_max_per_look == TargetedLook.max_per_look == 3
+    assert HarvestConfig().targeted_max_per_fruit == TargetedLook.max_per_fruit == 1

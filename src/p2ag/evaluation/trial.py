@@ -287,7 +287,8 @@ def run_trial(plant_seed: int, model: PickModel, perception: str = "gt", config:
                    if mode == "map" and cfg.confirm else None)
         inspect = None
         if mode == "map" and cfg.targeted_looks:
-            inspect = TargetedLook(model.gate, planner, reach=camera_reach(robot))
+            inspect = TargetedLook(model.gate, planner, reach=camera_reach(robot), max_per_look=cfg.targeted_max_per_look,
+                                   max_per_fruit=cfg.targeted_max_per_fruit)
         source: Any = vps
         if mode == "map":
             source = make_viewpoint_source(cfg.viewpoints, world.plant.centroid_base_m, robot, radius=cfg.view_radius_m,

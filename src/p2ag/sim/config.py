@@ -55,6 +55,9 @@ class HarvestConfig:
     #: a close-up fruit under this share of the plan's radius does not move the grasp (ConfirmingLook's own default)
     confirm_min_refine_radius_share: float = 0.5
     targeted_looks: bool = True  # the map loop looks again at fruit the map is unsure of (p2ag.harvest.inspect)
+    #: targeted looks per look, and unhelpful ones per fruit and plant (TargetedLook.max_per_look / max_per_fruit)
+    targeted_max_per_look: int = 3
+    targeted_max_per_fruit: int = 1
     #: the grasp planner's turns and tilts of the approach (GraspConfig.extra_azimuths_deg / extra_elevations_deg;
     #: None: the planner's own); benchmarks' controls (benchmarks/bench_approaches.py)
     approach_azimuths_deg: tuple[float, ...] | None = None
