@@ -121,6 +121,8 @@ def main() -> int:
     reps: dict[tuple[str, str], list[dict]] = {}
     if not args.from_json:
         old_src = export_old(args.old)
+        for stale in OUT.glob("speed_*_*_*.json"):  # an earlier run's rounds would mix with this one's in --from-json
+            stale.unlink()
         for mode in args.modes:
             for k in range(args.rounds):
                 for label, src in (("old", old_src), ("new", ROOT)):
@@ -164,15 +166,18 @@ def main() -> int:
               "and fusion, and they fell too): the feature code itself got only a little faster. Tried and dropped as no faster "
               "on this machine: every crop's colour and texture statistics of an image computed together in one set "
               "of numpy calls, and a sphere fit with its arrays allocated once."]
-    if args.section != SECTION:  # another change: its own notes
+    general = ["- *confirming look* reads 0 as a median: at the first decision of these three plants only one "
+               "(201) has a target to confirm, so two cycles of three have no close-up; the p90 of the cycle + look "
+               "column includes it.",
+               "- Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The *cpu* rows "
+               "are the cost of a cycle on one free core; the *wall* rows are inflated several times by the other "
+               "jobs on the 2 shared cores and say little about a robot's own computer."]
+    if args.section != SECTION:  # another change: its own notes (the run of 2026-12-21's are about that run)
         specific = [f"- {n}" for n in args.note]
-    lines += ["", "Notes:", "", *specific,
-              "- *confirming look* reads 0 as a median: at the first decision of these three plants only one "
-              "(201) has a target to confirm, so two cycles of three have no close-up; the p90 of the cycle + look "
-              "column includes it.",
-              "- Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The *cpu* rows "
-              "are the cost of a cycle on one free core; the *wall* rows are inflated several times by the other "
-              "jobs on the 2 shared cores and say little about a robot's own computer."]
+        general = ["- Target of issue 19: the four-view cycle plus the confirming look <= 350 ms median. The *cpu* rows "
+                   "are the cost of a cycle on one free core; the *wall* rows are what `p2ag bench` reports (2 segmenter "
+                   "threads, wall clock)."]
+    lines += ["", "Notes:", "", *specific, *general]
     update_section(args.section, "\n".join(lines))
     print(f"updated docs/RESULTS.md: {args.section}")
     return 0
