@@ -29,10 +29,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, write_first_looks  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, first_look_runs  # noqa: E402
 from harvest_table import publish  # noqa: E402
 from results_md import machine_line  # noqa: E402
-from seeds import held_out  # noqa: E402
 
 SECTION = "Harvest: rotten fruit labelled ripe, the gate's dark-patch check"
 CUTS = (0.08, 0.10, 0.12, 0.15, 0.20)
@@ -125,13 +124,7 @@ def main() -> int:
     common_args(ap, ["tuning350", "dense-tuning2250"], "processes side by side")
     ap.add_argument("--depths", nargs="+", default=["ideal", "stereo"], choices=["ideal", "stereo"])
     a = ap.parse_args()
-    for s in a.sets:
-        if held_out(SETS[s][0], SETS[s][1]):
-            sys.exit("bench_dark_patches: error: held-out plants are not for tuning")
-    runs = [(s, d) for s in a.sets for d in a.depths if d in SETS[s][3]]
-    for s, d in runs:
-        if a.force or not report(s, d).exists():
-            print(f"wrote {write_first_looks(report(s, d), s, _row, d, a.jobs)}", flush=True)
+    runs = first_look_runs(a, report, _row, "bench_dark_patches")
     lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the tables were written.", "",
              "`benchmarks/bench_dark_patches.py`: the map's dark share of a fruit's skin (`Fruit.dark_px_share`, "
              "`dark_px_share` in map.json): in each view's mask sample (400 pixels at most), the skin pixels (OpenCV hue "

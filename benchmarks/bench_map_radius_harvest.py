@@ -138,6 +138,22 @@ def write_first_looks(path: Path, set_name: str, row_of, depth: str = "ideal", j
     return path
 
 
+def first_look_runs(a, report, row_of, name: str) -> list[tuple[str, str]]:
+    """The (set, depth) runs of the parsed options ``a`` (``--sets``, ``--depths``, ``--force``, ``--jobs``), their
+    first looks written to ``report(set, depth)`` by :func:`write_first_looks` with ``row_of`` where missing (or with
+    ``--force``); exits when a set holds held-out plants (``name``: the script, for the message)."""
+    from seeds import held_out
+
+    for s in a.sets:
+        if held_out(SETS[s][0], SETS[s][1]):
+            sys.exit(f"{name}: error: held-out plants are not for tuning")
+    runs = [(s, d) for s in a.sets for d in a.depths if d in SETS[s][3]]
+    for s, d in runs:
+        if a.force or not report(s, d).exists():
+            print(f"wrote {write_first_looks(report(s, d), s, row_of, d, a.jobs)}", flush=True)
+    return runs
+
+
 def harvest(rule: str, set_name: str, depth: str) -> str:
     return write_report(report_path(rule, set_name, depth), set_name, depth, {"map_radius_prior": rule})
 

@@ -55,7 +55,7 @@ CUT = 0.88
 RESCUE = 0.96
 #: the gate, pick threshold and map before the surface checks: every variant but *shipped* starts from it
 BASE_GATE = {"require_shoulders_seen": 0.0, "min_surface_coloured_share": 0.0, "surface_rescue_share": 0.0,
-             "surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0}
+             "surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0, "shoulders_lower_share": 2.0}
 BASE_THRESHOLD = 0.50
 BASE_OVERRIDES = {"map_grip_views_floor": False}
 _S = {"require_shoulders_seen": 1.0, "min_surface_coloured_share": CUT}
@@ -67,10 +67,13 @@ VARIANTS: dict[str, tuple[dict, float | None, dict]] = {
     "shipped": ({}, None, {}),  # the shipped defaults, not the BASE
     # over the shipped defaults (the rescue's rot guard on, the dark-patch check off): without the guard (neither),
     # the dark-patch check at 0.12 without the guard, both at 0.12, both at 0.15
-    "shipped-nodark": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0}, None, {}),
+    "shipped-nodark": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 1.0, "shoulders_lower_share": 2.0}, None, {}),
     "shipped-dark012-norotguard": ({"surface_rescue_max_p_rotten": 1.0, "max_dark_px_share": 0.12}, None, {}),
     "shipped-dark012": ({"max_dark_px_share": 0.12}, None, {}),
     "shipped-dark015": ({"max_dark_px_share": 0.15}, None, {}),
+    # the shipped settings with the shoulders rule's lower bound at 0.90 (PickGate.shoulders_lower_share; measured,
+    # not shipped: benchmarks/bench_shoulders_lower.py)
+    "shipped-lower090": ({"shoulders_lower_share": 0.90}, None, {}),
     # the shipped settings with more targeted looks: 5 a look (3 shipped), 2 unhelpful ones per fruit (1 shipped)
     "shipped-looks5": ({}, None, {"targeted_max_per_look": 5, "targeted_max_per_fruit": 2}),
     "shoulders": ({"require_shoulders_seen": 1.0}, None, {}),
@@ -131,7 +134,8 @@ def label(variant: str) -> str:
     parts = [f"shoulders {'on' if g['require_shoulders_seen'] else 'off'}", f"surface share {g['min_surface_coloured_share']:g}",
              f"rescue {g['surface_rescue_share']:g}" + (f" under p rotten {g['surface_rescue_max_p_rotten']:g}"
                                                         if g['surface_rescue_share'] and g['surface_rescue_max_p_rotten'] < 1 else ""), f"pick threshold {shipped.threshold if threshold is None else threshold:.2f}",
-             f"views floor {'on' if floor else 'off'}", f"dark patches {'off' if g['max_dark_px_share'] >= 1 else g['max_dark_px_share']}"]
+             f"views floor {'on' if floor else 'off'}", f"dark patches {'off' if g['max_dark_px_share'] >= 1 else g['max_dark_px_share']}",
+             f"shoulders' lower bound {'off' if g['shoulders_lower_share'] > 1 else g['shoulders_lower_share']}"]
     if "radius_range_m" in gate:
         parts.append(f"smallest radius {100 * gate['radius_range_m'][0]:g} cm")
     return f"{variant} ({', '.join(parts)})"

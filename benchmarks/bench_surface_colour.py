@@ -26,10 +26,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_harvest_losses import OUT  # noqa: E402  (sets MUJOCO_GL too)
-from bench_map_radius_harvest import SETS, common_args, write_first_looks  # noqa: E402
+from bench_map_radius_harvest import SETS, common_args, first_look_runs  # noqa: E402
 from harvest_table import publish  # noqa: E402
 from results_md import machine_line  # noqa: E402
-from seeds import held_out  # noqa: E402
 
 SECTION = "Map: the coloured share of a fruit's surface from its views (first looks, tuning plants)"
 CUTS = (0.80, 0.83, 0.85, 0.87, 0.88, 0.89, 0.90)
@@ -85,13 +84,7 @@ def main() -> int:
     common_args(ap, ["tuning", "dense-tuning"], "processes side by side")
     ap.add_argument("--depths", nargs="+", default=["ideal"], choices=["ideal", "stereo"])
     a = ap.parse_args()
-    for s in a.sets:
-        if held_out(SETS[s][0], SETS[s][1]):
-            sys.exit("bench_surface_colour: error: held-out plants are not for tuning")
-    runs = [(s, d) for s in a.sets for d in a.depths if d in SETS[s][3]]
-    for s, d in runs:
-        if a.force or not report(s, d).exists():
-            print(f"wrote {write_first_looks(report(s, d), s, _row, d, a.jobs)}", flush=True)
+    runs = first_look_runs(a, report, _row, "bench_surface_colour")
     lines = [machine_line() + f" Load average {os.getloadavg()[1]:.1f} (5 min) when the tables were written.", "",
              "`benchmarks/bench_surface_colour.py`: the map's coloured surface share (`Fruit.surface_coloured_share`, "
              "`surface_coloured_share` in map.json): each view's mask pixels (an even sample of 400 at most, red to orange or not, "

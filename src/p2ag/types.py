@@ -373,6 +373,8 @@ class Fruit:
     surface_observed_share: float | None = None
     #: whether some view saw its shoulders (the top band, round the calyx: the last part to colour)
     surface_shoulders_seen: bool | None = None
+    #: the surface share's lower bound: the bands above the highest seen one taken green (p2ag.mapping.surface_colour)
+    surface_lower_share: float | None = None
 
     @property
     def coloured_px_share(self) -> float | None:

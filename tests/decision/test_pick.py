@@ -255,6 +255,30 @@ def test_a_fruit_whose_surface_shows_too_little_colour_or_whose_shoulders_no_vie
     assert loaded.min_surface_coloured_share == 0.9 and loaded.require_shoulders_seen == 1.0
 
 
+def test_a_fruit_seen_red_up_to_the_band_under_its_shoulders_passes_without_a_view_of_them(tmp_path):
+    """``shoulders_lower_share`` (off in the shipped gate: over 1; measured at 0.90): the shoulders rule lets a fruit
+    pass whose surface share's lower bound (Fruit.surface_lower_share: the unseen top taken green) reaches it."""
+    f = fruit(1, [0.5, 0.1, 0.6])
+    f.surface_coloured_share, f.surface_shoulders_seen, f.surface_lower_share = 1.0, False, 0.9
+    assert PickGate().shoulders_lower_share > 1 and PickGate().reason(f) == "below_ripeness_gate"  # off
+    f.surface_lower_share = None
+    gate = PickGate(shoulders_lower_share=0.90)
+    assert gate.reason(f) == "below_ripeness_gate" and gate.wants_shoulders(f)  # no lower bound measured
+    f.surface_lower_share = 0.9  # bands 0..8 seen red: 0.9 whatever the shoulders show
+    assert gate.reason(f) is None and not gate.wants_shoulders(f)
+    f.surface_lower_share = 0.86  # a band under the shoulders not red (or not seen)
+    assert gate.reason(f) == "below_ripeness_gate" and gate.wants_shoulders(f)
+    f.surface_lower_share = 0.95
+    assert PickGate(shoulders_lower_share=2.0).reason(f) == "below_ripeness_gate"  # off
+    assert gate.reason(f) is None
+    assert PickGate(require_shoulders_seen=0.0).wants_shoulders(f) is False
+    f.surface_coloured_share = 0.85  # the surface check still applies
+    assert gate.reason(f) == "below_ripeness_gate"
+    m = PickModel(**{**fallback_model("extended").__dict__, "gate": PickGate(shoulders_lower_share=0.92)})
+    m.save(tmp_path / "m.json")
+    assert PickModel.load(tmp_path / "m.json").gate.shoulders_lower_share == 0.92
+
+
 def test_a_fruit_whose_every_side_seen_is_red_passes_a_doubting_view_with_the_surface_rescue():
     """``surface_rescue_share``: the classifier's checks may be overruled by the surface, with the shoulders seen only."""
     f = fruit(1, [0.5, 0.1, 0.6], views=("left", "centre", "right"))

@@ -303,4 +303,7 @@ def test_the_map_lays_its_views_colour_samples_onto_the_fruit_and_writes_the_sur
     (j,) = json.loads((tmp_path / "map.json").read_text())["fruits"]
     assert abs(j["surface_coloured_share"] - f.surface_coloured_share) < 1e-3
     assert j["surface_shoulders_seen"] is True and 0 < j["surface_observed_share"] <= 1
+    # every band seen (the shoulders too): the lower bound is the share, in the map and in its JSON
+    assert f.surface_lower_share is not None and f.surface_lower_share <= f.surface_coloured_share + 1e-9
+    assert abs(j["surface_lower_share"] - f.surface_lower_share) < 1e-3
     assert j["dark_px_share"] is None  # no view measured its dark skin share

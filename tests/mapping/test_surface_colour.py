@@ -105,3 +105,37 @@ def test_views_from_below_do_not_see_the_shoulders():
     assert sc.share == pytest.approx(1.0)
     above = surface_coloured_share(CENTER, RADIUS, below + [look(CENTER + [-0.3, 0.0, 0.3], lambda z: RED_HSV if z < edges[9] else GREEN_HSV)])
     assert above.shoulders_seen and above.share == pytest.approx(0.9, abs=0.01)
+
+
+def test_the_lower_bound_takes_the_bands_above_the_highest_seen_one_green():
+    edges = _edges()
+    red_to_9 = lambda z: RED_HSV if z < edges[9] else GREEN_HSV  # noqa: E731  (0.9 of the surface red)
+    below = [look(CENTER + [-0.35, y, -0.2], red_to_9) for y in (-0.2, 0.0, 0.2)]
+    sc = surface_coloured_share(CENTER, RADIUS, below)
+    assert not sc.shoulders_seen and sc.share == pytest.approx(1.0)
+    # seen red up to the band under the shoulders: at least 0.9 whatever the shoulders show
+    assert sc.lower_share == pytest.approx(0.9, abs=0.01)
+    # green from band 6 up, seen from below: the bound is the red bands seen, never more
+    red_to_6 = lambda z: RED_HSV if z < edges[6] else GREEN_HSV  # noqa: E731
+    low = surface_coloured_share(CENTER, RADIUS, [look(CENTER + [-0.35, y, -0.2], red_to_6) for y in (-0.2, 0.0, 0.2)])
+    assert low.lower_share == pytest.approx(0.6, abs=0.02) and low.lower_share <= low.share
+    # every band seen: the bound is the share
+    full = surface_coloured_share(CENTER, RADIUS, side_and_top_looks(red_to_9))
+    assert full.lower_share == pytest.approx(full.share)
+    # seen from above only: the unseen bands under the lowest seen one are as red as it
+    top_only = surface_coloured_share(CENTER, RADIUS, [look(CENTER + [0.0, 0.0, 0.4], red_to_9)])
+    assert top_only.shoulders_seen and top_only.lower_share == pytest.approx(top_only.share)
+
+
+@settings(max_examples=20, deadline=None)
+@given(k=st.integers(0, N_BANDS), els=st.lists(st.floats(-1.2, 1.2), min_size=1, max_size=4),
+       azs=st.lists(st.floats(-math.pi, math.pi), min_size=4, max_size=4))
+def test_the_lower_bound_never_exceeds_the_true_share(k, els, azs):
+    edges = _edges()
+    front = edges[k]  # red below it: k of the 10 bands
+    looks = [look(CENTER + 0.4 * np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)]),
+                  lambda z: RED_HSV if z < front else GREEN_HSV) for e, a in zip(els, azs)]
+    sc = surface_coloured_share(CENTER, RADIUS, looks)
+    if sc is not None:
+        assert sc.lower_share <= k / N_BANDS + 0.02
+        assert sc.lower_share <= sc.share + 1e-9

@@ -149,6 +149,14 @@ class PickGate:
     #: plants) and cost ripe fruit on held-out ones (docs/RESULTS.md, section "Harvest: rotten fruit labelled ripe,
     #: the gate's dark-patch check"); a grower whose rot shows as dark patches may set it (0.15)
     max_dark_px_share: float = 1.0
+    #: a fruit labelled ripe whose shoulders no view saw still passes the shoulders rule (require_shoulders_seen)
+    #: when the lower bound of its surface share (Fruit.surface_lower_share: the bands above the highest seen one
+    #: taken green) is at least this: seen red up to the band under the shoulders, it would be at least 0.90
+    #: coloured (the ripe cut) whatever its shoulders show, if the map read those bands right. Over 1: off, the
+    #: default: at 0.90 it gained ripe fruit on tuning plants but made 2 more wrong picks (stereo depth, plant 284),
+    #: and a half-ripe fruit 0.899 coloured of a crowded plant reached 0.900 (docs/RESULTS.md, section "Harvest: ripe
+    #: fruit whose shoulders no view saw, the surface share's lower bound")
+    shoulders_lower_share: float = 2.0
 
     def reason(self, fruit: Fruit) -> str | None:
         """Why ``fruit`` may not be picked (``below_ripeness_gate``, ``too_little_support``,
@@ -196,9 +204,12 @@ class PickGate:
         return None
 
     def wants_shoulders(self, fruit: Fruit) -> bool:
-        """Whether the gate stops ``fruit`` for want of a view of its shoulders (``require_shoulders_seen`` on, and
-        the map measured its surface without seeing them)."""
-        return bool(self.require_shoulders_seen and fruit.surface_shoulders_seen is False)
+        """Whether the gate stops ``fruit`` for want of a view of its shoulders (``require_shoulders_seen`` on, the
+        map measured its surface without seeing them, and the share's lower bound is under ``shoulders_lower_share``)."""
+        if not (self.require_shoulders_seen and fruit.surface_shoulders_seen is False):
+            return False
+        lower = fruit.surface_lower_share
+        return not (lower is not None and lower >= self.shoulders_lower_share - 1e-9)
 
     def to_json(self) -> dict[str, Any]:
         return {"min_p_ripe": self.min_p_ripe, "min_view_p_ripe": self.min_view_p_ripe, "min_views": self.min_views,
@@ -208,7 +219,8 @@ class PickGate:
                 "min_coloured_px_share": self.min_coloured_px_share,
                 "min_surface_coloured_share": self.min_surface_coloured_share,
                 "require_shoulders_seen": self.require_shoulders_seen, "surface_rescue_share": self.surface_rescue_share,
-                "surface_rescue_max_p_rotten": self.surface_rescue_max_p_rotten, "max_dark_px_share": self.max_dark_px_share}
+                "surface_rescue_max_p_rotten": self.surface_rescue_max_p_rotten, "max_dark_px_share": self.max_dark_px_share,
+                "shoulders_lower_share": self.shoulders_lower_share}
 
     @classmethod
     def from_json(cls, data: Any) -> "PickGate":

@@ -460,7 +460,8 @@ class SemanticMap:
                      best_view=max(per_view, key=lambda k: (per_view[k]["visibility"] or 0.0, per_view[k]["area_px"])),
                      surface_coloured_share=None if surface is None else surface.share,
                      surface_observed_share=None if surface is None else surface.observed_share,
-                     surface_shoulders_seen=None if surface is None else surface.shoulders_seen)
+                     surface_shoulders_seen=None if surface is None else surface.shoulders_seen,
+                     surface_lower_share=None if surface is None else surface.lower_share)
 
     def _surface_colour(self, track: list[_Placed], center: np.ndarray, radius: float) -> SurfaceColour | None:
         """The fruit's coloured surface share from its views' colour samples (p2ag.mapping.surface_colour)."""
@@ -532,6 +533,7 @@ class SemanticMap:
                 "surface_coloured_share": None if f.surface_coloured_share is None else round(f.surface_coloured_share, 4),
                 "surface_observed_share": None if f.surface_observed_share is None else round(f.surface_observed_share, 3),
                 "surface_shoulders_seen": f.surface_shoulders_seen,
+                "surface_lower_share": None if f.surface_lower_share is None else round(f.surface_lower_share, 3),
                 "dark_px_share": None if f.dark_px_share is None else round(f.dark_px_share, 3),
                 "label": f.label,
                 "label_probs": {k: round(v, 4) for k, v in f.label_probs.items()},

@@ -18,7 +18,11 @@ view. So the share is measured on the surface, not on the image:
 - a band no view saw takes the share of the nearest band that some view saw (the top ones, the
   shoulders, that of the highest seen band);
 - the fruit's share is the mean over the bands (they have equal areas), and the observed share the
-  share of bands seen.
+  share of bands seen;
+- its *lower bound*: the same mean with every band above the highest seen one taken green (the worst case: the
+  shoulders colour last) and the unseen bands below it as above (colour spreads from the blossom end upwards, so
+  a band under a seen one is at least as red as the nearest seen band above it). A fruit seen red up to the band
+  under the shoulders has a lower bound of 0.9 whatever its shoulders show.
 """
 
 from __future__ import annotations
@@ -70,12 +74,13 @@ def surface_points(center: np.ndarray, radius: float, T_base_cam: np.ndarray, ca
 @dataclass(frozen=True)
 class SurfaceColour:
     """What a fruit's views show of its surface: ``share`` of it coloured, ``observed_share`` of its bands seen,
-    and ``shoulders_seen``: whether one of the top ``SHOULDER_BANDS`` bands (round the calyx, the last part to
-    colour) was seen."""
+    ``shoulders_seen``: whether one of the top ``SHOULDER_BANDS`` bands (round the calyx, the last part to
+    colour) was seen, and ``lower_share``: the share's lower bound (the bands above the highest seen one taken green)."""
 
     share: float
     observed_share: float
     shoulders_seen: bool
+    lower_share: float = 0.0  # the share with every band above the highest seen one green (see the module)
 
 
 def surface_coloured_share(center: np.ndarray, radius: float,
@@ -112,8 +117,13 @@ def surface_coloured_share(center: np.ndarray, radius: float,
         return None
     idx = np.flatnonzero(seen)
     frac = np.where(seen, red_w / np.maximum(all_w, 1e-300), 0.0)
+    seen_frac = frac.copy()
     # an unseen band takes the nearest seen band's share (ties: the higher one, nearer the shoulders)
     for k in np.flatnonzero(~seen):
         dist = np.abs(idx - k) - 1e-3 * (idx > k)
         frac[k] = frac[idx[int(np.argmin(dist))]]
-    return SurfaceColour(float(frac.mean()), float(seen.mean()), bool(seen[-SHOULDER_BANDS:].any()))
+    # the lower bound: above the highest seen band green; below it, an unseen band as the nearest seen one above
+    lower = np.zeros(n_bands)
+    for k in range(int(idx[-1]) + 1):
+        lower[k] = seen_frac[idx[idx >= k][0]]
+    return SurfaceColour(float(frac.mean()), float(seen.mean()), bool(seen[-SHOULDER_BANDS:].any()), float(lower.mean()))
