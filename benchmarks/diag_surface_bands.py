@@ -45,24 +45,17 @@ def true_bands(colour, radii_m, n_bands: int) -> list[float]:
 
 
 def view_bands(fruit, view, n_bands: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """Per band: the sampled pixels of ``fruit``'s observation in ``view`` that count (as the map counts them) and
-    the share of them that are red to orange."""
-    from p2ag.classification.features import skin_pixels
-    from p2ag.mapping.surface_colour import CALYX_CAP_RAD, MIN_INCIDENCE_COS, surface_points
+    """Per band: the sampled pixels of ``fruit``'s observation in ``view`` that count (as the map counts them,
+    :func:`p2ag.mapping.surface_colour.band_pixels`) and the share of them that are red to orange."""
+    from p2ag.mapping.surface_colour import band_pixels
     obs = next((o for o in fruit.observations if o.view == view.name), None)
     if obs is None or obs.colour_sample is None or view.T_base_cam is None or view.camera is None:
         return None
-    s = obs.colour_sample
-    n, rng, inc = surface_points(fruit.center_base_m, fruit.radius_m, view.T_base_cam, view.camera, s.uv)
-    cz = n[:, 2]
-    ok = (rng > 0) & (cz < math.cos(CALYX_CAP_RAD)) & (inc >= MIN_INCIDENCE_COS)
-    skin = skin_pixels(np.asarray(s.hsv))
-    if np.count_nonzero(skin) * 2 >= len(skin):
-        ok &= skin
-    band = np.clip(np.searchsorted(band_edges(n_bands), cz[ok], side="right") - 1, 0, n_bands - 1)
+    band, _, red = band_pixels(fruit.center_base_m, fruit.radius_m, view.T_base_cam, view.camera, obs.colour_sample,
+                               n_bands)
     count = np.bincount(band, minlength=n_bands)
-    red = np.bincount(band, weights=np.asarray(s.red, float)[ok], minlength=n_bands)
-    return count, np.where(count > 0, red / np.maximum(count, 1), np.nan)
+    reds = np.bincount(band, weights=red.astype(float), minlength=n_bands)
+    return count, np.where(count > 0, reds / np.maximum(count, 1), np.nan)
 
 
 def main() -> int:

@@ -127,9 +127,10 @@ def wrong_line(r: dict) -> str:
     if r["kind"] in ("half_ripe", "unripe", "rotten"):
         gap = f"true share {r['share']:.3f} ({100 * (RIPE_SHARE - r['share']):.1f} points under the ripe cut), {est}"
     elif r["kind"] == "too_small":
-        close = "-" if r.get("close_radius_m") is None else f"{100 * r['close_radius_m']:.2f} cm"
+        def cm(key: str) -> str:
+            return "-" if r.get(key) is None else f"{100 * r[key]:.2f} cm"
         gap = (f"radius across {100 * r['radius_m']:.2f} cm ({1000 * (MIN_RADIUS_M - r['radius_m']):.1f} mm under "
-               f"the gripper's smallest), map {100 * (r.get('map_radius_m') or 0):.2f} cm, close-up {close}")
+               f"the gripper's smallest), map {cm('map_radius_m')}, close-up {cm('close_radius_m')}")
     else:
         gap = f"true share {r['share']:.3f}" if r.get("share") is not None else ""
     return f"plant {r['plant']}, cycle {r['cycle']}, {r['kind']}: {gap}"

@@ -80,7 +80,27 @@ class SurfaceColour:
     share: float
     observed_share: float
     shoulders_seen: bool
-    lower_share: float = 0.0  # the share with every band above the highest seen one green (see the module)
+    lower_share: float  # the share with every band above the highest seen one green (see the module)
+
+
+def band_pixels(center: np.ndarray, radius: float, T_base_cam: np.ndarray, camera: CameraIntrinsics,
+                sample: PixelColourSample | None, n_bands: int = N_BANDS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels of one view's ``sample`` that count on the fruit's sphere (see the module): ``(band (M,), surface
+    weight (M,), red (M,) bool)``, band 0 at the blossom end; empty arrays when none does."""
+    empty = (np.zeros(0, int), np.zeros(0), np.zeros(0, bool))
+    if sample is None or len(sample.uv) == 0:
+        return empty
+    top = math.cos(CALYX_CAP_RAD)
+    n, s, inc = surface_points(center, radius, T_base_cam, camera, sample.uv)
+    cz = n @ _UP
+    ok = (s > 0) & (cz < top) & (inc >= MIN_INCIDENCE_COS)
+    skin = skin_pixels(np.asarray(sample.hsv))  # not the calyx's sepals, leaves at the rim, highlights
+    if np.count_nonzero(skin) * 2 >= len(skin):  # unless they are most of the sample (a green fruit)
+        ok &= skin
+    if not ok.any():
+        return empty
+    band = np.clip(np.searchsorted(np.linspace(-1.0, top, n_bands + 1), cz[ok], side="right") - 1, 0, n_bands - 1)
+    return band, s[ok] ** 2 / inc[ok], np.asarray(sample.red, bool)[ok]
 
 
 def surface_coloured_share(center: np.ndarray, radius: float,
@@ -89,26 +109,11 @@ def surface_coloured_share(center: np.ndarray, radius: float,
     """The :class:`SurfaceColour` of a fruit of ``center`` (base frame) and ``radius`` from ``looks``
     (``(T_base_cam, camera, sample)`` per view; see the module); None when no pixel lands on the surface
     outside the calyx's cap."""
-    top = math.cos(CALYX_CAP_RAD)
-    edges = np.linspace(-1.0, top, n_bands + 1)
     red_w = np.zeros(n_bands)
     all_w = np.zeros(n_bands)
     count = np.zeros(n_bands, int)
     for T, cam, sample in looks:
-        if sample is None or len(sample.uv) == 0:
-            continue
-        n, s, inc = surface_points(center, radius, T, cam, sample.uv)
-        cz = n @ _UP
-        ok = (s > 0) & (cz < top) & (inc >= MIN_INCIDENCE_COS)
-        hsv = np.asarray(sample.hsv)
-        skin = skin_pixels(hsv)  # not the calyx's sepals, leaves at the rim, highlights
-        if np.count_nonzero(skin) * 2 >= len(skin):  # unless they are most of the sample (a green fruit)
-            ok &= skin
-        if not ok.any():
-            continue
-        band = np.clip(np.searchsorted(edges, cz[ok], side="right") - 1, 0, n_bands - 1)
-        w = s[ok] ** 2 / inc[ok]
-        red = np.asarray(sample.red, bool)[ok]
+        band, w, red = band_pixels(center, radius, T, cam, sample, n_bands)
         red_w += np.bincount(band, weights=w * red, minlength=n_bands)
         all_w += np.bincount(band, weights=w, minlength=n_bands)
         count += np.bincount(band, minlength=n_bands)
@@ -117,13 +122,11 @@ def surface_coloured_share(center: np.ndarray, radius: float,
         return None
     idx = np.flatnonzero(seen)
     frac = np.where(seen, red_w / np.maximum(all_w, 1e-300), 0.0)
-    seen_frac = frac.copy()
+    # the lower bound: above the highest seen band green; up to it, each band as the nearest seen one at or above it
+    lower = np.zeros(n_bands)
+    lower[: idx[-1] + 1] = frac[idx[np.searchsorted(idx, np.arange(idx[-1] + 1))]]
     # an unseen band takes the nearest seen band's share (ties: the higher one, nearer the shoulders)
     for k in np.flatnonzero(~seen):
         dist = np.abs(idx - k) - 1e-3 * (idx > k)
         frac[k] = frac[idx[int(np.argmin(dist))]]
-    # the lower bound: above the highest seen band green; below it, an unseen band as the nearest seen one above
-    lower = np.zeros(n_bands)
-    for k in range(int(idx[-1]) + 1):
-        lower[k] = seen_frac[idx[idx >= k][0]]
     return SurfaceColour(float(frac.mean()), float(seen.mean()), bool(seen[-SHOULDER_BANDS:].any()), float(lower.mean()))
