@@ -973,6 +973,125 @@ def calibration_variants(path: Path) -> list[dict]:
     return out
 
 
+def _box_iou(a, b) -> float:  # noqa: ANN001
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def mask_crops(clf, model: Path | None, min_iou: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """Features of the 8 photos' crops as ``p2ag run`` would cut them: each labelled box takes the mask of the
+    YOLACT detection (``model``, None = the shipped one, at its own threshold) whose box overlaps it most, cut
+    to the box, where the overlap (box IoU) is at least ``min_iou`` and 30 pixels are left; the other boxes keep
+    the inscribed ellipse of :func:`crops`. The white balance and the foliage reference are those of
+    :func:`crops` (from the labelled boxes). Returns the features (in the annotation order of :func:`crops`) and
+    which crops took a mask."""
+    from p2ag.classification.features import balanced_image, foliage_reference, fruit_features
+    from p2ag.io.coco import CocoDataset
+    from p2ag.io.frames import read_rgb
+    from p2ag.segmentation import make_segmenter
+
+    seg = make_segmenter("yolact", model)
+    src = GROWER[0]
+    ds = CocoDataset.load(src.annotations)
+    X, took = [], []
+    for im in ds.images:
+        anns = ds.annotations(im.id)
+        if not anns:
+            continue
+        rgb = read_rgb(ds.image_path(im, src.images))
+        inst = seg.segment(rgb)
+        masks = [ds.mask(a) for a in anns]
+        boxes = np.array([a.bbox_xyxy for a in anns], np.float64).reshape(-1, 4)
+        bal = balanced_image(rgb, clf.white_balance, masks, boxes)
+        ref = foliage_reference(bal, masks, boxes)
+        for a in anns:
+            ious = [_box_iou(a.bbox_xyxy, b) for b in inst.boxes]
+            m = None
+            if ious and max(ious) >= min_iou:
+                x0, y0, x1, y1 = (int(round(v)) for v in a.bbox_xyxy)
+                inside = np.zeros(rgb.shape[:2], bool)
+                inside[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)] = True
+                m = inst.masks[int(np.argmax(ious))] & inside
+                if m.sum() < 30:
+                    m = None
+            took.append(m is not None)
+            X.append(fruit_features(bal, m, a.bbox_xyxy, clf.feature_set, ref))
+    return np.asarray(X, np.float32), np.asarray(took, bool)
+
+
+def segmenter_masks(path: Path, models: list[str], min_ious: tuple[float, ...] = (0.3, 0.5)) -> list[dict]:
+    """The shipped LR on the 8 photos with the segmenter's masks inside the labelled boxes (:func:`mask_crops`)
+    instead of the boxes' ellipses: without calibration, and calibrated by nested leave-one-photo-out (as
+    :func:`calibrated`) on the mask crops, and on the ellipse crops but scored on the mask crops (``p2ag run``
+    classifies masks, while ``--calibrate`` fits on the labelled boxes). A look at what the boxes' stems, calyces
+    and neighbours cost (the 8 photos are tuning data); runs/led/segmenter_masks.json."""
+    from p2ag.classification import RipenessClassifier
+    from p2ag.classification.train import calibrate, choose_strength
+
+    clf = RipenessClassifier.load(path)
+    g = crops("grower", GROWER, clf.white_balance, extracted=source_set(clf.feature_set))
+    XE, y, photos = matrix(g, clf.feature_set), g.y, np.array(g.groups)
+
+    def nested(Xfit: np.ndarray, Xscore: np.ndarray) -> np.ndarray:
+        pred = np.zeros(y.size, np.int64)
+        for p in np.unique(photos):
+            tr = photos != p
+            st, _ = choose_strength(clf, Xfit[tr], y[tr], photos[tr])
+            pred[~tr] = calibrate(clf, Xfit[tr], y[tr], strength=st).predict_proba_features(Xscore[~tr]).argmax(1)
+        return pred
+
+    keys = ("exact", "red_green", "green_called_red", "green", "green_called_ripe", "confusion")
+    out = [{"crops": "boxes' ellipses (as shipped)", "masks_taken": 0,
+            "default": {k: v for k, v in grower_scores(y, clf.predict_proba_features(XE).argmax(1)).items() if k in keys},
+            "calibrated": {k: v for k, v in grower_scores(y, nested(XE, XE)).items() if k in keys}}]
+    for model in models:
+        for iou in min_ious:
+            XM, took = mask_crops(clf, None if model == "default" else Path(model), iou)
+            out.append({"crops": f"masks of {Path(model).name if model != 'default' else 'yolact_tomato.onnx'}, box IoU >= {iou}",
+                        "masks_taken": int(took.sum()),
+                        "default": {k: v for k, v in grower_scores(y, clf.predict_proba_features(XM).argmax(1)).items() if k in keys},
+                        "calibrated": {k: v for k, v in grower_scores(y, nested(XM, XM)).items() if k in keys},
+                        "calibrated_on_ellipses": {k: v for k, v in grower_scores(y, nested(XE, XM)).items() if k in keys}})
+            print(out[-1], flush=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / "segmenter_masks.json").write_text(json.dumps({"model": str(path), "name": clf.name, "rows": out}, indent=1))
+    return out
+
+
+def segmenter_masks_markdown(res: dict) -> str:
+    """The section of :func:`segmenter_masks`' rows."""
+    from results_md import machine_line
+
+    def cell(c: dict | None) -> str:
+        if c is None:
+            return "-"
+        return f"{c['exact']:.3f} / {c['red_green']:.3f} / {c['green_called_red']} of {c['green']}"
+
+    lines = [machine_line(), "",
+             f"`benchmarks/bench_led.py --segmenter-masks {res['model']} [MODEL ...]`: the shipped LR (`{res['name']}`) on the 8 photos of "
+             "`tomato-plant-factory-calib` (167 boxes: 75 green, 92 red; **tuning data**, as in the section above), its crops cut as "
+             "`p2ag run` cuts them: each labelled box takes the mask of the YOLACT detection whose box overlaps it most (box IoU at "
+             "least the row's), cut to the box; the boxes no detection matches keep the inscribed ellipse. The white balance and the "
+             "foliage reference are unchanged (from the labelled boxes). Calibrated: nested leave-one-photo-out as above, on the mask "
+             "crops; *calibrated on ellipses*: fitted on the boxes' ellipses (what `--calibrate` fits on), scored on the mask crops. "
+             "Cells: exact / red/green / green called ripe or half-ripe.", "",
+             "| crops | boxes given a mask | no calibration | calibrated | calibrated on ellipses, scored on masks |",
+             "|---|---|---|---|---|"]
+    for r in res["rows"]:
+        lines.append(f"| {r['crops']} | {r['masks_taken']} of 167 | {cell(r['default'])} | {cell(r['calibrated'])} | "
+                     f"{cell(r.get('calibrated_on_ellipses'))} |")
+    lines += ["", "Reading (the run of 2026-12-25, written by hand): the masks move one or two crops of 167 either way, within what "
+              "another eight photos could change. The shipped segmenter's masks take two green crops off the uncalibrated default's "
+              "six called ripe or half-ripe (a box whose rim held a stem or a red neighbour), and calibration on them loses two red "
+              "crops; a calibration fitted on the boxes' ellipses and applied to masks, as a grower's `--calibrate` then `p2ag run` "
+              "do, scores as well as one fitted on masks, so the two crop shapes need no calibration of their own. Nothing was "
+              "changed: `--calibrate` and the scoring of box-only sets keep the ellipses."]
+    return "\n".join(lines)
+
+
 def _timed(fn) -> float:  # noqa: ANN001
     t = time.perf_counter()
     fn()
@@ -1010,7 +1129,24 @@ def main() -> None:
     ap.add_argument("--calibration-variants", type=Path, metavar="MODEL", help="only calibrate this LR on the 8 photos (nested "
                     "leave-one-photo-out) as shipped, with green crops weighted 2x / 4x, and with the red row started from the mean of "
                     "the ripe and half-ripe rows (runs/led/calibration_variants.json)")
+    ap.add_argument("--segmenter-masks", nargs="+", metavar="MODEL", help="only score the shipped LR on the 8 photos with the masks "
+                    "of these YOLACT models ('default' = the shipped one) inside the labelled boxes, without and with calibration, and "
+                    "write the section 'Ripeness under LED grow light: the segmenter's masks inside the boxes (issue 23)' "
+                    "(runs/led/segmenter_masks.json)")
     args = ap.parse_args()
+    if args.segmenter_masks:
+        from p2ag.classification import shipped_model_path
+        from results_md import update_section
+
+        path = shipped_model_path("lr")
+        rows = segmenter_masks(path, args.segmenter_masks)
+        from p2ag.classification import RipenessClassifier
+
+        md = segmenter_masks_markdown({"model": str(path.relative_to(ROOT)), "name": RipenessClassifier.load(path).name, "rows": rows})
+        print(md)
+        if not args.no_results:
+            update_section("Ripeness under LED grow light: the segmenter's masks inside the boxes (issue 23)", md)
+        return
     if args.calibration_variants:
         calibration_variants(args.calibration_variants)
         return

@@ -138,6 +138,8 @@ def main() -> int:
     ap.add_argument("--targeted-looks", action=argparse.BooleanOptionalAction, default=True,
                     help="the harvest loop's targeted looks (p2ag.harvest.inspect; the table of 2026-12-21 was made before them: "
                          "--no-targeted-looks reproduces it); reports without them end in _notargeted.json")
+    ap.add_argument("--section-suffix", default="", help="appended to both section names (a run on other plants gets sections "
+                    "of its own instead of replacing the earlier ones), e.g. ', 20 held-out plants 3450..3469'")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     from p2ag.commands.evaluate import run_eval_harvest
@@ -180,7 +182,7 @@ def main() -> int:
                 "its unoccluded silhouette, averaged over the four views. Pictures: docs/SIMULATOR.md.", "",
                 "| foliage | plants | ripe reachable fruit | seen in 0 views | 1 | 2 | 3+ | at most 1 | mean visible fraction |",
                 "|---|---|---|---|---|---|---|---|---|", *[visibility_row(level, v) for level, v in vis]]
-        update_section("Viewpoints: per-fruit visibility", "\n".join(body))
+        update_section("Viewpoints: per-fruit visibility" + args.section_suffix, "\n".join(body))
     if reports:
         n = reports[0]["plants"]
         load = os.getloadavg()
@@ -206,7 +208,7 @@ def main() -> int:
         if missing:
             body += ["", f"Cells not measured yet (no report in out/bench): {', '.join(missing)}."]
         body += ["", *targets(reports)]
-        update_section("Viewpoints: fixed, random and planned views", "\n".join(body))
+        update_section("Viewpoints: fixed, random and planned views" + args.section_suffix, "\n".join(body))
     return 0
 
 
