@@ -24,6 +24,27 @@ import numpy as np
 from p2ag.errors import InputError
 
 
+def onnx_metadata(path: str | Path) -> dict[str, Any]:
+    """The metadata of the ONNX model at ``path`` (key -> value, a JSON value parsed where it is one);
+    InputError when the file is not an ONNX model."""
+    import onnx
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("model file not found", path)
+    try:
+        mp = onnx.load(str(path), load_external_data=False)
+    except Exception as exc:  # noqa: BLE001 - onnx raises several types for bad files
+        raise InputError(f"not a valid ONNX model ({type(exc).__name__})", path) from None
+    out: dict[str, Any] = {}
+    for p in mp.metadata_props:
+        try:
+            out[p.key] = json.loads(p.value)
+        except ValueError:
+            out[p.key] = p.value
+    return out
+
+
 def read_onnx_weights(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """(config dict, torch state dict) of the YOLACT ONNX model at ``path``; InputError if it is not one.
     The state holds every tensor of the eval-mode model (all but the training-only semantic head)."""

@@ -51,6 +51,33 @@ class TrainOptions:
     calibration_images: int = 32  # --init from ONNX: images to measure the BatchNorm statistics on
 
 
+def recorded_initial_weights(path: str | Path) -> str | None:
+    """The ``initial_weights`` that a checkpoint or an exported ``.onnx`` model records (what its own training
+    started from), or None when it records none; InputError when the file is neither."""
+    path = Path(path)
+    if path.suffix.lower() == ".onnx":
+        from p2ag.segmentation.yolact.config import METADATA_KEY
+        from p2ag.segmentation.yolact.from_onnx import onnx_metadata
+
+        return onnx_metadata(path).get(METADATA_KEY, {}).get("initial_weights")
+    return read_checkpoint(path).get("initial_weights")
+
+
+def describe_initial_weights(backbone: str, pretrained: bool, init: str | Path | None) -> str | None:
+    """What a run starts from, for its checkpoints and the exported model's metadata: the pretrained
+    backbone's package and file (``--pretrained``), or ``checkpoint PATH`` for ``--init PATH`` followed by what
+    that model was trained from, so that a later stage still names the package whose weights it started
+    from (and its licence, which the package's description carries); None from scratch."""
+    if pretrained:
+        from p2ag.segmentation.yolact.pretrained import describe_weights
+
+        return describe_weights(backbone)
+    if init is None:
+        return None
+    before = recorded_initial_weights(init)
+    return f"checkpoint {init}" + (f" (trained from: {before})" if before else "")
+
+
 def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
     """A checkpoint written by :func:`train` (``last.pt`` / ``best.pt``): a dict with at least
     ``config`` and ``model``. Anything else is an InputError naming the file."""
@@ -257,13 +284,7 @@ def train(opt: TrainOptions) -> Path:
     if val is not None:
         console.log(f"val data {opt.val}: {len(val[1])} images")
 
-    initial_weights = None
-    if opt.pretrained:
-        from p2ag.segmentation.yolact.pretrained import describe_weights
-
-        initial_weights = describe_weights(cfg.backbone)
-    elif opt.init is not None:
-        initial_weights = f"checkpoint {opt.init}"
+    initial_weights = describe_initial_weights(cfg.backbone, opt.pretrained, opt.init)
 
     def save(path: Path, extra: dict | None = None) -> None:
         with atomic_path(path) as tmp:
