@@ -438,6 +438,7 @@ def eval_harvest(
     viewpoints: str = typer.Option("quarter-sphere", "--viewpoints", help=_VIEWPOINTS_HELP),
     max_views: Optional[int] = typer.Option(None, "--max-views", help=_MAX_VIEWS_HELP),
     targeted_looks: bool = typer.Option(True, "--targeted-looks/--no-targeted-looks", help="Before each decision, look again at the fruit the map is unsure of (the pick gate stopped it, or its label is unsure) from the reachable pose with the clearest line of sight, and take a blocked confirming look again from such a pose (the default)."),
+    model: Optional[Path] = typer.Option(None, "--model", help="YOLACT ONNX model for the pipeline perception instead of the shipped default (e.g. the path `p2ag models` prints for yolact_effl0.onnx); the report names it as segmenter_model. The gate and pick model were tuned on the default's masks."),
 ) -> None:
     """Harvest simulated plants end to end (four views, map, decide, pick) and measure it."""
     _require("sim", "p2ag eval harvest")
@@ -450,7 +451,7 @@ def eval_harvest(
         raise InputError(f"--perception must be 'pipeline' or 'gt', got {perception!r}")
     rep = run_eval_harvest(out, plants, seed, mode, perception, pick_model, baseline, classifier=classifier, threshold=pick_threshold,
                            foliage=_foliage(foliage), viewpoints=_viewpoint_source(viewpoints, max_views), max_views=max_views,
-                           targeted_looks=targeted_looks)
+                           targeted_looks=targeted_looks, model_path=model)
     h = rep["harvest"]
     _stderr(f"p2ag eval harvest: {rep['plants']} plants, {h['picked_ripe_reachable']}/{rep['ripe_reachable']} ripe reachable fruit "
             f"picked ({h['successes']} successes in {h['attempts']} attempts) -> {out}")

@@ -282,3 +282,55 @@ def test_the_trial_takes_the_targeted_looks_counts_from_its_config(monkeypatch):
         assert (made[-1]["max_per_look"], made[-1]["max_per_fruit"]) == (per_look, per_fruit)
     assert HarvestConfig().targeted_max_per_look == TargetedLook.max_per_look == 3
     assert HarvestConfig().targeted_max_per_fruit == TargetedLook.max_per_fruit == 1
+
+
+def test_eval_harvest_passes_the_segmenter_model_through(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    import p2ag.commands.evaluate as evaluate
+    from p2ag.cli import app
+
+    seen = []
+
+    def fake(out, plants, seed, mode, perception, pick_model, baseline, **kw):
+        seen.append(kw["model_path"])
+        return {"plants": plants, "ripe_reachable": 0, "harvest": {"picked_ripe_reachable": 0, "successes": 0, "attempts": 0}}
+
+    monkeypatch.setattr(evaluate, "run_eval_harvest", fake)
+    runner = CliRunner()
+    for flag, want in (([], None), (["--model", str(tmp_path / "m.onnx")], tmp_path / "m.onnx")):
+        res = runner.invoke(app, ["eval", "harvest", "--plants", "1", "--out", str(tmp_path / "r.json"), *flag])
+        assert res.exit_code == 0, res.output
+        assert seen[-1] == (None if want is None else Path(want))
+
+
+def test_eval_harvest_refuses_a_bad_segmenter_model_before_any_work(tmp_path):
+    import pytest
+
+    from p2ag.commands.evaluate import run_eval_harvest
+    from p2ag.errors import InputError
+
+    bad = tmp_path / "m.onnx"
+    bad.write_bytes(b"not a model")
+    out = tmp_path / "r.json"
+    with pytest.raises(InputError):
+        run_eval_harvest(out, 1, 0, "ideal", "pipeline", baseline=False, model_path=bad)
+    with pytest.raises(InputError, match="--perception pipeline"):
+        run_eval_harvest(out, 1, 0, "ideal", "gt", baseline=False, model_path=bad)
+    assert not out.exists()
+
+
+def test_the_simulated_robot_pipeline_takes_another_segmenter_model():
+    import pytest
+
+    from p2ag.sim.config import sim_pipeline
+    from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
+
+    effl0 = DEFAULT_MODEL.parent / "yolact_effl0.onnx"
+    if not effl0.is_file():
+        pytest.skip("no shipped EfficientNet-Lite0 model")
+    pipe = sim_pipeline(threads=1, model_path=effl0)
+    assert pipe.segmenter.meta["config"]["backbone"] == "efficientnet-lite0"
+    assert sim_pipeline(threads=1).segmenter.meta["config"]["backbone"] != "efficientnet-lite0"

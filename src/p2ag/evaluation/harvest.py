@@ -37,13 +37,14 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
                      progress: Any | None = None, classifier: Path | None = None,
                      threshold: float | None = None, foliage: str = "normal", viewpoints: str = "quarter-sphere",
                      max_views: int | None = None, targeted_looks: bool = True,
-                     config_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+                     config_overrides: dict[str, Any] | None = None, model_path: Path | None = None) -> dict[str, Any]:
     """``p2ag eval harvest``: harvest ``plants`` simulated plants (seeds ``seed`` ..) with the map
     and, unless ``baseline`` is False, with the direct baseline; the report of the issue.
     ``config_overrides``: other :class:`HarvestConfig` fields (benchmarks' controls), e.g.
-    ``{"confirm_min_refine_radius_share": 0.0}``."""
+    ``{"confirm_min_refine_radius_share": 0.0}``; ``model_path``: the pipeline's YOLACT model instead of the
+    shipped default (``--model``; the report's ``segmenter_model``)."""
     model = pick_model if isinstance(pick_model, PickModel) else resolve_pick_model(pick_model)
-    pipe = sim_pipeline(classifier=classifier) if perception == "pipeline" else None
+    pipe = sim_pipeline(classifier=classifier, model_path=model_path) if perception == "pipeline" else None
     cfg = HarvestConfig(depth_mode=depth_mode, threshold=threshold, foliage=foliage, viewpoints=viewpoints, max_views=max_views,
                         targeted_looks=targeted_looks)
     if config_overrides:
@@ -74,6 +75,7 @@ def evaluate_harvest(plants: int, seed: int, depth_mode: str = "ideal", percepti
         "max_views": max_views,
         "targeted_looks": targeted_looks,
         "perception": perception_description(perception, pipe),
+        "segmenter_model": None if model_path is None else str(model_path),
         "pick_model_name": model.name,
         "pick_threshold": thr,
         "fruits_gt": sum(t.n_fruits for t in trials),

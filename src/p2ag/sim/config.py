@@ -81,18 +81,21 @@ class HarvestConfig:
         return CameraIntrinsics.from_fov(self.image_size[0], self.image_size[1], math.radians(self.fov_y_deg))
 
 
-def sim_pipeline(threads: int = 2, classifier: Path | None = None) -> Pipeline:
+def sim_pipeline(threads: int = 2, classifier: Path | None = None, model_path: Path | None = None) -> Pipeline:
     """The per-view pipeline of the simulated robot: the shipped float YOLACT (:data:`CAMERA_SEGMENTER`;
     ``auto`` when it is not shipped) with its class probabilities as scores (no mask re-scoring: the map's
     and the pick gate's thresholds were tuned on those) and no purple-light input correction, and the classifier calibrated for its camera
-    (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``."""
+    (:data:`CAMERA_CLASSIFIER`, else the shipped default), or ``classifier``; ``model_path``: another YOLACT
+    ONNX model (e.g. the shipped ``yolact_effl0.onnx``) instead of the shipped default, under the same settings."""
     from p2ag.segmentation.yolact.runtime import DEFAULT_MODEL
 
     if classifier is None and CAMERA_CLASSIFIER.is_file():
         classifier = CAMERA_CLASSIFIER
     segmenter = CAMERA_SEGMENTER if DEFAULT_MODEL.is_file() else "auto"
     # class scores and the camera's input as they are: what the pick model and gate were tuned on
-    return Pipeline.default(segmenter, threads=threads, classifier_path=classifier, class_scores=True,
+    if model_path is not None:
+        segmenter = "yolact"
+    return Pipeline.default(segmenter, model_path=model_path, threads=threads, classifier_path=classifier, class_scores=True,
                             purple_balance=False)
 
 
