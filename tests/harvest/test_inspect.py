@@ -233,7 +233,8 @@ def test_the_confirming_look_moves_to_the_clearest_pose_only_when_it_sees_much_m
     assert t.clearer_pose(grid, c, r, behind, in_limits=lambda T: False) is behind  # no pose the arm reaches: it stays
 
 
-def test_eval_harvest_passes_targeted_looks_through(monkeypatch, tmp_path):
+def _eval_harvest_options(monkeypatch, tmp_path, flags: list[list[str]]) -> list[dict]:
+    """The keyword options that `p2ag eval harvest FLAGS` hands run_eval_harvest, once per flag list."""
     from typer.testing import CliRunner
 
     import p2ag.commands.evaluate as evaluate
@@ -242,15 +243,20 @@ def test_eval_harvest_passes_targeted_looks_through(monkeypatch, tmp_path):
     seen = []
 
     def fake(out, plants, seed, mode, perception, pick_model, baseline, **kw):
-        seen.append(kw["targeted_looks"])
+        seen.append(kw)
         return {"plants": plants, "ripe_reachable": 0, "harvest": {"picked_ripe_reachable": 0, "successes": 0, "attempts": 0}}
 
     monkeypatch.setattr(evaluate, "run_eval_harvest", fake)
     runner = CliRunner()
-    for flag, want in (([], True), (["--no-targeted-looks"], False), (["--targeted-looks"], True)):
+    for flag in flags:
         res = runner.invoke(app, ["eval", "harvest", "--plants", "1", "--out", str(tmp_path / "r.json"), *flag])
         assert res.exit_code == 0, res.output
-        assert seen[-1] is want
+    return seen
+
+
+def test_eval_harvest_passes_targeted_looks_through(monkeypatch, tmp_path):
+    got = _eval_harvest_options(monkeypatch, tmp_path, [[], ["--no-targeted-looks"], ["--targeted-looks"]])
+    assert [kw["targeted_looks"] for kw in got] == [True, False, True]
 
 
 def test_the_trial_takes_the_targeted_looks_counts_from_its_config(monkeypatch):
@@ -287,23 +293,8 @@ def test_the_trial_takes_the_targeted_looks_counts_from_its_config(monkeypatch):
 def test_eval_harvest_passes_the_segmenter_model_through(monkeypatch, tmp_path):
     from pathlib import Path
 
-    from typer.testing import CliRunner
-
-    import p2ag.commands.evaluate as evaluate
-    from p2ag.cli import app
-
-    seen = []
-
-    def fake(out, plants, seed, mode, perception, pick_model, baseline, **kw):
-        seen.append(kw["model_path"])
-        return {"plants": plants, "ripe_reachable": 0, "harvest": {"picked_ripe_reachable": 0, "successes": 0, "attempts": 0}}
-
-    monkeypatch.setattr(evaluate, "run_eval_harvest", fake)
-    runner = CliRunner()
-    for flag, want in (([], None), (["--model", str(tmp_path / "m.onnx")], tmp_path / "m.onnx")):
-        res = runner.invoke(app, ["eval", "harvest", "--plants", "1", "--out", str(tmp_path / "r.json"), *flag])
-        assert res.exit_code == 0, res.output
-        assert seen[-1] == (None if want is None else Path(want))
+    got = _eval_harvest_options(monkeypatch, tmp_path, [[], ["--model", str(tmp_path / "m.onnx")]])
+    assert [kw["model_path"] for kw in got] == [None, Path(tmp_path / "m.onnx")]
 
 
 def test_eval_harvest_refuses_a_bad_segmenter_model_before_any_work(tmp_path):
