@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -54,7 +55,7 @@ def main() -> int:
         for n, model in runs.items():
             cmd = [sys.executable, "-m", "p2ag.cli", "eval", "harvest", "--plants", str(args.plants), "--seed", str(args.seed),
                    "--depth", args.depth, "--no-baseline", "--out", str(paths[n])] + ([] if model is None else ["--model", str(model)])
-            procs.append(subprocess.Popen(cmd, env={**__import__("os").environ, "OMP_NUM_THREADS": "1"}))
+            procs.append(subprocess.Popen(cmd, env={**os.environ, "OMP_NUM_THREADS": "1"}))
         if any(p.wait() for p in procs):
             sys.exit("an eval harvest run failed")
     reps = {n: json.loads(p.read_text()) for n, p in paths.items()}

@@ -973,14 +973,6 @@ def calibration_variants(path: Path) -> list[dict]:
     return out
 
 
-def _box_iou(a, b) -> float:  # noqa: ANN001
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def mask_crops(clf, model: Path | None, min_iou: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
     """Features of the 8 photos' crops as ``p2ag run`` would cut them: each labelled box takes the mask of the
     YOLACT detection (``model``, None = the shipped one, at its own threshold) whose box overlaps it most, cut
@@ -992,6 +984,7 @@ def mask_crops(clf, model: Path | None, min_iou: float) -> tuple[np.ndarray, np.
     from p2ag.io.coco import CocoDataset
     from p2ag.io.frames import read_rgb
     from p2ag.segmentation import make_segmenter
+    from p2ag.segmentation.yolact.boxes import box_iou
 
     seg = make_segmenter("yolact", model)
     src = GROWER[0]
@@ -1007,14 +1000,14 @@ def mask_crops(clf, model: Path | None, min_iou: float) -> tuple[np.ndarray, np.
         boxes = np.array([a.bbox_xyxy for a in anns], np.float64).reshape(-1, 4)
         bal = balanced_image(rgb, clf.white_balance, masks, boxes)
         ref = foliage_reference(bal, masks, boxes)
-        for a in anns:
-            ious = [_box_iou(a.bbox_xyxy, b) for b in inst.boxes]
+        ious = box_iou(boxes, np.asarray(inst.boxes, np.float64).reshape(-1, 4))  # (labelled boxes, detections)
+        for a, row in zip(anns, ious):
             m = None
-            if ious and max(ious) >= min_iou:
+            if row.size and row.max() >= min_iou:
                 x0, y0, x1, y1 = (int(round(v)) for v in a.bbox_xyxy)
                 inside = np.zeros(rgb.shape[:2], bool)
                 inside[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)] = True
-                m = inst.masks[int(np.argmax(ious))] & inside
+                m = inst.masks[int(np.argmax(row))] & inside
                 if m.sum() < 30:
                     m = None
             took.append(m is not None)
@@ -1135,13 +1128,11 @@ def main() -> None:
                     "(runs/led/segmenter_masks.json)")
     args = ap.parse_args()
     if args.segmenter_masks:
-        from p2ag.classification import shipped_model_path
+        from p2ag.classification import RipenessClassifier, shipped_model_path
         from results_md import update_section
 
         path = shipped_model_path("lr")
         rows = segmenter_masks(path, args.segmenter_masks)
-        from p2ag.classification import RipenessClassifier
-
         md = segmenter_masks_markdown({"model": str(path.relative_to(ROOT)), "name": RipenessClassifier.load(path).name, "rows": rows})
         print(md)
         if not args.no_results:

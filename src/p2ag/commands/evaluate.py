@@ -30,17 +30,13 @@ def run_eval_harvest(out: Any, plants: int, seed: int, depth_mode: str, percepti
         raise InputError(f"--pick-threshold must be between 0 and 1, got {threshold}")
     if classifier is not None:
         load_classifier(Path(classifier))  # likewise a bad classifier file
-    if model_path is not None:
-        if perception != "pipeline":
-            raise InputError("--model needs --perception pipeline (the ground-truth perception runs no segmenter)")
-        from p2ag.segmentation import make_segmenter
-
-        make_segmenter("yolact", Path(model_path), threads=1)  # and a bad model file
+    if model_path is not None and perception != "pipeline":
+        raise InputError("--model needs --perception pipeline (the ground-truth perception runs no segmenter)")
     with Progress(TextColumn(f"harvesting ({depth_mode} depth)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as prog:
         task = prog.add_task("", total=plants)
         rep = evaluate_harvest(plants, seed, depth_mode, perception, pick_model=model, baseline=baseline,
                                progress=lambda k: prog.update(task, completed=k), classifier=classifier, threshold=threshold,
                                foliage=foliage, viewpoints=viewpoints, max_views=max_views, targeted_looks=targeted_looks,
-                               config_overrides=config_overrides, model_path=None if model_path is None else Path(model_path))
+                               config_overrides=config_overrides, model_path=model_path)
     write_json(out, rep)
     return rep

@@ -93,8 +93,6 @@ def sim_pipeline(threads: int = 2, classifier: Path | None = None, model_path: P
         classifier = CAMERA_CLASSIFIER
     segmenter = CAMERA_SEGMENTER if DEFAULT_MODEL.is_file() else "auto"
     # class scores and the camera's input as they are: what the pick model and gate were tuned on
-    if model_path is not None:
-        segmenter = "yolact"
     return Pipeline.default(segmenter, model_path=model_path, threads=threads, classifier_path=classifier, class_scores=True,
                             purple_balance=False)
 
